@@ -1,0 +1,175 @@
+"""The obstacle force field (paper eq. obj_force), computed once per grid and parameter set.
+
+For a mass at ``x`` and a sensed point ``c`` of weight ``eps`` at distance ``r = |x - c|``
+the force is repulsive, directed from ``c`` to ``x``, of magnitude
+
+    f(r) = a2 * eps / r**n                         for r <= a1
+    f(r) = a2 * exp(-(r - a1) / a3) * eps / r**n   for a1 < r <= r_c, 0 beyond,
+
+integrated over the sensed region in polar coordinates. On a grid the integral ``dr dtheta``
+becomes a sum over cells with weight ``res**2 / r`` (the polar Jacobian), and ``r`` is clamped
+below at ``res / 2``. The sum is linear in ``eps`` and in ``a2``: it is the convolution of the
+grid with one vector kernel, done by FFT, and sampled bilinearly at the masses.
+
+Sign convention: :func:`kernel` and every field value are the force *on the mass*.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from functools import cached_property
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.signal import fftconvolve
+
+from .environment import OccupancyGrid
+
+__all__ = ["ObstacleField", "brute_force_field", "force_profile", "kernel"]
+
+FloatArray = NDArray[np.float64]
+
+
+def force_profile(
+    r: ArrayLike, *, a1: float, a2: float, a3: float, n: float, cutoff: float = math.inf
+) -> FloatArray:
+    """``f(r)``: force magnitude per unit weight of the paper's equation, before the Jacobian.
+
+    Examples
+    --------
+    >>> force_profile([0.5, 1.0, 2.0], a1=1.0, a2=2.0, a3=1.0, n=1).round(4).tolist()
+    [4.0, 2.0, 0.3679]
+    """
+    r = np.asarray(r, dtype=np.float64)
+    tail = np.where(r <= a1, 1.0, np.exp(-(r - a1) / a3))
+    with np.errstate(divide="ignore"):
+        f = a2 * tail / r**n
+    out: FloatArray = np.where(r <= cutoff, f, 0.0)
+    return out
+
+
+def kernel(
+    offsets: FloatArray, *, res: float, a1: float, a2: float, a3: float, n: float, cutoff: float
+) -> FloatArray:
+    """Force on a mass at offset ``x - c`` from a cell of unit weight, shape ``(..., 2)``.
+
+    ``r`` is clamped below at ``res / 2``; a cell exactly under the mass gives no force
+    (closer than ``1e-9 res``: its direction is undefined).
+    """
+    r = np.hypot(offsets[..., 0], offsets[..., 1])
+    rc = np.maximum(r, 0.5 * res)
+    mag = force_profile(rc, a1=a1, a2=a2, a3=a3, n=n, cutoff=cutoff) * res**2 / rc
+    mag = np.where(r <= cutoff, mag, 0.0)
+    # a mass (numerically) on the cell centre gets no force: its direction is undefined
+    on = r <= 1e-9 * res
+    with np.errstate(invalid="ignore", divide="ignore"):
+        unit = np.where(on[..., None], 0.0, offsets / np.where(on, 1.0, r)[..., None])
+    out: FloatArray = mag[..., None] * unit
+    return out
+
+
+def brute_force_field(
+    grid: OccupancyGrid,
+    points: ArrayLike,
+    *,
+    a1: float,
+    a2: float,
+    a3: float,
+    n: float,
+    cutoff: float,
+) -> FloatArray:
+    """The field at ``points`` as a direct sum over obstacle cells (the test oracle)."""
+    p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    out = np.zeros_like(p)
+    src, w = grid.points, grid.weights
+    for k in range(len(p)):
+        f = kernel(p[k] - src, res=grid.resolution, a1=a1, a2=a2, a3=a3, n=n, cutoff=cutoff)
+        out[k] = (w[:, None] * f).sum(axis=0)
+    return out
+
+
+@dataclass(frozen=True)
+class ObstacleField:
+    """The force field of one grid for one ``(a1, a3, n, r_c)``, per unit ``a2``.
+
+    ``fx, fy`` hold the force at the centres of a grid padded by the cutoff on every side
+    (so masses outside the grid still feel obstacles near its edge, and beyond the padding
+    the field is exactly zero). The field is linear in ``a2``: :meth:`sample` takes it as a
+    scale, so one convolution serves every iteration that only changes ``a2``.
+    """
+
+    fx: FloatArray
+    fy: FloatArray
+    origin: FloatArray  # lower-left corner of padded cell (0, 0)
+    res: float
+    stiffness: float  # max |dF/dx| over the nodes, per unit a2 [N/m]
+
+    @classmethod
+    def compute(
+        cls, grid: OccupancyGrid, *, a1: float, a3: float, n: float, cutoff: float
+    ) -> ObstacleField:
+        """Convolve the grid with the kernel of unit gain ``a2 = 1``."""
+        res = grid.resolution
+        rad = int(math.ceil(cutoff / res))
+        pad = rad + 1
+        eps = np.pad(grid.values, pad)
+        origin = grid.origin - pad * res
+        if not np.any(eps > 0):
+            z = np.zeros_like(eps)
+            return cls(z, z.copy(), origin, res, 0.0)
+        k = np.arange(-rad, rad + 1) * res
+        off = np.stack(np.meshgrid(k, k, indexing="xy"), axis=-1)  # off[p, q] = (x_q, y_p)
+        ker = kernel(off, res=res, a1=a1, a2=1.0, a3=a3, n=n, cutoff=cutoff)
+        fx = fftconvolve(eps, ker[..., 0], mode="same")
+        fy = fftconvolve(eps, ker[..., 1], mode="same")
+        # FFT round-off leaves ~1e-16 noise where the field is exactly zero; remove it
+        tol = 1e-12 * max(float(np.abs(fx).max()), float(np.abs(fy).max()), 1e-300)
+        fx[np.abs(fx) < tol] = 0.0
+        fy[np.abs(fy) < tol] = 0.0
+        gx = np.abs(np.diff(fx, axis=1)).max(initial=0.0)
+        gy = np.abs(np.diff(fy, axis=0)).max(initial=0.0)
+        cx = np.abs(np.diff(fx, axis=0)).max(initial=0.0)
+        cy = np.abs(np.diff(fy, axis=1)).max(initial=0.0)
+        stiff = float(max(gx, gy) + max(cx, cy)) / res
+        return cls(fx, fy, origin, res, stiff)
+
+    def sample(self, points: FloatArray, scale: float = 1.0) -> FloatArray:
+        """Bilinear interpolation of ``scale`` times the field at ``points``, ``(N, 2)``.
+
+        Outside the padded grid the force is zero.
+        """
+        h, w = self.fx.shape
+        fxy = self._stacked
+        u = (points[:, 0] - self.origin[0]) / self.res - 0.5
+        v = (points[:, 1] - self.origin[1]) / self.res - 0.5
+        j0 = np.floor(u)
+        i0 = np.floor(v)
+        tu = u - j0
+        tv = v - i0
+        inside = (j0 >= 0) & (j0 < w - 1) & (i0 >= 0) & (i0 < h - 1)
+        j = np.where(inside, j0, 0).astype(np.intp)
+        i = np.where(inside, i0, 0).astype(np.intp)
+        w00 = (1 - tu) * (1 - tv)
+        w01 = tu * (1 - tv)
+        w10 = (1 - tu) * tv
+        w11 = tu * tv
+        val = (
+            w00[:, None] * fxy[i, j]
+            + w01[:, None] * fxy[i, j + 1]
+            + w10[:, None] * fxy[i + 1, j]
+            + w11[:, None] * fxy[i + 1, j + 1]
+        )
+        out: FloatArray = np.where(inside[:, None], val, 0.0) * scale
+        return out
+
+    @cached_property
+    def _stacked(self) -> FloatArray:
+        return np.ascontiguousarray(np.stack((self.fx, self.fy), axis=-1))
+
+    def at_nodes(self, grid: OccupancyGrid) -> FloatArray:
+        """The field at the original grid's cell centres, ``(H, W, 2)`` (unit gain)."""
+        pad = int(round((grid.origin[0] - self.origin[0]) / self.res))
+        h, w = grid.shape
+        sl = (slice(pad, pad + h), slice(pad, pad + w))
+        return np.stack((self.fx[sl], self.fy[sl]), axis=-1)

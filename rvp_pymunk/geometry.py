@@ -1,0 +1,131 @@
+"""Polyline geometry on float64 ``(N, 2)`` arrays: coercion, arc length, distances.
+
+Every path that enters the package goes through :func:`as_path`, the one place where
+input is coerced and validated.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .errors import InputError
+
+__all__ = [
+    "arc_length",
+    "as_path",
+    "densify",
+    "point_segment_distance",
+    "point_to_polyline_distance",
+    "resample",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> FloatArray:
+    """Coerce ``points`` to a float64 ``(N, 2)`` array, validated.
+
+    Consecutive repeated points are dropped (they carry no direction).
+
+    Raises
+    ------
+    InputError
+        For a wrong shape, non-numeric, NaN or infinite coordinates, or fewer than
+        ``min_points`` distinct points.
+
+    Examples
+    --------
+    >>> as_path([[0, 0], [0, 0], [1, 0]]).tolist()
+    [[0.0, 0.0], [1.0, 0.0]]
+    """
+    try:
+        arr = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: not an array of numbers ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: expected shape (N, 2), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise InputError(f"{name}: point {bad} has a NaN or infinite coordinate")
+    if len(arr) > 1:
+        keep = np.ones(len(arr), dtype=bool)
+        keep[1:] = np.any(arr[1:] != arr[:-1], axis=1)
+        arr = arr[keep]
+    if len(arr) < min_points:
+        raise InputError(
+            f"{name}: need at least {min_points} distinct points, got {len(arr)}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def arc_length(path: FloatArray) -> FloatArray:
+    """Cumulative arc length at each vertex, starting at 0."""
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    return np.concatenate(([0.0], np.cumsum(seg)))
+
+
+def resample(path: FloatArray, n: int) -> FloatArray:
+    """``n >= 2`` points at even arc-length spacing along the polyline; exact endpoints.
+
+    Examples
+    --------
+    >>> resample(np.array([[0.0, 0.0], [2.0, 0.0]]), 3).tolist()
+    [[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]]
+    """
+    s = arc_length(path)
+    t = np.linspace(0.0, s[-1], n)
+    out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))
+    out[0], out[-1] = path[0], path[-1]
+    return out
+
+
+def densify(path: FloatArray, max_spacing: float) -> FloatArray:
+    """The vertices plus interpolated points so that no two neighbours are further apart
+    than ``max_spacing``. Original vertices are kept exactly.
+
+    Examples
+    --------
+    >>> densify(np.array([[0.0, 0.0], [1.0, 0.0]]), 0.4).tolist()
+    [[0.0, 0.0], [0.3333333333333333, 0.0], [0.6666666666666666, 0.0], [1.0, 0.0]]
+    """
+    d = np.diff(path, axis=0)
+    k = np.maximum(1, np.ceil(np.hypot(d[:, 0], d[:, 1]) / max_spacing)).astype(np.intp)
+    seg = np.repeat(np.arange(len(d)), k)
+    first = np.concatenate(([0], np.cumsum(k)[:-1]))
+    t = (np.arange(int(k.sum())) - first[seg]) / k[seg]
+    out = np.empty((len(seg) + 1, 2))
+    out[:-1] = path[:-1][seg] + t[:, None] * d[seg]
+    out[-1] = path[-1]
+    return out
+
+
+def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> FloatArray:
+    """Distance from points ``p`` to segments ``a-b`` (all broadcast, shape ``(..., 2)``)."""
+    ab = b - a
+    den = np.einsum("...i,...i->...", ab, ab)
+    t = np.einsum("...i,...i->...", p - a, ab) / np.where(den > 0, den, 1.0)
+    t = np.clip(t, 0.0, 1.0)
+    q = a + t[..., None] * ab
+    d: FloatArray = np.hypot(*np.moveaxis(p - q, -1, 0))
+    return d
+
+
+def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
+    """Exact distance from each point to the polyline (the cross-track error ``e(y)``).
+
+    Examples
+    --------
+    >>> line = np.array([[0.0, 0.0], [10.0, 0.0]])
+    >>> point_to_polyline_distance(np.array([[5.0, 2.0], [-3.0, 4.0]]), line).tolist()
+    [2.0, 5.0]
+    """
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    best = np.full(len(points), np.inf)
+    a, b = polyline[:-1], polyline[1:]
+    # chunk over points to bound memory at O(chunk * segments)
+    chunk = max(1, 2_000_000 // max(1, len(a)))
+    for i in range(0, len(points), chunk):
+        p = points[i : i + chunk, None, :]
+        best[i : i + chunk] = point_segment_distance(p, a[None], b[None]).min(axis=1)
+    return best

@@ -1,0 +1,101 @@
+"""The metrics of the paper (section II): cross-track error, path deviation ``dP``,
+collision ``delta_c`` with margin ``d_c``, clearance, length, curvature."""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .environment import OccupancyGrid
+from .geometry import arc_length, as_path, densify, point_to_polyline_distance
+
+__all__ = [
+    "Collision",
+    "collision",
+    "cross_track_error",
+    "max_curvature",
+    "path_deviation",
+    "path_length",
+]
+
+FloatArray = NDArray[np.float64]
+
+
+def cross_track_error(points: ArrayLike, global_path: ArrayLike) -> FloatArray:
+    """``e(y)``: exact distance from each point to the polyline ``x_dGP``."""
+    return point_to_polyline_distance(
+        np.asarray(points, dtype=np.float64).reshape(-1, 2), as_path(global_path)
+    )
+
+
+def path_deviation(path: ArrayLike, global_path: ArrayLike) -> float:
+    """``dP(x_lP, x_dGP) = sum_i e(x_i)^2`` over the points of ``path`` [m^2].
+
+    Examples
+    --------
+    >>> path_deviation([[0, 0], [1, 1], [2, 0]], [[0, 0], [2, 0]])
+    1.0
+    """
+    return float(np.sum(cross_track_error(path, global_path) ** 2))
+
+
+def path_length(path: ArrayLike) -> float:
+    """Length of the polyline [m]."""
+    return float(arc_length(as_path(path))[-1])
+
+
+def max_curvature(path: ArrayLike) -> float:
+    """Largest discrete curvature of the polyline [1/m] (turning angle over mean spacing)."""
+    p = as_path(path)
+    if len(p) < 3:
+        return 0.0
+    d = np.diff(p, axis=0)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
+    seg = np.hypot(*d.T)
+    return float(np.max(turn / (0.5 * (seg[:-1] + seg[1:]))))
+
+
+class Collision(NamedTuple):
+    """Result of the dense collision check ``delta_c``."""
+
+    collides: bool
+    """True when some point of the polyline has clearance ``< d_c``."""
+    min_clearance: float
+    """Exact minimum distance from the polyline's segments to the sensed points [m]."""
+    points: FloatArray
+    """The evaluation points (vertices plus interpolated ones, at most ``res / 2`` apart)."""
+    clearance: FloatArray
+    """Clearance of each evaluation point [m]."""
+
+    margin: float
+    """The safety margin ``d_c`` the check used [m]."""
+
+    @property
+    def violating(self) -> FloatArray:
+        """``x_add``: the evaluation points closer than the margin."""
+        return self.points[self.clearance < self.margin]
+
+
+def collision(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> Collision:
+    """``delta_c``: does the polyline come closer than ``safety_margin`` to a sensed point?
+
+    The verdict uses the exact segment-to-point distance, so it holds between the
+    evaluation points too; the evaluation points (spacing ``<= res / 2``) are returned
+    with their clearances for the insertion step of Algorithm 2.
+
+    Examples
+    --------
+    >>> g = OccupancyGrid([[0, 0, 0], [0, 1, 0], [0, 0, 0]], resolution=1.0)
+    >>> collision([[0.0, 0.0], [3.0, 3.0]], g, 0.5).collides
+    True
+    >>> round(collision([[0.0, 2.5], [3.0, 2.5]], g, 0.5).min_clearance, 6)
+    1.0
+    """
+    p = as_path(path)
+    pts = densify(p, 0.5 * grid.resolution)
+    clr = grid.clearance(pts)
+    exact = grid.polyline_clearance(p)
+    return Collision(bool(exact < safety_margin), exact, pts, clr, float(safety_margin))

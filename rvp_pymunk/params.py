@@ -1,0 +1,184 @@
+"""Parameters of the planner: one frozen, keyword-only dataclass.
+
+Every field states its unit and its symbol in the paper (Mayilvahanan et al., IROS 2023) or
+in ``DESIGN.md``. Fields that default to ``None`` are derived from the grid resolution and
+the safety margin by :meth:`Params.resolve`, so that a user only has to pass the margin.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+from .errors import ParamsError
+
+__all__ = ["Params"]
+
+
+def _f(default: Any, doc: str, **meta: Any) -> Any:
+    return field(default=default, metadata={"doc": doc, **meta})
+
+
+@dataclass(frozen=True, kw_only=True)
+class Params:
+    """All knobs of RVP. Lengths in metres, times in seconds, masses in kg, forces in N.
+
+    Examples
+    --------
+    >>> p = Params(safety_margin=0.3)
+    >>> p.safety_margin
+    0.3
+    >>> Params(safety_margin=-1)
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.ParamsError: Params.safety_margin: must be > 0, got -1
+    """
+
+    # --- the problem -----------------------------------------------------------------
+    safety_margin: float = _f(0.3, "d_c [m]: required clearance from every sensed point", gt=0)
+    spacing: float | None = _f(
+        None, "h [m]: spacing of the masses along the string; auto max(2 res, d_c)", gt=0
+    )
+    # --- the obstacle force (paper eq. obj_force) ---------------------------------------
+    obstacle_radius: float | None = _f(
+        None, "a1 [m]: radius of the full-strength force zone; auto d_c + h", gt=0
+    )
+    obstacle_gain: float = _f(
+        1.5, "a2 [N m^(n-1)]: obstacle force scale, relative to k_p = m omega^2 = 1 N/m", ge=0
+    )
+    obstacle_decay: float | None = _f(
+        None, "a3 [m]: decay length of the force beyond a1; auto 0.3 a1", gt=0
+    )
+    obstacle_exponent: float = _f(1.0, "n [-]: power of 1/r in the force", ge=0)
+    field_cutoff: float | None = _f(
+        None, "r_c [m]: cells beyond contribute nothing; auto where the tail is 1e-3 of it at a1",
+        gt=0,
+    )
+    # --- the string ------------------------------------------------------------------
+    mass: float = _f(1.0, "m [kg]: mass of each point", gt=0)
+    omega: float = _f(1.0, "omega [rad/s]: natural frequency; k_p = m omega^2", gt=0)
+    zeta: float = _f(1.0, "zeta [-]: damping ratio; b = 2 m zeta omega", ge=0)
+    anchor_ratio: float = _f(1.0, "c [-]: anchor stiffness over path stiffness, k_a = c k_p", gt=0)
+    pretension: float = _f(0.5, "tau [-]: rest length (1 - tau) l_i of the neighbour links", ge=0, lt=1)
+    link_damping: float | None = _f(
+        None, "b_link [N s/m]: damper of the neighbour links; auto b", ge=0
+    )
+    # --- stepping (Algorithm 1) ---------------------------------------------------------
+    dt: float | None = _f(None, "dt [s]: fixed time step; auto from the stiffest mode", gt=0)
+    accel_tol: float | None = _f(
+        None, "a_t [m/s^2]: steady state when every |x''| < a_t; auto 0.02 res k_a / m", gt=0
+    )
+    min_steps_fraction: float = _f(0.05, "p_min [-]: no steady state before p_min max_steps", ge=0, le=1)
+    max_steps: int = _f(1500, "max steps of one integration", gt=0)
+    # --- iterations (Algorithm 2) -------------------------------------------------------
+    decay: float = _f(1.0, "lambda [-]: a1 and a2 scaled by lambda^(k-1) at iteration k", gt=0)
+    max_iters: int = _f(8, "max iterations of Algorithm 2", gt=0)
+    # --- output ----------------------------------------------------------------------
+    smoothing: float = _f(
+        0.02, "s [-]: spline smoothing, RMS misfit allowed as a fraction of res", ge=0
+    )
+    out_spacing: float | None = _f(None, "[m]: spacing of the output points; auto h / 2", gt=0)
+    # --- beyond the paper ------------------------------------------------------------
+    rescue: bool = _f(
+        True, "if Algorithm 2 ends unsafe, restart it from a clearance-respecting grid route"
+    )
+    time_budget: float | None = _f(
+        None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
+    )
+    seed: int = _f(0, "seed of every random choice (perturbations)")
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if v is None:
+                continue
+            if f.type in ("bool",):
+                if not isinstance(v, bool):
+                    raise ParamsError(f"Params.{f.name}: expected true or false, got {v!r}")
+                continue
+            if isinstance(v, bool) or not isinstance(v, int | float):
+                raise ParamsError(f"Params.{f.name}: expected a number, got {v!r}")
+            if f.type in ("int",) and not isinstance(v, int):
+                raise ParamsError(f"Params.{f.name}: expected an integer, got {v!r}")
+            if not math.isfinite(v):
+                raise ParamsError(f"Params.{f.name}: must be finite, got {v!r}")
+            m = f.metadata
+            for key, ok, word in (
+                ("gt", lambda a, b: a > b, ">"),
+                ("ge", lambda a, b: a >= b, ">="),
+                ("lt", lambda a, b: a < b, "<"),
+                ("le", lambda a, b: a <= b, "<="),
+            ):
+                if key in m and not ok(v, m[key]):
+                    raise ParamsError(f"Params.{f.name}: must be {word} {m[key]}, got {v!r}")
+
+    # --- derived quantities ---------------------------------------------------------------
+    def replace(self, **changes: Any) -> Params:
+        """A copy with some fields changed (validated); unknown names raise ``ParamsError``."""
+        names = {f.name for f in fields(self)}
+        for k in changes:
+            if k not in names:
+                raise ParamsError(f"Params: unknown field {k!r}")
+        return dataclasses.replace(self, **changes)
+
+    def resolve(self, resolution: float) -> Params:
+        """A copy with every ``None`` field set from the grid ``resolution`` (metres)."""
+        res = float(resolution)
+        d_c = self.safety_margin
+        h = self.spacing if self.spacing is not None else max(2.0 * res, d_c)
+        a1 = self.obstacle_radius if self.obstacle_radius is not None else d_c + h
+        a3 = self.obstacle_decay if self.obstacle_decay is not None else 0.3 * a1
+        cutoff = self.field_cutoff if self.field_cutoff is not None else _tail_cutoff(
+            a1, a3, self.obstacle_exponent
+        )
+        k_a = self.anchor_ratio * self.mass * self.omega**2
+        a_t = self.accel_tol if self.accel_tol is not None else 0.02 * res * k_a / self.mass
+        return dataclasses.replace(
+            self,
+            spacing=h,
+            obstacle_radius=a1,
+            obstacle_decay=a3,
+            field_cutoff=cutoff,
+            link_damping=self.link_damping if self.link_damping is not None else self.damping,
+            accel_tol=a_t,
+            out_spacing=self.out_spacing if self.out_spacing is not None else 0.5 * h,
+        )
+
+    @property
+    def k_p(self) -> float:
+        """Neighbour link stiffness ``k_p = m omega^2`` [N/m]."""
+        return self.mass * self.omega**2
+
+    @property
+    def k_a(self) -> float:
+        """Anchor stiffness ``k_a = c k_p`` [N/m]."""
+        return self.anchor_ratio * self.k_p
+
+    @property
+    def damping(self) -> float:
+        """Absolute viscous damping ``b = 2 m zeta omega`` [N s/m] (paper eq. 1)."""
+        return 2.0 * self.mass * self.zeta * self.omega
+
+    def as_dict(self) -> dict[str, Any]:
+        """Plain dict of the fields (JSON-ready)."""
+        return {f.name: getattr(self, f.name) for f in fields(self)}
+
+    @classmethod
+    def describe(cls) -> list[tuple[str, str]]:
+        """``(name, doc)`` of every field, for docs and ``--help``."""
+        return [(f.name, f.metadata["doc"]) for f in fields(cls)]
+
+
+def _tail_cutoff(a1: float, a3: float, n: float) -> float:
+    """Smallest r >= a1 where exp(-(r - a1) / a3) (a1 / r)^n < 1e-3."""
+    r = a1 + a3 * math.log(1000.0)  # the exponential alone reaches 1e-3 here
+    lo, hi = a1, r
+    for _ in range(60):
+        mid = 0.5 * (lo + hi)
+        if math.exp(-(mid - a1) / a3) * (a1 / mid) ** n < 1e-3:
+            hi = mid
+        else:
+            lo = mid
+    return hi

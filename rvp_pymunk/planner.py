@@ -1,0 +1,411 @@
+"""The planner: one reshaping pass (Algorithm 1) and the iteration to a safe path
+(Algorithm 2), with the outcome of a plan."""
+
+from __future__ import annotations
+
+import enum
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .environment import OccupancyGrid
+from .errors import InputError
+from .field import ObstacleField
+from .geometry import arc_length, as_path, resample
+from .metrics import Collision, collision, path_deviation
+from .params import Params
+from .route import clearance_route
+from .spline import fit_resample
+from .stepping import Observer, Outcome, integrate
+from .string import String
+
+__all__ = ["IterationRecord", "Result", "Status", "plan", "reshape"]
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+
+class Status(enum.Enum):
+    """How a plan ended. The string value is what the command line and JSON show."""
+
+    SAFE = "safe"
+    """The returned path keeps the safety margin everywhere along it."""
+    UNSAFE = "unsafe"
+    """``max_iters`` reached (and the rescue, if on, failed): the path collides."""
+    INVALID_START = "invalid_start"
+    """The start is closer than ``d_c`` to an obstacle: no path can be safe."""
+    INVALID_GOAL = "invalid_goal"
+    """The goal is closer than ``d_c`` to an obstacle: no path can be safe."""
+    DIVERGED = "diverged"
+    """The integration went non-finite even with smaller steps; the input path is returned."""
+    TIMEOUT = "timeout"
+    """``time_budget`` ran out; the best path so far is returned (``safe`` tells if it is)."""
+
+    def __str__(self) -> str:
+        return self.value
+
+
+@dataclass(frozen=True)
+class IterationRecord:
+    """One iteration of Algorithm 2, for figures and diagnostics."""
+
+    iteration: int
+    masses: FloatArray
+    """The masses at the end of the pass."""
+    path: FloatArray
+    """The spline-resampled path of the pass."""
+    check: Collision
+    """Its collision check (evaluation points, their clearance)."""
+    steps: int
+    outcome: str
+    rescue: bool
+
+
+@dataclass(frozen=True)
+class Result:
+    """Outcome of :func:`plan` or :func:`reshape`. Arrays are float64 and read-only."""
+
+    path: FloatArray
+    """Local path ``x_lP``, ``(M, 2)``, evenly spaced in arc length, exact start and goal."""
+    safe: bool
+    """True only if ``path`` keeps ``safety_margin`` everywhere along it (exact check)."""
+    status: Status
+    iterations: int
+    """Passes of Algorithm 1 run (0 when the global path was already safe)."""
+    steps: int
+    """Integration steps over all passes."""
+    curvature: FloatArray
+    """Signed curvature at each point of ``path`` [1/m]."""
+    min_clearance: float
+    """Exact minimum distance from ``path`` to the sensed points [m]."""
+    deviation: float
+    """Path deviation ``dP = sum_i e(x_i)^2`` from the global path [m^2]."""
+    params: Params
+    """The parameters used, every derived field resolved."""
+    time_s: float = 0.0
+    """Wall-clock planning time [s]."""
+    rescued: bool = False
+    """True when the path came from the rescue restart (see ``Params.rescue``)."""
+    history: tuple[IterationRecord, ...] = field(default=(), repr=False)
+
+
+# ---------------------------------------------------------------------------------------
+class _Problem:
+    """Validated input and the caches shared by the passes of one plan."""
+
+    def __init__(self, global_path: ArrayLike, grid: OccupancyGrid, params: Params | None):
+        if not isinstance(grid, OccupancyGrid):
+            raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
+        if params is None:
+            params = Params()
+        if not isinstance(params, Params):
+            raise InputError(f"params: expected a Params, got {type(params).__name__}")
+        self.global_path = as_path(global_path, name="global_path")
+        self.grid = grid
+        self.params = params.resolve(grid.resolution)
+        self._fields: dict[float, ObstacleField] = {}
+
+    def field(self, a1: float) -> ObstacleField:
+        if a1 not in self._fields:
+            p = self.params
+            assert p.obstacle_decay is not None and p.field_cutoff is not None
+            ratio = a1 / (p.obstacle_radius or a1)
+            self._fields[a1] = ObstacleField.compute(
+                self.grid,
+                a1=a1,
+                a3=p.obstacle_decay * ratio,
+                n=p.obstacle_exponent,
+                cutoff=p.field_cutoff * ratio,
+            )
+        return self._fields[a1]
+
+    def check(self, path: FloatArray) -> Collision:
+        return collision(path, self.grid, self.params.safety_margin)
+
+
+def _masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> FloatArray:
+    """Resample ``path`` at spacing about ``h``, plus points at arc lengths ``extra_s``."""
+    s = arc_length(path)
+    n = max(3, int(math.ceil(s[-1] / h)) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    if extra_s is not None and len(extra_s):
+        near = np.abs(extra_s[:, None] - t[None, :]).min(axis=1) < 0.25 * (s[-1] / (n - 1))
+        t = np.union1d(t, extra_s[~near])
+    out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))
+    out[0], out[-1] = path[0], path[-1]
+    return out
+
+
+def _one_pass(
+    prob: _Problem,
+    start_path: FloatArray,
+    *,
+    iteration: int,
+    extra_s: FloatArray | None,
+    rng: np.random.Generator,
+    observer: Observer | None,
+    injection: str,
+    deadline: float | None,
+) -> tuple[FloatArray, FloatArray, FloatArray, int, Outcome]:
+    """Algorithm 1 from ``start_path``: masses, string, integration, spline.
+
+    Returns the output path, its curvature, the final masses, steps and the outcome.
+    """
+    p = prob.params
+    assert p.spacing is not None and p.obstacle_radius is not None and p.out_spacing is not None
+    lam = p.decay ** (iteration - 1)
+    a1 = p.obstacle_radius * lam
+    scale = p.obstacle_gain * lam
+    masses = _masses(start_path, p.spacing, extra_s)
+    fld = prob.field(a1)
+    steps = 0
+    run = None
+    for attempt in range(3):
+        pp = p if attempt == 0 else p.replace(dt=(run.dt if run else 1.0) * 0.25)
+        string = String(masses, pp)
+        run = integrate(
+            string, fld, scale, pp, prob.grid, rng=rng, iteration=iteration,
+            observer=observer, injection=injection, deadline=deadline,
+        )
+        steps += run.steps
+        if run.outcome is not Outcome.DIVERGED:
+            break
+        log.warning("pass %d diverged at dt=%.3g s; retrying with a smaller step", iteration, run.dt)
+    assert run is not None
+    if run.outcome is Outcome.DIVERGED:
+        return start_path, np.zeros(len(start_path)), masses, steps, run.outcome
+    path, kappa = fit_resample(
+        run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
+    )
+    if p.smoothing > 0 and prob.check(path).collides:
+        # smoothing may cut a corner the masses kept: interpolate them instead
+        alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
+        if not prob.check(alt).collides:
+            path, kappa = alt, alt_k
+    return path, kappa, run.positions, steps, run.outcome
+
+
+def _freeze(a: FloatArray) -> FloatArray:
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a
+
+
+def _result(
+    prob: _Problem,
+    path: FloatArray,
+    curvature: FloatArray,
+    status: Status | None,
+    iterations: int,
+    steps: int,
+    t0: float,
+    *,
+    rescued: bool = False,
+    history: tuple[IterationRecord, ...] = (),
+    check: Collision | None = None,
+) -> Result:
+    chk = check if check is not None else prob.check(path)
+    safe = not chk.collides
+    if status is None:
+        status = Status.SAFE if safe else Status.UNSAFE
+    return Result(
+        path=_freeze(path),
+        safe=safe,
+        status=status,
+        iterations=iterations,
+        steps=steps,
+        curvature=_freeze(curvature),
+        min_clearance=chk.min_clearance,
+        deviation=path_deviation(path, prob.global_path),
+        params=prob.params,
+        time_s=time.perf_counter() - t0,
+        rescued=rescued,
+        history=history,
+    )
+
+
+def _evenly(prob: _Problem, path: FloatArray) -> FloatArray:
+    """The input path resampled evenly at the output spacing (points on the path)."""
+    assert prob.params.out_spacing is not None
+    n = max(2, int(math.ceil(arc_length(path)[-1] / prob.params.out_spacing)) + 1)
+    return resample(path, n)
+
+
+def _endpoint_status(prob: _Problem) -> Status | None:
+    d_c = prob.params.safety_margin
+    clr = prob.grid.clearance(prob.global_path[[0, -1]])
+    if clr[0] < d_c:
+        return Status.INVALID_START
+    if clr[1] < d_c:
+        return Status.INVALID_GOAL
+    return None
+
+
+def reshape(
+    global_path: ArrayLike,
+    grid: OccupancyGrid,
+    params: Params | None = None,
+    *,
+    observer: Observer | None = None,
+    injection: str = "batch",
+) -> Result:
+    """One pass of Algorithm 1: the string settles once under the obstacle force.
+
+    The returned path is spline-resampled; ``safe`` says whether it keeps the margin.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> grid = OccupancyGrid(np.zeros((50, 50)), resolution=0.2)
+    >>> line = np.array([[1.0, 5.0], [9.0, 5.0]])
+    >>> r = reshape(line, grid, Params(safety_margin=0.3))
+    >>> bool(r.safe), float(np.abs(r.path[:, 1] - 5.0).max()) < 1e-9
+    (True, True)
+    """
+    t0 = time.perf_counter()
+    prob = _Problem(global_path, grid, params)
+    bad = _endpoint_status(prob)
+    if bad is not None:
+        return _result(prob, _evenly(prob, prob.global_path), np.zeros(0), bad, 0, 0, t0)
+    rng = np.random.default_rng(prob.params.seed)
+    path, kappa, masses, steps, outcome = _one_pass(
+        prob, prob.global_path, iteration=1, extra_s=None, rng=rng, observer=observer,
+        injection=injection, deadline=None,
+    )
+    status = Status.DIVERGED if outcome is Outcome.DIVERGED else None
+    if status is Status.DIVERGED:
+        path = _evenly(prob, prob.global_path)
+        kappa = np.zeros(len(path))
+    chk = prob.check(path)
+    rec = IterationRecord(1, _freeze(masses), _freeze(path), chk, steps, outcome.value, False)
+    return _result(prob, path, kappa, status, 1, steps, t0, history=(rec,), check=chk)
+
+
+def plan(
+    global_path: ArrayLike,
+    grid: OccupancyGrid,
+    params: Params | None = None,
+    *,
+    observer: Observer | None = None,
+    injection: str = "batch",
+) -> Result:
+    """Algorithm 2: reshape the global path until it is collision-free.
+
+    Parameters
+    ----------
+    global_path : array_like, shape (N, 2)
+        The desired global path ``x_dGP`` [m]; consecutive repeated points are dropped.
+    grid : OccupancyGrid
+        The sensed environment. Parts of the path outside the grid see no obstacles.
+    params : Params, optional
+        Defaults work on metre-scale maps; usually only ``safety_margin`` is set.
+    observer : callable, optional
+        Called with a :class:`~rvp_pymunk.stepping.Frame` after every integration step.
+    injection : {"batch", "callback"}
+        How the obstacle force reaches pymunk: one batched call per step, or a velocity
+        callback per body. Same trajectories, bit for bit.
+
+    Returns
+    -------
+    Result
+        ``result.safe`` is true only if ``result.path`` keeps the margin everywhere.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> values = np.zeros((40, 100)); values[18:23, 48:53] = 1  # a 1 m box on the path
+    >>> grid = OccupancyGrid(values, resolution=0.2)
+    >>> r = plan([[1.0, 4.1], [19.0, 4.1]], grid, Params(safety_margin=0.3))
+    >>> r.status.value, bool(r.min_clearance >= 0.3)
+    ('safe', True)
+    """
+    t0 = time.perf_counter()
+    prob = _Problem(global_path, grid, params)
+    p = prob.params
+    deadline = t0 + p.time_budget if p.time_budget is not None else None
+    bad = _endpoint_status(prob)
+    first = _evenly(prob, prob.global_path)
+    if bad is not None:
+        return _result(prob, first, np.zeros(len(first)), bad, 0, 0, t0)
+    chk = prob.check(prob.global_path)
+    if not chk.collides:
+        # the global path is safe: it is the answer (paper Algorithm 2, line 2)
+        fchk = prob.check(first)
+        if not fchk.collides:
+            return _result(prob, first, np.zeros(len(first)), None, 0, 0, t0, check=fchk)
+    rng = np.random.default_rng(p.seed)
+    history: list[IterationRecord] = []
+    total_steps = 0
+    best: tuple[float, float, FloatArray, FloatArray, bool] | None = None  # (-safe, dev, ...)
+    timed_out = False
+    diverged_only = True
+
+    def run(start: FloatArray, rescue: bool) -> bool:
+        nonlocal total_steps, best, timed_out, diverged_only
+        x = start
+        extra: FloatArray | None = None
+        prev: tuple[int, float] | None = None
+        for k in range(1, p.max_iters + 1):
+            path, kappa, masses, steps, outcome = _one_pass(
+                prob, x, iteration=k, extra_s=extra, rng=rng, observer=observer,
+                injection=injection, deadline=deadline,
+            )
+            total_steps += steps
+            c = prob.check(path)
+            history.append(
+                IterationRecord(len(history) + 1, _freeze(masses), _freeze(path), c, steps,
+                                outcome.value, rescue)
+            )
+            if outcome is not Outcome.DIVERGED:
+                diverged_only = False
+                safe = not c.collides
+                key = (0.0 if safe else 1.0, path_deviation(path, prob.global_path)
+                       if safe else -c.min_clearance)
+                if best is None or key < (best[0], best[1]):
+                    best = (key[0], key[1], path, kappa, rescue)
+                if safe:
+                    return True
+            if outcome is Outcome.TIMEOUT or (
+                deadline is not None and time.perf_counter() > deadline
+            ):
+                timed_out = True
+                return False
+            bad_pts = c.clearance < p.safety_margin
+            n_bad = int(bad_pts.sum())
+            if p.rescue and not rescue and prev is not None and n_bad >= prev[0] and (
+                c.min_clearance <= prev[1] + 0.05 * prob.grid.resolution
+            ):
+                log.info("no progress at iteration %d: stop, go to the rescue", k)
+                return False
+            prev = (n_bad, c.min_clearance)
+            # insert the violating evaluation points into the next string (x_add)
+            x = path
+            s_eval = _eval_arclength(path, c.points)
+            extra = s_eval[bad_pts]
+        return False
+
+    ok = run(prob.global_path, rescue=False)
+    if not ok and not timed_out and p.rescue:
+        log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
+        guide = clearance_route(
+            grid, prob.global_path[0], prob.global_path[-1], p.safety_margin,
+            reference=prob.global_path,
+        )
+        ok = run(guide, rescue=True)
+    if best is None:
+        status = Status.TIMEOUT if timed_out else Status.DIVERGED
+        return _result(prob, first, np.zeros(len(first)), status, len(history), total_steps, t0,
+                       history=tuple(history))
+    _, _, path, kappa, rescued = best
+    status = Status.TIMEOUT if timed_out and not ok else None
+    return _result(prob, path, kappa, status, len(history), total_steps, t0,
+                   rescued=rescued, history=tuple(history))
+
+
+def _eval_arclength(path: FloatArray, eval_pts: FloatArray) -> FloatArray:
+    """Arc length along ``path`` of each evaluation point (they lie on it, in order)."""
+    return arc_length(eval_pts) * (arc_length(path)[-1] / max(arc_length(eval_pts)[-1], 1e-300))

@@ -1,0 +1,99 @@
+"""A clearance-respecting grid route: the planner's rescue, and a global planner.
+
+A minimum-cost path over the grid's cell centres (scikit-image's ``MCP_Geometric``, an
+8-connected Dijkstra with geometric step lengths), where the cost of a cell is
+
+    1 + w_dev * (e / d_c)^2 + w_clr * max(0, (d_need - clearance) / res)^2,
+
+``e`` being the cross-track error to a reference path (zero weight without one) and
+``d_need = d_c + res`` the clearance wanted for the route's cells. Cells that are closer
+than the margin are expensive, not forbidden, so a route always exists between two cells
+of the grid; whether it is safe is for the caller to check.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+from scipy import ndimage
+from skimage.graph import MCP_Geometric
+
+from .environment import OccupancyGrid
+from .geometry import densify
+
+__all__ = ["clearance_map", "clearance_route"]
+
+FloatArray = NDArray[np.float64]
+
+
+def clearance_map(grid: OccupancyGrid) -> FloatArray:
+    """Distance from each cell centre to the nearest obstacle cell centre [m] (inf if none)."""
+    occ = grid.values > 0
+    if not np.any(occ):
+        return np.full(grid.shape, np.inf)
+    d: FloatArray = ndimage.distance_transform_edt(~occ) * grid.resolution
+    return d
+
+
+def _distance_to(grid: OccupancyGrid, polyline: FloatArray) -> FloatArray:
+    """Distance from each cell centre to the polyline, to within half a cell [m]."""
+    pts = densify(polyline, 0.5 * grid.resolution)
+    h, w = grid.shape
+    j = np.floor((pts[:, 0] - grid.origin[0]) / grid.resolution).astype(np.intp)
+    i = np.floor((pts[:, 1] - grid.origin[1]) / grid.resolution).astype(np.intp)
+    ok = (i >= 0) & (i < h) & (j >= 0) & (j < w)
+    on = np.zeros((h, w), dtype=bool)
+    on[i[ok], j[ok]] = True
+    if not on.any():
+        return np.zeros((h, w))
+    d: FloatArray = ndimage.distance_transform_edt(~on) * grid.resolution
+    return d
+
+
+def _cell(grid: OccupancyGrid, p: FloatArray) -> tuple[int, int]:
+    h, w = grid.shape
+    j = int(np.clip(np.floor((p[0] - grid.origin[0]) / grid.resolution), 0, w - 1))
+    i = int(np.clip(np.floor((p[1] - grid.origin[1]) / grid.resolution), 0, h - 1))
+    return i, j
+
+
+def clearance_route(
+    grid: OccupancyGrid,
+    start: FloatArray,
+    goal: FloatArray,
+    safety_margin: float,
+    *,
+    reference: FloatArray | None = None,
+    deviation_weight: float = 0.5,
+    clearance_weight: float = 1e3,
+) -> FloatArray:
+    """Route from ``start`` to ``goal`` through cell centres, ``(N, 2)``, exact endpoints.
+
+    The grid is extended to contain both endpoints (the outside is free).
+    """
+    res = grid.resolution
+    xs, ys = grid.cell_centres()
+    # grow the grid so that start, goal and a margin around them are inside
+    lo = np.minimum(np.minimum(start, goal) - 2 * safety_margin, grid.origin)
+    hi = np.maximum(
+        np.maximum(start, goal) + 2 * safety_margin,
+        grid.origin + np.array(grid.shape[::-1]) * res,
+    )
+    pad_lo = np.ceil((grid.origin - lo) / res).astype(int)
+    pad_hi = np.ceil((hi - (grid.origin + np.array(grid.shape[::-1]) * res)) / res).astype(int)
+    values = np.pad(grid.values, ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0])))
+    big = OccupancyGrid(values, res, grid.origin - pad_lo * res)
+    clr = clearance_map(big)
+    need = safety_margin + res
+    short = np.maximum(0.0, (need - clr) / res)
+    cost = 1.0 + clearance_weight * short**2
+    if reference is not None and deviation_weight > 0:
+        e = _distance_to(big, reference)
+        cost += deviation_weight * (e / safety_margin) ** 2
+    mcp = MCP_Geometric(cost, fully_connected=True)
+    s, g = _cell(big, start), _cell(big, goal)
+    mcp.find_costs([s], [g])
+    cells = np.array(mcp.traceback(g), dtype=np.float64)
+    pts = big.origin + (cells[:, ::-1] + 0.5) * res
+    route = np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
+    return route

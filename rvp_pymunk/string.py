@@ -1,0 +1,174 @@
+"""The viscoelastic string as pymunk bodies and springs (paper Fig. 1).
+
+The first and last points are static bodies (fixed start and goal). Each interior point is
+a dynamic body of mass ``m`` and infinite moment, with no shape. Neighbours are joined by
+``pymunk.DampedSpring`` (stiffness ``k_p``, damper ``b_link``, rest length ``(1 - tau) l_i``);
+each interior point is tied to its own static anchor body by a zero-rest-length spring of
+stiffness ``k_a`` and no damper. Anchors are solved so that the initial configuration is an
+exact equilibrium (paper eq. anchor_calc): ``x_a,i = x_i - F_links,i(x0) / k_a``.
+
+The absolute viscous term ``b x'`` of paper eq. 1 is exact at C speed through
+``space.damping = exp(-b / m)``: pymunk multiplies each velocity by ``damping ** dt`` per
+step, the exact solution of ``m v' = -b v`` over ``dt``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+import pymunk
+import pymunk.batch as pb
+from numpy.typing import NDArray
+
+from .params import Params
+
+__all__ = ["String", "link_forces"]
+
+FloatArray = NDArray[np.float64]
+ForceFn = Callable[[FloatArray], FloatArray]
+
+_PV = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
+
+
+def link_forces(x: FloatArray, rest: FloatArray, k_p: float) -> FloatArray:
+    """Net force of the neighbour springs on every point of the chain ``x``, ``(N, 2)``.
+
+    A spring of rest length ``L`` between points at distance ``l`` pulls both ends toward
+    each other with ``k_p (l - L)`` (pushes them apart when compressed).
+    """
+    d = np.diff(x, axis=0)
+    length = np.hypot(d[:, 0], d[:, 1])
+    t = k_p * (length - rest) / np.where(length > 0, length, 1.0)
+    f_seg = t[:, None] * d  # force on the left end of each segment
+    out = np.zeros_like(x)
+    out[:-1] += f_seg
+    out[1:] -= f_seg
+    return out
+
+
+class String:
+    """The string of masses for one pass of Algorithm 1.
+
+    Parameters
+    ----------
+    x0 : (N, 2) float64
+        Initial positions; ``x0[0]`` and ``x0[-1]`` are the fixed start and goal.
+    params : Params
+        Resolved parameters (see :meth:`Params.resolve`).
+    anchor_path : (N, 2) float64, optional
+        The configuration that is made the free-space equilibrium (default ``x0``).
+    """
+
+    def __init__(
+        self, x0: FloatArray, params: Params, *, anchor_path: FloatArray | None = None
+    ) -> None:
+        if len(x0) < 3:
+            raise ValueError("String: need at least 3 points (one movable)")
+        self.params = params
+        eq = x0 if anchor_path is None else anchor_path
+        m, k_p, k_a = params.mass, params.k_p, params.k_a
+        b_link = params.link_damping if params.link_damping is not None else params.damping
+        self.n = len(x0)
+        self.rest = (1.0 - params.pretension) * np.hypot(*np.diff(eq, axis=0).T)
+        f_links = link_forces(eq, self.rest, k_p)
+        self.anchors = eq[1:-1] - f_links[1:-1] / k_a
+
+        space = pymunk.Space()
+        space.iterations = 4
+        space.damping = math.exp(-params.damping / m)
+        start = pymunk.Body(body_type=pymunk.Body.STATIC)
+        goal = pymunk.Body(body_type=pymunk.Body.STATIC)
+        start.position = tuple(x0[0])
+        goal.position = tuple(x0[-1])
+        self.movable: list[pymunk.Body] = []
+        for p in x0[1:-1]:
+            b = pymunk.Body(m, math.inf)
+            b.position = (float(p[0]), float(p[1]))
+            self.movable.append(b)
+        chain = [start, *self.movable, goal]
+        space.add(*self.movable)  # dynamic bodies first: batch order = chain order
+        space.add(start, goal)
+        springs = [
+            pymunk.DampedSpring(a, b, (0, 0), (0, 0), float(L), k_p, b_link)
+            for a, b, L in zip(chain[:-1], chain[1:], self.rest, strict=True)
+        ]
+        anchor_bodies = []
+        for b, xa in zip(self.movable, self.anchors, strict=True):
+            ab = pymunk.Body(body_type=pymunk.Body.STATIC)
+            ab.position = (float(xa[0]), float(xa[1]))
+            anchor_bodies.append(ab)
+            springs.append(pymunk.DampedSpring(b, ab, (0, 0), (0, 0), 0.0, k_a, 0.0))
+        space.add(*anchor_bodies, *springs)
+        self.space = space
+        self.start = np.array(x0[0], dtype=np.float64)
+        self.goal = np.array(x0[-1], dtype=np.float64)
+        self._buf = pb.Buffer()
+        self._force = np.zeros(2 * (self.n - 2))
+        self._force_buf = pb.Buffer()
+        self._force_buf.set_float_buf(self._force)
+        self._check_order()
+
+    def _check_order(self) -> None:
+        ids = pb.Buffer()
+        pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, ids)
+        got = list(memoryview(ids.int_buf()).cast("P"))[: len(self.movable)]
+        if got != [b.id for b in self.movable]:  # pragma: no cover - pymunk contract
+            raise RuntimeError("pymunk.batch body order differs from the chain order")
+
+    # -- state ----------------------------------------------------------------------
+    def state(self) -> tuple[FloatArray, FloatArray]:
+        """Positions and velocities of the movable points, each ``(N - 2, 2)`` (copies)."""
+        self._buf.clear()
+        pb.get_space_bodies(self.space, _PV, self._buf)
+        raw = np.frombuffer(self._buf.float_buf(), dtype=np.float64)
+        rec = raw[: 4 * len(self.movable)].reshape(-1, 4)
+        return rec[:, 0:2].copy(), rec[:, 2:4].copy()
+
+    def positions(self) -> FloatArray:
+        """All ``N`` positions, start and goal included."""
+        x, _ = self.state()
+        return np.vstack((self.start, x, self.goal))
+
+    def set_positions(self, x: FloatArray) -> None:
+        """Move the movable points (used by the stagnation perturbation)."""
+        for b, p in zip(self.movable, x, strict=True):
+            b.position = (float(p[0]), float(p[1]))
+
+    # -- stepping -------------------------------------------------------------------
+    def step_batch(self, force_fn: ForceFn, dt: float) -> None:
+        """One step with the obstacle forces written in one batched call.
+
+        pymunk integrates positions first and velocities second, so the velocity update of
+        a step sees the new positions ``x + v dt``; the forces are evaluated there, which
+        is exactly what :meth:`step_callback` computes inside the velocity callback.
+        """
+        x, v = self.state()
+        pred = x + v * dt
+        self._force[:] = force_fn(pred).reshape(-1)
+        pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._force_buf)
+        self.space.step(dt)
+
+    def install_callback(self, force_fn: ForceFn) -> None:
+        """Inject the field with a custom ``velocity_func`` on every movable body."""
+
+        def velocity_func(
+            body: pymunk.Body, gravity: tuple[float, float], damping: float, dt: float
+        ) -> None:
+            p = body.position
+            f = force_fn(np.array([[p.x, p.y]]))[0]
+            body.force = (float(f[0]), float(f[1]))
+            pymunk.Body.update_velocity(body, gravity, damping, dt)
+
+        for b in self.movable:
+            b.velocity_func = velocity_func
+
+    def step_callback(self, dt: float) -> None:
+        """One step; forces come from the installed velocity callback."""
+        self.space.step(dt)
+
+    def max_frequency(self, field_stiffness: float) -> float:
+        """Upper bound of the stiffest mode [rad/s]: ``sqrt((k_a + 4 k_p + k_field) / m)``."""
+        p = self.params
+        return math.sqrt((p.k_a + 4.0 * p.k_p + field_stiffness) / p.mass)

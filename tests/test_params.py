@@ -1,0 +1,57 @@
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+from rvp_pymunk import Params, ParamsError
+
+
+@pytest.mark.parametrize(
+    ("field", "value", "message"),
+    [
+        ("safety_margin", 0.0, "safety_margin: must be > 0"),
+        ("safety_margin", float("nan"), "safety_margin: must be finite"),
+        ("pretension", 1.0, "pretension: must be < 1"),
+        ("zeta", -0.1, "zeta: must be >= 0"),
+        ("max_steps", 10.5, "max_steps: expected an integer"),
+        ("max_iters", 0, "max_iters: must be > 0"),
+        ("spacing", "big", "spacing: expected a number"),
+        ("rescue", 1, "rescue: expected true or false"),
+        ("obstacle_gain", float("inf"), "obstacle_gain: must be finite"),
+    ],
+)
+def test_invalid_field_names_field_and_reason(field: str, value: object, message: str) -> None:
+    with pytest.raises(ParamsError, match=message):
+        Params(**{field: value})
+
+
+def test_params_are_frozen_and_keyword_only() -> None:
+    p = Params()
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        p.safety_margin = 1.0  # type: ignore[misc]
+    with pytest.raises(TypeError):
+        Params(0.3)  # type: ignore[misc]
+
+
+def test_replace_rejects_unknown_names() -> None:
+    with pytest.raises(ParamsError, match="unknown field 'omgea'"):
+        Params().replace(omgea=2.0)
+
+
+@pytest.mark.parametrize("res", [0.05, 0.1, 0.2, 0.5])
+def test_resolve_fills_every_derived_field(res: float) -> None:
+    r = Params(safety_margin=0.3).resolve(res)
+    for name in ("spacing", "obstacle_radius", "obstacle_decay", "field_cutoff",
+                 "link_damping", "accel_tol", "out_spacing"):
+        assert getattr(r, name) is not None and getattr(r, name) > 0
+    assert r.spacing >= res  # masses no closer than a cell
+    assert r.field_cutoff > r.obstacle_radius
+    # derived constants follow the design: k_p = m w^2, k_a = c k_p, b = 2 m zeta w
+    assert r.k_a == pytest.approx(r.anchor_ratio * r.mass * r.omega**2)
+    assert r.damping == pytest.approx(2 * r.mass * r.zeta * r.omega)
+
+
+def test_every_field_documents_unit_or_symbol() -> None:
+    for name, doc in Params.describe():
+        assert doc, name
