@@ -9,6 +9,7 @@ is a sensed point. Parts of a path outside the grid see no obstacles.
 from __future__ import annotations
 
 import math
+import os
 from functools import cached_property
 
 import numpy as np
@@ -146,6 +147,43 @@ class OccupancyGrid:
             inside = (i >= 0) & (i < shape[0]) & (j >= 0) & (j < shape[1])
             np.maximum.at(values, (i[inside], j[inside]), w[inside])
         return cls(values, resolution=res, origin=org)
+
+    @classmethod
+    def from_ros_yaml(cls, path: str | os.PathLike[str], *, unknown: str | float = "occupied"
+                      ) -> OccupancyGrid:
+        """Read a ROS map_server map (YAML + image); see :func:`rvp_pymunk.maps.read_ros_yaml`.
+
+        Unknown cells are obstacles by default (``unknown="free"`` or a weight in [0, 1]).
+        """
+        from .maps import read_ros_yaml
+
+        return read_ros_yaml(path, unknown=unknown)
+
+    @classmethod
+    def from_movingai(
+        cls, path: str | os.PathLike[str], *, resolution: float, origin: ArrayLike = (0.0, 0.0)
+    ) -> OccupancyGrid:
+        """Read a Moving AI ``.map`` at ``resolution`` metres per cell; see
+        :func:`rvp_pymunk.maps.read_movingai`."""
+        from .maps import read_movingai
+
+        return read_movingai(path, resolution=resolution, origin=tuple(np.asarray(origin, float)))
+
+    @classmethod
+    def from_point_cloud_file(
+        cls, path: str | os.PathLike[str], *, resolution: float, padding: float = 1.0
+    ) -> OccupancyGrid:
+        """Read a point cloud file (CSV or ``.npy``, optional weights); see
+        :func:`rvp_pymunk.maps.read_point_cloud`."""
+        from .maps import read_point_cloud
+
+        return read_point_cloud(path, resolution=resolution, padding=padding)
+
+    def to_ros_yaml(self, path: str | os.PathLike[str]) -> None:
+        """Write the grid as a ROS map_server map (trinary PGM + YAML), atomically."""
+        from .maps import write_ros_yaml
+
+        write_ros_yaml(self, path)
 
     # -- geometry ---------------------------------------------------------------------
     @property

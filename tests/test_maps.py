@@ -1,0 +1,543 @@
+"""Map readers: real ROS and Moving AI maps against an independent decoding, synthetic images
+for every map_io mode, the write/read round trip, point clouds and every bad input."""
+
+from __future__ import annotations
+
+import logging
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from rvp_pymunk.environment import OccupancyGrid
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.maps import (
+    load_grid,
+    read_image,
+    read_movingai,
+    read_point_cloud,
+    read_ros_yaml,
+    write_ros_yaml,
+)
+
+MAPS = Path(__file__).resolve().parent.parent / "scenes" / "maps"
+NAV2 = ["tb3_sandbox", "depot"]
+MOVINGAI = ["arena", "random-64-64-20", "Berlin_1_256", "lak503d"]
+
+
+# -- independent decoders (no code of the package) -------------------------------------------
+def read_p5(path: Path) -> np.ndarray:
+    """A binary PGM (P5, maxval 255) in file order: row 0 is the top of the image."""
+    data = path.read_bytes()
+    assert data[:2] == b"P5"
+    pos, fields = 2, list[int]()
+    while len(fields) < 3:
+        c = data[pos : pos + 1]
+        if c.isspace():
+            pos += 1
+        elif c == b"#":
+            pos = data.index(b"\n", pos) + 1
+        else:
+            end = pos
+            while not data[end : end + 1].isspace():
+                end += 1
+            fields.append(int(data[pos:end]))
+            pos = end
+    width, height, maxval = fields
+    assert maxval == 255
+    pos += 1  # exactly one whitespace byte before the raster
+    assert len(data) - pos == width * height
+    return np.frombuffer(data, dtype=np.uint8, offset=pos).reshape(height, width)
+
+
+def read_flat_yaml(path: Path) -> dict[str, str]:
+    out = {}
+    for line in path.read_text().splitlines():
+        key, _, value = line.partition(":")
+        out[key.strip()] = value.strip()
+    return out
+
+
+def yaml_list(text: str) -> list[float]:
+    return [float(v) for v in text.strip("[]").split(",")]
+
+
+def write_pgm(path: Path, rows: list[list[int]]) -> Path:
+    """Write a P5 PGM by hand; ``rows[0]`` is the top of the image."""
+    h, w = len(rows), len(rows[0])
+    path.write_bytes(f"P5\n{w} {h}\n255\n".encode() + bytes(v for row in rows for v in row))
+    return path
+
+
+def write_yaml(path: Path, image: str, **keys: object) -> Path:
+    """A map_server YAML; a key given as None is left out."""
+    fields: dict[str, object] = {
+        "image": image,
+        "resolution": 0.5,
+        "origin": "[0.0, 0.0, 0.0]",
+        "negate": 0,
+        "occupied_thresh": 0.65,
+        "free_thresh": 0.25,
+    }
+    fields.update(keys)
+    path.write_text("".join(f"{k}: {v}\n" for k, v in fields.items() if v is not None))
+    return path
+
+
+def one_row_map(tmp_path: Path, pixels: list[int], **keys: object) -> Path:
+    write_pgm(tmp_path / "m.pgm", [pixels])
+    image = keys.pop("image", "m.pgm")
+    return write_yaml(tmp_path / "m.yaml", image, **keys)  # type: ignore[arg-type]
+
+
+# -- real ROS maps -----------------------------------------------------------------------------
+@pytest.mark.parametrize("name", NAV2)
+def test_nav2_map_matches_independent_decoding(name: str) -> None:
+    meta = read_flat_yaml(MAPS / "nav2" / f"{name}.yaml")
+    pix = read_p5(MAPS / "nav2" / meta["image"])
+    occ_t, free_t = float(meta["occupied_thresh"]), float(meta["free_thresh"])
+    p = (255.0 - pix) / 255.0
+    occupied, free = p > occ_t, p < free_t
+    unknown = ~occupied & ~free
+    assert occupied.sum() > 100 and free.sum() > 1000
+
+    g = read_ros_yaml(MAPS / "nav2" / f"{name}.yaml", unknown="free")
+    assert g.shape == pix.shape
+    assert g.resolution == float(meta["resolution"])
+    assert g.origin.tolist() == yaml_list(meta["origin"])[:2]
+    np.testing.assert_array_equal(g.values, occupied[::-1].astype(float))
+
+    default = read_ros_yaml(MAPS / "nav2" / f"{name}.yaml")
+    assert default.values.sum() == occupied.sum() + unknown.sum()
+    half = read_ros_yaml(MAPS / "nav2" / f"{name}.yaml", unknown=0.5)
+    assert half.values.sum() == occupied.sum() + 0.5 * unknown.sum()
+
+
+def test_nav2_known_counts() -> None:
+    # tb3_sandbox: 205 grey is p = 50/255 = 0.19608 > free_thresh 0.196, so it is unknown
+    tb3 = read_ros_yaml(MAPS / "nav2" / "tb3_sandbox.yaml", unknown="free")
+    assert int(tb3.values.sum()) == 870
+    assert int(read_ros_yaml(MAPS / "nav2" / "tb3_sandbox.yaml").values.sum()) == 870 + 138683
+    # depot: free_thresh 0.25, so its 205 grey is free
+    depot = read_ros_yaml(MAPS / "nav2" / "depot.yaml")
+    assert depot.shape == (307, 604) and int(depot.values.sum()) == 5947
+
+
+def test_row_flip_puts_top_of_image_at_high_y() -> None:
+    pix = read_p5(MAPS / "nav2" / "depot.pgm")
+    top = (255.0 - pix[0]) / 255.0 > 0.65
+    col = int(np.argmax(top))
+    assert top[col]
+    g = read_ros_yaml(MAPS / "nav2" / "depot.yaml")
+    h = g.shape[0]
+    np.testing.assert_array_equal(g.values[h - 1] == 1.0, top)
+    expected = g.origin + np.array([col + 0.5, h - 0.5]) * g.resolution
+    assert np.min(np.hypot(*(g.points - expected).T)) < 1e-9
+
+
+def test_row_flip_synthetic(tmp_path: Path) -> None:
+    write_pgm(tmp_path / "m.pgm", [[0, 254, 254], [254, 254, 254]])  # black pixel top left
+    g = read_ros_yaml(write_yaml(tmp_path / "m.yaml", "m.pgm", origin="[1.0, 2.0, 0.0]"))
+    assert g.values.tolist() == [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]]
+    assert g.points.tolist() == [[1.25, 2.75]]
+
+
+# -- map_io modes on synthetic images ----------------------------------------------------------
+def test_trinary_thresholds_are_strict(tmp_path: Path) -> None:
+    # p = 1 is not > occupied_thresh 1, p = 0 is not < free_thresh 0: both unknown (map_io)
+    path = one_row_map(tmp_path, [0, 255], occupied_thresh=1.0, free_thresh=0.0)
+    assert read_ros_yaml(path, unknown=0.5).values.tolist() == [[0.5, 0.5]]
+    loose = one_row_map(tmp_path, [0, 255], occupied_thresh=0.99, free_thresh=0.01)
+    assert read_ros_yaml(loose, unknown=0.5).values.tolist() == [[1.0, 0.0]]
+
+
+@pytest.mark.parametrize("negate", ["1", "true", "True"])
+def test_negate(tmp_path: Path, negate: str) -> None:
+    # p = v / 255: 0 free, 254 and 205 (p = 0.80) occupied, 100 (p = 0.39) unknown
+    path = one_row_map(tmp_path, [0, 254, 205, 100], negate=negate)
+    assert read_ros_yaml(path, unknown=0.5).values.tolist() == [[0.0, 1.0, 1.0, 0.5]]
+    plain = one_row_map(tmp_path, [0, 254, 205, 100], negate="false")
+    assert read_ros_yaml(plain, unknown=0.5).values.tolist() == [[1.0, 0.0, 0.0, 0.5]]
+
+
+def test_scale_mode(tmp_path: Path) -> None:
+    # p = (255 - v)/255; between 0.25 and 0.65 the weight is rint(100 (p - 0.25) / 0.4) / 100:
+    # v = 128: p = 0.49804 -> 62; v = 150: p = 0.41176 -> 40; v = 159: p = 0.37647 -> 32
+    path = one_row_map(tmp_path, [0, 254, 128, 150, 159], mode="scale")
+    assert read_ros_yaml(path).values.tolist() == [[1.0, 0.0, 0.62, 0.40, 0.32]]
+
+
+def test_scale_mode_transparent_is_unknown(tmp_path: Path) -> None:
+    rgba = np.array([[[128, 128, 128, 255], [128, 128, 128, 200], [0, 0, 0, 0]]], np.uint8)
+    Image.fromarray(rgba, mode="RGBA").save(tmp_path / "a.png")
+    path = write_yaml(tmp_path / "a.yaml", "a.png", mode="scale")
+    assert read_ros_yaml(path, unknown=0.3).values.tolist() == [[0.62, 0.3, 0.3]]
+    assert read_ros_yaml(path, unknown="free").values.tolist() == [[0.62, 0.0, 0.0]]
+
+
+def test_raw_mode(tmp_path: Path) -> None:
+    # the value itself: 0..100 is the weight v/100, above is unknown; negate is ignored
+    path = one_row_map(tmp_path, [0, 50, 100, 101, 255], mode="raw", negate=1)
+    assert read_ros_yaml(path, unknown=0.9).values.tolist() == [[0.0, 0.5, 1.0, 0.9, 0.9]]
+    assert read_ros_yaml(path, unknown="free").values.tolist() == [[0.0, 0.5, 1.0, 0.0, 0.0]]
+
+
+def test_colour_channels_are_averaged(tmp_path: Path) -> None:
+    # (255, 255, 0): mean 170, p = 0.333 -> unknown (luminance 226 would say free)
+    # (0, 0, 255): mean 85, p = 0.667 -> occupied
+    rgb = np.array([[[255, 255, 0], [0, 0, 255], [255, 255, 255]]], np.uint8)
+    Image.fromarray(rgb, mode="RGB").save(tmp_path / "c.png")
+    path = write_yaml(tmp_path / "c.yaml", "c.png")
+    assert read_ros_yaml(path, unknown=0.5).values.tolist() == [[0.5, 1.0, 0.0]]
+
+
+def test_trinary_averages_alpha_in(tmp_path: Path) -> None:
+    # transparent white: (255 * 3 + 0) / 4 = 191.25, p = 0.25 -> not < free_thresh 0.2
+    rgba = np.array([[[255, 255, 255, 0], [255, 255, 255, 255]]], np.uint8)
+    Image.fromarray(rgba, mode="RGBA").save(tmp_path / "t.png")
+    path = write_yaml(tmp_path / "t.yaml", "t.png", free_thresh=0.2)
+    assert read_ros_yaml(path, unknown=0.5).values.tolist() == [[0.5, 0.0]]
+
+
+@pytest.mark.parametrize(("policy", "weight"), [("occupied", 1.0), ("free", 0.0), (0.25, 0.25)])
+def test_unknown_policy(tmp_path: Path, policy: str | float, weight: float) -> None:
+    path = one_row_map(tmp_path, [0, 205, 254], free_thresh=0.196)
+    assert read_ros_yaml(path, unknown=policy).values.tolist() == [[1.0, weight, 0.0]]
+
+
+@pytest.mark.parametrize("policy", ["maybe", 1.5, -0.1, math.nan, True])
+def test_bad_unknown_policy(tmp_path: Path, policy: object) -> None:
+    path = one_row_map(tmp_path, [0])
+    with pytest.raises(InputError, match="unknown") as err:
+        read_ros_yaml(path, unknown=policy)  # type: ignore[arg-type]
+    assert str(path) in str(err.value)
+
+
+def test_yaw_rotates_occupied_cells(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    res, yaw, x0, y0 = 0.5, math.pi / 6, 1.0, -2.0
+    rows = [[254] * 30 for _ in range(20)]
+    cells = [(2, 3), (10, 25), (17, 8), (5, 14)]  # (image row, column), spread out
+    for r, c in cells:
+        rows[r][c] = 0
+    for r in range(12, 16):  # a 4 x 6 block
+        for c in range(18, 24):
+            rows[r][c] = 0
+    write_pgm(tmp_path / "m.pgm", rows)
+    path = write_yaml(tmp_path / "m.yaml", "m.pgm", resolution=res, origin=f"[{x0}, {y0}, {yaw}]")
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.maps"):
+        g = read_ros_yaml(path)
+    assert any("yaw" in rec.getMessage() for rec in caplog.records)
+    assert abs(int(g.values.sum()) - (len(cells) + 24)) <= 3
+    # an isolated cell lands where the rotation about the origin puts its centre
+    for r, c in cells:
+        i = 20 - 1 - r  # grid row (row 0 at the origin)
+        u, v = (c + 0.5) * res, (i + 0.5) * res
+        world = np.array(
+            [x0 + math.cos(yaw) * u - math.sin(yaw) * v, y0 + math.sin(yaw) * u + math.cos(yaw) * v]
+        )
+        jj, ii = np.floor((world - g.origin) / res).astype(int)
+        assert g.values[ii, jj] == 1.0
+        assert np.min(np.hypot(*(g.points - world).T)) <= res / math.sqrt(2) + 1e-12
+    # the grid covers the rotated map
+    corners = [(0, 0), (30 * res, 0), (0, 20 * res), (30 * res, 20 * res)]
+    xs = [x0 + math.cos(yaw) * a - math.sin(yaw) * b for a, b in corners]
+    xmin, xmax, _, _ = g.extent
+    assert xmin == pytest.approx(min(xs)) and xmax >= max(xs) - 1e-9
+
+
+def test_yaw_zero_is_exact_and_silent(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    path = one_row_map(tmp_path, [0, 254, 0], origin="[3.0, 4.0, 0.0]")
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.maps"):
+        g = read_ros_yaml(path)
+    assert not caplog.records
+    assert g.values.tolist() == [[1.0, 0.0, 1.0]] and g.origin.tolist() == [3.0, 4.0]
+
+
+# -- write / read round trip -------------------------------------------------------------------
+def test_round_trip(tmp_path: Path) -> None:
+    rng = np.random.default_rng(3)
+    values = np.where(rng.random((23, 31)) < 0.3, rng.uniform(0.1, 2.0, (23, 31)), 0.0)
+    grid = OccupancyGrid(values, resolution=0.037, origin=(-1.234567891, 5.5))
+    write_ros_yaml(grid, tmp_path / "out.yaml")
+    assert sorted(os.listdir(tmp_path)) == ["out.pgm", "out.yaml"]  # no temporary files left
+    back = read_ros_yaml(tmp_path / "out.yaml")
+    np.testing.assert_array_equal(back.values, (values > 0).astype(float))
+    assert back.resolution == grid.resolution
+    assert back.origin.tolist() == grid.origin.tolist()
+    pix = read_p5(tmp_path / "out.pgm")  # first image row = top grid row, occupied 0, free 254
+    np.testing.assert_array_equal(pix, np.where(values[::-1] > 0, 0, 254))
+    meta = read_flat_yaml(tmp_path / "out.yaml")
+    assert meta["mode"] == "trinary" and meta["negate"] == "0"
+    assert yaml_list(meta["origin"])[2] == 0.0
+
+
+def test_round_trip_png_and_overwrite(tmp_path: Path) -> None:
+    first = OccupancyGrid([[1, 0], [0, 0]], resolution=0.1)
+    second = OccupancyGrid([[0, 0], [0, 1]], resolution=0.1, origin=(2.0, 3.0))
+    write_ros_yaml(first, tmp_path / "m.yaml", image="first.png")
+    write_ros_yaml(second, tmp_path / "m.yaml", image="m.png")
+    back = read_ros_yaml(tmp_path / "m.yaml")
+    assert back.values.tolist() == [[0.0, 0.0], [0.0, 1.0]]
+    assert back.origin.tolist() == [2.0, 3.0]
+    assert "image: m.png" in (tmp_path / "m.yaml").read_text()
+
+
+@pytest.mark.parametrize(("yaml_name", "image"), [("nope/m.yaml", None), ("m.yaml", "nope/m.pgm")])
+def test_write_into_missing_folder(tmp_path: Path, yaml_name: str, image: str | None) -> None:
+    target = tmp_path / yaml_name
+    with pytest.raises(InputError, match="does not exist") as err:
+        write_ros_yaml(OccupancyGrid([[1]]), target, image=image)
+    assert str(target) in str(err.value)
+    assert os.listdir(tmp_path) == []
+
+
+# -- Moving AI ---------------------------------------------------------------------------------
+@pytest.mark.parametrize("name", MOVINGAI)
+def test_movingai_matches_text(name: str, caplog: pytest.LogCaptureFixture) -> None:
+    path = MAPS / "movingai" / f"{name}.map"
+    lines = path.read_text().splitlines()
+    start = lines.index("map") + 1
+    header = dict(line.split() for line in lines[: start - 1] if line.strip())
+    h, w = int(header["height"]), int(header["width"])
+    rows = lines[start : start + h]
+    blocked = sum(row.count(c) for row in rows for c in "@OTW")
+    assert blocked > 0
+
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.maps"):
+        g = read_movingai(path, resolution=0.25, origin=(-1.0, 2.0))
+    assert g.shape == (h, w)
+    assert g.resolution == 0.25 and g.origin.tolist() == [-1.0, 2.0]
+    assert int(g.values.sum()) == blocked and set(np.unique(g.values)) <= {0.0, 1.0}
+    top = np.array([ch in "@OTW" for ch in rows[0]])
+    bottom = np.array([ch in "@OTW" for ch in rows[-1]])
+    np.testing.assert_array_equal(g.values[h - 1] == 1.0, top)
+    np.testing.assert_array_equal(g.values[0] == 1.0, bottom)
+    # this copy of lak503d.map has no "type octile" line: read, with a warning
+    assert any("type octile" in r.getMessage() for r in caplog.records) == ("type" not in header)
+
+
+def test_movingai_terrain_characters(tmp_path: Path) -> None:
+    path = tmp_path / "t.map"
+    path.write_text("type octile\nheight 2\nwidth 7\nmap\n.GS@OTW\n@OTW.GS\r\n")
+    g = read_movingai(path, resolution=1.0)
+    assert g.values.tolist() == [[1, 1, 1, 1, 0, 0, 0], [0, 0, 0, 1, 1, 1, 1]]
+
+
+# -- point clouds ------------------------------------------------------------------------------
+def test_point_cloud_csv_with_header_and_weights(tmp_path: Path) -> None:
+    path = tmp_path / "p.csv"
+    path.write_text("x,y,weight\n0.05, 0.05, 0.5\n0.35,0.15,2\n# comment\n\n0.36,0.14,1\n")
+    g = read_point_cloud(path, resolution=0.1)
+    assert g.values.tolist() == [[0.5, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 2.0]]
+
+
+def test_point_cloud_whitespace_fixed_frame(tmp_path: Path) -> None:
+    path = tmp_path / "p.txt"
+    path.write_text("1.0 1.0\n1.9\t0.1\n5.0 5.0\n")
+    g = read_point_cloud(path, resolution=1.0, origin=(0.0, 0.0), shape=(2, 3))
+    assert g.values.tolist() == [[0.0, 1.0, 0.0], [0.0, 1.0, 0.0]]
+
+
+@pytest.mark.parametrize("cols", [2, 3])
+def test_point_cloud_npy(tmp_path: Path, cols: int) -> None:
+    pts = np.array([[0.05, 0.05, 0.25], [0.25, 0.15, 3.0]])[:, :cols]
+    np.save(tmp_path / "p.npy", pts)
+    g = load_grid(tmp_path / "p.npy", resolution=0.1, padding=0.1)
+    assert g.origin.tolist() == pytest.approx([-0.1, -0.1])
+    weights = sorted(g.values[g.values > 0].tolist())
+    assert weights == ([0.25, 3.0] if cols == 3 else [1.0, 1.0])
+
+
+# -- load_grid ---------------------------------------------------------------------------------
+def test_load_grid_dispatch(tmp_path: Path) -> None:
+    assert load_grid(MAPS / "nav2" / "depot.yaml").shape == (307, 604)
+    assert load_grid(MAPS / "movingai" / "arena.map", resolution=1.0).shape == (49, 49)
+    write_pgm(tmp_path / "plain.pgm", [[0, 205], [254, 254]])
+    g = load_grid(tmp_path / "plain.pgm", resolution=0.2, origin=(1.0, 1.0), unknown="free")
+    assert g.values.tolist() == [[0.0, 0.0], [1.0, 0.0]] and g.resolution == 0.2
+    direct = read_image(tmp_path / "plain.pgm", resolution=0.2, free_thresh=0.1)
+    assert direct.values.tolist() == [[0.0, 0.0], [1.0, 1.0]]
+
+
+def test_yaml_syntax_variants(tmp_path: Path) -> None:
+    write_pgm(tmp_path / "my map.pgm", [[0, 254]])
+    path = tmp_path / "v.yml"
+    path.write_text(
+        "# a comment\n---\n"
+        'image: "my map.pgm"  # trailing comment\n'
+        "resolution: '0.25'\n"
+        "origin:\n  - -1.5\n  - 2\n  - 0\n"
+        "negate: no\nmode: TRINARY\n"
+        "occupied_thresh: 0.65\nfree_thresh: 0.196\n"
+        "extra: [1, 'a, b',\n   \"c#d\"]\n"
+    )
+    g = read_ros_yaml(path)
+    assert g.values.tolist() == [[1.0, 0.0]]
+    assert g.origin.tolist() == [-1.5, 2.0] and g.resolution == 0.25
+
+
+# -- bad input ---------------------------------------------------------------------------------
+KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"]
+
+
+@pytest.mark.parametrize("key", KEYS)
+def test_missing_key(tmp_path: Path, key: str) -> None:
+    path = one_row_map(tmp_path, [0], **{key: None})
+    with pytest.raises(InputError) as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value) and f"'{key}'" in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("mode", "binary"),
+        ("resolution", "abc"),
+        ("resolution", "-0.05"),
+        ("origin", "[1.0, 2.0]"),
+        ("origin", "[1.0, x, 0.0]"),
+        ("negate", "maybe"),
+        ("occupied_thresh", "1.5"),
+        ("free_thresh", "[0.2]"),
+        ("image", '""'),
+    ],
+)
+def test_bad_yaml_value(tmp_path: Path, key: str, value: str) -> None:
+    path = one_row_map(tmp_path, [0], **{key: value})
+    with pytest.raises(InputError) as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value) and key in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "text",
+    [
+        "image: m.pgm\nimage: n.pgm\n",  # duplicate key
+        "map:\n  image: m.pgm\n",  # nested
+        "image: m.pgm\norigin: [0, [1], 2]\n",  # nested list
+        "image: m.pgm\norigin: [0, 1, 2\n",  # unterminated
+        "image: 'm.pgm\n",  # unterminated quote
+        "just text\n",
+    ],
+)
+def test_bad_yaml_syntax(tmp_path: Path, text: str) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    with pytest.raises(InputError, match="line") as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value)
+
+
+def test_missing_yaml_file(tmp_path: Path) -> None:
+    with pytest.raises(InputError, match="not found") as err:
+        read_ros_yaml(tmp_path / "absent.yaml")
+    assert str(tmp_path / "absent.yaml") in str(err.value)
+
+
+def test_missing_image_file(tmp_path: Path) -> None:
+    path = write_yaml(tmp_path / "m.yaml", "absent.pgm")
+    with pytest.raises(InputError, match=r"absent\.pgm") as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value)
+
+
+def test_unreadable_image(tmp_path: Path) -> None:
+    (tmp_path / "m.pgm").write_bytes(b"P5\n4 4\n255\n\x00\x01")  # truncated raster
+    path = write_yaml(tmp_path / "m.yaml", "m.pgm")
+    with pytest.raises(InputError, match="cannot read image") as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value)
+
+
+def test_not_an_image(tmp_path: Path) -> None:
+    (tmp_path / "m.png").write_text("hello")
+    with pytest.raises(InputError, match="cannot read image") as err:
+        load_grid(tmp_path / "m.png", resolution=0.1)
+    assert str(tmp_path / "m.png") in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "line"),
+    [
+        ("type octile\nheight x\nwidth 3\nmap\n...\n", 2),  # bad height
+        ("type octile\nwidth 3\nmap\n...\n", 3),  # no height
+        ("type hex\nheight 1\nwidth 3\nmap\n...\n", 1),  # unknown type
+        ("type octile\nheight 1\nwidth 3\nrows\n...\n", 4),  # no map line
+        ("type octile\nheight 2\nwidth 3\nmap\n...\n..\n", 6),  # short row
+        ("type octile\nheight 2\nwidth 3\nmap\n...\n.x.\n", 6),  # unknown character
+        ("type octile\nheight 1\nwidth 3\nmap\n...\n...\n", 6),  # extra row
+    ],
+)
+def test_bad_movingai(tmp_path: Path, text: str, line: int) -> None:
+    path = tmp_path / "bad.map"
+    path.write_text(text)
+    with pytest.raises(InputError) as err:
+        read_movingai(path, resolution=1.0)
+    assert str(path) in str(err.value) and f"line {line}" in str(err.value)
+
+
+def test_truncated_movingai(tmp_path: Path) -> None:
+    path = tmp_path / "short.map"
+    path.write_text("type octile\nheight 3\nwidth 2\nmap\n..\n@@\n")
+    with pytest.raises(InputError, match="expected 3 map rows") as err:
+        read_movingai(path, resolution=1.0)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("text", "what"),
+    [
+        ("x,y\n1,2\nnan,3\n", "line 3: NaN"),
+        ("1,2\n3,inf\n", "line 2: NaN"),
+        ("1,2\n3,4,5,6\n", "line 2: expected 2 or 3"),
+        ("1,2,1\n3,4\n", "line 2: expected 3 columns"),
+        ("1,2\nx,y\n", "line 2: not a number"),
+        ("1,2,-1\n", "line 1: negative weight"),
+        ("x,y\n", "empty point cloud"),
+    ],
+)
+def test_bad_csv(tmp_path: Path, text: str, what: str) -> None:
+    path = tmp_path / "p.csv"
+    path.write_text(text)
+    with pytest.raises(InputError, match=what) as err:
+        read_point_cloud(path, resolution=0.1)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    "array", [np.zeros((3, 4)), np.zeros(3), np.array([[0.0, np.nan]]), np.array([["a", "b"]])]
+)
+def test_bad_npy(tmp_path: Path, array: np.ndarray) -> None:
+    path = tmp_path / "p.npy"
+    np.save(path, array)
+    with pytest.raises(InputError) as err:
+        read_point_cloud(path, resolution=0.1)
+    assert str(path) in str(err.value)
+
+
+def test_corrupt_npy(tmp_path: Path) -> None:
+    path = tmp_path / "p.npy"
+    path.write_bytes(b"\x93NUMPY garbage")
+    with pytest.raises(InputError, match="cannot read") as err:
+        read_point_cloud(path, resolution=0.1)
+    assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("name", "kw", "what"),
+    [
+        ("m.txt", {}, "unsupported map file type"),
+        ("m.map", {}, "resolution"),
+        ("m.png", {}, "resolution"),
+        ("m.yaml", {"resolution": 0.1}, "'resolution' is not one of"),
+    ],
+)
+def test_load_grid_errors(tmp_path: Path, name: str, kw: dict[str, object], what: str) -> None:
+    path = tmp_path / name
+    path.write_text("x")
+    with pytest.raises(InputError, match=what) as err:
+        load_grid(path, **kw)
+    assert str(path) in str(err.value)
