@@ -54,7 +54,7 @@ def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> Fl
         arr = arr[keep]
     if len(arr) < min_points:
         raise InputError(
-            f"{name}: need at least {min_points} distinct points, got {len(arr)}"
+            f"{name}: need at least {min_points} points, got {len(arr)} distinct"
         )
     return np.ascontiguousarray(arr)
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import operator
 from dataclasses import dataclass, field, fields
 from typing import Any
 
@@ -106,10 +107,10 @@ class Params:
                 raise ParamsError(f"Params.{f.name}: must be finite, got {v!r}")
             m = f.metadata
             for key, ok, word in (
-                ("gt", lambda a, b: a > b, ">"),
-                ("ge", lambda a, b: a >= b, ">="),
-                ("lt", lambda a, b: a < b, "<"),
-                ("le", lambda a, b: a <= b, "<="),
+                ("gt", operator.gt, ">"),
+                ("ge", operator.ge, ">="),
+                ("lt", operator.lt, "<"),
+                ("le", operator.le, "<="),
             ):
                 if key in m and not ok(v, m[key]):
                     raise ParamsError(f"Params.{f.name}: must be {word} {m[key]}, got {v!r}")

@@ -133,8 +133,18 @@ def _masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> Fl
     n = max(3, int(math.ceil(s[-1] / h)) + 1)
     t = np.linspace(0.0, s[-1], n)
     if extra_s is not None and len(extra_s):
-        near = np.abs(extra_s[:, None] - t[None, :]).min(axis=1) < 0.25 * (s[-1] / (n - 1))
-        t = np.union1d(t, extra_s[~near])
+        # one inserted mass per half spacing at most, and none on top of a regular one
+        gap = s[-1] / (n - 1)
+        e = np.unique(np.clip(extra_s, 0.0, s[-1]))
+        keep = np.zeros(len(e), dtype=bool)
+        last = -np.inf
+        for k, v in enumerate(e):
+            if v - last >= 0.5 * gap:
+                keep[k] = True
+                last = v
+        e = e[keep]
+        near = np.abs(e[:, None] - t[None, :]).min(axis=1) < 0.25 * gap
+        t = np.union1d(t, e[~near])
     out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))
     out[0], out[-1] = path[0], path[-1]
     return out
@@ -292,6 +302,7 @@ def plan(
     *,
     observer: Observer | None = None,
     injection: str = "batch",
+    initial: ArrayLike | None = None,
 ) -> Result:
     """Algorithm 2: reshape the global path until it is collision-free.
 
@@ -308,6 +319,10 @@ def plan(
     injection : {"batch", "callback"}
         How the obstacle force reaches pymunk: one batched call per step, or a velocity
         callback per body. Same trajectories, bit for bit.
+    initial : array_like, shape (K, 2), optional
+        A warm start: the string starts from this path (same start and goal as
+        ``global_path``) instead of from the global path; deviation is still measured from
+        ``global_path``. If it is already safe it is returned as it is.
 
     Returns
     -------
@@ -329,6 +344,14 @@ def plan(
     deadline = t0 + p.time_budget if p.time_budget is not None else None
     bad = _endpoint_status(prob)
     first = _evenly(prob, prob.global_path)
+    start_path = prob.global_path
+    if initial is not None:
+        start_path = as_path(initial, name="initial")
+        gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
+        if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
+            raise InputError("initial: must start and end where global_path does")
+        start_path = start_path.copy()
+        start_path[0], start_path[-1] = first[0], first[-1]
     if bad is not None:
         return _result(prob, first, np.zeros(len(first)), bad, 0, 0, t0)
     chk = prob.check(prob.global_path)
@@ -337,6 +360,11 @@ def plan(
         fchk = prob.check(first)
         if not fchk.collides:
             return _result(prob, first, np.zeros(len(first)), None, 0, 0, t0, check=fchk)
+    if initial is not None:
+        warm = _evenly(prob, start_path)
+        wchk = prob.check(warm)
+        if not wchk.collides:
+            return _result(prob, warm, np.zeros(len(warm)), None, 0, 0, t0, check=wchk)
     rng = np.random.default_rng(p.seed)
     history: list[IterationRecord] = []
     total_steps = 0
@@ -344,12 +372,12 @@ def plan(
     timed_out = False
     diverged_only = True
 
-    def run(start: FloatArray, rescue: bool) -> bool:
+    def run(start: FloatArray, rescue: bool, iters: int) -> bool:
         nonlocal total_steps, best, timed_out, diverged_only
         x = start
         extra: FloatArray | None = None
         prev: tuple[int, float] | None = None
-        for k in range(1, p.max_iters + 1):
+        for k in range(1, iters + 1):
             path, kappa, masses, steps, outcome = _one_pass(
                 prob, x, iteration=k, extra_s=extra, rng=rng, observer=observer,
                 injection=injection, deadline=deadline,
@@ -376,7 +404,7 @@ def plan(
                 return False
             bad_pts = c.clearance < p.safety_margin
             n_bad = int(bad_pts.sum())
-            if p.rescue and not rescue and prev is not None and n_bad >= prev[0] and (
+            if p.rescue and prev is not None and n_bad >= prev[0] and (
                 c.min_clearance <= prev[1] + 0.05 * prob.grid.resolution
             ):
                 log.info("no progress at iteration %d: stop, go to the rescue", k)
@@ -384,28 +412,33 @@ def plan(
             prev = (n_bad, c.min_clearance)
             # insert the violating evaluation points into the next string (x_add)
             x = path
-            s_eval = _eval_arclength(path, c.points)
-            extra = s_eval[bad_pts]
+            # the evaluation points lie on the path, in order: their arc length is the path's
+            extra = arc_length(c.points)[bad_pts]
         return False
 
-    ok = run(prob.global_path, rescue=False)
+    ok = run(start_path, rescue=False, iters=p.max_iters)
     if not ok and not timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
-        guide = clearance_route(
+        route = clearance_route(
             grid, prob.global_path[0], prob.global_path[-1], p.safety_margin,
             reference=prob.global_path,
         )
-        ok = run(guide, rescue=True)
+        # smooth the staircase of cell centres; RVP then reshapes the string from there
+        assert p.out_spacing is not None
+        guide, guide_k = fit_resample(route, p.out_spacing, smoothing=0.5,
+                                      scale=grid.resolution)
+        ok = run(guide, rescue=True, iters=min(3, p.max_iters))
+        if not ok and not timed_out:
+            gchk = prob.check(guide)
+            if not gchk.collides:
+                # the string could not improve on the route: the route itself is the answer
+                best = (0.0, path_deviation(guide, prob.global_path), guide, guide_k, True)
+                ok = True
     if best is None:
         status = Status.TIMEOUT if timed_out else Status.DIVERGED
         return _result(prob, first, np.zeros(len(first)), status, len(history), total_steps, t0,
                        history=tuple(history))
     _, _, path, kappa, rescued = best
-    status = Status.TIMEOUT if timed_out and not ok else None
-    return _result(prob, path, kappa, status, len(history), total_steps, t0,
+    final = Status.TIMEOUT if timed_out and not ok else None
+    return _result(prob, path, kappa, final, len(history), total_steps, t0,
                    rescued=rescued, history=tuple(history))
-
-
-def _eval_arclength(path: FloatArray, eval_pts: FloatArray) -> FloatArray:
-    """Arc length along ``path`` of each evaluation point (they lie on it, in order)."""
-    return arc_length(eval_pts) * (arc_length(path)[-1] / max(arc_length(eval_pts)[-1], 1e-300))

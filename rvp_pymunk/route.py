@@ -72,7 +72,6 @@ def clearance_route(
     The grid is extended to contain both endpoints (the outside is free).
     """
     res = grid.resolution
-    xs, ys = grid.cell_centres()
     # grow the grid so that start, goal and a margin around them are inside
     lo = np.minimum(np.minimum(start, goal) - 2 * safety_margin, grid.origin)
     hi = np.maximum(

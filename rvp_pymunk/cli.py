@@ -1,0 +1,166 @@
+"""The ``rvp`` command line.
+
+Exit codes: 0 the path is safe (or the job succeeded), 1 the planner finished but the path
+is unsafe, 2 bad input (one line on stderr, no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from . import __version__
+from ._io import write_csv, write_json
+from ._progress import Progress
+from .errors import RVPError
+from .metrics import path_length
+from .planner import Result, plan
+from .scenes import Scene, load_scene
+
+log = logging.getLogger("rvp_pymunk")
+
+
+class _Fail(Exception):
+    """A user's mistake: printed as one line, exit 2."""
+
+
+def _result_json(scene: Scene, result: Result, seconds: float) -> dict[str, Any]:
+    return {
+        "scene": scene.name,
+        "status": result.status.value,
+        "safe": result.safe,
+        "iterations": result.iterations,
+        "steps": result.steps,
+        "deviation": result.deviation,
+        "min_clearance": result.min_clearance if np.isfinite(result.min_clearance) else None,
+        "planning_time_s": seconds,
+        "rescued": result.rescued,
+        "path_points": len(result.path),
+        "path_length": path_length(result.path),
+        "global_path_length": path_length(scene.global_path),
+        "max_abs_curvature": float(np.abs(result.curvature).max()) if len(result.curvature) else 0.0,
+        "params": result.params.as_dict(),
+    }
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scene = load_scene(args.scene)
+    out = Path(args.out)
+    t0 = time.perf_counter()
+    result = plan(scene.global_path, scene.grid, scene.params)
+    seconds = time.perf_counter() - t0
+    write_csv(out / "path.csv", result.path)
+    from .render import save_plot
+
+    save_plot(result, scene.grid, scene.global_path, out / "plot.png")
+    write_json(out / "result.json", _result_json(scene, result, seconds))
+    print(
+        f"{scene.name}: {result.status.value}, {result.iterations} iterations, "
+        f"{result.steps} steps, {seconds * 1e3:.0f} ms, min clearance "
+        f"{result.min_clearance:.3f} m, deviation {result.deviation:.3f} m^2 -> {out}"
+    )
+    return 0 if result.safe else 1
+
+
+def _cmd_animate(args: argparse.Namespace) -> int:
+    if args.every < 1:
+        raise _Fail("--every: must be >= 1")
+    if args.fps < 1:
+        raise _Fail("--fps: must be >= 1")
+    scene = load_scene(args.scene)
+    from .animate import animate
+
+    prog = Progress(scene.params.max_steps, "animate")
+    result, frames, gif = animate(
+        scene.global_path, scene.grid, scene.params, Path(args.out), every=args.every,
+        fps=args.fps, progress=prog.update, mp4=args.mp4,
+    )
+    prog.close()
+    print(f"{scene.name}: {result.status.value}, {len(frames)} frames -> {gif}")
+    return 0 if result.safe else 1
+
+
+def _cmd_figures(args: argparse.Namespace) -> int:
+    from .render import make_figures
+
+    paths = make_figures(Path(args.out))
+    for p in paths:
+        print(p)
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="rvp",
+        description="Reshaping Viscoelastic-String Path-Planner (RVP) on pymunk.",
+    )
+    p.add_argument("--version", action="version", version=f"rvp {__version__}")
+    p.add_argument("-v", "--verbose", action="store_true", help="log what the planner does")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    r = sub.add_parser("run", help="plan one scene; write result.json, path.csv, plot.png")
+    r.add_argument("scene", help="scene file (TOML)")
+    r.add_argument("--out", default="out", help="output folder (default: out)")
+    r.set_defaults(func=_cmd_run)
+
+    a = sub.add_parser("animate", help="headless frame dump of the string while it reshapes")
+    a.add_argument("scene", help="scene file (TOML)")
+    a.add_argument("--out", required=True, help="output folder")
+    a.add_argument("--every", type=int, default=5, help="keep every K-th step (default 5)")
+    a.add_argument("--fps", type=int, default=20, help="GIF frame rate (default 20)")
+    a.add_argument("--mp4", action="store_true", help="also write animation.mp4 (needs imageio-ffmpeg)")
+    a.set_defaults(func=_cmd_animate)
+
+    f = sub.add_parser("figures", help="regenerate the paper's figures")
+    f.add_argument("--out", required=True, help="output folder")
+    f.set_defaults(func=_cmd_figures)
+
+    _extra_commands(sub)
+    return p
+
+
+def _extra_commands(sub: Any) -> None:
+    """Commands of the other modules (dataset, bench, drive) register here."""
+    for mod in ("bench", "drive"):
+        try:
+            m = __import__(f"rvp_pymunk.{mod}", fromlist=["register"])
+        except ImportError:
+            continue
+        reg = getattr(m, "register", None)
+        if reg is not None:
+            reg(sub)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point: ``rvp COMMAND ...``; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    logging.basicConfig(
+        level=logging.INFO if args.verbose else logging.WARNING,
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    try:
+        return int(args.func(args))
+    except (RVPError, _Fail) as exc:
+        print(f"rvp: error: {exc}", file=sys.stderr)
+        return 2
+    except OSError as exc:
+        print(f"rvp: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        print("rvp: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,204 @@
+"""Online replanning: RVP at every control sample of a moving vehicle.
+
+:class:`Replanner` keeps the global path and its last local path between calls. At each
+:meth:`Replanner.update` it takes the part of the global path within a look-ahead distance
+of the vehicle, re-shapes it around what the sensors see now, warm-started from the last
+local path, within an optional time budget.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from .environment import OccupancyGrid
+from .errors import InputError
+from .geometry import arc_length, as_path, point_to_polyline_distance
+from .params import Params
+from .planner import Result, plan
+
+__all__ = ["Replanner", "crop"]
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+
+def crop(grid: OccupancyGrid, lo: ArrayLike, hi: ArrayLike) -> OccupancyGrid:
+    """The part of ``grid`` inside the box ``lo``-``hi`` [m] (at least one cell)."""
+    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
+    res = grid.resolution
+    h, w = grid.shape
+    j0 = int(np.clip(math.floor((lo[0] - grid.origin[0]) / res), 0, w - 1))
+    i0 = int(np.clip(math.floor((lo[1] - grid.origin[1]) / res), 0, h - 1))
+    j1 = int(np.clip(math.ceil((hi[0] - grid.origin[0]) / res), j0 + 1, w))
+    i1 = int(np.clip(math.ceil((hi[1] - grid.origin[1]) / res), i0 + 1, h))
+    return OccupancyGrid(grid.values[i0:i1, j0:j1], res, grid.origin + np.array([j0, i0]) * res)
+
+
+def _at(path: FloatArray, s: FloatArray, q: float) -> FloatArray:
+    return np.array([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])])
+
+
+def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float, hi: float) -> float:
+    """Arc length of the point of ``path`` nearest ``p``, searched within ``[lo, hi]``."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / den, 0.0, 1.0)
+    q = a + t[:, None] * ab
+    d = np.hypot(*(q - p).T)
+    sq = s[:-1] + t * np.sqrt(den)
+    d = np.where((sq >= lo - 1e-9) & (sq <= hi + 1e-9), d, np.inf)
+    k = int(np.argmin(d))
+    return float(sq[k]) if np.isfinite(d[k]) else lo
+
+
+class Replanner:
+    """Stateful local planner for a vehicle following ``global_path``.
+
+    Parameters
+    ----------
+    global_path : (N, 2) array
+        The desired global path (planned on stale information).
+    params : Params
+        Planner parameters; ``params.time_budget`` (or ``time_budget`` here) bounds each
+        cycle: the best safe path found so far is returned with status ``timeout``.
+    lookahead : float
+        Length of global path re-shaped at each cycle [m].
+    time_budget : float, optional
+        Wall-clock budget per :meth:`update` [s].
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from rvp_pymunk import OccupancyGrid, Params
+    >>> v = np.zeros((50, 150)); v[22:28, 70:76] = 1
+    >>> grid = OccupancyGrid(v, 0.2)
+    >>> rp = Replanner([[1.0, 5.0], [29.0, 5.0]], Params(safety_margin=0.3), lookahead=12.0)
+    >>> r = rp.update((1.0, 5.0), grid)
+    >>> r.safe, r.path[0].tolist()
+    (True, [1.0, 5.0])
+    """
+
+    def __init__(
+        self,
+        global_path: ArrayLike,
+        params: Params | None = None,
+        *,
+        lookahead: float = 15.0,
+        time_budget: float | None = None,
+        reroute_after: int | None = 5,
+    ) -> None:
+        self.global_path: FloatArray = as_path(global_path, name="global_path")
+        p = params if params is not None else Params()
+        if not (isinstance(lookahead, int | float) and math.isfinite(lookahead) and lookahead > 0):
+            raise InputError(f"lookahead: must be a positive number, got {lookahead!r}")
+        if time_budget is not None:
+            p = p.replace(time_budget=time_budget)
+        self.params: Params = p
+        self.lookahead = float(lookahead)
+        self.reroute_after = reroute_after
+        """After this many unsafe cycles in a row, plan a new global path on what is known
+        now (stale map plus sensed obstacles) from the pose to the goal; ``None``: never."""
+        self._s = arc_length(self.global_path)
+        self.progress = 0.0
+        """Arc length along the global path reached so far [m]."""
+        self.last: FloatArray | None = None
+        self._last_goal_s = 0.0
+        self.cycles = 0
+        self.reroutes = 0
+        self._unsafe = 0
+
+    @property
+    def goal(self) -> FloatArray:
+        end: FloatArray = self.global_path[-1]
+        return end
+
+    def update(self, pose: ArrayLike, sensed: OccupancyGrid) -> Result:
+        """Plan the local path from ``pose`` (x, y) [m] in the sensed environment."""
+        gp = self.global_path
+        p = np.asarray(pose, dtype=float).reshape(-1)
+        if p.shape != (2,) or not np.all(np.isfinite(p)):
+            raise InputError(f"pose: expected finite (x, y), got {pose!r}")
+        s = self._s
+        total = float(s[-1])
+        self.progress = max(self.progress, _project(gp, s, p, self.progress - 1.0,
+                                                     self.progress + self.lookahead))
+        s_goal = min(total, self.progress + self.lookahead)
+        d_c = self.params.safety_margin
+        # the local goal must itself be clear: slide it forward (or back) along the path
+        step = sensed.resolution
+        if s_goal < total:
+            q = s_goal
+            while q < total and sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
+                q = min(total, q + step)
+            if sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
+                q = s_goal
+                while q > self.progress and sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
+                    q -= step
+            s_goal = q
+        goal = gp[-1] if s_goal >= total else _at(gp, s, s_goal)
+        offset = float(np.hypot(*(p - _at(gp, s, self.progress))))
+        s_join = min(s_goal, self.progress + max(2.0 * offset, 1e-3))
+        inner = gp[(s > s_join) & (s < s_goal)]
+        ref = np.vstack((p, inner, goal))
+        warm = self._warm(p, goal, s_goal)
+        pts = np.vstack((ref, warm)) if warm is not None else ref
+        cutoff = self.params.resolve(sensed.resolution).field_cutoff
+        pad = 2.0 * d_c + 4.0 + 4.0 * (cutoff or 0.0)
+        window = crop(sensed, pts.min(axis=0) - pad, pts.max(axis=0) + pad)
+        try:
+            result = plan(ref, window, self.params, initial=warm)
+        except InputError:
+            # a degenerate local problem (pose on the goal): nothing to plan
+            result = plan(np.vstack((p, gp[-1])), window, self.params)
+        self.last = np.array(result.path)
+        self._last_goal_s = s_goal
+        self.cycles += 1
+        self._unsafe = 0 if result.safe else self._unsafe + 1
+        if self.reroute_after is not None and self._unsafe >= self.reroute_after:
+            self._reroute(p, sensed)
+        return result
+
+    def _reroute(self, pose: FloatArray, known: OccupancyGrid) -> None:
+        """Replace the global path by a new one planned on ``known`` (the local planner is
+        stuck: the stale plan's corridor is blocked beyond the look-ahead)."""
+        from .globalplan import global_plan
+
+        goal = self.goal
+        try:
+            new = global_plan(known, pose, goal, clearance=1.5 * self.params.safety_margin)
+        except InputError:
+            return
+        log.info("local planner stuck for %d cycles: new global path from %s", self._unsafe, pose)
+        self.global_path = new
+        self._s = arc_length(new)
+        self.progress = 0.0
+        self.last = None
+        self._last_goal_s = 0.0
+        self._unsafe = 0
+        self.reroutes += 1
+
+    def _warm(self, p: FloatArray, goal: FloatArray, s_goal: float) -> FloatArray | None:
+        """The last local path from the point nearest ``p``, extended to the new goal."""
+        if self.last is None or len(self.last) < 2:
+            return None
+        last = self.last
+        d = point_to_polyline_distance(p[None], last)[0]
+        if d > 2.0 * self.params.safety_margin + 1.0:
+            return None  # the vehicle left the last path: no warm start
+        k = int(np.argmin(np.hypot(*(last - p).T)))
+        gp = self.global_path
+        s = self._s
+        tail = gp[(s > self._last_goal_s) & (s < s_goal)]
+        body = last[k + 1 :]
+        if np.hypot(*(body[-1] - goal)) < 1e-9 if len(body) else False:
+            body = body[:-1]
+        warm = np.vstack((p, body, tail, goal))
+        keep = np.ones(len(warm), dtype=bool)
+        keep[1:] = np.hypot(*np.diff(warm, axis=0).T) > 1e-9
+        warm = warm[keep]
+        return warm if len(warm) >= 2 else None

@@ -1,0 +1,369 @@
+"""Scene files: one planning problem in a TOML file (read with :mod:`tomllib`).
+
+A scene names the sensed environment, the desired global path, parameter overrides and
+the seed. Paths of files are relative to the scene file. Every mistake is reported as an
+:class:`~rvp_pymunk.errors.InputError` naming the file and the key, e.g.
+``scenes/x.toml: [path].points: need at least 2 points``; unknown keys are rejected with
+the nearest valid name suggested.
+
+Format::
+
+    name = "one obstacle"            # optional
+    description = "..."              # optional
+    seed = 0                         # optional, overrides params.seed
+
+    [environment]
+    kind = "shapes"                  # shapes | image | ros_yaml | movingai | points
+    extent = [0.0, 20.0, 0.0, 10.0]  # shapes: xmin, xmax, ymin, ymax [m]
+    resolution = 0.2                 # shapes, image, movingai, points [m]
+    # file = "maps/x.yaml"           # image, ros_yaml, movingai, points
+    # origin = [0.0, 0.0]            # image, movingai, points (image: [x, y, yaw] too)
+    # unknown = "occupied"           # ros_yaml, image: occupied | free | weight in [0, 1]
+    # padding = 1.0                  # points [m]
+    # crop = [x0, x1, y0, y1]        # any kind: keep only this window [m]
+
+    [[environment.shapes]]           # any kind: obstacles added on top (the new ones)
+    type = "circle"                  # circle | box | polygon | blob
+    center = [10.0, 5.0]
+    radius = 1.0
+    weight = 1.0                     # optional, eps in (0, 1]
+
+    [path]
+    points = [[1.0, 5.0], [19.0, 5.0]]   # or: file = "path.csv" (x, y per line)
+
+    [params]                         # any field of rvp_pymunk.Params
+    safety_margin = 0.3
+"""
+
+from __future__ import annotations
+
+import difflib
+import math
+import tomllib
+from collections.abc import Mapping
+from dataclasses import dataclass, fields
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import maps, shapes
+from .environment import OccupancyGrid
+from .errors import InputError, RVPError
+from .geometry import as_path
+from .params import Params
+
+__all__ = ["Scene", "load_scene"]
+
+FloatArray = NDArray[np.float64]
+
+_TOP = {"name", "description", "seed", "environment", "path", "params", "drive"}
+_ENV = {
+    "kind", "extent", "resolution", "file", "origin", "unknown", "padding", "crop", "shapes",
+    "negate", "occupied_thresh", "free_thresh", "mode",
+}
+_KIND_KEYS = {
+    "shapes": {"extent", "resolution"},
+    "image": {"file", "resolution", "origin", "unknown", "negate", "occupied_thresh",
+              "free_thresh", "mode"},
+    "ros_yaml": {"file", "unknown"},
+    "movingai": {"file", "resolution", "origin"},
+    "points": {"file", "resolution", "origin", "padding"},
+}
+_SHAPE_KEYS = {
+    "circle": {"center", "radius"},
+    "box": {"center", "size", "angle"},
+    "polygon": {"vertices"},
+    "blob": {"center", "radius", "lobes", "roughness", "seed"},
+}
+_PATH = {"points", "file"}
+_DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "map_file",
+          "time_budget", "max_cycles"}
+
+
+@dataclass(frozen=True)
+class Scene:
+    """A loaded scene."""
+
+    name: str
+    description: str
+    source: Path
+    grid: OccupancyGrid
+    """The sensed environment (map plus added shapes)."""
+    global_path: FloatArray
+    params: Params
+    stale_grid: OccupancyGrid | None = None
+    """The map without the added shapes (what a global planner knew), if shapes were added."""
+    drive: Mapping[str, Any] | None = None
+
+
+class _Ctx:
+    def __init__(self, source: Path) -> None:
+        self.source = source
+
+    def fail(self, where: str, what: str) -> InputError:
+        return InputError(f"{self.source}: {where}: {what}")
+
+    def keys(self, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
+        for k in table:
+            if k not in allowed:
+                near = difflib.get_close_matches(k, sorted(allowed), n=1)
+                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                raise self.fail(f"{where}.{k}" if where else k, f"unknown key{hint}")
+
+    def table(self, doc: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
+        if key not in doc:
+            raise self.fail(f"[{key}]" if not where else f"{where}.{key}", "missing")
+        v = doc[key]
+        if not isinstance(v, dict):
+            raise self.fail(f"[{key}]", "expected a table")
+        return v
+
+    def number(self, t: Mapping[str, Any], key: str, where: str, *, positive: bool = False,
+               default: float | None = None) -> float:
+        if key not in t:
+            if default is not None:
+                return default
+            raise self.fail(f"{where}.{key}", "missing")
+        v = t[key]
+        if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
+            raise self.fail(f"{where}.{key}", f"expected a finite number, got {v!r}")
+        if positive and v <= 0:
+            raise self.fail(f"{where}.{key}", f"must be > 0, got {v!r}")
+        return float(v)
+
+    def vector(self, t: Mapping[str, Any], key: str, where: str, n: int | tuple[int, ...]
+               ) -> list[float]:
+        if key not in t:
+            raise self.fail(f"{where}.{key}", "missing")
+        v = t[key]
+        ns = (n,) if isinstance(n, int) else n
+        if not isinstance(v, list) or len(v) not in ns:
+            want = " or ".join(str(k) for k in ns)
+            raise self.fail(f"{where}.{key}", f"expected a list of {want} numbers, got {v!r}")
+        out = []
+        for x in v:
+            if isinstance(x, bool) or not isinstance(x, int | float) or not math.isfinite(x):
+                raise self.fail(f"{where}.{key}", f"expected finite numbers, got {x!r}")
+            out.append(float(x))
+        return out
+
+    def file(self, t: Mapping[str, Any], where: str) -> Path:
+        if "file" not in t:
+            raise self.fail(f"{where}.file", "missing")
+        v = t["file"]
+        if not isinstance(v, str) or not v:
+            raise self.fail(f"{where}.file", f"expected a file name, got {v!r}")
+        p = (self.source.parent / v).resolve()
+        if not p.is_file():
+            raise self.fail(f"{where}.file", f"no such file: {v}")
+        return p
+
+
+def _shape(ctx: _Ctx, t: Any, where: str) -> shapes.Shape:
+    if not isinstance(t, dict):
+        raise ctx.fail(where, "expected a table")
+    kind = t.get("type")
+    if kind not in _SHAPE_KEYS:
+        near = difflib.get_close_matches(str(kind), sorted(_SHAPE_KEYS), n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ctx.fail(f"{where}.type", f"expected one of {sorted(_SHAPE_KEYS)}, got {kind!r}{hint}")
+    ctx.keys(t, _SHAPE_KEYS[kind] | {"type", "weight"}, where)
+    w = ctx.number(t, "weight", where, positive=True, default=1.0)
+    try:
+        if kind == "circle":
+            c = ctx.vector(t, "center", where, 2)
+            return shapes.Circle((c[0], c[1]), ctx.number(t, "radius", where, positive=True), w)
+        if kind == "box":
+            c = ctx.vector(t, "center", where, 2)
+            s = ctx.vector(t, "size", where, 2)
+            return shapes.Box((c[0], c[1]), (s[0], s[1]),
+                              ctx.number(t, "angle", where, default=0.0), w)
+        if kind == "polygon":
+            vs = t.get("vertices")
+            if not isinstance(vs, list) or len(vs) < 3:
+                raise ctx.fail(f"{where}.vertices", "need at least 3 [x, y] vertices")
+            pts = [tuple(ctx.vector({"v": v}, "v", f"{where}.vertices", 2)) for v in vs]
+            return shapes.Polygon(tuple((p[0], p[1]) for p in pts), w)
+        c = ctx.vector(t, "center", where, 2)
+        lobes = t.get("lobes", 5)
+        seed = t.get("seed", 0)
+        if not isinstance(lobes, int) or isinstance(lobes, bool) or lobes < 1:
+            raise ctx.fail(f"{where}.lobes", f"expected a positive integer, got {lobes!r}")
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise ctx.fail(f"{where}.seed", f"expected an integer, got {seed!r}")
+        return shapes.Blob((c[0], c[1]), ctx.number(t, "radius", where, positive=True), lobes,
+                           ctx.number(t, "roughness", where, default=0.3), seed, w)
+    except InputError as exc:
+        if str(exc).startswith(str(ctx.source)):
+            raise
+        raise ctx.fail(where, str(exc)) from None
+
+
+def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, OccupancyGrid | None]:
+    w = "[environment]"
+    ctx.keys(env, _ENV, w)
+    kind = env.get("kind")
+    if kind not in _KIND_KEYS:
+        near = difflib.get_close_matches(str(kind), sorted(_KIND_KEYS), n=1)
+        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        raise ctx.fail(f"{w}.kind", f"expected one of {sorted(_KIND_KEYS)}, got {kind!r}{hint}")
+    ctx.keys(env, _KIND_KEYS[kind] | {"kind", "shapes", "crop"}, w)
+    try:
+        if kind == "shapes":
+            x0, x1, y0, y1 = ctx.vector(env, "extent", w, 4)
+            if x1 <= x0 or y1 <= y0:
+                raise ctx.fail(f"{w}.extent", "need xmin < xmax and ymin < ymax")
+            res = ctx.number(env, "resolution", w, positive=True)
+            shape = (max(1, round((y1 - y0) / res)), max(1, round((x1 - x0) / res)))
+            base = OccupancyGrid(np.zeros(shape), res, (x0, y0))
+        elif kind == "ros_yaml":
+            base = maps.read_ros_yaml(ctx.file(env, w), unknown=env.get("unknown", "occupied"))
+        elif kind == "image":
+            res = ctx.number(env, "resolution", w, positive=True)
+            org = ctx.vector(env, "origin", w, (2, 3)) if "origin" in env else [0.0, 0.0]
+            base = maps.read_image(
+                ctx.file(env, w), resolution=res, origin=tuple(org),
+                negate=bool(env.get("negate", False)),
+                occupied_thresh=ctx.number(env, "occupied_thresh", w, default=0.65),
+                free_thresh=ctx.number(env, "free_thresh", w, default=0.25),
+                mode=str(env.get("mode", "trinary")), unknown=env.get("unknown", "occupied"),
+            )
+        elif kind == "movingai":
+            res = ctx.number(env, "resolution", w, positive=True)
+            org = ctx.vector(env, "origin", w, 2) if "origin" in env else [0.0, 0.0]
+            base = maps.read_movingai(ctx.file(env, w), resolution=res, origin=tuple(org))
+        else:
+            res = ctx.number(env, "resolution", w, positive=True)
+            porg = ctx.vector(env, "origin", w, 2) if "origin" in env else None
+            base = maps.read_point_cloud(
+                ctx.file(env, w), resolution=res, origin=porg,
+                padding=ctx.number(env, "padding", w, default=1.0),
+            )
+    except InputError as exc:
+        if str(exc).startswith(str(ctx.source)):
+            raise
+        raise ctx.fail(w, str(exc)) from None
+    if "crop" in env:
+        base = _crop(ctx, base, ctx.vector(env, "crop", w, 4))
+    raw = env.get("shapes", [])
+    if not isinstance(raw, list):
+        raise ctx.fail(f"{w}.shapes", "expected an array of tables [[environment.shapes]]")
+    objs = [_shape(ctx, t, f"{w}.shapes[{k}]") for k, t in enumerate(raw)]
+    if not objs:
+        return base, None
+    return shapes.add_shapes(base, objs), base
+
+
+def _crop(ctx: _Ctx, g: OccupancyGrid, box: list[float]) -> OccupancyGrid:
+    x0, x1, y0, y1 = box
+    res = g.resolution
+    j0 = max(0, int(math.floor((x0 - g.origin[0]) / res)))
+    j1 = min(g.shape[1], int(math.ceil((x1 - g.origin[0]) / res)))
+    i0 = max(0, int(math.floor((y0 - g.origin[1]) / res)))
+    i1 = min(g.shape[0], int(math.ceil((y1 - g.origin[1]) / res)))
+    if j1 <= j0 or i1 <= i0:
+        raise ctx.fail("[environment].crop", "the window does not overlap the map")
+    return OccupancyGrid(g.values[i0:i1, j0:j1], res, g.origin + np.array([j0, i0]) * res)
+
+
+def _path(ctx: _Ctx, t: Mapping[str, Any]) -> FloatArray:
+    w = "[path]"
+    ctx.keys(t, _PATH, w)
+    if ("points" in t) == ("file" in t):
+        raise ctx.fail(w, "give exactly one of 'points' or 'file'")
+    if "points" in t:
+        raw: Any = t["points"]
+        where = f"{w}.points"
+    else:
+        f = ctx.file(t, w)
+        where = f"{w}.file"
+        try:
+            raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#")
+        except ValueError:
+            try:
+                raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#", skiprows=1)
+            except ValueError as exc:
+                raise ctx.fail(where, f"{f.name}: not a CSV of x, y numbers ({exc})") from None
+        if raw.ndim == 2 and raw.shape[1] > 2:
+            raw = raw[:, :2]
+    try:
+        return as_path(raw, name=where)
+    except InputError as exc:
+        msg = str(exc)
+        raise ctx.fail(where, msg.split(": ", 1)[1] if ": " in msg else msg) from None
+
+
+def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, params: Params
+                  ) -> FloatArray:
+    """The global path of a drive scene: planned on the stale map from start to goal."""
+    from .globalplan import global_plan
+
+    start = ctx.vector(drive, "start", "[drive]", 2)
+    goal = ctx.vector(drive, "goal", "[drive]", 2)
+    d_c = params.safety_margin
+    for name, pt in (("start", start), ("goal", goal)):
+        if known.clearance([pt])[0] < d_c:
+            raise ctx.fail(f"[drive].{name}", f"{pt} is closer than {d_c} m to the map's obstacles")
+    return global_plan(known, start, goal, clearance=1.5 * d_c)
+
+
+def _params(ctx: _Ctx, t: Mapping[str, Any], seed: Any) -> Params:
+    names = {f.name for f in fields(Params)}
+    ctx.keys(t, names, "[params]")
+    kw = dict(t)
+    if seed is not None:
+        if not isinstance(seed, int) or isinstance(seed, bool):
+            raise ctx.fail("seed", f"expected an integer, got {seed!r}")
+        kw["seed"] = seed
+    try:
+        return Params(**kw)
+    except RVPError as exc:
+        msg = str(exc).removeprefix("Params.")
+        raise ctx.fail("[params]." + msg.split(":", 1)[0], msg.split(": ", 1)[-1]) from None
+
+
+def load_scene(path: str | Path) -> Scene:
+    """Read and validate a scene file.
+
+    Raises
+    ------
+    InputError
+        Naming the file and the key for every problem (missing file, bad TOML, unknown or
+        missing key, wrong value).
+    """
+    src = Path(path)
+    ctx = _Ctx(src)
+    try:
+        text = src.read_bytes()
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read scene file ({exc.strerror or exc})") from None
+    try:
+        doc = tomllib.loads(text.decode("utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise InputError(f"{src}: not valid TOML ({exc})") from None
+    ctx.keys(doc, _TOP, "")
+    env = ctx.table(doc, "environment", "")
+    grid, stale = _environment(ctx, env)
+    ptab = doc.get("params", {})
+    if not isinstance(ptab, dict):
+        raise ctx.fail("[params]", "expected a table")
+    params = _params(ctx, ptab, doc.get("seed"))
+    drive = doc.get("drive")
+    if drive is not None:
+        if not isinstance(drive, dict):
+            raise ctx.fail("[drive]", "expected a table")
+        ctx.keys(drive, _DRIVE, "[drive]")
+        for k in ("speed", "rate", "sensor_range", "lookahead", "time_budget"):
+            if k in drive:
+                ctx.number(drive, k, "[drive]", positive=True)
+    if "path" in doc or drive is None or "start" not in drive:
+        gpath = _path(ctx, ctx.table(doc, "path", ""))
+    else:
+        gpath = _planned_path(ctx, drive, stale if stale is not None else grid, params)
+    name = doc.get("name", src.stem)
+    desc = doc.get("description", "")
+    if not isinstance(name, str) or not isinstance(desc, str):
+        raise ctx.fail("name", "name and description must be strings")
+    return Scene(name, desc, src, grid, gpath, params, stale, drive)
