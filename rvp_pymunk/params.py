@@ -66,6 +66,9 @@ class Params:
     link_damping: float | None = _f(
         None, "b_link [N s/m]: damper of the neighbour links; auto b", ge=0
     )
+    anchors: bool = _f(
+        True, "ablation: False removes the anchor springs (the string is a pretensioned chain)"
+    )
     # --- stepping (Algorithm 1) ---------------------------------------------------------
     dt: float | None = _f(None, "dt [s]: fixed time step; auto from the stiffest mode", gt=0)
     accel_tol: float | None = _f(

@@ -96,6 +96,8 @@ class String:
         ]
         anchor_bodies = []
         for b, xa in zip(self.movable, self.anchors, strict=True):
+            if not params.anchors:  # ablation: no tether to the global path
+                break
             ab = pymunk.Body(body_type=pymunk.Body.STATIC)
             ab.position = (float(xa[0]), float(xa[1]))
             anchor_bodies.append(ab)
