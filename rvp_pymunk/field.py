@@ -22,6 +22,7 @@ from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from scipy import ndimage
 from scipy.signal import fftconvolve
 
 from .environment import OccupancyGrid
@@ -103,13 +104,28 @@ class ObstacleField:
     fy: FloatArray
     origin: FloatArray  # lower-left corner of padded cell (0, 0)
     res: float
-    stiffness: float  # max |dF/dx| over the nodes, per unit a2 [N/m]
+    stiffness: float
+    """Largest gradient ``|dF/dx|`` of the field, per unit ``a2`` [N/m], over the nodes at
+    least ``stiff_clearance`` from every obstacle cell (all nodes when 0)."""
 
     @classmethod
     def compute(
-        cls, grid: OccupancyGrid, *, a1: float, a3: float, n: float, cutoff: float
+        cls,
+        grid: OccupancyGrid,
+        *,
+        a1: float,
+        a3: float,
+        n: float,
+        cutoff: float,
+        stiff_clearance: float = 0.0,
     ) -> ObstacleField:
-        """Convolve the grid with the kernel of unit gain ``a2 = 1``."""
+        """Convolve the grid with the kernel of unit gain ``a2 = 1``.
+
+        ``stiff_clearance`` [m] leaves out of :attr:`stiffness` the nodes closer than that to
+        an obstacle cell: at and inside obstacle cells the clamped field is far stiffer than
+        where a settled string lies. The field is bounded, so an explicit step that is too
+        long there only kicks a mass out; the springs, the unbounded forces, keep their bound.
+        """
         res = grid.resolution
         rad = int(math.ceil(cutoff / res))
         pad = rad + 1
@@ -127,11 +143,18 @@ class ObstacleField:
         tol = 1e-12 * max(float(np.abs(fx).max()), float(np.abs(fy).max()), 1e-300)
         fx[np.abs(fx) < tol] = 0.0
         fy[np.abs(fy) < tol] = 0.0
-        gx = np.abs(np.diff(fx, axis=1)).max(initial=0.0)
-        gy = np.abs(np.diff(fy, axis=0)).max(initial=0.0)
-        cx = np.abs(np.diff(fx, axis=0)).max(initial=0.0)
-        cy = np.abs(np.diff(fy, axis=1)).max(initial=0.0)
-        stiff = float(max(gx, gy) + max(cx, cy)) / res
+        # |dF/dx| per node from one-sided differences (x along axis 1, y along axis 0)
+        gx = np.abs(np.diff(fx, axis=1))[:-1, :]
+        gy = np.abs(np.diff(fy, axis=0))[:, :-1]
+        cx = np.abs(np.diff(fx, axis=0))[:, :-1]
+        cy = np.abs(np.diff(fy, axis=1))[:-1, :]
+        grad = (np.maximum(gx, gy) + np.maximum(cx, cy)) / res
+        if stiff_clearance > 0:
+            far = ndimage.distance_transform_edt(eps <= 0) * res >= stiff_clearance
+            # a difference spans two nodes: both must be far
+            far = far[:-1, :-1] & far[1:, :-1] & far[:-1, 1:] & far[1:, 1:]
+            grad = np.where(far, grad, 0.0)
+        stiff = float(grad.max(initial=0.0))
         return cls(fx, fy, origin, res, stiff)
 
     def sample(self, points: FloatArray, scale: float = 1.0) -> FloatArray:
@@ -140,32 +163,29 @@ class ObstacleField:
         Outside the padded grid the force is zero.
         """
         h, w = self.fx.shape
-        fxy = self._stacked
-        u = (points[:, 0] - self.origin[0]) / self.res - 0.5
-        v = (points[:, 1] - self.origin[1]) / self.res - 0.5
+        flat = self._stacked
+        u = (points[:, 0] - self.origin[0]) * (1.0 / self.res) - 0.5
+        v = (points[:, 1] - self.origin[1]) * (1.0 / self.res) - 0.5
         j0 = np.floor(u)
         i0 = np.floor(v)
-        tu = u - j0
-        tv = v - i0
+        tu = (u - j0)[:, None]
+        tv = (v - i0)[:, None]
         inside = (j0 >= 0) & (j0 < w - 1) & (i0 >= 0) & (i0 < h - 1)
-        j = np.where(inside, j0, 0).astype(np.intp)
-        i = np.where(inside, i0, 0).astype(np.intp)
-        w00 = (1 - tu) * (1 - tv)
-        w01 = tu * (1 - tv)
-        w10 = (1 - tu) * tv
-        w11 = tu * tv
-        val = (
-            w00[:, None] * fxy[i, j]
-            + w01[:, None] * fxy[i, j + 1]
-            + w10[:, None] * fxy[i + 1, j]
-            + w11[:, None] * fxy[i + 1, j + 1]
-        )
-        out: FloatArray = np.where(inside[:, None], val, 0.0) * scale
+        k = np.where(inside, i0 * w + j0, 0).astype(np.intp)
+        f00 = flat[k]
+        f01 = flat[k + 1]
+        f10 = flat[k + w]
+        f11 = flat[k + w + 1]
+        val = (f00 + tu * (f01 - f00)) * (1.0 - tv) + (f10 + tu * (f11 - f10)) * tv
+        val *= scale
+        val[~inside] = 0.0
+        out: FloatArray = val
         return out
 
     @cached_property
     def _stacked(self) -> FloatArray:
-        return np.ascontiguousarray(np.stack((self.fx, self.fy), axis=-1))
+        """``(H * W, 2)``: the field of node ``(i, j)`` in row ``i * W + j``."""
+        return np.ascontiguousarray(np.stack((self.fx, self.fy), axis=-1).reshape(-1, 2))
 
     def at_nodes(self, grid: OccupancyGrid) -> FloatArray:
         """The field at the original grid's cell centres, ``(H, W, 2)`` (unit gain)."""

@@ -79,12 +79,19 @@ class Collision(NamedTuple):
         return self.points[self.clearance < self.margin]
 
 
-def collision(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> Collision:
+def collision(
+    path: ArrayLike, grid: OccupancyGrid, safety_margin: float, *, exact: bool = True
+) -> Collision:
     """``delta_c``: does the polyline come closer than ``safety_margin`` to a sensed point?
 
-    The verdict uses the exact segment-to-point distance, so it holds between the
-    evaluation points too; the evaluation points (spacing ``<= res / 2``) are returned
-    with their clearances for the insertion step of Algorithm 2.
+    The verdict holds between the evaluation points too: it uses the exact
+    segment-to-point distance, or, with ``exact=False``, skips that computation when the
+    evaluation points (at most ``res / 2`` apart, so every point of the path is within
+    ``res / 4`` of one) already decide it: some closer than the margin (collides), or all
+    further than ``margin + res / 4`` (safe, since clearance is 1-Lipschitz). Then
+    ``min_clearance`` is the evaluation points' minimum, an upper bound of the exact one.
+    The evaluation points and their clearances are returned for the insertion step of
+    Algorithm 2.
 
     Examples
     --------
@@ -97,5 +104,8 @@ def collision(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> Col
     p = as_path(path)
     pts = densify(p, 0.5 * grid.resolution)
     clr = grid.clearance(pts)
-    exact = grid.polyline_clearance(p)
-    return Collision(bool(exact < safety_margin), exact, pts, clr, float(safety_margin))
+    smin = float(clr.min())
+    if not exact and (smin < safety_margin or smin >= safety_margin + 0.25 * grid.resolution):
+        return Collision(bool(smin < safety_margin), smin, pts, clr, float(safety_margin))
+    m = grid.polyline_clearance(p)
+    return Collision(bool(m < safety_margin), m, pts, clr, float(safety_margin))

@@ -88,6 +88,10 @@ class Params:
     rescue: bool = _f(
         True, "if Algorithm 2 ends unsafe, restart it from a clearance-respecting grid route"
     )
+    rescue_clearance: float = _f(
+        0.5, "[res]: a pass that leaves the path closer than this (in cells) to an obstacle "
+        "goes to the rescue at once", ge=0
+    )
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )

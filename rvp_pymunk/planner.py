@@ -120,11 +120,12 @@ class _Problem:
                 a3=p.obstacle_decay * ratio,
                 n=p.obstacle_exponent,
                 cutoff=p.field_cutoff * ratio,
+                stiff_clearance=0.5 * p.safety_margin,
             )
         return self._fields[a1]
 
-    def check(self, path: FloatArray) -> Collision:
-        return collision(path, self.grid, self.params.safety_margin)
+    def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
+        return collision(path, self.grid, self.params.safety_margin, exact=exact)
 
 
 def _masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> FloatArray:
@@ -156,6 +157,7 @@ def _one_pass(
     *,
     iteration: int,
     extra_s: FloatArray | None,
+    label: int | None = None,
     rng: np.random.Generator,
     observer: Observer | None,
     injection: str,
@@ -178,7 +180,8 @@ def _one_pass(
         pp = p if attempt == 0 else p.replace(dt=(run.dt if run else 1.0) * 0.25)
         string = String(masses, pp)
         run = integrate(
-            string, fld, scale, pp, prob.grid, rng=rng, iteration=iteration,
+            string, fld, scale, pp, prob.grid, rng=rng,
+            iteration=label if label is not None else iteration,
             observer=observer, injection=injection, deadline=deadline,
         )
         steps += run.steps
@@ -191,10 +194,10 @@ def _one_pass(
     path, kappa = fit_resample(
         run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
     )
-    if p.smoothing > 0 and prob.check(path).collides:
+    if p.smoothing > 0 and prob.check(path, exact=False).collides:
         # smoothing may cut a corner the masses kept: interpolate them instead
         alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
-        if not prob.check(alt).collides:
+        if not prob.check(alt, exact=False).collides:
             path, kappa = alt, alt_k
     return path, kappa, run.positions, steps, run.outcome
 
@@ -354,7 +357,7 @@ def plan(
         start_path[0], start_path[-1] = first[0], first[-1]
     if bad is not None:
         return _result(prob, first, np.zeros(len(first)), bad, 0, 0, t0)
-    chk = prob.check(prob.global_path)
+    chk = prob.check(prob.global_path, exact=False)
     if not chk.collides:
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
@@ -379,11 +382,12 @@ def plan(
         prev: tuple[int, float] | None = None
         for k in range(1, iters + 1):
             path, kappa, masses, steps, outcome = _one_pass(
-                prob, x, iteration=k, extra_s=extra, rng=rng, observer=observer,
+                prob, x, iteration=k, extra_s=extra, label=len(history) + 1, rng=rng,
+                observer=observer,
                 injection=injection, deadline=deadline,
             )
             total_steps += steps
-            c = prob.check(path)
+            c = prob.check(path, exact=False)
             history.append(
                 IterationRecord(len(history) + 1, _freeze(masses), _freeze(path), c, steps,
                                 outcome.value, rescue)
@@ -404,6 +408,12 @@ def plan(
                 return False
             bad_pts = c.clearance < p.safety_margin
             n_bad = int(bad_pts.sum())
+            if p.rescue and not rescue and c.min_clearance < p.rescue_clearance * prob.grid.resolution:
+                # the string still runs through an obstacle after a full pass: the field
+                # pushes it along itself there (a thin wall across it, say), and more passes
+                # only push the rest further out. Hand over to the rescue at once.
+                log.info("string still inside an obstacle after pass %d: go to the rescue", k)
+                return False
             if p.rescue and prev is not None and n_bad >= prev[0] and (
                 c.min_clearance <= prev[1] + 0.05 * prob.grid.resolution
             ):
@@ -429,7 +439,7 @@ def plan(
                                       scale=grid.resolution)
         ok = run(guide, rescue=True, iters=min(3, p.max_iters))
         if not ok and not timed_out:
-            gchk = prob.check(guide)
+            gchk = prob.check(guide, exact=False)
             if not gchk.collides:
                 # the string could not improve on the route: the route itself is the answer
                 best = (0.0, path_deviation(guide, prob.global_path), guide, guide_k, True)

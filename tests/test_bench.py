@@ -1,0 +1,358 @@
+"""The benchmark: records, the independent verifier, resume, failures, parallel runs, CLI."""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+from conftest import box_grid, dense_clearance
+
+from rvp_pymunk import bench, cli
+from rvp_pymunk.baselines import BaselineResult
+from rvp_pymunk.dataset import Scenario, ScenarioConfig, load, scenario
+from rvp_pymunk.errors import InputError
+
+SMALL = ScenarioConfig(map_size=(10.0, 10.0), clutter=(1, 4), path_length=(4.0, 8.0))
+FAST = ["rvp", "global_path"]
+
+
+def records(d: Path) -> list[dict[str, Any]]:
+    return [json.loads(line) for line in (d / "results.jsonl").read_text().splitlines()]
+
+
+def keyed(recs: list[dict[str, Any]]) -> dict[tuple[int, str], dict[str, Any]]:
+    """Records by (id, planner), wall time removed (the only field that may differ)."""
+    return {(r["id"], r["planner"]): {k: v for k, v in r.items() if k != "time_s"} for r in recs}
+
+
+@pytest.fixture(scope="module")
+def base_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """n=6, rvp and global path, in-process: the reference for the other tests."""
+    d = tmp_path_factory.mktemp("base")
+    bench.run_bench(d, n=6, seed=3, planners=FAST, config=SMALL, report=False)
+    return d
+
+
+# -- the verifier -------------------------------------------------------------------------
+def test_verify_agrees_with_brute_force() -> None:
+    grid = box_grid((50, 50), 0.2, [(4.0, 6.0, 4.0, 6.0)])
+    rng = np.random.default_rng(0)
+    for _ in range(20):
+        path = rng.uniform(0.0, 10.0, size=(4, 2))
+        ok, clr = bench.verify(path, grid, 0.5)
+        truth = dense_clearance(path, grid, 0.02)  # same sampling density, brute force
+        assert clr == pytest.approx(truth, abs=0.011)  # sampling offsets: <= res/20 apart
+        assert clr >= grid.polyline_clearance(path) - 1e-12  # samples never beat the exact
+        assert ok == (clr >= 0.5 - 1e-9)
+
+
+def test_verify_catches_a_collision_between_vertices() -> None:
+    grid = box_grid((50, 50), 0.2, [(4.8, 5.2, 4.8, 5.2)])
+    # vertices far from the box, the segment straight through it
+    ok, clr = bench.verify(np.array([[1.0, 5.0], [9.0, 5.0]]), grid, 0.3)
+    assert not ok
+    assert clr < 0.11
+
+
+def test_verify_empty_grid() -> None:
+    grid = box_grid((10, 10), 0.2, [])
+    assert bench.verify(np.array([[0.0, 0.0], [1.0, 1.0]]), grid, 0.3) == (True, float("inf"))
+
+
+# -- records ------------------------------------------------------------------------------
+def test_records_have_every_field(base_run: Path) -> None:
+    recs = records(base_run)
+    assert len(recs) == 12
+    for r in recs:
+        assert set(r) == set(bench.RECORD_FIELDS)
+        assert r["seed"] == 3 and r["error"] is None
+        assert isinstance(r["verified"], bool) and isinstance(r["safe"], bool)
+        assert r["false_safe"] == (r["safe"] and not r["verified"])
+        assert r["endpoints_ok"] is True
+        assert r["time_s"] > 0 and r["length_ratio"] > 0 and r["mse_cross_track"] >= 0
+        s = scenario(r["id"], 3, SMALL)
+        assert r["feasible"] == s.feasible and r["n_objects"] == s.n_objects
+        assert r["path_collides"] == s.path_collides
+        assert r["safety_margin"] == s.safety_margin
+        if r["planner"] == "global_path":
+            # the input path itself: zero deviation, verdict = the generator's collision flag
+            assert r["deviation"] == 0.0 and r["length_ratio"] == pytest.approx(1.0)
+            assert r["verified"] == (not s.path_collides)
+        if r["clearance_dense"] is not None:
+            assert r["verified"] == (r["clearance_dense"] >= r["safety_margin"] - 1e-9)
+            assert r["clearance_dense"] >= r["clearance_exact"] - 1e-12
+    # some global paths of these scenarios collide: the check is not vacuous
+    assert any(r["planner"] == "global_path" and not r["verified"] for r in recs)
+
+
+def test_summary_agrees_with_jsonl(base_run: Path) -> None:
+    summary = bench.summarize(base_run)
+    assert json.loads((base_run / "summary.json").read_text()) == summary
+    recs = records(base_run)
+    ids = {r["id"] for r in recs}
+    assert summary["n_scenarios"] == len(ids) == 6
+    feas_ids = {r["id"] for r in recs if r["feasible"]}
+    assert summary["feasible"] == len(feas_ids)
+    for name in FAST:
+        rs = [r for r in recs if r["planner"] == name]
+        s = summary["planners"][name]
+        assert s["n"] == len(rs) == 6
+        assert s["success_rate"] == pytest.approx(sum(r["verified"] for r in rs) / len(rs))
+        feas = [r for r in rs if r["feasible"]]
+        assert s["feasible_success_rate"] == pytest.approx(
+            sum(r["verified"] for r in feas) / len(feas))
+        assert s["false_safe"] == sum(r["safe"] and not r["verified"] for r in rs)
+        assert s["errors"] == 0
+        t = [r["time_s"] for r in rs]
+        assert s["median_time_s"] == pytest.approx(float(np.median(t)))
+        assert s["p99_time_s"] == pytest.approx(float(np.percentile(t, 99)))
+        assert s["median_deviation"] == pytest.approx(float(np.median([r["deviation"] for r in rs])))
+    assert summary["planners"]["global_path"]["success_rate"] < 1.0
+
+
+# -- resume -------------------------------------------------------------------------------
+def test_resume_after_a_kill(base_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    d = tmp_path / "run"
+    d.mkdir()
+    for name in ("run.json", "results.jsonl"):
+        (d / name).write_bytes((base_run / name).read_bytes())
+    full = (d / "results.jsonl").read_bytes().splitlines(keepends=True)
+    # a kill: lines 3 and 8 never written (other tasks finished first), the last one torn
+    kept = [line for k, line in enumerate(full) if k not in (3, 8)]
+    torn = kept[-1][: len(kept[-1]) // 2]
+    survivors = kept[:-1]
+    (d / "results.jsonl").write_bytes(b"".join(survivors) + torn)
+
+    calls: list[tuple[int, str]] = []
+    for name in FAST:
+        fn = bench.PLANNERS[name]
+
+        def counted(s: Scenario, fn: Any = fn, name: str = name) -> Any:
+            calls.append((s.id, name))
+            return fn(s)
+
+        monkeypatch.setitem(bench.PLANNERS, name, counted)
+    bench.run_bench(d, n=6, seed=3, planners=FAST, config=SMALL, report=False)
+
+    after = (d / "results.jsonl").read_bytes()
+    assert after.startswith(b"".join(survivors))  # surviving lines byte-identical, in place
+    recs = records(d)
+    keys = [(r["id"], r["planner"]) for r in recs]
+    assert len(keys) == len(set(keys)) == 12  # no duplicates
+    assert set(keys) == {(i, p) for i in range(6) for p in FAST}  # no gaps
+    lost = {(json.loads(line)["id"], json.loads(line)["planner"]) for line in full} - {
+        (json.loads(line)["id"], json.loads(line)["planner"]) for line in survivors}
+    assert sorted(calls) == sorted(lost) and len(calls) == 3  # only the missing ones ran
+    assert keyed(recs) == keyed(records(base_run))  # and they came out the same
+
+    # run again: nothing to do, nothing written
+    calls.clear()
+    bench.run_bench(d, n=6, seed=3, planners=FAST, config=SMALL, report=False)
+    assert calls == [] and (d / "results.jsonl").read_bytes() == after
+
+
+def test_resume_may_grow_n_and_add_planners(base_run: Path, tmp_path: Path) -> None:
+    d = tmp_path / "run"
+    d.mkdir()
+    for name in ("run.json", "results.jsonl"):
+        (d / name).write_bytes((base_run / name).read_bytes())
+    bench.run_bench(d, n=7, seed=3, planners=[*FAST, "potential_field"], config=SMALL,
+                    report=False)
+    keys = {(r["id"], r["planner"]) for r in records(d)}
+    assert keys == {(i, p) for i in range(7) for p in [*FAST, "potential_field"]}
+    run = json.loads((d / "run.json").read_text())
+    assert run["n"] == 7 and run["planners"] == [*FAST, "potential_field"]
+
+
+@pytest.mark.parametrize(
+    ("argv", "message"),
+    [
+        (["--seed", "4"], "seed"),
+        (["--n", "2"], "only grow"),
+        (["--planners", "rvp"], "must include"),
+        (["--clutter", "1", "5"], "clutter"),
+    ],
+)
+def test_resume_with_other_arguments_exits_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], argv: list[str], message: str
+) -> None:
+    args = {"--n": ["3"], "--seed": ["3"], "--planners": ["global_path,elastic_band"],
+            "--map-size": ["10", "10"], "--clutter": ["1", "4"]}
+    first = [a for k, v in args.items() for a in (k, *v)]
+    assert cli.main(["bench", *first, "--out", str(tmp_path)]) == 0
+    before = (tmp_path / "results.jsonl").read_bytes()
+    capsys.readouterr()
+    args.update({argv[0]: argv[1:]})
+    second = [a for k, v in args.items() for a in (k, *v)]
+    assert cli.main(["bench", *second, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+    assert (tmp_path / "results.jsonl").read_bytes() == before
+
+
+def test_records_without_run_json_are_refused(base_run: Path, tmp_path: Path) -> None:
+    (tmp_path / "results.jsonl").write_bytes((base_run / "results.jsonl").read_bytes())
+    with pytest.raises(InputError, match="without run.json"):
+        bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL, report=False)
+
+
+def test_a_corrupt_line_before_the_end_is_refused(base_run: Path, tmp_path: Path) -> None:
+    (tmp_path / "run.json").write_bytes((base_run / "run.json").read_bytes())
+    lines = (base_run / "results.jsonl").read_bytes().splitlines(keepends=True)
+    (tmp_path / "results.jsonl").write_bytes(lines[0] + b"{garbage\n" + lines[1])
+    with pytest.raises(InputError, match="line 2"):
+        bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL, report=False)
+
+
+# -- failures -----------------------------------------------------------------------------
+def _boom(s: Scenario) -> BaselineResult:
+    raise RuntimeError(f"boom on {s.id}")
+
+
+def _nan(s: Scenario) -> BaselineResult:
+    p = np.array(s.global_path, dtype=np.float64)
+    p[1] = np.nan
+    return BaselineResult(p, True, "safe", 1, 1, 0.0)
+
+
+def test_a_failing_planner_is_recorded_and_the_run_continues(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(bench.PLANNERS, "boom", _boom)
+    monkeypatch.setitem(bench.PLANNERS, "nan", _nan)
+    summary = bench.run_bench(tmp_path, n=3, seed=3, planners=["boom", "global_path", "nan"],
+                              config=SMALL, report=False)
+    recs = records(tmp_path)
+    assert len(recs) == 9
+    for r in recs:
+        assert set(r) == set(bench.RECORD_FIELDS)
+        if r["planner"] == "boom":
+            assert r["error"] == f"RuntimeError: boom on {r['id']}"
+            assert r["status"] == "error" and r["verified"] is False and r["safe"] is False
+            assert r["feasible"] is not None  # difficulty fields still recorded
+        elif r["planner"] == "nan":
+            assert "non-finite" in r["error"] and r["verified"] is False
+        else:
+            assert r["error"] is None
+    assert summary["planners"]["boom"]["errors"] == 3
+    assert summary["planners"]["nan"]["errors"] == 3
+    assert summary["planners"]["boom"]["success_rate"] == 0.0
+    assert summary["planners"]["global_path"]["errors"] == 0
+
+
+def _die(s: Scenario) -> BaselineResult:
+    if s.id == 1:
+        os._exit(3)  # a crash in native code: the worker process dies
+    return _nan(s)
+
+
+@pytest.mark.skipif(sys.platform != "linux", reason="needs the fork start method")
+def test_a_dying_worker_process_is_a_recorded_failure(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setitem(bench.PLANNERS, "die", _die)  # forked workers inherit the patch
+    bench.run_bench(tmp_path, n=3, seed=3, planners=["global_path", "die"], config=SMALL,
+                    workers=2, report=False, mp_context="fork")
+    recs = {(r["id"], r["planner"]): r for r in records(tmp_path)}
+    assert len(recs) == 6 and len(records(tmp_path)) == 6
+    assert recs[(1, "die")]["error"] == "the worker process died"
+    assert "non-finite" in recs[(0, "die")]["error"]  # the others ran normally
+    assert all(recs[(i, "global_path")]["error"] is None for i in range(3))
+
+
+# -- parallel and distributed -------------------------------------------------------------
+def test_two_workers_give_the_same_records(base_run: Path, tmp_path: Path) -> None:
+    bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL, workers=2, report=False)
+    recs = records(tmp_path)
+    assert len(recs) == 12
+    assert keyed(recs) == keyed(records(base_run))
+
+
+def test_dask_gives_the_same_records(base_run: Path, tmp_path: Path) -> None:
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  dashboard_address=None) as cluster:
+        bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL,
+                        dask=cluster.scheduler_address, report=False)
+    recs = records(tmp_path)
+    assert len(recs) == 12
+    assert keyed(recs) == keyed(records(base_run))
+
+
+def test_dask_missing_exits_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    monkeypatch.setitem(sys.modules, "distributed", None)  # import raises ImportError
+    code = cli.main(["bench", "--n", "1", "--seed", "0", "--planners", "global_path",
+                     "--dask", "tcp://127.0.0.1:1", "--out", str(tmp_path)])
+    assert code == 2
+    assert "install rvp-pymunk[distributed]" in capsys.readouterr().err
+
+
+# -- the command line ---------------------------------------------------------------------
+def test_cli_bench_writes_summary_and_report(tmp_path: Path,
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["bench", "--n", "3", "--seed", "2", "--planners", "rvp,global_path",
+            "--map-size", "10", "10", "--clutter", "1", "4", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    out = capsys.readouterr().out
+    assert "| rvp | 3 |" in out and "| global_path | 3 |" in out
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert set(summary["planners"]) == {"rvp", "global_path"}
+    assert summary["n_scenarios"] == 3
+    report = (tmp_path / "report.md").read_text()
+    assert "| rvp | 3 |" in report
+    for png in ("success_by_difficulty.png", "deviation.png", "time.png", "worst_rvp.png"):
+        assert (tmp_path / png).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"]({png})" in report
+    # the summary is recomputed from the jsonl alone
+    (tmp_path / "summary.json").unlink()
+    assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 0
+    assert json.loads((tmp_path / "summary.json").read_text()) == summary
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--planners", "rvp,nope"],
+        ["--workers", "0"],
+        ["--n", "0"],
+        ["--workers", "2", "--dask", "tcp://127.0.0.1:1"],
+        ["--resolution", "5"],
+    ],
+)
+def test_cli_bench_bad_input_exits_2(tmp_path: Path, argv: list[str],
+                                     capsys: pytest.CaptureFixture[str]) -> None:
+    base = {"--n": "2", "--seed": "0"}
+    for k in ("--n",):
+        if k in argv:
+            base.pop(k)
+    args = [a for kv in base.items() for a in kv]
+    assert cli.main(["bench", *args, *argv, "--out", str(tmp_path / "o")]) == 2
+    assert capsys.readouterr().err.startswith("rvp: error:")
+    assert not (tmp_path / "o" / "results.jsonl").exists()
+
+
+def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
+    assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 2
+
+
+def test_cli_dataset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["dataset", "--n", "4", "--seed", "7", "--map-size", "10", "10", "--clutter", "1", "4",
+            "--resolution", "0.25", "--out", str(tmp_path)]
+    assert cli.main(argv) == 0
+    back = load(tmp_path)
+    assert isinstance(back, list) and [s.id for s in back] == [0, 1, 2, 3]
+    cfg = ScenarioConfig(map_size=(10.0, 10.0), clutter=(1, 4), resolution=0.25)
+    for s in back:
+        fresh = scenario(s.id, 7, cfg)
+        assert np.array_equal(s.grid.values, fresh.grid.values) and s.grid.resolution == 0.25
+    feas = 100 * sum(s.feasible for s in back) / 4
+    coll = 100 * sum(s.path_collides for s in back) / 4
+    line = capsys.readouterr().out
+    assert line.startswith("4 scenarios") and f"feasible {feas:.1f} %" in line
+    assert f"global path collides {coll:.1f} %" in line
