@@ -108,6 +108,18 @@ class _Problem:
         self.grid = grid
         self.params = params.resolve(grid.resolution)
         self._fields: dict[float, ObstacleField] = {}
+        self._strings: dict[tuple[int, float | None], String] = {}
+
+    def string(self, masses: FloatArray, params: Params) -> String:
+        """A string for ``masses``: a pooled one of the same size, reset, or a new one."""
+        key = (len(masses), params.dt)
+        s = self._strings.get(key)
+        if s is None or s.params is not params or type(s) is not String:
+            s = String(masses, params)
+            self._strings[key] = s
+        else:
+            s.reset(masses)
+        return s
 
     def field(self, a1: float) -> ObstacleField:
         if a1 not in self._fields:
@@ -178,7 +190,7 @@ def _one_pass(
     run = None
     for attempt in range(3):
         pp = p if attempt == 0 else p.replace(dt=(run.dt if run else 1.0) * 0.25)
-        string = String(masses, pp)
+        string = prob.string(masses, pp) if attempt == 0 else String(masses, pp)
         run = integrate(
             string, fld, scale, pp, prob.grid, rng=rng,
             iteration=label if label is not None else iteration,

@@ -1,10 +1,12 @@
 """The viscoelastic string as pymunk bodies and springs (paper Fig. 1).
 
-The first and last points are static bodies (fixed start and goal). Each interior point is
-a dynamic body of mass ``m`` and infinite moment, with no shape. Neighbours are joined by
+The first and last points are fixed (start and goal). Each interior point is a dynamic
+body of mass ``m`` and infinite moment, with no shape. Neighbours are joined by
 ``pymunk.DampedSpring`` (stiffness ``k_p``, damper ``b_link``, rest length ``(1 - tau) l_i``);
-each interior point is tied to its own static anchor body by a zero-rest-length spring of
-stiffness ``k_a`` and no damper. Anchors are solved so that the initial configuration is an
+each interior point is tied to its own anchor point by a zero-rest-length spring of
+stiffness ``k_a`` and no damper. Start, goal and anchors are attachment points on the
+space's static body: physically identical to one static body each (DESIGN.md's wording),
+and it spares building N static bodies per pass. Anchors are solved so that the initial configuration is an
 exact equilibrium (paper eq. anchor_calc): ``x_a,i = x_i - F_links,i(x0) / k_a``.
 
 The absolute viscous term ``b x'`` of paper eq. 1 is exact at C speed through
@@ -78,31 +80,34 @@ class String:
         space = pymunk.Space()
         space.iterations = 4
         space.damping = math.exp(-params.damping / m)
-        start = pymunk.Body(body_type=pymunk.Body.STATIC)
-        goal = pymunk.Body(body_type=pymunk.Body.STATIC)
-        start.position = tuple(x0[0])
-        goal.position = tuple(x0[-1])
+        # Start, goal and the anchors are points fixed in the world: attachment points on
+        # the space's own static body (at the origin, unrotated, so a local anchor point is
+        # its world position). Physically the same as one static body each, and far fewer
+        # pymunk objects to build per pass.
+        fixed = space.static_body
         self.movable: list[pymunk.Body] = []
         for p in x0[1:-1]:
             b = pymunk.Body(m, math.inf)
             b.position = (float(p[0]), float(p[1]))
             self.movable.append(b)
-        chain = [start, *self.movable, goal]
-        space.add(*self.movable)  # dynamic bodies first: batch order = chain order
-        space.add(start, goal)
+        space.add(*self.movable)  # dynamic bodies only: batch order = chain order
+        ends = [(float(x0[0][0]), float(x0[0][1])), (float(x0[-1][0]), float(x0[-1][1]))]
+        bodies = [fixed, *self.movable, fixed]
+        points = [ends[0]] + [(0.0, 0.0)] * len(self.movable) + [ends[1]]
         springs = [
-            pymunk.DampedSpring(a, b, (0, 0), (0, 0), float(L), k_p, b_link)
-            for a, b, L in zip(chain[:-1], chain[1:], self.rest, strict=True)
+            pymunk.DampedSpring(bodies[i], bodies[i + 1], points[i], points[i + 1],
+                                float(self.rest[i]), k_p, b_link)
+            for i in range(self.n - 1)
         ]
-        anchor_bodies = []
-        for b, xa in zip(self.movable, self.anchors, strict=True):
-            if not params.anchors:  # ablation: no tether to the global path
-                break
-            ab = pymunk.Body(body_type=pymunk.Body.STATIC)
-            ab.position = (float(xa[0]), float(xa[1]))
-            anchor_bodies.append(ab)
-            springs.append(pymunk.DampedSpring(b, ab, (0, 0), (0, 0), 0.0, k_a, 0.0))
-        space.add(*anchor_bodies, *springs)
+        if params.anchors:  # the ablation without anchors leaves the string untethered
+            springs += [
+                pymunk.DampedSpring(b, fixed, (0.0, 0.0), (float(xa[0]), float(xa[1])), 0.0,
+                                    k_a, 0.0)
+                for b, xa in zip(self.movable, self.anchors, strict=True)
+            ]
+        space.add(*springs)
+        self._links = springs[: self.n - 1]
+        self._tethers = springs[self.n - 1 :]
         self.space = space
         self.start = np.array(x0[0], dtype=np.float64)
         self.goal = np.array(x0[-1], dtype=np.float64)
@@ -111,6 +116,29 @@ class String:
         self._force_buf = pb.Buffer()
         self._force_buf.set_float_buf(self._force)
         self._check_order()
+
+    def reset(self, x0: FloatArray, *, anchor_path: FloatArray | None = None) -> None:
+        """Re-use this string for a new pass with the same number of points: exactly the
+        state a new ``String(x0, params, anchor_path=...)`` starts in (positions, zero
+        velocities, rest lengths, anchors), without building pymunk objects again."""
+        if len(x0) != self.n:
+            raise ValueError(f"String.reset: need {self.n} points, got {len(x0)}")
+        p = self.params
+        eq = x0 if anchor_path is None else anchor_path
+        self.rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
+        self.anchors = eq[1:-1] - link_forces(eq, self.rest, p.k_p)[1:-1] / p.k_a
+        self.start = np.array(x0[0], dtype=np.float64)
+        self.goal = np.array(x0[-1], dtype=np.float64)
+        for sp, L in zip(self._links, self.rest, strict=True):
+            sp.rest_length = float(L)
+        self._links[0].anchor_a = (float(x0[0][0]), float(x0[0][1]))
+        self._links[-1].anchor_b = (float(x0[-1][0]), float(x0[-1][1]))
+        for sp, xa in zip(self._tethers, self.anchors, strict=True):
+            sp.anchor_b = (float(xa[0]), float(xa[1]))
+        for b, q in zip(self.movable, x0[1:-1], strict=True):
+            b.position = (float(q[0]), float(q[1]))
+            b.velocity = (0.0, 0.0)
+            b.force = (0.0, 0.0)
 
     def _check_order(self) -> None:
         ids = pb.Buffer()

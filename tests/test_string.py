@@ -75,3 +75,23 @@ def test_batch_and_callback_injection_give_identical_trajectories() -> None:
         xa, va = a.state()
         xb, vb = b.state()
         assert np.array_equal(xa, xb) and np.array_equal(va, vb)
+
+
+def test_a_reset_string_is_exactly_a_new_one() -> None:
+    p = Params().resolve(0.2)
+    x0, x1 = _wavy(25), _wavy(25)[::-1] + np.array([0.3, -0.2])
+
+    def field(q: np.ndarray) -> np.ndarray:
+        return np.column_stack((np.sin(q[:, 1]), np.cos(3 * q[:, 0]) * 0.5))
+
+    fresh = String(x1, p)
+    reused = String(x0, p)
+    for _ in range(30):
+        reused.step_batch(field, 0.07)  # some history to forget
+    reused.reset(x1)
+    assert np.array_equal(reused.anchors, fresh.anchors)
+    for _ in range(100):
+        fresh.step_batch(field, 0.07)
+        reused.step_batch(field, 0.07)
+    assert np.array_equal(fresh.state()[0], reused.state()[0])
+    assert np.array_equal(fresh.state()[1], reused.state()[1])
