@@ -78,7 +78,7 @@ class String:
         self.anchors = eq[1:-1] - f_links[1:-1] / k_a
 
         space = pymunk.Space()
-        space.iterations = 4
+        space.iterations = 2
         space.damping = math.exp(-params.damping / m)
         # Start, goal and the anchors are points fixed in the world: attachment points on
         # the space's own static body (at the origin, unrotated, so a local anchor point is

@@ -1,0 +1,161 @@
+"""Speed and memory of the planner, every figure beside the numpy yardstick of the same run.
+
+    python tools/bench_speed.py [--n 50] [--seed 7] [--out speed.json] [--quick]
+
+Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
+1. plan latency on the standard local problem (a 40 m path, a 0.2 m grid, about 100
+   masses, cluttered): median and p99, pymunk planner and numpy yardstick on the same
+   scenarios, steps per plan and time per step separately;
+2. time per step against the number of masses (50 to 1,000), pymunk and numpy;
+3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
+   and against the number of obstacle cells;
+4. peak memory (tracemalloc) of one plan.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from yardstick import NumpyString, numpy_planner  # noqa: E402
+
+import rvp_pymunk as rvp  # noqa: E402
+from rvp_pymunk import dataset  # noqa: E402
+from rvp_pymunk.field import ObstacleField  # noqa: E402
+from rvp_pymunk.string import String  # noqa: E402
+
+STANDARD = dataset.ScenarioConfig(
+    resolution=0.2, map_size=(44.0, 44.0), path_length=(40.0, 40.0), clutter=(15, 40)
+)
+
+
+def _pct(a: list[float], q: float) -> float:
+    return float(np.percentile(np.asarray(a), q))
+
+
+def latency(n: int, seed: int) -> dict[str, object]:
+    rows = []
+    for i in range(n):
+        sc = dataset.scenario(i, seed, STANDARD)
+        params = rvp.Params(safety_margin=sc.safety_margin, seed=sc.seed)
+        rvp.plan(sc.global_path, sc.grid, params)  # warm caches of the first call alike
+        t0 = time.perf_counter()
+        a = rvp.plan(sc.global_path, sc.grid, params)
+        ta = time.perf_counter() - t0
+        with numpy_planner():
+            t0 = time.perf_counter()
+            b = rvp.plan(sc.global_path, sc.grid, params)
+            tb = time.perf_counter() - t0
+        rows.append((ta, tb, a.steps, b.steps, a.safe, b.safe, a.iterations, len(a.history[0].masses)
+                     if a.history else 0))
+    ta = [r[0] for r in rows]
+    tb = [r[1] for r in rows]
+    steps = [r[2] for r in rows]
+    return {
+        "n": n,
+        "masses_median": float(np.median([r[7] for r in rows if r[7]] or [0])),
+        "pymunk": {"median_ms": 1e3 * float(np.median(ta)), "p99_ms": 1e3 * _pct(ta, 99),
+                   "max_ms": 1e3 * max(ta), "safe": sum(r[4] for r in rows),
+                   "steps_median": float(np.median(steps)),
+                   "iterations_median": float(np.median([r[6] for r in rows])),
+                   "ms_per_step": 1e3 * sum(ta) / max(1, sum(steps))},
+        "numpy": {"median_ms": 1e3 * float(np.median(tb)), "p99_ms": 1e3 * _pct(tb, 99),
+                  "safe": sum(r[5] for r in rows),
+                  "steps_median": float(np.median([r[3] for r in rows]))},
+        "ratio_median_pymunk_over_numpy": float(np.median(ta)) / float(np.median(tb)),
+        "ratio_p99_pymunk_over_numpy": _pct(ta, 99) / _pct(tb, 99),
+    }
+
+
+def per_step(sizes: list[int], steps: int) -> dict[str, object]:
+    sc = dataset.scenario(0, 7, STANDARD)
+    p = rvp.Params(safety_margin=sc.safety_margin).resolve(0.2)
+    f = ObstacleField.compute(sc.grid, a1=p.obstacle_radius, a3=p.obstacle_decay, n=1.0,
+                              cutoff=p.field_cutoff)
+    out = {}
+    for m in sizes:
+        t = np.linspace(0, 1, m)
+        x0 = np.column_stack((2 + 40 * t, 22 + 5 * np.sin(3 * t)))
+        res = {}
+        for name, cls in (("pymunk", String), ("numpy", NumpyString)):
+            s = cls(x0, p)
+            fn = lambda q: f.sample(q, p.obstacle_gain)  # noqa: E731
+            for _ in range(20):
+                s.step_batch(fn, 0.1)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                s.step_batch(fn, 0.1)
+            res[name] = 1e6 * (time.perf_counter() - t0) / steps
+        build = time.perf_counter()
+        String(x0, p)
+        res["pymunk_build_ms"] = 1e3 * (time.perf_counter() - build)
+        res["ratio"] = res["pymunk"] / res["numpy"]
+        out[str(m)] = res
+    ms = np.array(sizes, float)
+    us = np.array([out[str(m)]["pymunk"] for m in sizes])
+    slope = float(np.polyfit(np.log(ms[1:]), np.log(us[1:]), 1)[0])
+    return {"us_per_step": out, "loglog_slope_pymunk": slope}
+
+
+def field_cost(sides: list[int]) -> dict[str, object]:
+    rng = np.random.default_rng(0)
+    out = {}
+    for side in sides:
+        v = (rng.random((side, side)) < 0.05).astype(float)
+        g = rvp.OccupancyGrid(v, 0.2)
+        t0 = time.perf_counter()
+        ObstacleField.compute(g, a1=0.7, a3=0.21, n=1.0, cutoff=2.2)
+        dt = time.perf_counter() - t0
+        G = (side + 26) ** 2
+        out[str(side)] = {"ms": 1e3 * dt, "ns_per_GlogG": 1e9 * dt / (G * math.log(G))}
+    dens = {}
+    for frac in (0.001, 0.01, 0.05, 0.2):
+        v = (rng.random((500, 500)) < frac).astype(float)
+        g = rvp.OccupancyGrid(v, 0.2)
+        t0 = time.perf_counter()
+        ObstacleField.compute(g, a1=0.7, a3=0.21, n=1.0, cutoff=2.2)
+        dens[str(int(v.sum()))] = 1e3 * (time.perf_counter() - t0)
+    return {"by_grid_side": out, "ms_by_obstacle_cells_500x500": dens}
+
+
+def memory(seed: int) -> dict[str, float]:
+    sc = dataset.scenario(0, seed, STANDARD)
+    params = rvp.Params(safety_margin=sc.safety_margin)
+    tracemalloc.start()
+    rvp.plan(sc.global_path, sc.grid, params)
+    _, peak = tracemalloc.get_traced_memory()
+    tracemalloc.stop()
+    return {"plan_peak_MiB": peak / 2**20, "grid_cells": float(sc.grid.values.size)}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--seed", type=int, default=7)
+    ap.add_argument("--out", type=Path, default=None)
+    ap.add_argument("--quick", action="store_true")
+    a = ap.parse_args()
+    sizes = [50, 100, 200, 500, 1000]
+    sides = [100, 250, 500, 1000, 2000] if not a.quick else [100, 250, 500]
+    report = {
+        "latency": latency(a.n if not a.quick else 10, a.seed),
+        "per_step": per_step(sizes, 300 if not a.quick else 50),
+        "field": field_cost(sides),
+        "memory": memory(a.seed),
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if a.out:
+        a.out.write_text(text + "\n")
+
+
+if __name__ == "__main__":
+    main()
