@@ -25,12 +25,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from yardstick import NumpyString, numpy_planner  # noqa: E402
+from yardstick import NumpyString, numpy_planner
 
-import rvp_pymunk as rvp  # noqa: E402
-from rvp_pymunk import dataset  # noqa: E402
-from rvp_pymunk.field import ObstacleField  # noqa: E402
-from rvp_pymunk.string import String  # noqa: E402
+import rvp_pymunk as rvp
+from rvp_pymunk import dataset
+from rvp_pymunk.field import ObstacleField
+from rvp_pymunk.string import String
 
 STANDARD = dataset.ScenarioConfig(
     resolution=0.2, map_size=(44.0, 44.0), path_length=(40.0, 40.0), clutter=(15, 40)

@@ -1,0 +1,123 @@
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from rvp_pymunk.cli import main
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+def _nonblank(png: Path) -> bool:
+    img = np.asarray(Image.open(png).convert("RGB"))
+    return img.ndim == 3 and len(np.unique(img.reshape(-1, 3), axis=0)) > 8
+
+
+def test_run_safe_scene_writes_outputs_and_exits_0(tmp_path: Path) -> None:
+    code = main(["run", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path)])
+    assert code == 0
+    r = json.loads((tmp_path / "result.json").read_text())
+    for key in ("status", "safe", "iterations", "steps", "deviation", "min_clearance",
+                "planning_time_s", "params"):
+        assert key in r
+    assert r["status"] == "safe" and r["safe"] is True
+    assert r["min_clearance"] >= r["params"]["safety_margin"]
+    path = np.loadtxt(tmp_path / "path.csv", delimiter=",", skiprows=1)
+    assert path.shape[1] == 2 and len(path) == r["path_points"]
+    assert _nonblank(tmp_path / "plot.png")
+    # the local path is drawn in magenta
+    img = np.asarray(Image.open(tmp_path / "plot.png").convert("RGB")).astype(int)
+    magenta = (img[..., 0] > 200) & (img[..., 1] < 80) & (img[..., 2] > 200)
+    assert magenta.sum() > 50
+
+
+def test_run_unsafe_scene_exits_1(tmp_path: Path) -> None:
+    scene = tmp_path / "wall.toml"
+    # a wall across the whole map: no path can pass, the planner ends unsafe
+    scene.write_text(
+        '[environment]\nkind = "shapes"\nextent = [0, 10, 0, 6]\nresolution = 0.2\n'
+        '[[environment.shapes]]\ntype = "box"\ncenter = [5, 3]\nsize = [0.6, 8]\n'
+        "[path]\npoints = [[1, 3], [9, 3]]\n[params]\nmax_iters = 2\n"
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out)]) == 1
+    r = json.loads((out / "result.json").read_text())
+    assert r["safe"] is False and r["status"] == "unsafe"
+
+
+BROKEN = {
+    "garbage.toml": ("this is = = not toml", "not valid TOML"),
+    "misspelt.toml": ('[environment]\nkind = "shapes"\nextent = [0, 10, 0, 10]\nresolution = 0.2\n'
+                      "[path]\npionts = [[1, 1], [2, 2]]\n", "did you mean 'points'"),
+    "missing.toml": ('[environment]\nkind = "shapes"\nextent = [0, 10, 0, 10]\n'
+                     "resolution = 0.2\n", "[path]: missing"),
+    "nan.toml": ('[environment]\nkind = "shapes"\nextent = [0, 10, 0, 10]\nresolution = 0.2\n'
+                 "[path]\npoints = [[1, nan], [2, 2]]\n", "NaN"),
+    "onepoint.toml": ('[environment]\nkind = "shapes"\nextent = [0, 10, 0, 10]\nresolution = 0.2\n'
+                      "[path]\npoints = [[1, 1]]\n", "need at least 2 points"),
+    "nomap.toml": ('[environment]\nkind = "movingai"\nfile = "nope.map"\nresolution = 0.5\n'
+                   "[path]\npoints = [[1, 1], [2, 2]]\n", "no such file: nope.map"),
+}
+
+
+@pytest.mark.parametrize("name", sorted(BROKEN))
+@pytest.mark.parametrize("command", ["run", "animate"])
+def test_broken_scenes_exit_2_with_one_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                           name: str, command: str) -> None:
+    text, message = BROKEN[name]
+    scene = tmp_path / name
+    scene.write_text(text)
+    code = main([command, str(scene), "--out", str(tmp_path / "out")])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert message in err and str(scene) in err
+    assert len(err.strip().splitlines()) == 1 and "Traceback" not in err
+    assert not (tmp_path / "out" / "result.json").exists()
+
+
+def test_missing_scene_file_and_bad_options_exit_2(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", str(tmp_path / "none.toml")]) == 2
+    assert "cannot read scene file" in capsys.readouterr().err
+    assert main(["animate", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path),
+                 "--every", "0"]) == 2
+    assert main(["frobnicate"]) == 2
+
+
+def test_help_and_version_exit_0(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["--version"]) == 0
+    assert "rvp" in capsys.readouterr().out
+    for cmd in (["--help"], ["run", "--help"], ["animate", "--help"], ["figures", "--help"],
+                ["drive", "--help"]):
+        assert main(cmd) == 0
+
+
+def test_animate_writes_contiguous_frames_and_a_gif(tmp_path: Path) -> None:
+    code = main(["animate", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path),
+                 "--every", "10", "--fps", "10"])
+    assert code == 0
+    frames = sorted((tmp_path / "frames").glob("frame_*.png"))
+    assert [f.name for f in frames] == [f"frame_{k:05d}.png" for k in range(len(frames))]
+    assert len(frames) >= 3 and _nonblank(frames[0])
+    gif = Image.open(tmp_path / "animation.gif")
+    assert gif.n_frames == len(frames)
+
+
+def test_drive_on_a_small_scene(tmp_path: Path) -> None:
+    scene = tmp_path / "d.toml"
+    scene.write_text(
+        '[environment]\nkind = "shapes"\nextent = [0, 20, 0, 8]\nresolution = 0.2\n'
+        '[[environment.shapes]]\ntype = "circle"\ncenter = [10, 4]\nradius = 0.8\n'
+        "[drive]\nstart = [1, 4]\ngoal = [19, 4]\nspeed = 2.0\nrate = 5.0\nsensor_range = 5.0\n"
+        "lookahead = 8.0\n"
+    )
+    assert main(["drive", str(scene), "--out", str(tmp_path / "o")]) == 0
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert d["reached_goal"] is True and d["collision"] is False
+    assert d["min_clearance"] >= 0.3
+    assert d["plan_time_s"]["p99"] >= d["plan_time_s"]["median"] > 0
+    assert _nonblank(tmp_path / "o" / "drive.png")
