@@ -1,0 +1,69 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from conftest import box_grid
+
+import rvp_pymunk as rvp
+from rvp_pymunk.globalplan import global_plan
+from rvp_pymunk.replan import Replanner, crop
+
+
+def test_global_plan_keeps_its_clearance_and_ends() -> None:
+    grid = box_grid((60, 100), 0.2, [(9.0, 10.0, 0.0, 9.0), (13.0, 14.0, 3.0, 12.0)])
+    p = global_plan(grid, (2.0, 6.0), (18.0, 6.0), clearance=0.45)
+    assert np.array_equal(p[0], [2.0, 6.0]) and np.array_equal(p[-1], [18.0, 6.0])
+    assert grid.polyline_clearance(p) >= 0.45
+    gaps = np.hypot(*np.diff(p, axis=0).T)
+    assert gaps.max() <= 0.2 + 1e-9
+
+
+def test_crop_keeps_cells_where_they_are() -> None:
+    rng = np.random.default_rng(0)
+    grid = rvp.OccupancyGrid((rng.random((40, 50)) < 0.1).astype(float), 0.2, (3.0, -1.0))
+    c = crop(grid, (5.0, 1.0), (9.0, 4.0))
+    assert set(map(tuple, c.points.round(9))) <= set(map(tuple, grid.points.round(9)))
+    inside = grid.points[(grid.points[:, 0] > 5.2) & (grid.points[:, 0] < 8.8)
+                         & (grid.points[:, 1] > 1.2) & (grid.points[:, 1] < 3.8)]
+    assert set(map(tuple, inside.round(9))) <= set(map(tuple, c.points.round(9)))
+
+
+def test_replanner_warm_starts_and_keeps_progress() -> None:
+    grid = box_grid((50, 150), 0.2, [(14.0, 15.2, 4.4, 5.6)])
+    rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=0.3), lookahead=20.0)
+    first = rp.update((1.0, 5.0), grid)
+    assert first.safe and first.iterations >= 1
+    # the vehicle moves a little along its path; nothing new is seen: the warm start is safe
+    pose = np.asarray(first.path)[3]
+    second = rp.update(pose, grid)
+    assert second.safe and second.iterations == 0
+    assert np.array_equal(second.path[0], pose)
+    assert rp.progress > 0 and rp.cycles == 2
+
+
+def test_replanner_time_budget_reports_timeout() -> None:
+    grid = box_grid((50, 150), 0.2, [(8.0, 9.0, 3.0, 7.0), (14.0, 15.2, 4.4, 5.6)])
+    rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=0.3),
+                   lookahead=25.0, time_budget=1e-6)
+    r = rp.update((1.0, 5.0), grid)
+    assert r.status is rvp.Status.TIMEOUT
+    assert r.safe == (grid.polyline_clearance(r.path) >= 0.3)
+
+
+def test_replanner_reroutes_when_the_corridor_is_blocked() -> None:
+    # a wall blocks the straight corridor beyond the look-ahead's reach of a way around
+    grid = box_grid((60, 150), 0.2, [(10.0, 10.6, 0.0, 10.0)])
+    rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=0.3, rescue=False),
+                   lookahead=12.0, reroute_after=2)
+    for _ in range(3):
+        rp.update((1.0, 5.0), grid)
+    assert rp.reroutes >= 1
+    assert grid.polyline_clearance(rp.global_path) >= 0.3
+
+
+def test_replanner_rejects_bad_input() -> None:
+    with pytest.raises(rvp.InputError, match="lookahead"):
+        Replanner([[0, 0], [1, 1]], lookahead=-1.0)
+    rp = Replanner([[0, 0], [10, 0]])
+    with pytest.raises(rvp.InputError, match="pose"):
+        rp.update((np.nan, 0.0), rvp.OccupancyGrid(np.zeros((5, 5)), 0.2))
