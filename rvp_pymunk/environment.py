@@ -205,6 +205,26 @@ class OccupancyGrid:
         ys = self.origin[1] + (np.arange(h) + 0.5) * self.resolution
         return xs, ys
 
+    def crop(self, lo: ArrayLike, hi: ArrayLike) -> OccupancyGrid:
+        """The cells whose extent meets the box ``lo``-``hi`` [m], at least one cell.
+
+        Examples
+        --------
+        >>> g = OccupancyGrid(np.arange(12.0).reshape(3, 4), resolution=1.0)
+        >>> c = g.crop((1.5, 0.5), (3.0, 2.0))
+        >>> c.values.tolist(), c.origin.tolist()
+        ([[1.0, 2.0], [5.0, 6.0]], [1.0, 0.0])
+        """
+        lo_, hi_ = np.asarray(lo, float).reshape(2), np.asarray(hi, float).reshape(2)
+        res = self.resolution
+        h, w = self.shape
+        j0 = int(np.clip(math.floor((lo_[0] - self.origin[0]) / res), 0, w - 1))
+        i0 = int(np.clip(math.floor((lo_[1] - self.origin[1]) / res), 0, h - 1))
+        j1 = int(np.clip(math.ceil((hi_[0] - self.origin[0]) / res), j0 + 1, w))
+        i1 = int(np.clip(math.ceil((hi_[1] - self.origin[1]) / res), i0 + 1, h))
+        return OccupancyGrid(self.values[i0:i1, j0:j1], res,
+                             self.origin + np.array([j0, i0]) * res)
+
     @cached_property
     def _obstacles(self) -> tuple[FloatArray, FloatArray]:
         i, j = np.nonzero(self.values > 0)

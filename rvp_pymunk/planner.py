@@ -107,6 +107,12 @@ class _Problem:
         self.global_path = as_path(global_path, name="global_path")
         self.grid = grid
         self.params = params.resolve(grid.resolution)
+        # the field and the rescue route only need the map around the path: on a large
+        # map, work on a window (the collision check always uses the whole grid)
+        length = float(arc_length(self.global_path)[-1])
+        pad = max(5.0, 0.5 * length) + (self.params.field_cutoff or 0.0)
+        self.window = grid.crop(self.global_path.min(axis=0) - pad,
+                                self.global_path.max(axis=0) + pad)
         self._fields: dict[float, ObstacleField] = {}
         self._strings: dict[tuple[int, float | None], String] = {}
 
@@ -127,7 +133,7 @@ class _Problem:
             assert p.obstacle_decay is not None and p.field_cutoff is not None
             ratio = a1 / (p.obstacle_radius or a1)
             self._fields[a1] = ObstacleField.compute(
-                self.grid,
+                self.window,
                 a1=a1,
                 a3=p.obstacle_decay * ratio,
                 n=p.obstacle_exponent,
@@ -442,7 +448,7 @@ def plan(
     if not ok and not timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         route = clearance_route(
-            grid, prob.global_path[0], prob.global_path[-1], p.safety_margin,
+            prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
             reference=prob.global_path,
         )
         # smooth the staircase of cell centres; RVP then reshapes the string from there

@@ -27,15 +27,8 @@ FloatArray = NDArray[np.float64]
 
 
 def crop(grid: OccupancyGrid, lo: ArrayLike, hi: ArrayLike) -> OccupancyGrid:
-    """The part of ``grid`` inside the box ``lo``-``hi`` [m] (at least one cell)."""
-    lo, hi = np.asarray(lo, float), np.asarray(hi, float)
-    res = grid.resolution
-    h, w = grid.shape
-    j0 = int(np.clip(math.floor((lo[0] - grid.origin[0]) / res), 0, w - 1))
-    i0 = int(np.clip(math.floor((lo[1] - grid.origin[1]) / res), 0, h - 1))
-    j1 = int(np.clip(math.ceil((hi[0] - grid.origin[0]) / res), j0 + 1, w))
-    i1 = int(np.clip(math.ceil((hi[1] - grid.origin[1]) / res), i0 + 1, h))
-    return OccupancyGrid(grid.values[i0:i1, j0:j1], res, grid.origin + np.array([j0, i0]) * res)
+    """The part of ``grid`` inside the box ``lo``-``hi`` [m]; see :meth:`OccupancyGrid.crop`."""
+    return grid.crop(lo, hi)
 
 
 def _at(path: FloatArray, s: FloatArray, q: float) -> FloatArray:

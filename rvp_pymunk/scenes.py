@@ -258,14 +258,10 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
 
 def _crop(ctx: _Ctx, g: OccupancyGrid, box: list[float]) -> OccupancyGrid:
     x0, x1, y0, y1 = box
-    res = g.resolution
-    j0 = max(0, int(math.floor((x0 - g.origin[0]) / res)))
-    j1 = min(g.shape[1], int(math.ceil((x1 - g.origin[0]) / res)))
-    i0 = max(0, int(math.floor((y0 - g.origin[1]) / res)))
-    i1 = min(g.shape[0], int(math.ceil((y1 - g.origin[1]) / res)))
-    if j1 <= j0 or i1 <= i0:
+    gx0, gx1, gy0, gy1 = g.extent
+    if x1 <= max(x0, gx0) or x0 >= gx1 or y1 <= max(y0, gy0) or y0 >= gy1 or x1 <= x0 or y1 <= y0:
         raise ctx.fail("[environment].crop", "the window does not overlap the map")
-    return OccupancyGrid(g.values[i0:i1, j0:j1], res, g.origin + np.array([j0, i0]) * res)
+    return g.crop((x0, y0), (x1, y1))
 
 
 def _path(ctx: _Ctx, t: Mapping[str, Any]) -> FloatArray:
