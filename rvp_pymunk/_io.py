@@ -1,49 +1,78 @@
-"""Atomic file writes: a file is either absent or complete, never half-written."""
+"""Atomic file writes: a file is either absent, its old self, or complete; never half-written."""
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import tempfile
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["atomic_write", "write_csv", "write_json"]
+__all__ = ["atomic_bytes", "atomic_path", "atomic_stream", "atomic_write", "write_csv", "write_json"]
 
 
-def atomic_write(target: str | Path, write: Callable[[Path], None]) -> Path:
-    """Call ``write(tmp)`` on a temporary file beside ``target``, then rename it over."""
-    target = Path(target)
-    target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    os.close(fd)
+def _mode(target: Path) -> int:
+    """The mode the file has, or the one a plain ``open()`` would give it."""
     try:
-        write(Path(tmp))
-        os.replace(tmp, target)
+        return target.stat().st_mode & 0o777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
+@contextlib.contextmanager
+def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a temporary path beside ``target`` (same suffix, so writers that pick the
+    format from it work); when the block ends without error it is synced and renamed over
+    ``target``, otherwise removed and ``target`` left as it was."""
+    dest = Path(target)
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    fd, name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=dest.suffix)
+    os.close(fd)
+    tmp = Path(name)
+    try:
+        yield tmp
+        with open(tmp, "rb+") as fh:
+            os.fsync(fh.fileno())
+        os.chmod(tmp, _mode(dest))
+        os.replace(tmp, dest)
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
-    return target
 
 
-def write_json(target: str | Path, data: Any) -> Path:
+def atomic_write(target: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
+    """Call ``write(tmp)`` on a temporary file beside ``target``, then rename it over."""
+    with atomic_path(target) as tmp:
+        write(tmp)
+    return Path(target)
+
+
+def atomic_stream(target: str | os.PathLike[str], write: Callable[[BinaryIO], Any]) -> Path:
+    """Call ``write(fh)`` with a binary file object, atomically."""
+    with atomic_path(target) as tmp, open(tmp, "wb") as fh:
+        write(fh)
+    return Path(target)
+
+
+def atomic_bytes(target: str | os.PathLike[str], data: bytes) -> Path:
+    """Write ``data`` atomically."""
+    return atomic_stream(target, lambda fh: fh.write(data))
+
+
+def write_json(target: str | os.PathLike[str], data: Any) -> Path:
     """JSON with sorted keys and a final newline, atomically."""
     text = json.dumps(data, indent=2, sort_keys=True, allow_nan=False) + "\n"
-    return _write_text(target, text)
+    return atomic_bytes(target, text.encode("utf-8"))
 
 
-def _write_text(target: str | Path, text: str) -> Path:
-    def write(p: Path) -> None:
-        p.write_text(text, encoding="utf-8")
-
-    return atomic_write(target, write)
-
-
-def write_csv(target: str | Path, path: NDArray[np.float64], header: str = "x,y") -> Path:
+def write_csv(target: str | os.PathLike[str], path: NDArray[np.float64], header: str = "x,y") -> Path:
     """A polyline as CSV (``repr`` precision: reading it back gives the same floats)."""
     lines = [header] + [f"{x!r},{y!r}" for x, y in path.tolist()]
-    return _write_text(target, "\n".join(lines) + "\n")
+    return atomic_bytes(target, ("\n".join(lines) + "\n").encode("utf-8"))

@@ -36,6 +36,7 @@ import math
 import multiprocessing
 import os
 import signal
+import threading
 import time
 import traceback
 from collections import deque
@@ -163,7 +164,7 @@ PLANNERS.update(
 )
 
 RECORD_FIELDS = (
-    "id", "seed", "planner", "status", "safe", "verified", "false_safe", "endpoints_ok",
+    "id", "seed", "planner", "status", "safe", "verified", "false_safe", "endpoints_ok", "in_grid",
     "clearance_dense", "clearance_exact", "safety_margin", "deviation", "mse_cross_track",
     "length_ratio", "max_curvature", "n_points", "steps", "iterations", "rescued", "time_s",
     "feasible", "n_objects", "curvature", "collision_fraction", "path_collides", "family",
@@ -219,7 +220,7 @@ def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[
     >>> g = OccupancyGrid([[0, 0, 0], [0, 1, 0], [0, 0, 0]], resolution=1.0)
     >>> verify([[0.0, 0.5], [3.0, 0.5]], g, 0.9)
     (True, 1.0)
-    >>> verify([[0.0, 0.0], [3.0, 3.0]], g, 0.5)
+    >>> verify([[0.0, 1.5], [3.0, 1.5]], g, 0.5)
     (False, 0.0)
     """
     p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
@@ -241,10 +242,6 @@ def _cached_scenario(seed: int, index: int, config_json: str) -> Scenario:
     return scenario(index, seed, ScenarioConfig.from_dict(json.loads(config_json)))
 
 
-def _finite(x: float) -> float | None:
-    return float(x) if math.isfinite(x) else None
-
-
 def _difficulty(s: Scenario) -> dict[str, Any]:
     return {
         "feasible": bool(s.feasible),
@@ -256,11 +253,11 @@ def _difficulty(s: Scenario) -> dict[str, Any]:
     }
 
 
-def _failed(base: dict[str, Any], error: str, status: str = "error") -> dict[str, Any]:
+def _failed(base: dict[str, Any], error: str) -> dict[str, Any]:
     rec = dict.fromkeys(RECORD_FIELDS)
     rec.update(base)
-    rec.update(status=status, safe=False, verified=False, false_safe=False, endpoints_ok=False,
-               error=error)
+    rec.update(status="error", safe=False, verified=False, false_safe=False, endpoints_ok=False,
+               in_grid=False, error=error)
     return rec
 
 
@@ -277,6 +274,7 @@ def _measure(s: Scenario, res: PlanLike, seconds: float) -> dict[str, Any]:
     dense = _dense(path, s.grid.resolution / 10.0)
     e = cross_track_error(dense, gp)
     scale = max(1.0, float(np.abs(gp).max()))
+    x0, x1, y0, y1 = s.grid.extent
     ends = max(float(np.hypot(*(path[0] - gp[0]))), float(np.hypot(*(path[-1] - gp[-1]))))
     safe = bool(res.safe)
     status = getattr(res.status, "value", res.status)
@@ -287,12 +285,14 @@ def _measure(s: Scenario, res: PlanLike, seconds: float) -> dict[str, Any]:
         "verified": verified,
         "false_safe": safe and not verified,
         "endpoints_ok": ends <= 1e-6 * scale,
-        "clearance_dense": _finite(clr_dense),
-        "clearance_exact": _finite(s.grid.polyline_clearance(path)),
+        "in_grid": bool(np.all((dense[:, 0] >= x0) & (dense[:, 0] <= x1)
+                               & (dense[:, 1] >= y0) & (dense[:, 1] <= y1))),
+        "clearance_dense": clr_dense,
+        "clearance_exact": float(s.grid.polyline_clearance(path)),
         "deviation": path_deviation(path, gp),
         "mse_cross_track": float(np.mean(e**2)),
         "length_ratio": path_length(path) / path_length(gp),
-        "max_curvature": _finite(max_curvature(path)),
+        "max_curvature": float(max_curvature(path)),
         "n_points": len(path),
         "steps": int(res.steps),
         "iterations": int(res.iterations),
@@ -346,7 +346,12 @@ def run_task(seed: int, index: int, planner: str, config: dict[str, Any]) -> dic
         log.debug("%s", traceback.format_exc())
         rec = _failed(base, f"{type(exc).__name__}: {exc}")
         rec["time_s"] = seconds
-    return {k: rec.get(k) for k in RECORD_FIELDS}
+    return {k: _json_value(rec.get(k)) for k in RECORD_FIELDS}
+
+
+def _json_value(v: Any) -> Any:
+    """``None`` for a non-finite float (JSON has none), the value otherwise."""
+    return None if isinstance(v, float) and not math.isfinite(v) else v
 
 
 # =========================================================================================
@@ -522,9 +527,17 @@ def _crash_record(seed: int, task: Task, config: dict[str, Any], why: str) -> di
     return {k: rec.get(k) for k in RECORD_FIELDS}
 
 
-def _worker_init() -> None:
-    """Worker processes leave Ctrl-C to the parent, which shuts the pool down."""
+def _worker_init(parent: int) -> None:
+    """Worker processes leave Ctrl-C to the parent, which shuts the pool down, and exit
+    when the parent is gone (killed with SIGKILL, it cannot shut the pool down)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+
+    def watch() -> None:
+        while os.getppid() == parent:
+            time.sleep(1.0)
+        os._exit(1)
+
+    threading.Thread(target=watch, name="rvp-bench-parent-watch", daemon=True).start()
 
 
 def _run_local(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit) -> None:
@@ -532,57 +545,118 @@ def _run_local(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit)
         emit(run_task(seed, i, name, config))
 
 
+@contextlib.contextmanager
+def _sigint_flag() -> Iterator[threading.Event]:
+    """While inside, Ctrl-C (SIGINT) only sets the event: the pool loop then stops at a
+    point of its own choosing, never inside the executor's locks."""
+    stop = threading.Event()
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is signal.SIG_IGN):  # e.g. under nohup
+        yield stop
+        return
+    old = signal.signal(signal.SIGINT, lambda _sig, _frame: stop.set())
+    try:
+        yield stop
+    finally:
+        signal.signal(signal.SIGINT, old)
+
+
+def _close(ex: ProcessPoolExecutor, *, now: bool) -> None:
+    """Shut a pool down: wait for it, or (``now``) cancel and terminate its processes."""
+    if not now:
+        ex.shutdown(wait=True, cancel_futures=True)
+        return
+    procs = list((getattr(ex, "_processes", None) or {}).values())  # private; best effort
+    ex.shutdown(wait=False, cancel_futures=True)
+    for p in procs:
+        p.terminate()
+    for p in procs:
+        p.join(5.0)
+
+
 def _run_pool(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit, workers: int,
               mp_context: str) -> None:
     """Run ``tasks`` on ``workers`` processes, at most ``4 workers`` in flight, and emit each
     record as it completes. A task whose worker process dies (a crash in native code) is
-    found by rerunning the tasks then in flight one by one, and recorded as a failure."""
+    found by rerunning the tasks then in flight one by one, and recorded as a failure.
+    Ctrl-C stops the run between records and terminates the workers."""
     ctx = multiprocessing.get_context(mp_context)
     queue = deque(tasks)
     window = 4 * workers
 
     def pool(k: int) -> ProcessPoolExecutor:
-        return ProcessPoolExecutor(max_workers=k, mp_context=ctx, initializer=_worker_init)
+        return ProcessPoolExecutor(max_workers=k, mp_context=ctx, initializer=_worker_init,
+                                   initargs=(os.getpid(),))
 
-    while queue:
-        suspects: list[Task] = []
-        ex = pool(workers)
-        try:
-            inflight: dict[Future[dict[str, Any]], Task] = {}
-            while (queue or inflight) and not suspects:
-                while queue and len(inflight) < window:
-                    t = queue.popleft()
-                    inflight[ex.submit(run_task, seed, t[0], t[1], config)] = t
-                done, _ = wait(inflight, return_when=FIRST_COMPLETED)
-                if any(isinstance(f.exception(), BrokenProcessPool) for f in done):
-                    done, _ = wait(inflight)  # the pool is broken: every future resolves
-                for f in done:
-                    t = inflight.pop(f)
-                    err = f.exception()
-                    if err is None:
-                        emit(f.result())
-                    elif isinstance(err, BrokenProcessPool):
-                        suspects.append(t)
-                    elif isinstance(err, Exception):  # e.g. a result that does not pickle
-                        emit(_crash_record(seed, t, config, f"{type(err).__name__}: {err}"))
-                    else:
-                        raise err
-        finally:
-            ex.shutdown(wait=True, cancel_futures=True)
-        if suspects:
-            log.warning("a worker process died; rerunning %d tasks one by one", len(suspects))
+    def settle(fs: Iterable[Future[dict[str, Any]]], stop: threading.Event, *,
+               every: bool) -> set[Future[dict[str, Any]]]:
+        """Wait for the first (or ``every``) future, polling for Ctrl-C."""
+        fs = list(fs)
+        while True:
+            done, pending = wait(fs, timeout=0.25,
+                                 return_when="ALL_COMPLETED" if every else FIRST_COMPLETED)
+            if stop.is_set():
+                raise KeyboardInterrupt
+            if (done or not fs) and not (every and pending):
+                return done
+
+    with _sigint_flag() as stop:
+        while queue:
+            suspects: list[Task] = []
+            ex = pool(workers)
+            try:
+                inflight: dict[Future[dict[str, Any]], Task] = {}
+                broken = False
+                while (queue or inflight) and not broken:
+                    while queue and len(inflight) < window and not broken:
+                        t = queue.popleft()
+                        try:
+                            inflight[ex.submit(run_task, seed, t[0], t[1], config)] = t
+                        except BrokenProcessPool:
+                            queue.appendleft(t)
+                            broken = True
+                    done = settle(inflight, stop, every=broken)
+                    if any(isinstance(f.exception(), BrokenProcessPool) for f in done):
+                        broken = True
+                        done = settle(inflight, stop, every=True)  # broken: all resolve
+                    for f in done:
+                        t = inflight.pop(f)
+                        err = f.exception()
+                        if err is None:
+                            emit(f.result())
+                        elif isinstance(err, BrokenProcessPool):
+                            suspects.append(t)
+                        elif isinstance(err, Exception):  # e.g. a result that does not pickle
+                            emit(_crash_record(seed, t, config, f"{type(err).__name__}: {err}"))
+                        else:
+                            raise err
+            except BaseException:
+                _close(ex, now=True)
+                raise
+            _close(ex, now=False)
+            if not suspects:
+                continue
+            log.warning("a worker process died; rerunning the %d tasks then in flight one by "
+                        "one: %s", len(suspects), ", ".join(f"{i}/{p}" for i, p in suspects))
             one = pool(1)
             try:
                 for t in sorted(suspects):
-                    try:
-                        emit(one.submit(run_task, seed, t[0], t[1], config).result())
-                    except BrokenProcessPool:
+                    f = one.submit(run_task, seed, t[0], t[1], config)
+                    settle([f], stop, every=True)
+                    err = f.exception()
+                    if isinstance(err, BrokenProcessPool):
                         log.warning("scenario %d, %s: the worker process died", *t)
                         emit(_crash_record(seed, t, config, "the worker process died"))
-                        one.shutdown(wait=True)
+                        _close(one, now=True)
                         one = pool(1)
-            finally:
-                one.shutdown(wait=True, cancel_futures=True)
+                    elif isinstance(err, Exception):
+                        emit(_crash_record(seed, t, config, f"{type(err).__name__}: {err}"))
+                    else:
+                        emit(f.result())  # raises a BaseException
+            except BaseException:
+                _close(one, now=True)
+                raise
+            _close(one, now=False)
 
 
 def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
@@ -697,7 +771,6 @@ def run_bench(
             raise InputError(f"{results}: records without {RUN_JSON}; use another --out")
         else:
             run = wanted
-        write_json(run_path, run)
         old = _read_results(results, repair=True)
         done: set[tuple[int, str]] = set()
         for rec in old:
@@ -707,6 +780,7 @@ def run_bench(
             if key in done:
                 log.warning("%s: duplicate record %s (kept the first)", results, key)
             done.add(key)
+        write_json(run_path, run)
         tasks = [(i, p) for i in range(n) for p in names if (i, p) not in done]
         total = n * len(names)
         log.info("bench: %d tasks, %d already recorded, %d to run", total, total - len(tasks),
@@ -774,7 +848,8 @@ def _planner_stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
         "safe_claimed": sum(bool(r.get("safe")) for r in recs),
         "false_safe": sum(bool(r.get("false_safe")) for r in recs),
         "errors": sum(r.get("error") is not None for r in recs),
-        "endpoint_failures": sum(not r.get("endpoints_ok") for r in ok),
+        "endpoint_failures": sum(r.get("endpoints_ok") is False for r in ok),
+        "left_grid": sum(r.get("in_grid") is False for r in ok),
         "exact_disagreements": int(disagree),
         "median_time_s": _median(r.get("time_s") for r in recs),
         "p99_time_s": _percentile((r.get("time_s") for r in recs), 99),
@@ -818,9 +893,11 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
     by_planner: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by_planner.setdefault(str(r.get("planner")), []).append(r)
+    order = {name: k for k, name in enumerate(PLANNERS)}  # registry order, then by name
+    names = sorted(by_planner, key=lambda p: (order.get(p, len(order)), p))
     scen = _scenarios(records)
     summary = {
-        "planners": {p: _planner_stats(rs) for p, rs in by_planner.items()},
+        "planners": {p: _planner_stats(by_planner[p]) for p in names},
         "n_scenarios": len({int(r["id"]) for r in records}),
         "feasible": sum(bool(s.get("feasible")) for s in scen.values()),
         "path_collides": sum(bool(s.get("path_collides")) for s in scen.values()),
@@ -847,13 +924,14 @@ def _num(x: float | None, fmt: str = ".3g") -> str:
 def summary_table(summary: dict[str, Any]) -> str:
     """The per-planner table of a summary, as Markdown."""
     head = ("| planner | n | success | feasible | global path collides | false safe | errors "
-            "| median dP [m²] | median MSE [m²] | median length ratio | median time [ms] "
-            "| p99 time [ms] |\n|---|---|---|---|---|---|---|---|---|---|---|---|\n")
+            "| left grid | median dP [m²] | median MSE [m²] | median length ratio "
+            "| median time [ms] | p99 time [ms] |\n" + "|---" * 13 + "|\n")
     rows = []
     for name, s in summary["planners"].items():
         rows.append(
             f"| {name} | {s['n']} | {_pct(s['success_rate'])} | {_pct(s['feasible_success_rate'])} "
             f"| {_pct(s['colliding_success_rate'])} | {s['false_safe']} | {s['errors']} "
+            f"| {s['left_grid']} "
             f"| {_num(s['median_deviation'])} | {_num(s['median_mse_cross_track'])} "
             f"| {_num(s['median_length_ratio'], '.4f')} | {_ms(s['median_time_s'])} "
             f"| {_ms(s['p99_time_s'])} |"
@@ -1001,6 +1079,9 @@ def write_report(directory: str | os.PathLike[str]) -> Path:
         "Success = the returned path is verified collision-free by the benchmark's own dense "
         "check (the paper's !delta_c). *feasible*: over the certified-feasible scenarios; "
         "*global path collides*: over the scenarios where the input path is in collision. "
+        "*left grid*: paths that leave the sensed grid (nothing is known there, so the check "
+        "sees no obstacle). dP sums over the returned points and so depends on how densely a "
+        "planner samples its path; the MSE (mean over the path densified to res/10) does not. "
         f"The paper reports {100 * PAPER_SUCCESS:.1f} % for RVP over 10,000 scenarios.",
         "",
         summary_table(summary),

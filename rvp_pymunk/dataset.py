@@ -77,12 +77,10 @@ True
 
 from __future__ import annotations
 
-import contextlib
 import json
 import logging
 import math
 import os
-import tempfile
 import zipfile
 from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, fields
@@ -95,6 +93,7 @@ from scipy import ndimage
 from scipy.interpolate import CubicSpline
 from skimage.graph import MCP_Geometric
 
+from ._io import atomic_stream
 from .environment import OccupancyGrid
 from .errors import InputError
 from .geometry import arc_length, as_path, densify, resample
@@ -700,17 +699,7 @@ def feasible_path(
 # files
 # =========================================================================================
 def _atomic_write(target: Path, write: Any) -> None:
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            write(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    atomic_stream(target, write)
 
 
 def _summary(s: Scenario, name: str) -> dict[str, Any]:

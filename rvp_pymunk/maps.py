@@ -36,7 +36,6 @@ import logging
 import math
 import os
 import re
-import tempfile
 from collections.abc import Callable, Sequence
 from numbers import Real
 from pathlib import Path
@@ -46,6 +45,7 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
+from ._io import atomic_bytes
 from .environment import OccupancyGrid
 from .errors import InputError
 
@@ -1012,22 +1012,7 @@ def load_grid(path: PathArg, **kw: Any) -> OccupancyGrid:
 # -- writing -----------------------------------------------------------------------------------
 def _atomic_write(target: Path, data: bytes) -> None:
     """Write ``data`` to a temporary file beside ``target``, then rename it over ``target``."""
-    try:
-        mode = target.stat().st_mode & 0o777
-    except OSError:
-        mode = 0o644
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.chmod(tmp, mode)
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        raise
+    atomic_bytes(target, data)
 
 
 def _yaml_str(s: str) -> str:

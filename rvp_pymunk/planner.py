@@ -161,7 +161,7 @@ def _masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> Fl
             if v - last >= 0.5 * gap:
                 keep[k] = True
                 last = v
-        e = e[keep]
+        e = e[keep][: 3 * n]  # never more than three inserted masses per regular one
         near = np.abs(e[:, None] - t[None, :]).min(axis=1) < 0.25 * gap
         t = np.union1d(t, e[~near])
     out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))

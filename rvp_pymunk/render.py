@@ -25,18 +25,17 @@ Examples
 
 from __future__ import annotations
 
-import contextlib
 import logging
 import math
 import os
-import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ._io import atomic_path
 from .environment import OccupancyGrid
 from .field import force_profile
 from .geometry import as_path
@@ -79,26 +78,7 @@ DPI = 110
 
 # ---------------------------------------------------------------------------------------
 # files
-@contextlib.contextmanager
-def _atomic_output(path: str | os.PathLike[str]) -> Iterator[Path]:
-    """Yield a temporary path next to ``path``; on success move it onto ``path``.
-
-    The temporary name keeps the suffix of ``path`` (writers pick the format from it). On an
-    error the temporary file is removed and ``path`` is left as it was.
-    """
-    dest = Path(path)
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp_name = tempfile.mkstemp(prefix=f".{dest.stem}.", suffix=dest.suffix, dir=dest.parent)
-    os.close(fd)
-    tmp = Path(tmp_name)
-    try:
-        yield tmp
-        os.chmod(tmp, 0o644)
-        os.replace(tmp, dest)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            tmp.unlink()
-        raise
+_atomic_output = atomic_path  # one atomic-write helper for the package (rvp_pymunk._io)
 
 
 def _new_figure(figsize: tuple[float, float]) -> Figure:

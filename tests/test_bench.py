@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import json
 import os
+import signal
+import subprocess
 import sys
+import time
 from pathlib import Path
 from typing import Any
 
@@ -73,7 +76,7 @@ def test_records_have_every_field(base_run: Path) -> None:
         assert r["seed"] == 3 and r["error"] is None
         assert isinstance(r["verified"], bool) and isinstance(r["safe"], bool)
         assert r["false_safe"] == (r["safe"] and not r["verified"])
-        assert r["endpoints_ok"] is True
+        assert r["endpoints_ok"] is True and isinstance(r["in_grid"], bool)
         assert r["time_s"] > 0 and r["length_ratio"] > 0 and r["mse_cross_track"] >= 0
         s = scenario(r["id"], 3, SMALL)
         assert r["feasible"] == s.feasible and r["n_objects"] == s.n_objects
@@ -83,6 +86,7 @@ def test_records_have_every_field(base_run: Path) -> None:
             # the input path itself: zero deviation, verdict = the generator's collision flag
             assert r["deviation"] == 0.0 and r["length_ratio"] == pytest.approx(1.0)
             assert r["verified"] == (not s.path_collides)
+            assert r["in_grid"] is True  # the generator keeps it inside the map
         if r["clearance_dense"] is not None:
             assert r["verified"] == (r["clearance_dense"] >= r["safety_margin"] - 1e-9)
             assert r["clearance_dense"] >= r["clearance_exact"] - 1e-12
@@ -197,7 +201,7 @@ def test_resume_with_other_arguments_exits_2(
 
 def test_records_without_run_json_are_refused(base_run: Path, tmp_path: Path) -> None:
     (tmp_path / "results.jsonl").write_bytes((base_run / "results.jsonl").read_bytes())
-    with pytest.raises(InputError, match="without run.json"):
+    with pytest.raises(InputError, match=r"without run\.json"):
         bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL, report=False)
 
 
@@ -245,6 +249,24 @@ def test_a_failing_planner_is_recorded_and_the_run_continues(
     assert summary["planners"]["global_path"]["errors"] == 0
 
 
+def _detour(s: Scenario) -> BaselineResult:
+    p = np.array(s.global_path[[0, -1]], dtype=np.float64)
+    return BaselineResult(np.insert(p, 1, [-5.0, -5.0], axis=0), True, "safe", 0, 0, 0.0)
+
+
+def test_a_path_leaving_the_grid_is_flagged(tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+                                            ) -> None:
+    monkeypatch.setitem(bench.PLANNERS, "detour", _detour)
+    summary = bench.run_bench(tmp_path, n=2, seed=3, planners=["detour", "global_path"],
+                              config=SMALL, report=False)
+    recs = {(r["id"], r["planner"]): r for r in records(tmp_path)}
+    assert [recs[(i, "detour")]["in_grid"] for i in range(2)] == [False, False]
+    assert [recs[(i, "global_path")]["in_grid"] for i in range(2)] == [True, True]
+    assert recs[(0, "detour")]["endpoints_ok"] is True
+    assert summary["planners"]["detour"]["left_grid"] == 2
+    assert summary["planners"]["global_path"]["left_grid"] == 0
+
+
 def _die(s: Scenario) -> BaselineResult:
     if s.id == 1:
         os._exit(3)  # a crash in native code: the worker process dies
@@ -263,6 +285,34 @@ def test_a_dying_worker_process_is_a_recorded_failure(
     assert recs[(1, "die")]["error"] == "the worker process died"
     assert "non-finite" in recs[(0, "die")]["error"]  # the others ran normally
     assert all(recs[(i, "global_path")]["error"] is None for i in range(3))
+
+
+@pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+def test_ctrl_c_stops_a_pool_run_between_records(tmp_path: Path) -> None:
+    script = tmp_path / "run_cli.py"
+    script.write_text(  # SIGINT may be ignored when the tests run in the background
+        "import signal, sys\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from rvp_pymunk.cli import main\nif __name__ == '__main__':\n"
+        "    sys.exit(main(sys.argv[1:]))\n"
+    )
+    out = tmp_path / "run"
+    argv = ["bench", "--n", "100", "--seed", "3", "--planners", "rvp,global_path",
+            "--map-size", "10", "10", "--clutter", "1", "4", "--out", str(out)]
+    proc = subprocess.Popen([sys.executable, str(script), *argv, "--workers", "2"],
+                            stderr=subprocess.PIPE, text=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 60
+    while not (results.exists() and results.stat().st_size > 0):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.02)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=30)
+    assert proc.returncode == 130 and "interrupted" in err
+    lines = results.read_bytes()
+    assert lines.endswith(b"\n") and 0 < lines.count(b"\n") < 200  # stopped early, whole lines
+    assert cli.main([*argv, "--workers", "1"]) == 0
+    keys = [(r["id"], r["planner"]) for r in records(out)]
+    assert len(keys) == len(set(keys)) == 200
 
 
 # -- parallel and distributed -------------------------------------------------------------
