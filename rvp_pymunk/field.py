@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from functools import cached_property
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -160,32 +159,20 @@ class ObstacleField:
     def sample(self, points: FloatArray, scale: float = 1.0) -> FloatArray:
         """Bilinear interpolation of ``scale`` times the field at ``points``, ``(N, 2)``.
 
-        Outside the padded grid the force is zero.
+        Outside the padded grid the force is zero (the padding is wider than the cutoff,
+        so the field is already zero at its edge).
         """
-        h, w = self.fx.shape
-        flat = self._stacked
-        u = (points[:, 0] - self.origin[0]) * (1.0 / self.res) - 0.5
-        v = (points[:, 1] - self.origin[1]) * (1.0 / self.res) - 0.5
-        j0 = np.floor(u)
-        i0 = np.floor(v)
-        tu = (u - j0)[:, None]
-        tv = (v - i0)[:, None]
-        inside = (j0 >= 0) & (j0 < w - 1) & (i0 >= 0) & (i0 < h - 1)
-        k = np.where(inside, i0 * w + j0, 0).astype(np.intp)
-        f00 = flat[k]
-        f01 = flat[k + 1]
-        f10 = flat[k + w]
-        f11 = flat[k + w + 1]
-        val = (f00 + tu * (f01 - f00)) * (1.0 - tv) + (f10 + tu * (f11 - f10)) * tv
-        val *= scale
-        val[~inside] = 0.0
-        out: FloatArray = val
+        inv = 1.0 / self.res
+        c = np.empty((2, len(points)))
+        c[0] = (points[:, 1] - (self.origin[1] + 0.5 * self.res)) * inv  # row coordinate
+        c[1] = (points[:, 0] - (self.origin[0] + 0.5 * self.res)) * inv  # column coordinate
+        out = np.empty((len(points), 2))
+        out[:, 0] = ndimage.map_coordinates(self.fx, c, order=1, mode="constant", cval=0.0,
+                                            prefilter=False)
+        out[:, 1] = ndimage.map_coordinates(self.fy, c, order=1, mode="constant", cval=0.0,
+                                            prefilter=False)
+        out *= scale
         return out
-
-    @cached_property
-    def _stacked(self) -> FloatArray:
-        """``(H * W, 2)``: the field of node ``(i, j)`` in row ``i * W + j``."""
-        return np.ascontiguousarray(np.stack((self.fx, self.fy), axis=-1).reshape(-1, 2))
 
     def at_nodes(self, grid: OccupancyGrid) -> FloatArray:
         """The field at the original grid's cell centres, ``(H, W, 2)`` (unit gain)."""

@@ -74,7 +74,7 @@ class Params:
     accel_tol: float | None = _f(
         None, "a_t [m/s^2]: steady state when every |x''| < a_t; auto 0.02 res k_a / m", gt=0
     )
-    min_steps_fraction: float = _f(0.05, "p_min [-]: no steady state before p_min max_steps", ge=0, le=1)
+    min_steps_fraction: float = _f(0.02, "p_min [-]: no steady state before p_min max_steps", ge=0, le=1)
     max_steps: int = _f(1500, "max steps of one integration", gt=0)
     # --- iterations (Algorithm 2) -------------------------------------------------------
     decay: float = _f(1.0, "lambda [-]: a1 and a2 scaled by lambda^(k-1) at iteration k", gt=0)

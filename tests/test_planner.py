@@ -64,7 +64,8 @@ def test_symmetric_scene_gives_a_mirror_symmetric_path() -> None:
     # box centred on x = 10, below the path: the scene is symmetric under x -> 20 - x
     grid = box_grid((50, 100), 0.2, [(9.0, 11.0, 3.0, 4.7)])
     path = np.column_stack((np.linspace(1, 19, 91), np.full(91, 5.0)))
-    r = rvp.reshape(path, grid, rvp.Params(safety_margin=0.3))
+    # settle tightly: the steady-state test a_t bounds how far from equilibrium a pass stops
+    r = rvp.reshape(path, grid, rvp.Params(safety_margin=0.3, accel_tol=1e-6, max_steps=6000))
     m = r.history[0].masses
     mirrored = np.column_stack((20.0 - m[::-1, 0], m[::-1, 1]))
     assert np.abs(m - mirrored).max() < 1e-3 * grid.resolution
