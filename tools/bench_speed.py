@@ -4,8 +4,9 @@
 
 Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
 1. plan latency on the standard local problem (a 40 m path, a 0.2 m grid, about 100
-   masses, cluttered): median and p99, pymunk planner and numpy yardstick on the same
-   scenarios, steps per plan and time per step separately;
+   masses, cluttered): median and p99 over the scenarios of each one's best of 3 runs,
+   pymunk planner and numpy yardstick on the same scenarios, steps per plan and time per
+   step separately;
 2. time per step against the number of masses (50 to 1,000), pymunk and numpy;
 3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
    and against the number of obstacle cells;
@@ -41,19 +42,22 @@ def _pct(a: list[float], q: float) -> float:
     return float(np.percentile(np.asarray(a), q))
 
 
-def latency(n: int, seed: int) -> dict[str, object]:
+def latency(n: int, seed: int, repeat: int = 3) -> dict[str, object]:
     rows = []
     for i in range(n):
         sc = dataset.scenario(i, seed, STANDARD)
         params = rvp.Params(safety_margin=sc.safety_margin, seed=sc.seed)
-        rvp.plan(sc.global_path, sc.grid, params)  # warm caches of the first call alike
-        t0 = time.perf_counter()
-        a = rvp.plan(sc.global_path, sc.grid, params)
-        ta = time.perf_counter() - t0
-        with numpy_planner():
+        # best of `repeat` runs per scenario: the machine is shared and noisy, and the plan is
+        # deterministic, so the fastest run is the one least disturbed
+        ta = tb = math.inf
+        for _ in range(repeat):
             t0 = time.perf_counter()
-            b = rvp.plan(sc.global_path, sc.grid, params)
-            tb = time.perf_counter() - t0
+            a = rvp.plan(sc.global_path, sc.grid, params)
+            ta = min(ta, time.perf_counter() - t0)
+            with numpy_planner():
+                t0 = time.perf_counter()
+                b = rvp.plan(sc.global_path, sc.grid, params)
+                tb = min(tb, time.perf_counter() - t0)
         rows.append((ta, tb, a.steps, b.steps, a.safe, b.safe, a.iterations, len(a.history[0].masses)
                      if a.history else 0))
     ta = [r[0] for r in rows]
@@ -61,6 +65,7 @@ def latency(n: int, seed: int) -> dict[str, object]:
     steps = [r[2] for r in rows]
     return {
         "n": n,
+        "timing": f"best of {repeat} runs per scenario",
         "masses_median": float(np.median([r[7] for r in rows if r[7]] or [0])),
         "pymunk": {"median_ms": 1e3 * float(np.median(ta)), "p99_ms": 1e3 * _pct(ta, 99),
                    "max_ms": 1e3 * max(ta), "safe": sum(r[4] for r in rows),
