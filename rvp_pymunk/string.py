@@ -133,8 +133,9 @@ class String:
             sp.rest_length = float(L)
         self._links[0].anchor_a = (float(x0[0][0]), float(x0[0][1]))
         self._links[-1].anchor_b = (float(x0[-1][0]), float(x0[-1][1]))
-        for sp, xa in zip(self._tethers, self.anchors, strict=True):
-            sp.anchor_b = (float(xa[0]), float(xa[1]))
+        if p.anchors:
+            for sp, xa in zip(self._tethers, self.anchors, strict=True):
+                sp.anchor_b = (float(xa[0]), float(xa[1]))
         for b, q in zip(self.movable, x0[1:-1], strict=True):
             b.position = (float(q[0]), float(q[1]))
             b.velocity = (0.0, 0.0)

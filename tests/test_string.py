@@ -77,8 +77,9 @@ def test_batch_and_callback_injection_give_identical_trajectories() -> None:
         assert np.array_equal(xa, xb) and np.array_equal(va, vb)
 
 
-def test_a_reset_string_is_exactly_a_new_one() -> None:
-    p = Params().resolve(0.2)
+@pytest.mark.parametrize("anchors", [True, False])
+def test_a_reset_string_is_exactly_a_new_one(anchors: bool) -> None:
+    p = Params(anchors=anchors).resolve(0.2)
     x0, x1 = _wavy(25), _wavy(25)[::-1] + np.array([0.3, -0.2])
 
     def field(q: np.ndarray) -> np.ndarray:
