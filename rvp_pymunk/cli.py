@@ -75,7 +75,13 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise _Fail("--fps: must be >= 1")
     scene = load_scene(args.scene)
-    from .animate import animate
+    from .animate import _require_ffmpeg, animate
+
+    if args.mp4:
+        try:
+            _require_ffmpeg()
+        except RuntimeError as exc:
+            raise _Fail(f"--mp4: {exc}") from None
 
     prog = Progress(scene.params.max_steps, "animate")
     result, frames, gif = animate(
@@ -115,7 +121,7 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--out", required=True, help="output folder")
     a.add_argument("--every", type=int, default=5, help="keep every K-th step (default 5)")
     a.add_argument("--fps", type=int, default=20, help="GIF frame rate (default 20)")
-    a.add_argument("--mp4", action="store_true", help="also write animation.mp4 (needs imageio-ffmpeg)")
+    a.add_argument("--mp4", action="store_true", help="also write animation.mp4 (pip install rvp-pymunk[video])")
     a.set_defaults(func=_cmd_animate)
 
     f = sub.add_parser("figures", help="regenerate the paper's figures")

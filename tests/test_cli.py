@@ -121,3 +121,24 @@ def test_drive_on_a_small_scene(tmp_path: Path) -> None:
     assert d["min_clearance"] >= 0.3
     assert d["plan_time_s"]["p99"] >= d["plan_time_s"]["median"] > 0
     assert _nonblank(tmp_path / "o" / "drive.png")
+
+
+def test_animate_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                     monkeypatch: pytest.MonkeyPatch) -> None:
+    from rvp_pymunk import animate
+
+    def missing() -> None:
+        raise RuntimeError("MP4 output needs the optional package imageio-ffmpeg")
+
+    with monkeypatch.context() as m:
+        m.setattr(animate, "_require_ffmpeg", missing)
+        code = main(["animate", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path / "a"),
+                     "--mp4"])
+    err = capsys.readouterr().err
+    assert code == 2 and "imageio-ffmpeg" in err and len(err.strip().splitlines()) == 1
+    pytest.importorskip("imageio_ffmpeg")
+    code = main(["animate", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path / "b"),
+                 "--every", "20", "--mp4"])
+    assert code == 0
+    mp4 = (tmp_path / "b" / "animation.mp4").read_bytes()
+    assert len(mp4) > 1000 and mp4[4:8] == b"ftyp"
