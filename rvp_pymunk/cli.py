@@ -121,7 +121,8 @@ def build_parser() -> argparse.ArgumentParser:
     a.add_argument("--out", required=True, help="output folder")
     a.add_argument("--every", type=int, default=5, help="keep every K-th step (default 5)")
     a.add_argument("--fps", type=int, default=20, help="GIF frame rate (default 20)")
-    a.add_argument("--mp4", action="store_true", help="also write animation.mp4 (pip install rvp-pymunk[video])")
+    a.add_argument("--mp4", action="store_true",
+                   help="also write animation.mp4 (pip install rvp-pymunk[video])")
     a.set_defaults(func=_cmd_animate)
 
     f = sub.add_parser("figures", help="regenerate the paper's figures")
