@@ -451,17 +451,21 @@ def plan(
             prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
             reference=prob.global_path,
         )
-        # smooth the staircase of cell centres; RVP then reshapes the string from there
+        # smooth the staircase of cell centres, as much as the clearance allows; RVP then
+        # reshapes the string from there
         assert p.out_spacing is not None
-        guide, guide_k = fit_resample(route, p.out_spacing, smoothing=0.5,
-                                      scale=grid.resolution)
+        guides = [fit_resample(route, p.out_spacing, smoothing=sm, scale=grid.resolution)
+                  for sm in (0.5, 0.1, 0.0)]
+        even = _evenly(prob, route)
+        guides.append((even, np.zeros(len(even))))
+        safe_guide = next((gk for gk in guides if not prob.check(gk[0], exact=False).collides),
+                          None)
+        guide, guide_k = safe_guide if safe_guide is not None else guides[0]
         ok = run(guide, rescue=True, iters=min(3, p.max_iters))
-        if not ok and not timed_out:
-            gchk = prob.check(guide, exact=False)
-            if not gchk.collides:
-                # the string could not improve on the route: the route itself is the answer
-                best = (0.0, path_deviation(guide, prob.global_path), guide, guide_k, True)
-                ok = True
+        if not ok and not timed_out and safe_guide is not None:
+            # the string could not improve on the route: the route itself is the answer
+            best = (0.0, path_deviation(guide, prob.global_path), guide, guide_k, True)
+            ok = True
     if best is None:
         status = Status.TIMEOUT if timed_out else Status.DIVERGED
         return _result(prob, first, np.zeros(len(first)), status, len(history), total_steps, t0,

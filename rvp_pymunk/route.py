@@ -3,12 +3,12 @@
 A minimum-cost path over the grid's cell centres (scikit-image's ``MCP_Geometric``, an
 8-connected Dijkstra with geometric step lengths), where the cost of a cell is
 
-    1 + w_dev * (e / d_c)^2 + w_clr * max(0, (d_need - clearance) / res)^2,
+    1 + w_dev * (e / d_c)^2 + w_clr * max(0, (d_need - clearance) / res)^2 (+ 10^6 if clearance < d_c),
 
 ``e`` being the cross-track error to a reference path (zero weight without one) and
 ``d_need = d_c + res`` the clearance wanted for the route's cells. Cells that are closer
-than the margin are expensive, not forbidden, so a route always exists between two cells
-of the grid; whether it is safe is for the caller to check.
+than the margin are very expensive, not forbidden, so a route always exists between two
+cells of the grid; whether it is safe is for the caller to check.
 """
 
 from __future__ import annotations
@@ -86,6 +86,10 @@ def clearance_route(
     need = safety_margin + res
     short = np.maximum(0.0, (need - clr) / res)
     cost = 1.0 + clearance_weight * short**2
+    # a cell closer than the margin itself cannot be on a safe path: a wall of cost that a
+    # route crosses only where nothing else connects (next to a start or goal that sits
+    # close to an obstacle, say), never to save a detour
+    cost[clr < safety_margin] += 1e6
     if reference is not None and deviation_weight > 0:
         e = _distance_to(big, reference)
         cost += deviation_weight * (e / safety_margin) ** 2
