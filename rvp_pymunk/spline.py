@@ -3,6 +3,8 @@ curvature at every output point (from the spline's derivatives)."""
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 from numpy.typing import NDArray
 from scipy.interpolate import splev, splprep
@@ -56,24 +58,48 @@ def fit_resample(
     m = max(2, int(np.ceil(total / spacing)) + 1)
     k = min(3, len(pts) - 1)
     if k < 2:
-        out = resample(pts, m)
-        return out, np.zeros(m)
+        return resample(pts, m), np.zeros(m)
     u = s_chord / total
     w = np.ones(len(pts))
-    w[[0, -1]] = 1e3  # the ends are pinned; they are also set exactly below
-    s = len(pts) * (smoothing * scale) ** 2
-    tck, _ = splprep(pts.T, u=u, w=w, k=k, s=s)
-    # arc length of the spline from a dense evaluation, then even samples of it
-    ud = np.linspace(0.0, 1.0, max(200, 8 * m))
-    dense = np.column_stack(splev(ud, tck))
-    sd = arc_length(dense)
-    target = np.linspace(0.0, sd[-1], m)
-    uq = np.interp(target, sd, ud)
-    x, y = splev(uq, tck)
-    path = np.column_stack((x, y))
+    w[[0, -1]] = 10.0  # the ends are pinned harder; they are also set exactly below
+    for s in (len(pts) * (smoothing * scale) ** 2, 0.0):
+        fit = _evaluate(pts, u, w, k, s, spacing)
+        # FITPACK can return a wild curve for some (points, s); an honest fit stays close
+        # to the chord polyline in length: otherwise try interpolation, then straight lines
+        if fit is not None and arc_length(fit[0])[-1] <= 1.5 * total + 1e-9:
+            path, kappa = fit
+            break
+        if s == 0.0:
+            return resample(pts, m), np.zeros(m)
     path[0], path[-1] = points[0], points[-1]
-    dx, dy = splev(uq, tck, der=1)
-    ddx, ddy = splev(uq, tck, der=2)
+    return path, kappa
+
+
+def _evaluate(
+    pts: FloatArray, u: FloatArray, w: FloatArray, k: int, s: float, spacing: float
+) -> tuple[FloatArray, FloatArray] | None:
+    """Fit with smoothing ``s`` and sample it evenly in arc length, about ``spacing`` apart
+    (or None when FITPACK fails)."""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # FITPACK's warnings are judged by the caller
+        try:
+            tck, _ = splprep(pts.T, u=u, w=w, k=k, s=s)
+        except (ValueError, TypeError):
+            return None
+        n_dense = max(200, 8 * int(np.ceil(arc_length(pts)[-1] / spacing)))
+        ud = np.linspace(0.0, 1.0, min(n_dense, 200_000))
+        dense = np.column_stack(splev(ud, tck))
+        if not np.all(np.isfinite(dense)):
+            return None
+        sd = arc_length(dense)
+        m = max(2, int(np.ceil(sd[-1] / spacing)) + 1)
+        if m > 10 * n_dense:
+            return None  # a wild curve: the caller falls back
+        uq = np.interp(np.linspace(0.0, sd[-1], m), sd, ud)
+        x, y = splev(uq, tck)
+        dx, dy = splev(uq, tck, der=1)
+        ddx, ddy = splev(uq, tck, der=2)
+    path = np.column_stack((x, y))
     with np.errstate(invalid="ignore", divide="ignore"):
         kappa = (dx * ddy - dy * ddx) / np.power(dx * dx + dy * dy, 1.5)
     kappa = np.nan_to_num(np.asarray(kappa, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
