@@ -391,10 +391,9 @@ def plan(
     total_steps = 0
     best: tuple[float, float, FloatArray, FloatArray, bool] | None = None  # (-safe, dev, ...)
     timed_out = False
-    diverged_only = True
 
     def run(start: FloatArray, rescue: bool, iters: int) -> bool:
-        nonlocal total_steps, best, timed_out, diverged_only
+        nonlocal total_steps, best, timed_out
         x = start
         extra: FloatArray | None = None
         prev: tuple[int, float] | None = None
@@ -411,7 +410,6 @@ def plan(
                                 outcome.value, rescue)
             )
             if outcome is not Outcome.DIVERGED:
-                diverged_only = False
                 safe = not c.collides
                 key = (0.0 if safe else 1.0, path_deviation(path, prob.global_path)
                        if safe else -c.min_clearance)

@@ -198,8 +198,3 @@ class String:
     def step_callback(self, dt: float) -> None:
         """One step; forces come from the installed velocity callback."""
         self.space.step(dt)
-
-    def max_frequency(self, field_stiffness: float) -> float:
-        """Upper bound of the stiffest mode [rad/s]: ``sqrt((k_a + 4 k_p + k_field) / m)``."""
-        p = self.params
-        return math.sqrt((p.k_a + 4.0 * p.k_p + field_stiffness) / p.mass)
