@@ -164,6 +164,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except OSError as exc:
         print(f"rvp: error: {exc.filename or ''}: {exc.strerror or exc}", file=sys.stderr)
         return 2
+    except MemoryError:
+        print("rvp: error: out of memory (a grid or path too large for this machine)",
+              file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("rvp: interrupted", file=sys.stderr)
         return 130

@@ -58,6 +58,9 @@ __all__ = ["Scene", "load_scene"]
 
 FloatArray = NDArray[np.float64]
 
+MAX_CELLS = 5e7
+"""Largest inline grid a scene may ask for (400 MB of float64)."""
+
 _TOP = {"name", "description", "seed", "environment", "path", "params", "drive"}
 _ENV = {
     "kind", "extent", "resolution", "file", "origin", "unknown", "padding", "crop", "shapes",
@@ -216,6 +219,10 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
             if x1 <= x0 or y1 <= y0:
                 raise ctx.fail(f"{w}.extent", "need xmin < xmax and ymin < ymax")
             res = ctx.number(env, "resolution", w, positive=True)
+            cells = ((x1 - x0) / res) * ((y1 - y0) / res)
+            if not cells <= MAX_CELLS:
+                raise ctx.fail(f"{w}.extent", f"a grid of {cells:.3g} cells at resolution {res} m "
+                               f"is too large (at most {MAX_CELLS:.0e})")
             shape = (max(1, round((y1 - y0) / res)), max(1, round((x1 - x0) / res)))
             base = OccupancyGrid(np.zeros(shape), res, (x0, y0))
         elif kind == "ros_yaml":

@@ -61,6 +61,8 @@ GOOD_PATH = "[path]\npoints = [[1, 1], [9, 9]]\n"
         (GOOD_ENV + '[[environment.shapes]]\ntype = "circel"\n' + GOOD_PATH, "did you mean 'circle'"),
         (GOOD_ENV + "[path]\nfile = 'nope.csv'\n", r"\[path\].file: no such file"),
         ("colour = 1\n" + GOOD_ENV + GOOD_PATH, "colour: unknown key"),
+        (GOOD_ENV.replace("[0, 10, 0, 10]", "[0, 1e300, 0, 10]") + GOOD_PATH,
+         r"\[environment\].extent: a grid of .* is too large"),
     ],
 )
 def test_bad_scenes_name_the_file_and_the_key(tmp_path: Path, text: str, message: str) -> None:
