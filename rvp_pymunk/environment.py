@@ -19,12 +19,17 @@ from scipy.spatial import cKDTree
 from .errors import InputError
 from .geometry import densify, point_segment_distance
 
-__all__ = ["OccupancyGrid"]
+__all__ = ["MAX_CELLS", "OccupancyGrid"]
+
+MAX_CELLS = 50_000_000
+"""Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
 FloatArray = NDArray[np.float64]
 
 
 def _positive(value: float, name: str) -> float:
+    if isinstance(value, bool | str | bytes):
+        raise InputError(f"{name}: expected a number, got {value!r}")
     try:
         v = float(value)
     except (TypeError, ValueError):
@@ -137,9 +142,16 @@ class OccupancyGrid:
             if len(pts) == 0:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")
             top = pts.max(axis=0) + padding
-            w_cells = int(np.floor((top[0] - org[0]) / res)) + 1
-            h_cells = int(np.floor((top[1] - org[1]) / res)) + 1
-            shape = (h_cells, w_cells)
+            span = (top - org) / res
+            if not np.all(span < MAX_CELLS):
+                raise InputError(f"points: the cloud spans {span.max():.3g} cells at resolution "
+                                 f"{res} m, too large (at most {MAX_CELLS:.0e} cells)")
+            shape = (int(np.floor(span[1])) + 1, int(np.floor(span[0])) + 1)
+        if not (0 < shape[0] * shape[1] <= MAX_CELLS):
+            raise InputError(
+                f"points: a grid of {shape[0]} x {shape[1]} cells at resolution {res} m is "
+                f"too large (at most {MAX_CELLS:.0e} cells); crop the cloud or coarsen it"
+            )
         values = np.zeros(shape, dtype=np.float64)
         if len(pts):
             j = np.floor((pts[:, 0] - org[0]) / res).astype(np.int64)

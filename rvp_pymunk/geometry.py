@@ -40,6 +40,15 @@ def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> Fl
     [[0.0, 0.0], [1.0, 0.0]]
     """
     try:
+        raw = np.asarray(points, dtype=object) if not isinstance(points, np.ndarray) else points
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: not an array of numbers ({exc})") from None
+    if raw.dtype == bool or (raw.dtype == object and any(
+            isinstance(v, bool | np.bool_) for v in np.ravel(raw))):
+        raise InputError(f"{name}: expected numbers, got booleans")
+    if np.iscomplexobj(raw):
+        raise InputError(f"{name}: expected real numbers, got complex ones")
+    try:
         arr = np.array(points, dtype=np.float64)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{name}: not an array of numbers ({exc})") from None

@@ -13,6 +13,8 @@ import operator
 from dataclasses import dataclass, field, fields
 from typing import Any
 
+import numpy as np
+
 from .errors import ParamsError
 
 __all__ = ["Params"]
@@ -52,7 +54,7 @@ class Params:
     obstacle_decay: float | None = _f(
         None, "a3 [m]: decay length of the force beyond a1; auto 0.3 a1", gt=0
     )
-    obstacle_exponent: float = _f(1.0, "n [-]: power of 1/r in the force", ge=0)
+    obstacle_exponent: float = _f(1.0, "n [-]: power of 1/r in the force", ge=0, le=10)
     field_cutoff: float | None = _f(
         None, "r_c [m]: cells beyond contribute nothing; auto where the tail is 1e-3 of it at a1",
         gt=0,
@@ -95,7 +97,7 @@ class Params:
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )
-    seed: int = _f(0, "seed of every random choice (perturbations)")
+    seed: int = _f(0, "seed of every random choice (perturbations), >= 0", ge=0)
 
     def __post_init__(self) -> None:
         for f in fields(self):
@@ -106,6 +108,9 @@ class Params:
                 if not isinstance(v, bool):
                     raise ParamsError(f"Params.{f.name}: expected true or false, got {v!r}")
                 continue
+            if isinstance(v, np.integer | np.floating):  # numpy scalars are numbers too
+                v = v.item()
+                object.__setattr__(self, f.name, v)
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise ParamsError(f"Params.{f.name}: expected a number, got {v!r}")
             if f.type in ("int",) and not isinstance(v, int):

@@ -13,7 +13,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .environment import OccupancyGrid
-from .errors import InputError
+from .errors import InputError, ParamsError
 from .field import ObstacleField
 from .geometry import arc_length, as_path, resample
 from .metrics import Collision, collision, path_deviation
@@ -23,7 +23,12 @@ from .spline import fit_resample
 from .stepping import Observer, Outcome, integrate
 from .string import String
 
-__all__ = ["IterationRecord", "Result", "Status", "plan", "reshape"]
+__all__ = ["MAX_MASSES", "IterationRecord", "Result", "Status", "plan", "reshape"]
+
+MAX_MASSES = 100_000
+"""Most masses a string may have (and ten times as many output points)."""
+MAX_KERNEL_CELLS = 2_000
+"""Largest obstacle-force cutoff, in cells of the grid."""
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -107,9 +112,25 @@ class _Problem:
         self.global_path = as_path(global_path, name="global_path")
         self.grid = grid
         self.params = params.resolve(grid.resolution)
+        p = self.params
+        assert p.spacing is not None and p.out_spacing is not None and p.field_cutoff is not None
+        length = float(arc_length(self.global_path)[-1])
+        for what, spacing, most in (("masses", p.spacing, MAX_MASSES),
+                                    ("output points", p.out_spacing, 10 * MAX_MASSES)):
+            count = length / spacing
+            if not count <= most:
+                raise InputError(
+                    f"global_path: {length:.3g} m long is {count:.3g} {what} at spacing "
+                    f"{spacing:.3g} m (at most {most}); split the path or raise the spacing"
+                )
+        if not p.field_cutoff / grid.resolution <= MAX_KERNEL_CELLS:
+            raise ParamsError(
+                f"Params.field_cutoff: {p.field_cutoff:.3g} m is "
+                f"{p.field_cutoff / grid.resolution:.3g} cells at resolution {grid.resolution} m "
+                f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
+            )
         # the field and the rescue route only need the map around the path: on a large
         # map, work on a window (the collision check always uses the whole grid)
-        length = float(arc_length(self.global_path)[-1])
         pad = max(5.0, 0.5 * length) + (self.params.field_cutoff or 0.0)
         self.window = grid.crop(self.global_path.min(axis=0) - pad,
                                 self.global_path.max(axis=0) + pad)
@@ -266,6 +287,11 @@ def _evenly(prob: _Problem, path: FloatArray) -> FloatArray:
     return resample(path, n)
 
 
+def _check_injection(injection: str) -> None:
+    if injection not in ("batch", "callback"):
+        raise InputError(f"injection: expected 'batch' or 'callback', got {injection!r}")
+
+
 def _endpoint_status(prob: _Problem) -> Status | None:
     d_c = prob.params.safety_margin
     clr = prob.grid.clearance(prob.global_path[[0, -1]])
@@ -298,6 +324,7 @@ def reshape(
     (True, True)
     """
     t0 = time.perf_counter()
+    _check_injection(injection)
     prob = _Problem(global_path, grid, params)
     bad = _endpoint_status(prob)
     if bad is not None:
@@ -360,6 +387,7 @@ def plan(
     ('safe', True)
     """
     t0 = time.perf_counter()
+    _check_injection(injection)
     prob = _Problem(global_path, grid, params)
     p = prob.params
     deadline = t0 + p.time_budget if p.time_budget is not None else None

@@ -26,7 +26,7 @@ Format::
     type = "circle"                  # circle | box | polygon | blob
     center = [10.0, 5.0]
     radius = 1.0
-    weight = 1.0                     # optional, eps in (0, 1]
+    weight = 1.0                     # optional, the obstacle weight eps > 0
 
     [path]
     points = [[1.0, 5.0], [19.0, 5.0]]   # or: file = "path.csv" (x, y per line)
@@ -40,6 +40,7 @@ from __future__ import annotations
 import difflib
 import math
 import tomllib
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
@@ -81,8 +82,7 @@ _SHAPE_KEYS = {
     "blob": {"center", "radius", "lobes", "roughness", "seed"},
 }
 _PATH = {"points", "file"}
-_DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "map_file",
-          "time_budget", "max_cycles"}
+_DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "time_budget"}
 
 
 @dataclass(frozen=True)
@@ -187,7 +187,7 @@ def _shape(ctx: _Ctx, t: Any, where: str) -> shapes.Shape:
             vs = t.get("vertices")
             if not isinstance(vs, list) or len(vs) < 3:
                 raise ctx.fail(f"{where}.vertices", "need at least 3 [x, y] vertices")
-            pts = [tuple(ctx.vector({"v": v}, "v", f"{where}.vertices", 2)) for v in vs]
+            pts = [tuple(ctx.vector({"vertices": v}, "vertices", where, 2)) for v in vs]
             return shapes.Polygon(tuple((p[0], p[1]) for p in pts), w)
         c = ctx.vector(t, "center", where, 2)
         lobes = t.get("lobes", 5)
@@ -232,7 +232,7 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
             org = ctx.vector(env, "origin", w, (2, 3)) if "origin" in env else [0.0, 0.0]
             base = maps.read_image(
                 ctx.file(env, w), resolution=res, origin=tuple(org),
-                negate=bool(env.get("negate", False)),
+                negate=_flag(ctx, env, "negate", w),
                 occupied_thresh=ctx.number(env, "occupied_thresh", w, default=0.65),
                 free_thresh=ctx.number(env, "free_thresh", w, default=0.25),
                 mode=str(env.get("mode", "trinary")), unknown=env.get("unknown", "occupied"),
@@ -263,6 +263,13 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
     return shapes.add_shapes(base, objs), base
 
 
+def _flag(ctx: _Ctx, t: Mapping[str, Any], key: str, where: str) -> bool:
+    v = t.get(key, False)
+    if v not in (True, False, 0, 1) or isinstance(v, float):
+        raise ctx.fail(f"{where}.{key}", f"expected true, false, 0 or 1, got {v!r}")
+    return bool(v)
+
+
 def _crop(ctx: _Ctx, g: OccupancyGrid, box: list[float]) -> OccupancyGrid:
     x0, x1, y0, y1 = box
     gx0, gx1, gy0, gy1 = g.extent
@@ -282,13 +289,17 @@ def _path(ctx: _Ctx, t: Mapping[str, Any]) -> FloatArray:
     else:
         f = ctx.file(t, w)
         where = f"{w}.file"
-        try:
-            raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#")
-        except ValueError:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # an empty file is reported below, in one line
             try:
-                raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#", skiprows=1)
-            except ValueError as exc:
-                raise ctx.fail(where, f"{f.name}: not a CSV of x, y numbers ({exc})") from None
+                raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#")
+            except ValueError:
+                try:
+                    raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#", skiprows=1)
+                except ValueError as exc:
+                    raise ctx.fail(where, f"{f.name}: not a CSV of x, y numbers ({exc})") from None
+        if raw.size == 0:
+            raise ctx.fail(where, f"{f.name}: no points in the file")
         if raw.ndim == 2 and raw.shape[1] > 2:
             raw = raw[:, :2]
     try:

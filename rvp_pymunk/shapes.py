@@ -313,7 +313,7 @@ class Blob:
     radius : float
         Mean radius [m], > 0.
     lobes : int
-        Main number of lobes, >= 1.
+        Main number of lobes, in ``[1, 64]``.
     roughness : float
         Relative depth of the lobes, in ``[0, 1)``.
     seed : int
@@ -346,8 +346,8 @@ class Blob:
         object.__setattr__(self, "radius", _positive(self.radius, "Blob", "radius"))
         if isinstance(self.lobes, bool) or not isinstance(self.lobes, int | np.integer):
             raise InputError(f"Blob.lobes: expected an integer, got {self.lobes!r}")
-        if self.lobes < 1:
-            raise InputError(f"Blob.lobes: must be >= 1, got {self.lobes!r}")
+        if not 1 <= self.lobes <= 64:
+            raise InputError(f"Blob.lobes: must be in [1, 64], got {self.lobes!r}")
         object.__setattr__(self, "lobes", int(self.lobes))
         rough = _number(self.roughness, "Blob", "roughness")
         if not 0 <= rough < 1:

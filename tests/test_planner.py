@@ -223,3 +223,29 @@ def test_random_scenes_give_finite_paths_and_an_honest_safe_flag(
     if r.status in (rvp.Status.INVALID_START, rvp.Status.INVALID_GOAL):
         assert not r.safe
     assert arc_length(r.path)[-1] >= np.hypot(*(path[-1] - path[0])) - 1e-9
+
+
+@pytest.mark.parametrize(
+    ("path", "params", "error", "message"),
+    [
+        ([[1.0, 5.0], [1e300, 5.0]], {}, rvp.InputError, "masses at spacing"),
+        ([[True, 5.0], [1.0, 2.0]], {}, rvp.InputError, "booleans"),
+        ([[1.0, 1.0], [2.0, 2.0]], {"spacing": 1e300}, rvp.ParamsError, "field_cutoff"),
+    ],
+)
+def test_absurd_input_is_refused_with_a_message(path: object, params: dict[str, float],
+                                                error: type, message: str) -> None:
+    grid = rvp.OccupancyGrid(np.zeros((10, 10)), 0.2)
+    with pytest.raises(error, match=message):
+        rvp.plan(path, grid, rvp.Params(**params))  # type: ignore[arg-type]
+
+
+def test_bad_injection_and_seed_are_refused() -> None:
+    grid = rvp.OccupancyGrid(np.zeros((10, 10)), 0.2)
+    with pytest.raises(rvp.InputError, match="injection"):
+        rvp.plan([[0, 0], [1, 1]], grid, injection="nonsense")
+    with pytest.raises(rvp.ParamsError, match="seed: must be >= 0"):
+        rvp.Params(seed=-1)
+    with pytest.raises(rvp.InputError, match="too large"):
+        rvp.OccupancyGrid.from_points([[0.0, 0.0], [1e300, 1.0]], resolution=0.2)
+    assert rvp.Params(seed=np.int64(3)).seed == 3
