@@ -42,7 +42,6 @@ closer than ``2 d_c`` stays unsafe (the paper's argument for RVP).
 from __future__ import annotations
 
 import logging
-import math
 from dataclasses import dataclass
 from typing import Protocol
 
@@ -50,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from .environment import OccupancyGrid
+from .environment import OccupancyGrid, _positive
 from .errors import InputError
 from .geometry import as_path, densify
 from .metrics import collision
@@ -107,12 +106,7 @@ def _check(
     path = as_path(global_path, name="global_path")
     if not isinstance(grid, OccupancyGrid):
         raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
-    try:
-        d_c = float(safety_margin)
-    except (TypeError, ValueError):
-        raise InputError(f"safety_margin: expected a number, got {safety_margin!r}") from None
-    if not math.isfinite(d_c) or d_c <= 0:
-        raise InputError(f"safety_margin: must be a positive finite number, got {safety_margin!r}")
+    d_c = _positive(safety_margin, "safety_margin")
     for value, name, low in ((seed, "seed", 0), (max_iters, "max_iters", 1)):
         if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
             raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
