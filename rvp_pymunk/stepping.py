@@ -135,15 +135,15 @@ def integrate(
     span = float(np.ptp(x0, axis=0).max()) + 1.0
     limit = 1e3 * span
     centre = x0.mean(axis=0)
-    _, v_prev = string.state()
+    x, v_prev = string.state()
+    v = v_prev
     perturbations = 0
     max_perturb = 8
     outcome = Outcome.MAX_STEPS
     step = 0
-    x = x0[1:-1]
     for step in range(1, params.max_steps + 1):
         if injection == "batch":
-            string.step_batch(force_fn, dt)
+            string.step_batch(force_fn, dt, (x, v))
         else:
             string.step_callback(dt)
         x, v = string.state()
@@ -160,7 +160,8 @@ def integrate(
             # settled: stuck masses (too close, not moving) get perturbed, else done
             if perturbations < max_perturb and _perturb(string, x, grid, d_c, rng):
                 perturbations += 1
-                _, v_prev = string.state()
+                x, v_prev = string.state()
+                v = v_prev
                 continue
             outcome = Outcome.SETTLED
             break

@@ -168,14 +168,21 @@ class String:
             b.position = (float(p[0]), float(p[1]))
 
     # -- stepping -------------------------------------------------------------------
-    def step_batch(self, force_fn: ForceFn, dt: float) -> None:
+    def step_batch(
+        self,
+        force_fn: ForceFn,
+        dt: float,
+        state: tuple[FloatArray, FloatArray] | None = None,
+    ) -> None:
         """One step with the obstacle forces written in one batched call.
 
         pymunk integrates positions first and velocities second, so the velocity update of
         a step sees the new positions ``x + v dt``; the forces are evaluated there, which
         is exactly what :meth:`step_callback` computes inside the velocity callback.
+        ``state``, if given, is the current :meth:`state` (a caller that has just read it
+        saves reading it again).
         """
-        x, v = self.state()
+        x, v = self.state() if state is None else state
         pred = x + v * dt
         self._force[:] = force_fn(pred).reshape(-1)
         pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._force_buf)

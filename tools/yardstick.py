@@ -67,7 +67,8 @@ class NumpyString:
     def install_callback(self, force_fn: Callable[[FloatArray], FloatArray]) -> None:
         raise NotImplementedError("the yardstick has only the batched injection")
 
-    def step_batch(self, force_fn: Callable[[FloatArray], FloatArray], dt: float) -> None:
+    def step_batch(self, force_fn: Callable[[FloatArray], FloatArray], dt: float,
+                   state: object = None) -> None:
         p = self.params
         x, v = self._x, self._v
         x[1:-1] += v[1:-1] * dt
