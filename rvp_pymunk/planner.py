@@ -201,10 +201,11 @@ def _one_pass(
     observer: Observer | None,
     injection: str,
     deadline: float | None,
-) -> tuple[FloatArray, FloatArray, FloatArray, int, Outcome]:
+) -> tuple[FloatArray, FloatArray, FloatArray, int, Outcome, Collision]:
     """Algorithm 1 from ``start_path``: masses, string, integration, spline.
 
-    Returns the output path, its curvature, the final masses, steps and the outcome.
+    Returns the output path, its curvature, the final masses, steps, the outcome and the
+    path's (sampled) collision check.
     """
     p = prob.params
     assert p.spacing is not None and p.obstacle_radius is not None and p.out_spacing is not None
@@ -229,16 +230,19 @@ def _one_pass(
         log.warning("pass %d diverged at dt=%.3g s; retrying with a smaller step", iteration, run.dt)
     assert run is not None
     if run.outcome is Outcome.DIVERGED:
-        return start_path, np.zeros(len(start_path)), masses, steps, run.outcome
+        return (start_path, np.zeros(len(start_path)), masses, steps, run.outcome,
+                prob.check(start_path, exact=False))
     path, kappa = fit_resample(
         run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
     )
-    if p.smoothing > 0 and prob.check(path, exact=False).collides:
+    chk = prob.check(path, exact=False)
+    if p.smoothing > 0 and chk.collides:
         # smoothing may cut a corner the masses kept: interpolate them instead
         alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
-        if not prob.check(alt, exact=False).collides:
-            path, kappa = alt, alt_k
-    return path, kappa, run.positions, steps, run.outcome
+        alt_chk = prob.check(alt, exact=False)
+        if not alt_chk.collides:
+            path, kappa, chk = alt, alt_k, alt_chk
+    return path, kappa, run.positions, steps, run.outcome, chk
 
 
 def _freeze(a: FloatArray) -> FloatArray:
@@ -330,7 +334,7 @@ def reshape(
     if bad is not None:
         return _result(prob, _evenly(prob, prob.global_path), np.zeros(0), bad, 0, 0, t0)
     rng = np.random.default_rng(prob.params.seed)
-    path, kappa, masses, steps, outcome = _one_pass(
+    path, kappa, masses, steps, outcome, _ = _one_pass(
         prob, prob.global_path, iteration=1, extra_s=None, rng=rng, observer=observer,
         injection=injection, deadline=None,
     )
@@ -426,13 +430,12 @@ def plan(
         extra: FloatArray | None = None
         prev: tuple[int, float] | None = None
         for k in range(1, iters + 1):
-            path, kappa, masses, steps, outcome = _one_pass(
+            path, kappa, masses, steps, outcome, c = _one_pass(
                 prob, x, iteration=k, extra_s=extra, label=len(history) + 1, rng=rng,
                 observer=observer,
                 injection=injection, deadline=deadline,
             )
             total_steps += steps
-            c = prob.check(path, exact=False)
             history.append(
                 IterationRecord(len(history) + 1, _freeze(masses), _freeze(path), c, steps,
                                 outcome.value, rescue)
