@@ -5,15 +5,20 @@ A :class:`Scan` is one planar laser message with the laser's pose in the world f
 parameters the file carried. Every reader of the package returns these, every writer takes
 them, so a log converted to a bag and read back is the same ``LaserLog``.
 
-Beam ``k`` points at ``pose[2] + angles[k]`` (radians, counter-clockwise, the laser frame's
-x axis forward). A range that is NaN, infinite, ``< range_min`` or ``>= range_max`` is no
-return (``sensor_msgs/LaserScan`` convention).
+Beam ``k`` points at ``pose[2] + angle_min + k * angle_increment`` (radians,
+counter-clockwise, the laser frame's x axis forward). A range that is NaN, infinite,
+``< range_min`` or ``>= range_max`` is no return (``sensor_msgs/LaserScan`` convention).
+
+Precision, so that a log converted to a bag reads back bit for bit: readers store the ranges,
+``angle_min``, ``angle_increment``, ``range_min`` and ``range_max`` at float32 precision (that of
+``sensor_msgs/LaserScan``; laser ranges are centimetres anyway) and the heading as
+:func:`canonical_yaw` of the recorded one (wrapped to (-pi, pi], rounded to 1e-9 rad).
 
 Examples
 --------
 >>> import numpy as np
 >>> s = Scan(index=0, stamp=0.0, pose=np.array([1.0, 2.0, np.pi / 2]),
-...          angles=np.array([0.0, np.pi / 2]), ranges=np.array([2.0, np.inf]),
+...          angle_min=0.0, angle_increment=np.pi / 2, ranges=np.array([2.0, np.inf]),
 ...          range_min=0.05, range_max=40.0)
 >>> np.round(s.points(), 9).tolist()
 [[1.0, 4.0]]
@@ -21,14 +26,42 @@ Examples
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["LaserLog", "Scan"]
+__all__ = ["LaserLog", "Scan", "canonical_yaw", "quaternion_to_yaw", "yaw_to_quaternion"]
 
 FloatArray = NDArray[np.float64]
+
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """``(x, y, z, w)`` of a rotation by ``yaw`` about the z axis."""
+    return (0.0, 0.0, math.sin(yaw / 2.0), math.cos(yaw / 2.0))
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """The heading of a quaternion (rotation about z; roll and pitch ignored), in (-pi, pi]."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+def canonical_yaw(yaw: float) -> float:
+    """``yaw`` wrapped to (-pi, pi] and rounded to 1e-9 rad, so that a heading written as a
+    quaternion and read back through ``canonical_yaw(quaternion_to_yaw(q))`` gives the same
+    bits (the quaternion round trip moves a heading by a few ulps, far less than 1e-9 rad).
+
+    >>> y = canonical_yaw(2.5 + 4 * math.pi)
+    >>> y, y == canonical_yaw(quaternion_to_yaw(*yaw_to_quaternion(y)))
+    (2.5, True)
+    """
+    c = round(math.atan2(math.sin(yaw), math.cos(yaw)), 9)
+    if c > math.pi:
+        c = round(c - 2.0 * math.pi, 9)
+    elif c <= -math.pi:
+        c = round(c + 2.0 * math.pi, 9)
+    return c
 
 
 @dataclass(frozen=True, eq=False)
@@ -41,8 +74,10 @@ class Scan:
     """Time of the scan, seconds (the log's clock)."""
     pose: FloatArray
     """``(3,)``: laser ``x, y`` [m] and heading ``theta`` [rad] in the world frame."""
-    angles: FloatArray
-    """``(n,)``: beam angles in the laser frame [rad]."""
+    angle_min: float
+    """Angle of beam 0 in the laser frame [rad]."""
+    angle_increment: float
+    """Angle between neighbouring beams [rad]."""
     ranges: FloatArray
     """``(n,)``: measured ranges [m]; NaN or inf is no return."""
     range_min: float = 0.0
@@ -51,6 +86,11 @@ class Scan:
     """Ranges at or above are no return [m]."""
     kind: str = "FLASER"
     """The message it came from (``FLASER``, ``RLASER``, ``ROBOTLASER1``, ``LaserScan``, ...)."""
+
+    @property
+    def angles(self) -> FloatArray:
+        """``(n,)``: beam angles in the laser frame [rad], ``angle_min + k * angle_increment``."""
+        return float(self.angle_min) + np.arange(len(self.ranges)) * float(self.angle_increment)
 
     def valid(self, max_range: float | None = None, min_range: float | None = None) -> NDArray[np.bool_]:
         """Mask of the beams that returned, within ``[min_range, max_range)`` if given."""
