@@ -13,13 +13,16 @@ from __future__ import annotations
 
 from importlib.metadata import PackageNotFoundError, version
 
-from .environment import OccupancyGrid
+from . import _compat
+from .core.environment import OccupancyGrid
+from .core.field import ObstacleField, brute_force_field, force_profile
+from .core.metrics import collision, cross_track_error, path_deviation, path_length
+from .core.params import Params
+from .core.planner import IterationRecord, Result, Status, plan, reshape
+from .core.stepping import Frame
 from .errors import InputError, ParamsError, RVPError
-from .field import ObstacleField, brute_force_field, force_profile
-from .metrics import collision, cross_track_error, path_deviation, path_length
-from .params import Params
-from .planner import IterationRecord, Result, Status, plan, reshape
-from .stepping import Frame
+
+_compat.install()
 
 try:
     __version__ = version("rvp-pymunk")

@@ -17,12 +17,12 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._io import write_csv, write_json
-from ._progress import Progress
+from ._shared.files import write_csv, write_json
+from ._shared.progress import Progress
+from .core.metrics import path_length
+from .core.planner import Result, plan
 from .errors import RVPError
-from .metrics import path_length
-from .planner import Result, plan
-from .scenes import Scene, load_scene
+from .io.scenes import Scene, load_scene
 
 log = logging.getLogger("rvp_pymunk")
 
@@ -57,7 +57,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     result = plan(scene.global_path, scene.grid, scene.params)
     seconds = time.perf_counter() - t0
     write_csv(out / "path.csv", result.path)
-    from .render import save_plot
+    from .viz.plots import save_plot
 
     save_plot(result, scene.grid, scene.global_path, out / "plot.png")
     write_json(out / "result.json", _result_json(scene, result, seconds))
@@ -75,7 +75,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise _Fail("--fps: must be >= 1")
     scene = load_scene(args.scene)
-    from .animate import _require_ffmpeg, animate
+    from .viz.frames import _require_ffmpeg, animate
 
     if args.mp4:
         try:
@@ -94,7 +94,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from .render import make_figures
+    from .viz.plots import make_figures
 
     paths = make_figures(Path(args.out))
     for p in paths:
@@ -134,15 +134,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _extra_commands(sub: Any) -> None:
-    """Commands of the other modules (dataset, bench, drive) register here."""
-    for mod in ("bench", "drive"):
-        try:
-            m = __import__(f"rvp_pymunk.{mod}", fromlist=["register"])
-        except ImportError:
-            continue
-        reg = getattr(m, "register", None)
-        if reg is not None:
-            reg(sub)
+    """Commands of the other layers (``dataset``, ``bench``, ``drive``) register here. A
+    module that fails to import is an error, not a command silently missing."""
+    from .bench import runner
+    from .online import drive
+
+    for m in (runner, drive):
+        m.register(sub)
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -35,8 +35,8 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .environment import OccupancyGrid
-from .errors import InputError
+from ..core.environment import OccupancyGrid
+from ..errors import InputError
 
 __all__ = [
     "Blob",

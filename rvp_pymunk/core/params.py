@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from .errors import ParamsError
+from ..errors import ParamsError
 
 __all__ = ["Params"]
 

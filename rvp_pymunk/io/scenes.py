@@ -49,11 +49,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ..core.environment import OccupancyGrid
+from ..core.geometry import as_path
+from ..core.params import Params
+from ..errors import InputError, RVPError
 from . import maps, shapes
-from .environment import OccupancyGrid
-from .errors import InputError, RVPError
-from .geometry import as_path
-from .params import Params
 
 __all__ = ["Scene", "load_scene"]
 
@@ -312,7 +312,7 @@ def _path(ctx: _Ctx, t: Mapping[str, Any]) -> FloatArray:
 def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, params: Params
                   ) -> FloatArray:
     """The global path of a drive scene: planned on the stale map from start to goal."""
-    from .globalplan import global_plan
+    from ..core.globalplan import global_plan
 
     start = ctx.vector(drive, "start", "[drive]", 2)
     goal = ctx.vector(drive, "goal", "[drive]", 2)

@@ -14,8 +14,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import InputError
 from .environment import OccupancyGrid
-from .errors import InputError
 from .geometry import arc_length, as_path, resample
 from .route import clearance_route
 

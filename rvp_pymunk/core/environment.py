@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from .errors import InputError
+from ..errors import InputError
 from .geometry import densify, point_segment_distance
 
 __all__ = ["MAX_CELLS", "OccupancyGrid"]
@@ -167,7 +167,7 @@ class OccupancyGrid:
 
         Unknown cells are obstacles by default (``unknown="free"`` or a weight in [0, 1]).
         """
-        from .maps import read_ros_yaml
+        from ..io.maps import read_ros_yaml
 
         return read_ros_yaml(path, unknown=unknown)
 
@@ -177,7 +177,7 @@ class OccupancyGrid:
     ) -> OccupancyGrid:
         """Read a Moving AI ``.map`` at ``resolution`` metres per cell; see
         :func:`rvp_pymunk.maps.read_movingai`."""
-        from .maps import read_movingai
+        from ..io.maps import read_movingai
 
         return read_movingai(path, resolution=resolution, origin=tuple(np.asarray(origin, float)))
 
@@ -187,13 +187,13 @@ class OccupancyGrid:
     ) -> OccupancyGrid:
         """Read a point cloud file (CSV or ``.npy``, optional weights); see
         :func:`rvp_pymunk.maps.read_point_cloud`."""
-        from .maps import read_point_cloud
+        from ..io.maps import read_point_cloud
 
         return read_point_cloud(path, resolution=resolution, padding=padding)
 
     def to_ros_yaml(self, path: str | os.PathLike[str]) -> None:
         """Write the grid as a ROS map_server map (trinary PGM + YAML), atomically."""
-        from .maps import write_ros_yaml
+        from ..io.maps import write_ros_yaml
 
         write_ros_yaml(self, path)
 

@@ -21,13 +21,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ._io import atomic_write, write_json
-from .environment import OccupancyGrid
-from .errors import InputError
-from .geometry import arc_length, densify
-from .planner import Result
-from .replan import Replanner
-from .scenes import Scene, load_scene
+from .._shared.files import atomic_write, write_json
+from ..core.environment import OccupancyGrid
+from ..core.geometry import arc_length, densify
+from ..core.planner import Result
+from ..errors import InputError
+from ..io.scenes import Scene, load_scene
+from .replanner import Replanner
 
 __all__ = ["DriveReport", "drive", "register"]
 
@@ -215,7 +215,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     out = Path(args.out)
     recorder = None
     if args.frames:
-        from .animate import DriveRecorder
+        from ..viz.frames import DriveRecorder
 
         recorder = DriveRecorder(scene.grid, scene.global_path, out, sensor_range=rng_m)
     rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,

@@ -51,15 +51,16 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from . import __version__, baselines
-from ._io import atomic_write, write_json
-from ._progress import Progress
+from .. import __version__
+from .._shared.files import atomic_write, write_json
+from .._shared.progress import Progress
+from ..core.environment import OccupancyGrid
+from ..core.metrics import cross_track_error, max_curvature, path_deviation, path_length
+from ..core.params import Params
+from ..core.planner import plan
+from ..errors import InputError
+from . import baselines
 from .dataset import Scenario, ScenarioConfig, save, scenario
-from .environment import OccupancyGrid
-from .errors import InputError
-from .metrics import cross_track_error, max_curvature, path_deviation, path_length
-from .params import Params
-from .planner import plan
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -1022,7 +1023,7 @@ def _worst(records: list[dict[str, Any]], k: int) -> list[dict[str, Any]]:
 
 
 def _plot_gallery(worst: list[dict[str, Any]], config: ScenarioConfig, target: Path) -> Path:
-    from .render import plot_result
+    from ..viz.plots import plot_result
 
     cols = min(3, len(worst))
     rows = math.ceil(len(worst) / cols)

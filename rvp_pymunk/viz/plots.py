@@ -35,13 +35,13 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ._io import atomic_path
-from .environment import OccupancyGrid
-from .field import force_profile
-from .geometry import as_path
-from .params import Params
-from .planner import Result, plan, reshape
-from .stepping import Frame
+from .._shared.files import atomic_path
+from ..core.environment import OccupancyGrid
+from ..core.field import force_profile
+from ..core.geometry import as_path
+from ..core.params import Params
+from ..core.planner import Result, plan, reshape
+from ..core.stepping import Frame
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

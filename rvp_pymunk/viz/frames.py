@@ -44,12 +44,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .environment import OccupancyGrid
-from .geometry import as_path
-from .params import Params
-from .planner import Result, plan
-from .render import _atomic_output
-from .stepping import Frame
+from ..core.environment import OccupancyGrid
+from ..core.geometry import as_path
+from ..core.params import Params
+from ..core.planner import Result, plan
+from ..core.stepping import Frame
+from .plots import _atomic_output
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")

@@ -45,9 +45,9 @@ import numpy as np
 from numpy.typing import NDArray
 from PIL import Image
 
-from ._io import atomic_bytes
-from .environment import OccupancyGrid
-from .errors import InputError
+from .._shared.files import atomic_bytes
+from ..core.environment import OccupancyGrid
+from ..errors import InputError
 
 __all__ = [
     "load_grid",

@@ -93,12 +93,12 @@ from scipy import ndimage
 from scipy.interpolate import CubicSpline
 from skimage.graph import MCP_Geometric
 
-from ._io import atomic_stream
-from .environment import OccupancyGrid
-from .errors import InputError
-from .geometry import arc_length, as_path, densify, resample
-from .metrics import collision, max_curvature
-from .shapes import Blob, Box, Circle, Polygon, Shape, footprint
+from .._shared.files import atomic_stream
+from ..core.environment import OccupancyGrid
+from ..core.geometry import arc_length, as_path, densify, resample
+from ..core.metrics import collision, max_curvature
+from ..errors import InputError
+from ..io.shapes import Blob, Box, Circle, Polygon, Shape, footprint
 
 __all__ = [
     "Scenario",

@@ -14,11 +14,11 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .environment import OccupancyGrid
-from .errors import InputError
-from .geometry import arc_length, as_path, point_to_polyline_distance
-from .params import Params
-from .planner import Result, plan
+from ..core.environment import OccupancyGrid
+from ..core.geometry import arc_length, as_path, point_to_polyline_distance
+from ..core.params import Params
+from ..core.planner import Result, plan
+from ..errors import InputError
 
 __all__ = ["Replanner", "crop"]
 
@@ -159,7 +159,7 @@ class Replanner:
     def _reroute(self, pose: FloatArray, known: OccupancyGrid) -> None:
         """Replace the global path by a new one planned on ``known`` (the local planner is
         stuck: the stale plan's corridor is blocked beyond the look-ahead)."""
-        from .globalplan import global_plan
+        from ..core.globalplan import global_plan
 
         goal = self.goal
         try:

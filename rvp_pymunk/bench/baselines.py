@@ -49,10 +49,10 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from .environment import OccupancyGrid, _positive
-from .errors import InputError
-from .geometry import as_path, densify
-from .metrics import collision
+from ..core.environment import OccupancyGrid, _positive
+from ..core.geometry import as_path, densify
+from ..core.metrics import collision
+from ..errors import InputError
 
 __all__ = [
     "BaselineResult",

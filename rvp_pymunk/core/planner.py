@@ -12,8 +12,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from ..errors import InputError, ParamsError
 from .environment import OccupancyGrid
-from .errors import InputError, ParamsError
 from .field import ObstacleField
 from .geometry import arc_length, as_path, resample
 from .metrics import Collision, collision, path_deviation
