@@ -16,10 +16,12 @@ from importlib.metadata import PackageNotFoundError, version
 from . import _compat
 from .core.environment import OccupancyGrid
 from .core.field import ObstacleField, brute_force_field, force_profile
+from .core.forcelaw import ForceLaw, PaperLaw
 from .core.metrics import collision, cross_track_error, path_deviation, path_length
 from .core.params import Params
 from .core.planner import IterationRecord, Result, Status, plan, reshape
-from .core.stepping import Frame
+from .core.problem import Model
+from .core.reshape import Frame
 from .errors import InputError, ParamsError, RVPError
 
 _compat.install()
@@ -30,11 +32,14 @@ except PackageNotFoundError:  # pragma: no cover - running from a source tree
     __version__ = "0+unknown"
 
 __all__ = [
+    "ForceLaw",
     "Frame",
     "InputError",
     "IterationRecord",
+    "Model",
     "ObstacleField",
     "OccupancyGrid",
+    "PaperLaw",
     "Params",
     "ParamsError",
     "RVPError",

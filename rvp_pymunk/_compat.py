@@ -19,7 +19,7 @@ MOVED = {
     "environment": "core.environment",
     "field": "core.field",
     "string": "core.string",
-    "stepping": "core.stepping",
+    "stepping": "core.reshape",
     "spline": "core.spline",
     "planner": "core.planner",
     "route": "core.route",

@@ -26,12 +26,12 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from yardstick import NumpyString, numpy_planner
+from yardstick import NUMPY_MODEL, NumpyString
 
 import rvp_pymunk as rvp
-from rvp_pymunk import dataset
-from rvp_pymunk.field import ObstacleField
-from rvp_pymunk.string import String
+from rvp_pymunk.bench import dataset
+from rvp_pymunk.core.field import ObstacleField
+from rvp_pymunk.core.string import String
 
 STANDARD = dataset.ScenarioConfig(
     resolution=0.2, map_size=(44.0, 44.0), path_length=(40.0, 40.0), clutter=(15, 40)
@@ -54,10 +54,9 @@ def latency(n: int, seed: int, repeat: int = 3) -> dict[str, object]:
             t0 = time.perf_counter()
             a = rvp.plan(sc.global_path, sc.grid, params)
             ta = min(ta, time.perf_counter() - t0)
-            with numpy_planner():
-                t0 = time.perf_counter()
-                b = rvp.plan(sc.global_path, sc.grid, params)
-                tb = min(tb, time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            b = rvp.plan(sc.global_path, sc.grid, params, model=NUMPY_MODEL)
+            tb = min(tb, time.perf_counter() - t0)
         rows.append((ta, tb, a.steps, b.steps, a.safe, b.safe, a.iterations, len(a.history[0].masses)
                      if a.history else 0))
     ta = [r[0] for r in rows]

@@ -3,11 +3,10 @@
 Every speed figure of the project is also reported as a ratio against this integrator,
 measured in the same run on the same scenarios (tools/bench_speed.py). It is a drop-in
 for :class:`rvp_pymunk.string.String` (same methods :func:`rvp_pymunk.stepping.integrate`
-uses), so a whole plan can run on it:
+uses), so a whole plan can run on it through the planner's model argument:
 
-    from yardstick import numpy_planner
-    with numpy_planner():
-        rvp.plan(path, grid, params)
+    from yardstick import NUMPY_MODEL
+    rvp.plan(path, grid, params, model=NUMPY_MODEL)
 
 The model is the one pymunk integrates: positions first (``x += v dt``), then velocities:
 absolute damping ``v *= exp(-b dt / m)``, the obstacle force and the spring forces at the
@@ -18,16 +17,14 @@ trajectories agree closely but not bit for bit.
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 from numpy.typing import NDArray
 
-from rvp_pymunk import planner as _planner
-from rvp_pymunk.params import Params
-from rvp_pymunk.string import link_forces
+from rvp_pymunk import Model, Params
+from rvp_pymunk.core.string import link_forces
 
 FloatArray = NDArray[np.float64]
 
@@ -92,12 +89,5 @@ class NumpyString:
         v[[0, -1]] = 0.0
 
 
-@contextlib.contextmanager
-def numpy_planner() -> Iterator[None]:
-    """Within the block, :func:`rvp_pymunk.plan` builds yardstick strings, not pymunk ones."""
-    saved = _planner.String
-    _planner.String = NumpyString  # type: ignore[misc, assignment]
-    try:
-        yield
-    finally:
-        _planner.String = saved  # type: ignore[misc]
+NUMPY_MODEL = Model(string=NumpyString)
+"""The planner's model with the yardstick string: ``rvp.plan(..., model=NUMPY_MODEL)``."""

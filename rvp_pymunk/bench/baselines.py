@@ -50,7 +50,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
 from ..core.environment import OccupancyGrid, _positive
-from ..core.geometry import as_path, densify
+from ..core.geometry import as_path, densify, normals_of
 from ..core.metrics import collision
 from ..errors import InputError
 
@@ -168,14 +168,6 @@ class _DistanceField:
             return out
 
         return at(self.rho), np.column_stack((at(self.gx), at(self.gy)))
-
-
-def _normals(p: FloatArray) -> FloatArray:
-    """Unit normals (tangent rotated +90 degrees) at the interior points of ``p``."""
-    t = p[2:] - p[:-2]
-    n = np.hypot(t[:, 0], t[:, 1])
-    t = t / np.where(n > 0, n, 1.0)[:, None]
-    return np.column_stack((-t[:, 1], t[:, 0]))
 
 
 def _repulsion(
@@ -301,7 +293,7 @@ def elastic_band(
     iters = steps = 0
     for iters in range(1, max_iters + 1):  # noqa: B007 - the count is reported
         rho, grad = field(b[1:-1])
-        normal = _normals(b)
+        normal = normals_of(b)[1:-1]
         f = k_c * (0.5 * (b[:-2] + b[2:]) - b[1:-1]) + _repulsion(
             rho, grad, normal, rho0=rho0, gain=k_r, d_c=d_c, side=side, push=0.5 * res
         )
@@ -394,7 +386,7 @@ def potential_field(
     for iters in range(1, max_iters + 1):  # noqa: B007 - the count is reported
         p = base + disp
         rho, grad = field(p[1:-1])
-        normal = _normals(p)
+        normal = normals_of(p)[1:-1]
         f = _repulsion(rho, grad, normal, rho0=rho0, gain=k_r, d_c=d_c, side=side, push=0.5 * res)
         step = _clamp(f, np.full(len(f), 0.5 * res))
         before = disp.copy()

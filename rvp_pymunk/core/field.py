@@ -1,10 +1,12 @@
 """The obstacle force field (paper eq. obj_force), computed once per grid and parameter set.
 
 For a mass at ``x`` and a sensed point ``c`` of weight ``eps`` at distance ``r = |x - c|``
-the force is repulsive, directed from ``c`` to ``x``, of magnitude
+the force is repulsive, directed from ``c`` to ``x``, of magnitude ``a2 eps f(r)`` for
+``r <= r_c`` (0 beyond), where ``f`` is a force law (:mod:`rvp_pymunk.core.forcelaw`; the
+paper's by default:
 
-    f(r) = a2 * eps / r**n                         for r <= a1
-    f(r) = a2 * exp(-(r - a1) / a3) * eps / r**n   for a1 < r <= r_c, 0 beyond,
+    f(r) = 1 / r**n                         for r <= a1
+    f(r) = exp(-(r - a1) / a3) / r**n       for a1 < r),
 
 integrated over the sensed region in polar coordinates. On a grid the integral ``dr dtheta``
 becomes a sum over cells with weight ``res**2 / r`` (the polar Jacobian), and ``r`` is clamped
@@ -20,46 +22,41 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy import ndimage
 from scipy.signal import fftconvolve
 
+from .._shared.types import FloatArray
 from .environment import OccupancyGrid
+from .forcelaw import ForceLaw, PaperLaw, force_profile
 
 __all__ = ["ObstacleField", "brute_force_field", "force_profile", "kernel"]
 
-FloatArray = NDArray[np.float64]
 
-
-def force_profile(
-    r: ArrayLike, *, a1: float, a2: float, a3: float, n: float, cutoff: float = math.inf
-) -> FloatArray:
-    """``f(r)``: force magnitude per unit weight of the paper's equation, before the Jacobian.
-
-    Examples
-    --------
-    >>> force_profile([0.5, 1.0, 2.0], a1=1.0, a2=2.0, a3=1.0, n=1).round(4).tolist()
-    [4.0, 2.0, 0.3679]
-    """
-    r = np.asarray(r, dtype=np.float64)
-    tail = np.where(r <= a1, 1.0, np.exp(-(r - a1) / a3))
-    with np.errstate(divide="ignore"):
-        f = a2 * tail / r**n
-    out: FloatArray = np.where(r <= cutoff, f, 0.0)
-    return out
+def _law(law: ForceLaw | None, a1: float | None, a3: float | None, n: float | None) -> ForceLaw:
+    """``law``, or the paper's law of ``(a1, a3, n)``."""
+    if law is not None:
+        return law
+    if a1 is None or a3 is None or n is None:
+        raise TypeError("give a force law, or all of a1, a3 and n for the paper's")
+    return PaperLaw(a1=a1, a3=a3, n=n)
 
 
 def kernel(
-    offsets: FloatArray, *, res: float, a1: float, a2: float, a3: float, n: float, cutoff: float
+    offsets: FloatArray, *, res: float, cutoff: float, law: ForceLaw | None = None,
+    a1: float | None = None, a2: float = 1.0, a3: float | None = None, n: float | None = None,
 ) -> FloatArray:
-    """Force on a mass at offset ``x - c`` from a cell of unit weight, shape ``(..., 2)``.
+    """Force on a mass at offset ``x - c`` from a cell of unit weight, shape ``(..., 2)``:
+    ``a2 f(r) res^2 / r`` (the polar Jacobian) toward the mass, for the force ``law`` (or the
+    paper's law of ``a1, a3, n``).
 
     ``r`` is clamped below at ``res / 2``; a cell exactly under the mass gives no force
     (closer than ``1e-9 res``: its direction is undefined).
     """
+    f = _law(law, a1, a3, n)
     r = np.hypot(offsets[..., 0], offsets[..., 1])
     rc = np.maximum(r, 0.5 * res)
-    mag = force_profile(rc, a1=a1, a2=a2, a3=a3, n=n, cutoff=cutoff) * res**2 / rc
+    mag = a2 * np.where(rc <= cutoff, f(rc), 0.0) * res**2 / rc
     mag = np.where(r <= cutoff, mag, 0.0)
     # a mass (numerically) on the cell centre gets no force: its direction is undefined
     on = r <= 1e-9 * res
@@ -73,25 +70,27 @@ def brute_force_field(
     grid: OccupancyGrid,
     points: ArrayLike,
     *,
-    a1: float,
-    a2: float,
-    a3: float,
-    n: float,
     cutoff: float,
+    law: ForceLaw | None = None,
+    a1: float | None = None,
+    a2: float = 1.0,
+    a3: float | None = None,
+    n: float | None = None,
 ) -> FloatArray:
     """The field at ``points`` as a direct sum over obstacle cells (the test oracle)."""
+    fl = _law(law, a1, a3, n)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     out = np.zeros_like(p)
     src, w = grid.points, grid.weights
     for k in range(len(p)):
-        f = kernel(p[k] - src, res=grid.resolution, a1=a1, a2=a2, a3=a3, n=n, cutoff=cutoff)
+        f = kernel(p[k] - src, res=grid.resolution, law=fl, a2=a2, cutoff=cutoff)
         out[k] = (w[:, None] * f).sum(axis=0)
     return out
 
 
 @dataclass(frozen=True)
 class ObstacleField:
-    """The force field of one grid for one ``(a1, a3, n, r_c)``, per unit ``a2``.
+    """The force field of one grid for one force law and cutoff ``r_c``, per unit ``a2``.
 
     ``fx, fy`` hold the force at the centres of a grid padded by the cutoff on every side
     (so masses outside the grid still feel obstacles near its edge, and beyond the padding
@@ -112,13 +111,15 @@ class ObstacleField:
         cls,
         grid: OccupancyGrid,
         *,
-        a1: float,
-        a3: float,
-        n: float,
         cutoff: float,
+        law: ForceLaw | None = None,
+        a1: float | None = None,
+        a3: float | None = None,
+        n: float | None = None,
         stiff_clearance: float = 0.0,
     ) -> ObstacleField:
-        """Convolve the grid with the kernel of unit gain ``a2 = 1``.
+        """Convolve the grid with the kernel of unit gain ``a2 = 1`` of the force ``law``
+        (or of the paper's law of ``a1, a3, n``).
 
         ``stiff_clearance`` [m] leaves out of :attr:`stiffness` the nodes closer than that to
         an obstacle cell: at and inside obstacle cells the clamped field is far stiffer than
@@ -135,7 +136,7 @@ class ObstacleField:
             return cls(z, z.copy(), origin, res, 0.0)
         k = np.arange(-rad, rad + 1) * res
         off = np.stack(np.meshgrid(k, k, indexing="xy"), axis=-1)  # off[p, q] = (x_q, y_p)
-        ker = kernel(off, res=res, a1=a1, a2=1.0, a3=a3, n=n, cutoff=cutoff)
+        ker = kernel(off, res=res, law=_law(law, a1, a3, n), cutoff=cutoff)
         fx = fftconvolve(eps, ker[..., 0], mode="same")
         fy = fftconvolve(eps, ker[..., 1], mode="same")
         # FFT round-off leaves ~1e-16 noise where the field is exactly zero; remove it

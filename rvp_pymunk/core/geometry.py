@@ -15,6 +15,7 @@ __all__ = [
     "arc_length",
     "as_path",
     "densify",
+    "normals_of",
     "point_segment_distance",
     "point_to_polyline_distance",
     "resample",
@@ -138,3 +139,20 @@ def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> Floa
         p = points[i : i + chunk, None, :]
         best[i : i + chunk] = point_segment_distance(p, a[None], b[None]).min(axis=1)
     return best
+
+
+def normals_of(x: FloatArray) -> FloatArray:
+    """Unit normals (the tangent rotated +90 degrees) at every point of the polyline ``x``:
+    central differences inside, one-sided at the ends; zero where the tangent is zero.
+
+    Examples
+    --------
+    >>> normals_of(np.array([[0.0, 0.0], [1.0, 0.0], [2.0, 0.0]])).tolist()
+    [[-0.0, 1.0], [-0.0, 1.0], [-0.0, 1.0]]
+    """
+    t = np.zeros_like(x)
+    t[1:-1] = x[2:] - x[:-2]
+    t[0] = x[1] - x[0]
+    t[-1] = x[-1] - x[-2]
+    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+    return np.column_stack((-t[:, 1], t[:, 0]))

@@ -1,8 +1,9 @@
 """Parameters of the planner: one frozen, keyword-only dataclass.
 
 Every field states its unit and its symbol in the paper (Mayilvahanan et al., IROS 2023) or
-in ``DESIGN.md``. Fields that default to ``None`` are derived from the grid resolution and
-the safety margin by :meth:`Params.resolve`, so that a user only has to pass the margin.
+in ``docs/design.md``. Fields that default to ``None`` are derived from the grid resolution
+and the safety margin by :meth:`Params.resolve`, so that a user only has to pass the margin;
+the result is a :class:`Resolved`, the same fields with every derived one set.
 """
 
 from __future__ import annotations
@@ -16,8 +17,9 @@ from typing import Any
 import numpy as np
 
 from ..errors import ParamsError
+from .forcelaw import LawFactory, PaperLaw
 
-__all__ = ["Params"]
+__all__ = ["Params", "Resolved"]
 
 
 def _f(default: Any, doc: str, **meta: Any) -> Any:
@@ -136,20 +138,22 @@ class Params:
                 raise ParamsError(f"Params: unknown field {k!r}")
         return dataclasses.replace(self, **changes)
 
-    def resolve(self, resolution: float) -> Params:
-        """A copy with every ``None`` field set from the grid ``resolution`` (metres)."""
+    def resolve(self, resolution: float, *, law: LawFactory = PaperLaw) -> Resolved:
+        """A copy with every ``None`` field set from the grid ``resolution`` (metres); the
+        default cutoff ``r_c`` is where the force ``law`` has fallen to 1e-3 of its value at
+        ``a1`` (:meth:`ForceLaw.reach <rvp_pymunk.core.forcelaw.ForceLaw.reach>`)."""
         res = float(resolution)
         d_c = self.safety_margin
         h = self.spacing if self.spacing is not None else max(2.0 * res, d_c)
         a1 = self.obstacle_radius if self.obstacle_radius is not None else d_c + h
         a3 = self.obstacle_decay if self.obstacle_decay is not None else 0.3 * a1
-        cutoff = self.field_cutoff if self.field_cutoff is not None else _tail_cutoff(
-            a1, a3, self.obstacle_exponent
-        )
+        cutoff = self.field_cutoff if self.field_cutoff is not None else law(
+            a1=a1, a3=a3, n=self.obstacle_exponent
+        ).reach()
         k_a = self.anchor_ratio * self.mass * self.omega**2
         a_t = self.accel_tol if self.accel_tol is not None else 0.02 * res * k_a / self.mass
-        return dataclasses.replace(
-            self,
+        values = {f.name: getattr(self, f.name) for f in fields(self)}
+        values.update(
             spacing=h,
             obstacle_radius=a1,
             obstacle_decay=a3,
@@ -158,6 +162,7 @@ class Params:
             accel_tol=a_t,
             out_spacing=self.out_spacing if self.out_spacing is not None else 0.5 * h,
         )
+        return Resolved(**values)
 
     @property
     def k_p(self) -> float:
@@ -184,14 +189,19 @@ class Params:
         return [(f.name, f.metadata["doc"]) for f in fields(cls)]
 
 
-def _tail_cutoff(a1: float, a3: float, n: float) -> float:
-    """Smallest r >= a1 where exp(-(r - a1) / a3) (a1 / r)^n < 1e-3."""
-    r = a1 + a3 * math.log(1000.0)  # the exponential alone reaches 1e-3 here
-    lo, hi = a1, r
-    for _ in range(60):
-        mid = 0.5 * (lo + hi)
-        if math.exp(-(mid - a1) / a3) * (a1 / mid) ** n < 1e-3:
-            hi = mid
-        else:
-            lo = mid
-    return hi
+@dataclass(frozen=True, kw_only=True)
+class Resolved(Params):
+    """:class:`Params` with every derived field set (:meth:`Params.resolve`): the planner's
+    own view of its parameters, typed so that no derived field can be ``None``."""
+
+    spacing: float = _f(0.0, "h [m]: spacing of the masses", gt=0)
+    obstacle_radius: float = _f(0.0, "a1 [m]: radius of the full-strength force zone", gt=0)
+    obstacle_decay: float = _f(0.0, "a3 [m]: decay length of the force beyond a1", gt=0)
+    field_cutoff: float = _f(0.0, "r_c [m]: cells beyond contribute nothing", gt=0)
+    link_damping: float = _f(0.0, "b_link [N s/m]: damper of the neighbour links", ge=0)
+    accel_tol: float = _f(0.0, "a_t [m/s^2]: steady state when every |x''| < a_t", gt=0)
+    out_spacing: float = _f(0.0, "[m]: spacing of the output points", gt=0)
+
+    def resolve(self, resolution: float, *, law: LawFactory = PaperLaw) -> Resolved:
+        """Already resolved: itself."""
+        return self

@@ -1,37 +1,35 @@
-"""The planner: one reshaping pass (Algorithm 1) and the iteration to a safe path
-(Algorithm 2), with the outcome of a plan."""
+"""Algorithm 2 of the paper: iterate reshaping passes until the path is collision-free.
+
+:func:`plan` follows the paper's Algorithm 2 (``x_lP <- x_dGP``; while ``delta_c(x_lP)``:
+run Algorithm 1 (:func:`rvp_pymunk.core.reshape.one_pass`) with ``a1, a2`` scaled by
+``lambda^(k-1)``, insert the violating evaluation points ``x_add``, stop at ``max_iters``),
+then, if that ends unsafe, the rescue (:mod:`rvp_pymunk.core.rescue`). :func:`reshape` is one
+pass of Algorithm 1 alone. Both return an immutable :class:`Result`.
+"""
 
 from __future__ import annotations
 
 import enum
 import logging
-import math
 import time
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from ..errors import InputError, ParamsError
+from .._shared.types import FloatArray
+from ..errors import InputError
 from .environment import OccupancyGrid
-from .field import ObstacleField
-from .geometry import arc_length, as_path, resample
-from .metrics import Collision, collision, path_deviation
+from .geometry import arc_length, as_path
+from .metrics import Collision, path_deviation
 from .params import Params
-from .route import clearance_route
-from .spline import fit_resample
-from .stepping import Observer, Outcome, integrate
-from .string import String
+from .problem import MAX_MASSES, Model, Problem, evenly, freeze
+from .rescue import rescue_guide
+from .reshape import Observer, Outcome, check_injection, one_pass
 
-__all__ = ["MAX_MASSES", "IterationRecord", "Result", "Status", "plan", "reshape"]
-
-MAX_MASSES = 100_000
-"""Most masses a string may have (and ten times as many output points)."""
-MAX_KERNEL_CELLS = 2_000
-"""Largest obstacle-force cutoff, in cells of the grid."""
+__all__ = ["MAX_MASSES", "IterationRecord", "Model", "Result", "Status", "plan", "reshape"]
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 
 
 class Status(enum.Enum):
@@ -99,160 +97,8 @@ class Result:
 
 
 # ---------------------------------------------------------------------------------------
-class _Problem:
-    """Validated input and the caches shared by the passes of one plan."""
-
-    def __init__(self, global_path: ArrayLike, grid: OccupancyGrid, params: Params | None):
-        if not isinstance(grid, OccupancyGrid):
-            raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
-        if params is None:
-            params = Params()
-        if not isinstance(params, Params):
-            raise InputError(f"params: expected a Params, got {type(params).__name__}")
-        self.global_path = as_path(global_path, name="global_path")
-        self.grid = grid
-        self.params = params.resolve(grid.resolution)
-        p = self.params
-        assert p.spacing is not None and p.out_spacing is not None and p.field_cutoff is not None
-        length = float(arc_length(self.global_path)[-1])
-        for what, spacing, most in (("masses", p.spacing, MAX_MASSES),
-                                    ("output points", p.out_spacing, 10 * MAX_MASSES)):
-            count = length / spacing
-            if not count <= most:
-                raise InputError(
-                    f"global_path: {length:.3g} m long is {count:.3g} {what} at spacing "
-                    f"{spacing:.3g} m (at most {most}); split the path or raise the spacing"
-                )
-        if not p.field_cutoff / grid.resolution <= MAX_KERNEL_CELLS:
-            raise ParamsError(
-                f"Params.field_cutoff: {p.field_cutoff:.3g} m is "
-                f"{p.field_cutoff / grid.resolution:.3g} cells at resolution {grid.resolution} m "
-                f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
-            )
-        # the field and the rescue route only need the map around the path: on a large
-        # map, work on a window (the collision check always uses the whole grid)
-        pad = max(5.0, 0.5 * length) + (self.params.field_cutoff or 0.0)
-        self.window = grid.crop(self.global_path.min(axis=0) - pad,
-                                self.global_path.max(axis=0) + pad)
-        self._fields: dict[float, ObstacleField] = {}
-        self._strings: dict[tuple[int, float | None], String] = {}
-
-    def string(self, masses: FloatArray, params: Params) -> String:
-        """A string for ``masses``: a pooled one of the same size, reset, or a new one."""
-        key = (len(masses), params.dt)
-        s = self._strings.get(key)
-        if s is None or s.params is not params or type(s) is not String:
-            s = String(masses, params)
-            self._strings[key] = s
-        else:
-            s.reset(masses)
-        return s
-
-    def field(self, a1: float) -> ObstacleField:
-        if a1 not in self._fields:
-            p = self.params
-            assert p.obstacle_decay is not None and p.field_cutoff is not None
-            ratio = a1 / (p.obstacle_radius or a1)
-            self._fields[a1] = ObstacleField.compute(
-                self.window,
-                a1=a1,
-                a3=p.obstacle_decay * ratio,
-                n=p.obstacle_exponent,
-                cutoff=p.field_cutoff * ratio,
-                stiff_clearance=0.5 * p.safety_margin,
-            )
-        return self._fields[a1]
-
-    def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
-        return collision(path, self.grid, self.params.safety_margin, exact=exact)
-
-
-def _masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> FloatArray:
-    """Resample ``path`` at spacing about ``h``, plus points at arc lengths ``extra_s``."""
-    s = arc_length(path)
-    n = max(3, int(math.ceil(s[-1] / h)) + 1)
-    t = np.linspace(0.0, s[-1], n)
-    if extra_s is not None and len(extra_s):
-        # one inserted mass per half spacing at most, and none on top of a regular one
-        gap = s[-1] / (n - 1)
-        e = np.unique(np.clip(extra_s, 0.0, s[-1]))
-        keep = np.zeros(len(e), dtype=bool)
-        last = -np.inf
-        for k, v in enumerate(e):
-            if v - last >= 0.5 * gap:
-                keep[k] = True
-                last = v
-        e = e[keep][: 3 * n]  # never more than three inserted masses per regular one
-        near = np.abs(e[:, None] - t[None, :]).min(axis=1) < 0.25 * gap
-        t = np.union1d(t, e[~near])
-    out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))
-    out[0], out[-1] = path[0], path[-1]
-    return out
-
-
-def _one_pass(
-    prob: _Problem,
-    start_path: FloatArray,
-    *,
-    iteration: int,
-    extra_s: FloatArray | None,
-    label: int | None = None,
-    rng: np.random.Generator,
-    observer: Observer | None,
-    injection: str,
-    deadline: float | None,
-) -> tuple[FloatArray, FloatArray, FloatArray, int, Outcome, Collision]:
-    """Algorithm 1 from ``start_path``: masses, string, integration, spline.
-
-    Returns the output path, its curvature, the final masses, steps, the outcome and the
-    path's (sampled) collision check.
-    """
-    p = prob.params
-    assert p.spacing is not None and p.obstacle_radius is not None and p.out_spacing is not None
-    lam = p.decay ** (iteration - 1)
-    a1 = p.obstacle_radius * lam
-    scale = p.obstacle_gain * lam
-    masses = _masses(start_path, p.spacing, extra_s)
-    fld = prob.field(a1)
-    steps = 0
-    run = None
-    for attempt in range(3):
-        pp = p if attempt == 0 else p.replace(dt=(run.dt if run else 1.0) * 0.25)
-        string = prob.string(masses, pp) if attempt == 0 else String(masses, pp)
-        run = integrate(
-            string, fld, scale, pp, prob.grid, rng=rng,
-            iteration=label if label is not None else iteration,
-            observer=observer, injection=injection, deadline=deadline,
-        )
-        steps += run.steps
-        if run.outcome is not Outcome.DIVERGED:
-            break
-        log.warning("pass %d diverged at dt=%.3g s; retrying with a smaller step", iteration, run.dt)
-    assert run is not None
-    if run.outcome is Outcome.DIVERGED:
-        return (start_path, np.zeros(len(start_path)), masses, steps, run.outcome,
-                prob.check(start_path, exact=False))
-    path, kappa = fit_resample(
-        run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
-    )
-    chk = prob.check(path, exact=False)
-    if p.smoothing > 0 and chk.collides:
-        # smoothing may cut a corner the masses kept: interpolate them instead
-        alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
-        alt_chk = prob.check(alt, exact=False)
-        if not alt_chk.collides:
-            path, kappa, chk = alt, alt_k, alt_chk
-    return path, kappa, run.positions, steps, run.outcome, chk
-
-
-def _freeze(a: FloatArray) -> FloatArray:
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    a.setflags(write=False)
-    return a
-
-
 def _result(
-    prob: _Problem,
+    prob: Problem,
     path: FloatArray,
     curvature: FloatArray,
     status: Status | None,
@@ -269,12 +115,12 @@ def _result(
     if status is None:
         status = Status.SAFE if safe else Status.UNSAFE
     return Result(
-        path=_freeze(path),
+        path=freeze(path),
         safe=safe,
         status=status,
         iterations=iterations,
         steps=steps,
-        curvature=_freeze(curvature),
+        curvature=freeze(curvature),
         min_clearance=chk.min_clearance,
         deviation=path_deviation(path, prob.global_path),
         params=prob.params,
@@ -284,24 +130,11 @@ def _result(
     )
 
 
-def _evenly(prob: _Problem, path: FloatArray) -> FloatArray:
-    """The input path resampled evenly at the output spacing (points on the path)."""
-    assert prob.params.out_spacing is not None
-    n = max(2, int(math.ceil(arc_length(path)[-1] / prob.params.out_spacing)) + 1)
-    return resample(path, n)
-
-
-def _check_injection(injection: str) -> None:
-    if injection not in ("batch", "callback"):
-        raise InputError(f"injection: expected 'batch' or 'callback', got {injection!r}")
-
-
-def _endpoint_status(prob: _Problem) -> Status | None:
-    d_c = prob.params.safety_margin
-    clr = prob.grid.clearance(prob.global_path[[0, -1]])
-    if clr[0] < d_c:
+def _endpoint_status(prob: Problem) -> Status | None:
+    start_ok, goal_ok = prob.endpoints_clear()
+    if not start_ok:
         return Status.INVALID_START
-    if clr[1] < d_c:
+    if not goal_ok:
         return Status.INVALID_GOAL
     return None
 
@@ -313,10 +146,12 @@ def reshape(
     *,
     observer: Observer | None = None,
     injection: str = "batch",
+    model: Model | None = None,
 ) -> Result:
     """One pass of Algorithm 1: the string settles once under the obstacle force.
 
     The returned path is spline-resampled; ``safe`` says whether it keeps the margin.
+    ``model`` swaps the string or the force law (:class:`~rvp_pymunk.core.problem.Model`).
 
     Examples
     --------
@@ -328,23 +163,114 @@ def reshape(
     (True, True)
     """
     t0 = time.perf_counter()
-    _check_injection(injection)
-    prob = _Problem(global_path, grid, params)
+    check_injection(injection)
+    prob = Problem(global_path, grid, params, model)
     bad = _endpoint_status(prob)
     if bad is not None:
-        return _result(prob, _evenly(prob, prob.global_path), np.zeros(0), bad, 0, 0, t0)
+        return _result(prob, evenly(prob.global_path, prob.params.out_spacing), np.zeros(0),
+                       bad, 0, 0, t0)
     rng = np.random.default_rng(prob.params.seed)
-    path, kappa, masses, steps, outcome, _ = _one_pass(
-        prob, prob.global_path, iteration=1, extra_s=None, rng=rng, observer=observer,
-        injection=injection, deadline=None,
-    )
-    status = Status.DIVERGED if outcome is Outcome.DIVERGED else None
+    ps = one_pass(prob, prob.global_path, iteration=1, extra_s=None, rng=rng,
+                  observer=observer, injection=injection)
+    status = Status.DIVERGED if ps.outcome is Outcome.DIVERGED else None
+    path, kappa = ps.path, ps.curvature
     if status is Status.DIVERGED:
-        path = _evenly(prob, prob.global_path)
+        path = evenly(prob.global_path, prob.params.out_spacing)
         kappa = np.zeros(len(path))
     chk = prob.check(path)
-    rec = IterationRecord(1, _freeze(masses), _freeze(path), chk, steps, outcome.value, False)
-    return _result(prob, path, kappa, status, 1, steps, t0, history=(rec,), check=chk)
+    rec = IterationRecord(1, freeze(ps.masses), freeze(path), chk, ps.steps, ps.outcome.value,
+                          False)
+    return _result(prob, path, kappa, status, 1, ps.steps, t0, history=(rec,), check=chk)
+
+
+@dataclass(frozen=True)
+class _Best:
+    """The best pass so far: safe before unsafe, then least deviation (safe) or most
+    clearance (unsafe)."""
+
+    rank: tuple[float, float]
+    path: FloatArray
+    curvature: FloatArray
+    rescued: bool
+
+
+class _Search:
+    """The state of Algorithm 2 across its passes: history, steps, best path, time."""
+
+    def __init__(self, prob: Problem, rng: np.random.Generator, observer: Observer | None,
+                 injection: str, deadline: float | None):
+        self.prob, self.rng, self.observer = prob, rng, observer
+        self.injection, self.deadline = injection, deadline
+        self.history: list[IterationRecord] = []
+        self.steps = 0
+        self.best: _Best | None = None
+        self.timed_out = False
+
+    def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
+        """Remember the pass if it is the best so far; True if it is safe."""
+        safe = not c.collides
+        rank = (0.0 if safe else 1.0,
+                path_deviation(ps_path, self.prob.global_path) if safe else -c.min_clearance)
+        if self.best is None or rank < self.best.rank:
+            self.best = _Best(rank, ps_path, kappa, rescue)
+        return safe
+
+    def iterate(self, start: FloatArray, *, rescue: bool, iters: int) -> bool:
+        """Algorithm 2's loop from ``start``; True when a pass gave a safe path."""
+        prob, p = self.prob, self.prob.params
+        res = prob.grid.resolution
+        x = start
+        extra: FloatArray | None = None
+        prev: tuple[int, float] | None = None
+        for k in range(1, iters + 1):
+            ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
+                          rng=self.rng, observer=self.observer, injection=self.injection,
+                          deadline=self.deadline)
+            c = ps.check
+            self.steps += ps.steps
+            self.history.append(IterationRecord(len(self.history) + 1, freeze(ps.masses),
+                                                freeze(ps.path), c, ps.steps,
+                                                ps.outcome.value, rescue))
+            if ps.outcome is not Outcome.DIVERGED and self._keep(ps.path, ps.curvature, c, rescue):
+                return True
+            if ps.outcome is Outcome.TIMEOUT or (
+                self.deadline is not None and time.perf_counter() > self.deadline
+            ):
+                self.timed_out = True
+                return False
+            bad_pts = c.clearance < p.safety_margin
+            n_bad = int(bad_pts.sum())
+            if p.rescue and not rescue and c.min_clearance < p.rescue_clearance * res:
+                # the string still runs through an obstacle after a full pass: the field
+                # pushes it along itself there (a thin wall across it, say), and more passes
+                # only push the rest further out. Hand over to the rescue at once.
+                log.info("string still inside an obstacle after pass %d: go to the rescue", k)
+                return False
+            if p.rescue and prev is not None and n_bad >= prev[0] and (
+                c.min_clearance <= prev[1] + 0.05 * res
+            ):
+                log.info("no progress at iteration %d: stop, go to the rescue", k)
+                return False
+            prev = (n_bad, c.min_clearance)
+            # insert the violating evaluation points into the next string (x_add); they lie
+            # on the path, in order, so their arc length is the path's
+            x = ps.path
+            extra = arc_length(c.points)[bad_pts]
+        return False
+
+
+def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> FloatArray:
+    """The string's start: the global path, or the warm start ``initial`` with the exact
+    ends of the global path."""
+    if initial is None:
+        return prob.global_path
+    start_path = as_path(initial, name="initial")
+    gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
+    if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
+        raise InputError("initial: must start and end where global_path does")
+    start_path = start_path.copy()
+    start_path[0], start_path[-1] = first[0], first[-1]
+    return start_path
 
 
 def plan(
@@ -355,6 +281,7 @@ def plan(
     observer: Observer | None = None,
     injection: str = "batch",
     initial: ArrayLike | None = None,
+    model: Model | None = None,
 ) -> Result:
     """Algorithm 2: reshape the global path until it is collision-free.
 
@@ -367,7 +294,7 @@ def plan(
     params : Params, optional
         Defaults work on metre-scale maps; usually only ``safety_margin`` is set.
     observer : callable, optional
-        Called with a :class:`~rvp_pymunk.stepping.Frame` after every integration step.
+        Called with a :class:`~rvp_pymunk.core.reshape.Frame` after every integration step.
     injection : {"batch", "callback"}
         How the obstacle force reaches pymunk: one batched call per step, or a velocity
         callback per body. Same trajectories, bit for bit.
@@ -375,6 +302,9 @@ def plan(
         A warm start: the string starts from this path (same start and goal as
         ``global_path``) instead of from the global path; deviation is still measured from
         ``global_path``. If it is already safe it is returned as it is.
+    model : Model, optional
+        Another string or force law (:class:`~rvp_pymunk.core.problem.Model`); the pymunk
+        string and the paper's law by default.
 
     Returns
     -------
@@ -391,115 +321,42 @@ def plan(
     ('safe', True)
     """
     t0 = time.perf_counter()
-    _check_injection(injection)
-    prob = _Problem(global_path, grid, params)
+    check_injection(injection)
+    prob = Problem(global_path, grid, params, model)
     p = prob.params
     deadline = t0 + p.time_budget if p.time_budget is not None else None
     bad = _endpoint_status(prob)
-    first = _evenly(prob, prob.global_path)
-    start_path = prob.global_path
-    if initial is not None:
-        start_path = as_path(initial, name="initial")
-        gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
-        if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
-            raise InputError("initial: must start and end where global_path does")
-        start_path = start_path.copy()
-        start_path[0], start_path[-1] = first[0], first[-1]
+    first = evenly(prob.global_path, p.out_spacing)
+    start_path = _start_path(prob, initial, first)
     if bad is not None:
         return _result(prob, first, np.zeros(len(first)), bad, 0, 0, t0)
-    chk = prob.check(prob.global_path, exact=False)
-    if not chk.collides:
+    if not prob.check(prob.global_path, exact=False).collides:
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
         if not fchk.collides:
             return _result(prob, first, np.zeros(len(first)), None, 0, 0, t0, check=fchk)
     if initial is not None:
-        warm = _evenly(prob, start_path)
+        warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
             return _result(prob, warm, np.zeros(len(warm)), None, 0, 0, t0, check=wchk)
-    rng = np.random.default_rng(p.seed)
-    history: list[IterationRecord] = []
-    total_steps = 0
-    best: tuple[float, float, FloatArray, FloatArray, bool] | None = None  # (-safe, dev, ...)
-    timed_out = False
-
-    def run(start: FloatArray, rescue: bool, iters: int) -> bool:
-        nonlocal total_steps, best, timed_out
-        x = start
-        extra: FloatArray | None = None
-        prev: tuple[int, float] | None = None
-        for k in range(1, iters + 1):
-            path, kappa, masses, steps, outcome, c = _one_pass(
-                prob, x, iteration=k, extra_s=extra, label=len(history) + 1, rng=rng,
-                observer=observer,
-                injection=injection, deadline=deadline,
-            )
-            total_steps += steps
-            history.append(
-                IterationRecord(len(history) + 1, _freeze(masses), _freeze(path), c, steps,
-                                outcome.value, rescue)
-            )
-            if outcome is not Outcome.DIVERGED:
-                safe = not c.collides
-                key = (0.0 if safe else 1.0, path_deviation(path, prob.global_path)
-                       if safe else -c.min_clearance)
-                if best is None or key < (best[0], best[1]):
-                    best = (key[0], key[1], path, kappa, rescue)
-                if safe:
-                    return True
-            if outcome is Outcome.TIMEOUT or (
-                deadline is not None and time.perf_counter() > deadline
-            ):
-                timed_out = True
-                return False
-            bad_pts = c.clearance < p.safety_margin
-            n_bad = int(bad_pts.sum())
-            if p.rescue and not rescue and c.min_clearance < p.rescue_clearance * prob.grid.resolution:
-                # the string still runs through an obstacle after a full pass: the field
-                # pushes it along itself there (a thin wall across it, say), and more passes
-                # only push the rest further out. Hand over to the rescue at once.
-                log.info("string still inside an obstacle after pass %d: go to the rescue", k)
-                return False
-            if p.rescue and prev is not None and n_bad >= prev[0] and (
-                c.min_clearance <= prev[1] + 0.05 * prob.grid.resolution
-            ):
-                log.info("no progress at iteration %d: stop, go to the rescue", k)
-                return False
-            prev = (n_bad, c.min_clearance)
-            # insert the violating evaluation points into the next string (x_add)
-            x = path
-            # the evaluation points lie on the path, in order: their arc length is the path's
-            extra = arc_length(c.points)[bad_pts]
-        return False
-
-    ok = run(start_path, rescue=False, iters=p.max_iters)
-    if not ok and not timed_out and p.rescue:
+    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
+    ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
+    if not ok and not search.timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
-        route = clearance_route(
-            prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
-            reference=prob.global_path,
-        )
-        # smooth the staircase of cell centres, as much as the clearance allows; RVP then
-        # reshapes the string from there
-        assert p.out_spacing is not None
-        guides = [fit_resample(route, p.out_spacing, smoothing=sm, scale=grid.resolution)
-                  for sm in (0.5, 0.1, 0.0)]
-        even = _evenly(prob, route)
-        guides.append((even, np.zeros(len(even))))
-        safe_guide = next((gk for gk in guides if not prob.check(gk[0], exact=False).collides),
-                          None)
-        guide, guide_k = safe_guide if safe_guide is not None else guides[0]
-        ok = run(guide, rescue=True, iters=min(3, p.max_iters))
-        if not ok and not timed_out and safe_guide is not None:
+        guide = rescue_guide(prob)
+        ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
+        if not ok and not search.timed_out and guide.safe:
             # the string could not improve on the route: the route itself is the answer
-            best = (0.0, path_deviation(guide, prob.global_path), guide, guide_k, True)
+            search.best = _Best((0.0, path_deviation(guide.path, prob.global_path)),
+                                guide.path, guide.curvature, True)
             ok = True
-    if best is None:
-        status = Status.TIMEOUT if timed_out else Status.DIVERGED
-        return _result(prob, first, np.zeros(len(first)), status, len(history), total_steps, t0,
-                       history=tuple(history))
-    _, _, path, kappa, rescued = best
-    final = Status.TIMEOUT if timed_out and not ok else None
-    return _result(prob, path, kappa, final, len(history), total_steps, t0,
-                   rescued=rescued, history=tuple(history))
+    history = tuple(search.history)
+    if search.best is None:
+        status = Status.TIMEOUT if search.timed_out else Status.DIVERGED
+        return _result(prob, first, np.zeros(len(first)), status, len(history), search.steps,
+                       t0, history=history)
+    final = Status.TIMEOUT if search.timed_out and not ok else None
+    best = search.best
+    return _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
+                   rescued=best.rescued, history=history)

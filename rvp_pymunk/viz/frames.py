@@ -48,7 +48,7 @@ from ..core.environment import OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import Params
 from ..core.planner import Result, plan
-from ..core.stepping import Frame
+from ..core.reshape import Frame
 from .plots import _atomic_output
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")

@@ -41,7 +41,7 @@ from ..core.field import force_profile
 from ..core.geometry import as_path
 from ..core.params import Params
 from ..core.planner import Result, plan, reshape
-from ..core.stepping import Frame
+from ..core.reshape import Frame
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes

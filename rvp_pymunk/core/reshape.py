@@ -1,4 +1,16 @@
-"""Algorithm 1: step the string until it settles, with stagnation handling.
+"""Algorithm 1 of the paper: one reshaping pass of the viscoelastic string.
+
+:func:`one_pass` is the whole of it, in the paper's order:
+
+1. place the masses along the start path at spacing ``h``, with the violating evaluation
+   points ``x_add`` of the previous pass inserted (:func:`place_masses`);
+2. build the string: neighbour springs and dampers, anchors solved so that the start is an
+   exact equilibrium (paper eq. anchor_calc; :mod:`.string`);
+3. integrate ``m x'' + b x' = F_p + F_o`` (paper eq. 1) under the obstacle field
+   (eq. obj_force; :mod:`.field`) until steady state (:func:`integrate`);
+4. fit the smoothing spline through the settled masses and resample it (:mod:`.spline`).
+
+The integration:
 
 - fixed time step ``dt`` (pymunk's integrator is explicit; see :func:`stable_dt`);
 - steady state: after ``p_min * max_steps`` steps, every ``|x''| < a_t``;
@@ -13,6 +25,7 @@
 from __future__ import annotations
 
 import enum
+import logging
 import math
 import time
 from collections.abc import Callable
@@ -21,14 +34,20 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from .._shared.types import FloatArray
+from ..errors import InputError
 from .environment import OccupancyGrid
 from .field import ObstacleField
+from .geometry import arc_length, normals_of
+from .metrics import Collision
 from .params import Params
-from .string import String
+from .problem import Problem, StringModel
+from .spline import fit_resample
 
-__all__ = ["Frame", "Integration", "Outcome", "integrate", "stable_dt"]
+__all__ = ["Frame", "Integration", "Observer", "Outcome", "Pass", "check_injection", "integrate", "one_pass",
+           "place_masses", "stable_dt"]
 
-FloatArray = NDArray[np.float64]
+log = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True)
@@ -49,6 +68,8 @@ Observer = Callable[[Frame], None]
 
 
 class Outcome(enum.Enum):
+    """How an integration ended."""
+
     SETTLED = "settled"
     MAX_STEPS = "max_steps"
     DIVERGED = "diverged"
@@ -57,11 +78,19 @@ class Outcome(enum.Enum):
 
 @dataclass(frozen=True)
 class Integration:
+    """The end of one integration: all masses, steps, how it ended."""
+
     positions: FloatArray
     steps: int
     outcome: Outcome
     perturbations: int
     dt: float
+
+
+def check_injection(injection: str) -> None:
+    """``injection`` must be ``"batch"`` or ``"callback"`` (:class:`InputError` otherwise)."""
+    if injection not in ("batch", "callback"):
+        raise InputError(f"injection: expected 'batch' or 'callback', got {injection!r}")
 
 
 def stable_dt(params: Params, field_stiffness: float) -> float:
@@ -74,15 +103,6 @@ def stable_dt(params: Params, field_stiffness: float) -> float:
         return params.dt
     w = math.sqrt((params.k_a + 4.0 * params.k_p + field_stiffness) / params.mass)
     return 0.5 * 2.0 / w
-
-
-def _normals(x: FloatArray) -> FloatArray:
-    t = np.zeros_like(x)
-    t[1:-1] = x[2:] - x[:-2]
-    t[0] = x[1] - x[0]
-    t[-1] = x[-1] - x[-2]
-    t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
-    return np.column_stack((-t[:, 1], t[:, 0]))
 
 
 def _groups(mask: NDArray[np.bool_]) -> list[tuple[int, int]]:
@@ -109,7 +129,7 @@ def _probe_side(
 
 
 def integrate(
-    string: String,
+    string: StringModel,
     field: ObstacleField,
     scale: float,
     params: Params,
@@ -122,8 +142,7 @@ def integrate(
     deadline: float | None = None,
 ) -> Integration:
     """Run one pass of Algorithm 1 on ``string`` under ``scale`` times ``field``."""
-    if injection not in ("batch", "callback"):
-        raise ValueError(f"injection: expected 'batch' or 'callback', got {injection!r}")
+    check_injection(injection)
     dt = stable_dt(params, field.stiffness * scale)
     a_t = params.accel_tol if params.accel_tol is not None else 0.0
     d_c = params.safety_margin
@@ -173,7 +192,7 @@ def integrate(
 
 
 def _perturb(
-    string: String, x: FloatArray, grid: OccupancyGrid, d_c: float, rng: np.random.Generator
+    string: StringModel, x: FloatArray, grid: OccupancyGrid, d_c: float, rng: np.random.Generator
 ) -> bool:
     """Move each settled group of too-close masses sideways; True if any moved."""
     if not len(grid.points):
@@ -183,7 +202,7 @@ def _perturb(
     if not np.any(stuck):
         return False
     full = np.vstack((string.start, x, string.goal))
-    normals = _normals(full)[1:-1]
+    normals = normals_of(full)[1:-1]
     moved = x.copy()
     reach = 6.0 * d_c + 20.0 * grid.resolution
     any_moved = False
@@ -207,3 +226,105 @@ def _perturb(
     if any_moved:
         string.set_positions(moved)
     return any_moved
+
+
+# ---------------------------------------------------------------------------------------
+# the pass
+# ---------------------------------------------------------------------------------------
+def place_masses(path: FloatArray, h: float, extra_s: FloatArray | None = None) -> FloatArray:
+    """Resample ``path`` at spacing about ``h``, plus points at arc lengths ``extra_s``
+    (Algorithm 2's ``x_add``: more masses where the last pass violated the margin)."""
+    s = arc_length(path)
+    n = max(3, int(math.ceil(s[-1] / h)) + 1)
+    t = np.linspace(0.0, s[-1], n)
+    if extra_s is not None and len(extra_s):
+        # one inserted mass per half spacing at most, and none on top of a regular one
+        gap = s[-1] / (n - 1)
+        e = np.unique(np.clip(extra_s, 0.0, s[-1]))
+        keep = np.zeros(len(e), dtype=bool)
+        last = -np.inf
+        for k, v in enumerate(e):
+            if v - last >= 0.5 * gap:
+                keep[k] = True
+                last = v
+        e = e[keep][: 3 * n]  # never more than three inserted masses per regular one
+        near = np.abs(e[:, None] - t[None, :]).min(axis=1) < 0.25 * gap
+        t = np.union1d(t, e[~near])
+    out = np.column_stack((np.interp(t, s, path[:, 0]), np.interp(t, s, path[:, 1])))
+    out[0], out[-1] = path[0], path[-1]
+    return out
+
+
+@dataclass(frozen=True)
+class Pass:
+    """The outcome of one pass of Algorithm 1."""
+
+    path: FloatArray
+    """The spline-resampled path (the start path if the pass diverged)."""
+    curvature: FloatArray
+    """Signed curvature at each point of ``path`` [1/m]."""
+    masses: FloatArray
+    """The masses at the end of the pass, start and goal included."""
+    steps: int
+    """Integration steps, retries included."""
+    outcome: Outcome
+    check: Collision
+    """The sampled collision check of ``path``."""
+
+
+MAX_RETRIES = 3
+"""A pass that diverges is retried with a quarter of the step, at most this many times."""
+
+
+def one_pass(
+    prob: Problem,
+    start_path: FloatArray,
+    *,
+    iteration: int,
+    extra_s: FloatArray | None,
+    rng: np.random.Generator,
+    label: int | None = None,
+    observer: Observer | None = None,
+    injection: str = "batch",
+    deadline: float | None = None,
+) -> Pass:
+    """Algorithm 1 from ``start_path``, with ``a1, a2`` scaled by ``lambda^(iteration-1)``.
+
+    ``label`` is the iteration number the observer's frames carry (Algorithm 2 counts the
+    rescue's passes on), ``iteration`` by default.
+    """
+    p = prob.params
+    lam = p.decay ** (iteration - 1)
+    a1 = p.obstacle_radius * lam
+    scale = p.obstacle_gain * lam
+    masses = place_masses(start_path, p.spacing, extra_s)
+    fld = prob.field(a1)
+    steps = 0
+    run: Integration | None = None
+    for attempt in range(MAX_RETRIES):
+        pp = p if attempt == 0 else p.replace(dt=(run.dt if run else 1.0) * 0.25)
+        string = prob.string(masses, pp, pooled=attempt == 0)
+        run = integrate(
+            string, fld, scale, pp, prob.grid, rng=rng,
+            iteration=label if label is not None else iteration,
+            observer=observer, injection=injection, deadline=deadline,
+        )
+        steps += run.steps
+        if run.outcome is not Outcome.DIVERGED:
+            break
+        log.warning("pass %d diverged at dt=%.3g s; retrying with a smaller step", iteration, run.dt)
+    assert run is not None
+    if run.outcome is Outcome.DIVERGED:
+        return Pass(start_path, np.zeros(len(start_path)), masses, steps, run.outcome,
+                    prob.check(start_path, exact=False))
+    path, kappa = fit_resample(
+        run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
+    )
+    chk = prob.check(path, exact=False)
+    if p.smoothing > 0 and chk.collides:
+        # smoothing may cut a corner the masses kept: interpolate them instead
+        alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
+        alt_chk = prob.check(alt, exact=False)
+        if not alt_chk.collides:
+            path, kappa, chk = alt, alt_k, alt_chk
+    return Pass(path, kappa, run.positions, steps, run.outcome, chk)

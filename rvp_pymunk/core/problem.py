@@ -1,0 +1,183 @@
+"""One planning problem: the validated input, the model it is solved with, and the caches
+its passes share (obstacle fields per ``a1``, pooled strings).
+
+:class:`Model` is the extension point: the string (the pymunk one by default) and the
+force law (the paper's by default) are passed in, not hard-coded, so another integrator
+(``tools/yardstick.py``) or another force law plans through the same Algorithms 1 and 2.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from .._shared.types import FloatArray
+from ..errors import InputError, ParamsError
+from .environment import OccupancyGrid
+from .field import ObstacleField
+from .forcelaw import LawFactory, PaperLaw
+from .geometry import arc_length, as_path, resample
+from .metrics import Collision, collision
+from .params import Params, Resolved
+from .string import String
+
+__all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel"]
+
+MAX_MASSES = 100_000
+"""Most masses a string may have (and ten times as many output points)."""
+MAX_KERNEL_CELLS = 2_000
+"""Largest obstacle-force cutoff, in cells of the grid."""
+
+ForceFn = Callable[[FloatArray], FloatArray]
+
+
+class StringModel(Protocol):
+    """What Algorithm 1 needs of a string (:class:`rvp_pymunk.core.string.String` is one)."""
+
+    params: Any
+    start: FloatArray
+    goal: FloatArray
+    anchors: FloatArray
+
+    def reset(self, x0: FloatArray) -> None:
+        """Start a new pass from ``x0`` (same number of points), anchors re-solved."""
+
+    def state(self) -> tuple[FloatArray, FloatArray]:
+        """Positions and velocities of the movable points, each ``(N - 2, 2)``."""
+        ...
+
+    def positions(self) -> FloatArray:
+        """All ``N`` positions, start and goal included."""
+        ...
+
+    def set_positions(self, x: FloatArray) -> None:
+        """Move the movable points."""
+
+    def step_batch(self, force_fn: ForceFn, dt: float, state: Any = None) -> None:
+        """One step with the obstacle forces of ``force_fn`` at the predicted positions."""
+
+    def install_callback(self, force_fn: ForceFn) -> None:
+        """Inject ``force_fn`` through a per-body velocity callback."""
+
+    def step_callback(self, dt: float) -> None:
+        """One step with the installed callback."""
+
+
+@dataclass(frozen=True)
+class Model:
+    """The physics a plan runs: the string and the force law.
+
+    Examples
+    --------
+    >>> Model().string is String and Model().force_law is PaperLaw
+    True
+    """
+
+    string: Callable[[FloatArray, Params], StringModel] = String
+    """``string(masses, params)`` builds a string (a class satisfying :class:`StringModel`)."""
+    force_law: LawFactory = PaperLaw
+    """``force_law(a1=, a3=, n=)`` builds the obstacle force law (see :mod:`.forcelaw`)."""
+
+
+DEFAULT_MODEL = Model()
+
+
+class Problem:
+    """Validated input and the caches shared by the passes of one plan."""
+
+    def __init__(self, global_path: ArrayLike, grid: OccupancyGrid, params: Params | None,
+                 model: Model | None = None):
+        if not isinstance(grid, OccupancyGrid):
+            raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
+        if params is None:
+            params = Params()
+        if not isinstance(params, Params):
+            raise InputError(f"params: expected a Params, got {type(params).__name__}")
+        if model is None:
+            model = DEFAULT_MODEL
+        if not isinstance(model, Model):
+            raise InputError(f"model: expected a Model, got {type(model).__name__}")
+        self.model = model
+        self.global_path = as_path(global_path, name="global_path")
+        self.grid = grid
+        self.params: Resolved = params.resolve(grid.resolution, law=model.force_law)
+        p = self.params
+        length = float(arc_length(self.global_path)[-1])
+        for what, spacing, most in (("masses", p.spacing, MAX_MASSES),
+                                    ("output points", p.out_spacing, 10 * MAX_MASSES)):
+            count = length / spacing
+            if not count <= most:
+                raise InputError(
+                    f"global_path: {length:.3g} m long is {count:.3g} {what} at spacing "
+                    f"{spacing:.3g} m (at most {most}); split the path or raise the spacing"
+                )
+        if not p.field_cutoff / grid.resolution <= MAX_KERNEL_CELLS:
+            raise ParamsError(
+                f"Params.field_cutoff: {p.field_cutoff:.3g} m is "
+                f"{p.field_cutoff / grid.resolution:.3g} cells at resolution {grid.resolution} m "
+                f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
+            )
+        # the field and the rescue route only need the map around the path: on a large
+        # map, work on a window (the collision check always uses the whole grid)
+        pad = max(5.0, 0.5 * length) + p.field_cutoff
+        self.window = grid.crop(self.global_path.min(axis=0) - pad,
+                                self.global_path.max(axis=0) + pad)
+        self._fields: dict[float, ObstacleField] = {}
+        self._strings: dict[tuple[int, float | None], StringModel] = {}
+
+    def string(self, masses: FloatArray, params: Params, *, pooled: bool = True) -> StringModel:
+        """A string for ``masses``: a pooled one of the same size, reset, or a new one."""
+        make = self.model.string
+        if not pooled:
+            return make(masses, params)
+        key = (len(masses), params.dt)
+        s = self._strings.get(key)
+        if s is None or s.params is not params or type(s) is not make:
+            s = make(masses, params)
+            self._strings[key] = s
+        else:
+            s.reset(masses)
+        return s
+
+    def field(self, a1: float) -> ObstacleField:
+        """The field of the window for radius ``a1`` (Algorithm 2 scales ``a1`` by
+        ``lambda^(k-1)``; ``a3`` and the cutoff scale with it)."""
+        if a1 not in self._fields:
+            p = self.params
+            ratio = a1 / (p.obstacle_radius or a1)
+            a3 = p.obstacle_decay * ratio
+            self._fields[a1] = ObstacleField.compute(
+                self.window,
+                law=self.model.force_law(a1=a1, a3=a3, n=p.obstacle_exponent),
+                cutoff=p.field_cutoff * ratio,
+                stiff_clearance=0.5 * p.safety_margin,
+            )
+        return self._fields[a1]
+
+    def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
+        """Collision ``delta_c`` of ``path`` against the whole grid the caller passed."""
+        return collision(path, self.grid, self.params.safety_margin, exact=exact)
+
+    def endpoints_clear(self) -> tuple[bool, bool]:
+        """Whether the start and the goal keep the margin (else no path can be safe)."""
+        d_c = self.params.safety_margin
+        clr = self.grid.clearance(self.global_path[[0, -1]])
+        return bool(clr[0] >= d_c), bool(clr[1] >= d_c)
+
+
+def evenly(path: FloatArray, spacing: float) -> FloatArray:
+    """``path`` resampled evenly at about ``spacing`` (points on the path)."""
+    n = max(2, int(math.ceil(arc_length(path)[-1] / spacing)) + 1)
+    return resample(path, n)
+
+
+def freeze(a: FloatArray) -> FloatArray:
+    """A contiguous read-only float64 copy (results are immutable)."""
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    a.setflags(write=False)
+    return a

@@ -1,0 +1,55 @@
+"""The rescue, our departure from the paper: a new start when the string cannot succeed.
+
+RVP cannot change the side of an obstacle the string passes. Where a thin wall crosses the
+path, the field pushes the masses *along* the string, and further iterations only push the
+rest of the path out. When Algorithm 2 ends unsafe (or a pass leaves the string inside an
+obstacle, or an iteration makes no progress), the planner lays the string along a
+clearance-respecting grid route (:func:`rvp_pymunk.core.route.clearance_route`, which also
+stays near the global path) and runs the iterations again from there. The route itself is
+the answer when the string cannot improve it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._shared.types import FloatArray
+from .problem import Problem, evenly
+from .route import clearance_route
+from .spline import fit_resample
+
+__all__ = ["GUIDE_SMOOTHING", "Guide", "rescue_guide"]
+
+GUIDE_SMOOTHING = (0.5, 0.1, 0.0)
+"""Spline smoothing tried on the route's staircase of cell centres, most first."""
+
+
+@dataclass(frozen=True)
+class Guide:
+    """The path the rescue restarts the string from."""
+
+    path: FloatArray
+    curvature: FloatArray
+    safe: bool
+    """Whether ``path`` itself keeps the margin (sampled check): then it is an answer."""
+
+
+def rescue_guide(prob: Problem) -> Guide:
+    """The smoothest version of the clearance route that keeps the margin (the route's
+    spline at decreasing smoothing, then the route itself), or the smoothest one if none
+    does."""
+    p = prob.params
+    route = clearance_route(
+        prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
+        reference=prob.global_path,
+    )
+    guides = [fit_resample(route, p.out_spacing, smoothing=sm, scale=prob.grid.resolution)
+              for sm in GUIDE_SMOOTHING]
+    even = evenly(route, p.out_spacing)
+    guides.append((even, np.zeros(len(even))))
+    for path, kappa in guides:
+        if not prob.check(path, exact=False).collides:
+            return Guide(path, kappa, True)
+    return Guide(guides[0][0], guides[0][1], False)
