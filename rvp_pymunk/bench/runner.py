@@ -195,7 +195,7 @@ def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[
 
     The polyline is densified to a spacing of at most ``res / 10`` and the distance from
     every point to the nearest obstacle cell centre (``values > 0``; centres from the grid
-    convention of ``DESIGN.md``, in a :class:`scipy.spatial.cKDTree` built here) is taken.
+    convention of ``docs/design.md``, in a :class:`scipy.spatial.cKDTree` built here) is taken.
     ``verified`` iff that minimum is ``>= safety_margin - 1e-9``. None of the planner's own
     checks is used. Sampling can miss at most ``res / 20`` of clearance between samples;
     the exact polyline clearance is recorded beside it.

@@ -5,7 +5,7 @@ body of mass ``m`` and infinite moment, with no shape. Neighbours are joined by
 ``pymunk.DampedSpring`` (stiffness ``k_p``, damper ``b_link``, rest length ``(1 - tau) l_i``);
 each interior point is tied to its own anchor point by a zero-rest-length spring of
 stiffness ``k_a`` and no damper. Start, goal and anchors are attachment points on the
-space's static body: physically identical to one static body each (DESIGN.md's wording),
+space's static body: physically identical to one static body each (docs/design.md),
 and it spares building N static bodies per pass. Anchors are solved so that the initial configuration is an
 exact equilibrium (paper eq. anchor_calc): ``x_a,i = x_i - F_links,i(x0) / k_a``.
 
