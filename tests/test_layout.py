@@ -199,3 +199,12 @@ def test_model_must_be_a_model() -> None:
     grid = rvp.OccupancyGrid(np.zeros((10, 10)), resolution=0.2)
     with pytest.raises(rvp.InputError, match="model"):
         rvp.plan([[0.1, 0.1], [1.0, 1.0]], grid, model="pymunk")  # type: ignore[arg-type]
+
+
+def test_every_subpackage_ships() -> None:
+    """pyproject finds packages (``rvp_pymunk.*``); a folder of modules without an
+    ``__init__.py`` would be left out of a wheel and break a non-editable install."""
+    text = (PKG.parent / "pyproject.toml").read_text()
+    assert '[tool.setuptools.packages.find]' in text and '"rvp_pymunk.*"' in text
+    for folder in {p.parent for p in MODULES}:
+        assert (folder / "__init__.py").exists(), f"{folder.relative_to(PKG)} has no __init__.py"
