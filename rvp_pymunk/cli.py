@@ -143,6 +143,7 @@ def _extra_commands(sub: Any) -> None:
         reg = getattr(m, "register", None)
         if reg is not None:
             reg(sub)
+    __import__("rvp_pymunk.io.rosbag", fromlist=["register"]).register(sub)  # ImportError is a bug
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -1,0 +1,797 @@
+"""ROS bags: laser scans, poses, costmaps and paths in; a :class:`LaserLog` out as a ROS 2 bag.
+
+:func:`read_bag` reads ROS 1 (``.bag``) and ROS 2 bags (a folder with ``metadata.yaml``, or a
+bare ``.db3`` / ``.mcap`` file) through the pure-Python ``rosbags`` library, no ROS install
+needed:
+
+* ``sensor_msgs/LaserScan`` -> :class:`~rvp_pymunk.io.laser.Scan` (NaN and inf are no return);
+* the laser pose of every scan, from the first source that applies:
+
+  1. ``odom_topic`` when given (``nav_msgs/Odometry``);
+  2. our own exact pose topics (``/rvp/pose``, ``/rvp/stamp``) in a bag :func:`write_bag` made;
+  3. ``/tf`` and ``/tf_static`` (``tf2_msgs/TFMessage``), the chain from the root frame (e.g.
+     ``map -> odom -> base_link -> laser``) to the laser frame, or to ``base_link`` /
+     ``base_footprint`` / ``base`` followed by the fixed offset ``base_to_laser``;
+  4. the bag's one ``nav_msgs/Odometry`` topic.
+
+  Poses are interpolated linearly in position and in angle between the two samples around
+  the scan's stamp (the sample itself when the stamps are equal; the first or last one
+  outside their span). An Odometry pose is that of its ``child_frame_id``; unless that is
+  the laser frame, ``base_to_laser`` is applied to it.
+* ``nav_msgs/OccupancyGrid`` (maps, costmaps) -> :class:`~rvp_pymunk.environment.OccupancyGrid`;
+* ``nav_msgs/Path`` -> ``(N, 2)`` arrays.
+
+Topics of other types are skipped and counted in :attr:`LaserLog.skipped`. Every problem with
+a file is an :class:`~rvp_pymunk.errors.InputError` of one line naming the file (and the topic);
+no exception of ``rosbags`` leaks.
+
+:func:`write_bag` writes a :class:`LaserLog` (and optionally the planner's cycles) as a ROS 2
+bag that RViz2 and Foxglove open: ``/scan``, ``/odom``, ``/tf`` and the exact pose topics,
+from which :func:`read_bag` gets back the same log bit for bit. :func:`convert` turns a CARMEN
+log into such a bag; ``rvp convert LOG OUT`` is its command line.
+
+Examples
+--------
+>>> import tempfile
+>>> from pathlib import Path
+>>> scans = tuple(Scan(index=k, stamp=0.1 * k, pose=np.array([0.5 * k, 0.0, 0.25]),
+...                    angle_min=-1.5, angle_increment=0.75, ranges=np.array([1.0, np.inf, 2.5, 3.0, 0.5]),
+...                    range_min=0.25, range_max=40.0) for k in range(3))
+>>> with tempfile.TemporaryDirectory() as tmp:
+...     out = write_bag(Path(tmp) / "run", LaserLog("demo", scans))
+...     back = read_bag(out).log
+>>> [s.stamp for s in back.scans] == [s.stamp for s in scans]
+True
+>>> bool(np.array_equal(back.trajectory, LaserLog("demo", scans).trajectory))
+True
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import json
+import logging
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ..environment import OccupancyGrid
+from ..errors import InputError
+from ..maps import _unknown_weight
+from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, yaw_to_quaternion
+
+__all__ = ["BagData", "convert", "read_bag", "read_laser_bag", "register", "write_bag"]
+
+logger = logging.getLogger(__name__)
+
+FloatArray = NDArray[np.float64]
+PathArg = str | os.PathLike[str]
+
+SCAN = "sensor_msgs/msg/LaserScan"
+ODOM = "nav_msgs/msg/Odometry"
+TF = "tf2_msgs/msg/TFMessage"
+GRID = "nav_msgs/msg/OccupancyGrid"
+PATH = "nav_msgs/msg/Path"
+POSE2D = "geometry_msgs/msg/Pose2D"
+FLOAT64 = "std_msgs/msg/Float64"
+FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
+STRING = "std_msgs/msg/String"
+#: The message types :func:`read_bag` understands; topics of any other type are skipped.
+KNOWN_TYPES = frozenset({SCAN, ODOM, TF, GRID, PATH, POSE2D, FLOAT64, FLOAT64_ARRAY, STRING})
+
+# Our own topics: the exact float64 pose and stamp of every scan, the raw odometry, metadata.
+POSE_TOPIC = "/rvp/pose"
+STAMP_TOPIC = "/rvp/stamp"
+RAW_ODOM_TOPIC = "/rvp/odometry"
+META_TOPIC = "/rvp/meta"
+STALE_PLAN_TOPIC = "/rvp/stale_plan"
+LOCAL_PATH_TOPIC = "/rvp/local_path"
+_BASE_FRAMES = ("base_link", "base_footprint", "base")
+_NS = 1_000_000_000
+
+
+def _fail(source: PathArg, what: str) -> InputError:
+    return InputError(f"{os.fspath(source)}: {what}")
+
+
+def _why(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+
+
+# -- time ---------------------------------------------------------------------------------------
+def _to_time(t: float) -> tuple[int, int]:
+    """``(sec, nanosec)`` of ``t`` seconds, nanoseconds rounded to nearest (monotonic in t).
+
+    >>> _to_time(1.5), _to_time(2.9999999999)
+    ((1, 500000000), (3, 0))
+    """
+    sec = math.floor(t)
+    nsec = round((t - sec) * 1e9)  # t - floor(t) is exact in binary floating point
+    if nsec >= _NS:
+        sec, nsec = sec + 1, nsec - _NS
+    return int(sec), int(nsec)
+
+
+def _seconds(sec: int, nanosec: int) -> float:
+    return float(sec) + float(nanosec) * 1e-9
+
+
+def _stamp_ns(header: Any) -> int:
+    return int(header.stamp.sec) * _NS + int(header.stamp.nanosec)
+
+
+def _stamp_s(header: Any) -> float:
+    return _seconds(int(header.stamp.sec), int(header.stamp.nanosec))
+
+
+# -- 2-D poses ----------------------------------------------------------------------------------
+def _wrap(a: FloatArray) -> FloatArray:
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
+def _compose(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a (+) b`` for ``(n, 3)`` poses ``x, y, yaw``: b expressed in a's frame."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    return np.column_stack([a[:, 0] + c * b[:, 0] - s * b[:, 1],
+                            a[:, 1] + s * b[:, 0] + c * b[:, 1],
+                            a[:, 2] + b[:, 2]])
+
+
+def _interpolate(stamps: NDArray[np.int64], poses: FloatArray, at: NDArray[np.int64]) -> FloatArray:
+    """Poses at the times ``at`` [ns]: linear in ``x, y`` and in the (shorter) angle between the
+    two samples around each time; the sample itself at an equal stamp; clamped outside.
+
+    >>> st = np.array([0, 10], dtype=np.int64)
+    >>> ps = np.array([[0.0, 0.0, 3.0], [1.0, 2.0, -3.0]])
+    >>> np.round(_interpolate(st, ps, np.array([-5, 0, 5, 20], dtype=np.int64)), 6).tolist()
+    [[0.0, 0.0, 3.0], [0.0, 0.0, 3.0], [0.5, 1.0, 3.141593], [1.0, 2.0, -3.0]]
+    """
+    n = len(stamps)
+    if n == 1:
+        return np.repeat(poses[:1], len(at), axis=0)
+    hi = np.clip(np.searchsorted(stamps, at, side="right"), 1, n - 1)
+    lo = hi - 1
+    t0, t1 = stamps[lo], stamps[hi]
+    span = (t1 - t0).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(span > 0, (at - t0).astype(np.float64) / span, 0.0)
+    w = np.clip(w, 0.0, 1.0)
+    a, b = poses[lo], poses[hi]
+    out = np.empty((len(at), 3))
+    out[:, :2] = a[:, :2] + w[:, None] * (b[:, :2] - a[:, :2])
+    out[:, 2] = a[:, 2] + w * _wrap(b[:, 2] - a[:, 2])
+    exact_b = w == 1.0
+    out[exact_b] = b[exact_b]
+    return out
+
+
+def _pose_of(p: Any) -> tuple[float, float, float]:
+    """``x, y, yaw`` of a ``geometry_msgs/Pose`` or ``Transform``."""
+    pos = p.position if hasattr(p, "position") else p.translation
+    q = p.orientation if hasattr(p, "orientation") else p.rotation
+    return float(pos.x), float(pos.y), quaternion_to_yaw(float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+# -- the result -----------------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class BagData:
+    """What :func:`read_bag` found in a bag."""
+
+    log: LaserLog
+    """The laser scans with the laser pose of each."""
+    paths: list[tuple[float, FloatArray]] = field(default_factory=list)
+    """``(stamp, (N, 2) array)`` of every message of the ``nav_msgs/Path`` topic read."""
+    grids: list[tuple[float, OccupancyGrid]] = field(default_factory=list)
+    """``(stamp, grid)`` of every message of the ``nav_msgs/OccupancyGrid`` topic read."""
+    topics: dict[str, str] = field(default_factory=dict)
+    """Every topic of the bag with its message type."""
+    pose_source: str = ""
+    """Where the poses came from: ``"rvp"``, ``"odom:/topic"`` or ``"tf:map->...->laser"``."""
+
+
+# -- reading ------------------------------------------------------------------------------------
+def _typestore_for(path: Path) -> Any:
+    from rosbags.typesys import Stores, get_typestore
+
+    return get_typestore(Stores.ROS1_NOETIC if path.suffix == ".bag" else Stores.ROS2_HUMBLE)
+
+
+def _pick(path: Path, topics: Mapping[str, str], msgtype: str, wanted: str | None, what: str,
+          *, required: bool, prefer: str | None = None) -> str | None:
+    """The topic to read for ``msgtype``: ``wanted`` if given, else the only one (or ``prefer``)."""
+    have = sorted(t for t, ty in topics.items() if ty == msgtype)
+    short = msgtype.replace("/msg/", "/")
+    if wanted is not None:
+        if wanted not in topics:
+            listed = ", ".join(have) if have else "none"
+            raise _fail(path, f"topic {wanted}: not in the bag ({short} topics: {listed})")
+        if topics[wanted] != msgtype:
+            raise _fail(path, f"topic {wanted}: is {topics[wanted]}, expected {short}")
+        return wanted
+    if len(have) == 1:
+        return have[0]
+    if prefer is not None and prefer in have:
+        return prefer
+    if not have:
+        if required:
+            raise _fail(path, f"no {short} topic ({what})")
+        return None
+    if required:
+        raise _fail(path, f"{len(have)} {short} topics, choose one with {what}: {', '.join(have)}")
+    logger.warning("%s: %d %s topics (%s); none read, choose one with %s", path, len(have), short,
+                ", ".join(have), what)
+    return None
+
+
+def _read_messages(path: Path, choose: Any) -> tuple[dict[str, str], dict[str, int],
+                                                     dict[str, list[tuple[int, Any]]]]:
+    """Open the bag, let ``choose(topics)`` name the topics to read, read them.
+
+    Returns the topics (name -> type), their message counts, and ``(record ns, message)`` per
+    topic read. Any failure of ``rosbags`` becomes an InputError naming the file.
+    """
+    from rosbags.highlevel import AnyReader
+
+    try:
+        reader = AnyReader([path], default_typestore=_typestore_for(path))
+        reader.open()
+    except Exception as exc:
+        raise _fail(path, f"cannot read the bag ({_why(exc)})") from None
+    try:
+        infos = reader.topics
+        topics = {name: str(info.msgtype or "") for name, info in infos.items()}
+        counts = {name: int(info.msgcount) for name, info in infos.items()}
+        wanted: set[str] = set(choose(topics))
+        msgs: dict[str, list[tuple[int, Any]]] = {t: [] for t in wanted}
+        conns = [c for c in reader.connections if c.topic in wanted]
+        if conns:
+            for con, ts, raw in reader.messages(connections=conns):
+                msgs[con.topic].append((int(ts), reader.deserialize(raw, con.msgtype)))
+    except InputError:
+        raise
+    except Exception as exc:
+        raise _fail(path, f"cannot read the bag ({_why(exc)})") from None
+    finally:
+        with contextlib.suppress(Exception):
+            reader.close()
+    return topics, counts, msgs
+
+
+def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float) -> OccupancyGrid:
+    info = msg.info
+    w, h, res = int(info.width), int(info.height), float(info.resolution)
+    data = np.asarray(msg.data).astype(np.int16).reshape(-1)
+    if w < 1 or h < 1 or data.size != w * h:
+        raise _fail(path, f"topic {topic}: grid of {w} x {h} cells with {data.size} values")
+    x0, y0, yaw = _pose_of(info.origin)
+    if abs(canonical_yaw(yaw)) > 1e-9:
+        raise _fail(path, f"topic {topic}: grid origin rotated by {yaw:.6g} rad; only "
+                          "axis-aligned grids are supported")
+    d = data.reshape(h, w)  # row-major from the bottom row, as OccupancyGrid
+    values = np.where((d >= 0) & (d <= 100), d / 100.0, unknown_w)
+    try:
+        return OccupancyGrid(values, res, (x0, y0))
+    except InputError as exc:
+        raise _fail(path, f"topic {topic}: {exc}") from None
+
+
+_Samples = list[tuple[int, tuple[float, float, float]]]
+_Edges = dict[str, tuple[str, _Samples]]
+
+
+def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
+    """child -> (parent, [(stamp ns, pose)]) of every transform in TFMessages."""
+    edges: _Edges = {}
+    for _, m in msgs:
+        for tr in m.transforms:
+            child = str(tr.child_frame_id).lstrip("/")
+            parent = str(tr.header.frame_id).lstrip("/")
+            if child not in edges or edges[child][0] != parent:
+                edges[child] = (parent, [])  # a re-parented frame: the latest parent wins
+            edges[child][1].append((_stamp_ns(tr.header), _pose_of(tr.transform)))
+    return edges
+
+
+def _series(samples: _Samples) -> tuple[NDArray[np.int64], FloatArray]:
+    samples = sorted(samples, key=lambda s: s[0])
+    return (np.array([s[0] for s in samples], dtype=np.int64),
+            np.array([s[1] for s in samples], dtype=np.float64).reshape(-1, 3))
+
+
+def _tf_poses(edges: _Edges, frame: str, at: NDArray[np.int64]) -> tuple[FloatArray, list[str]] | None:
+    """Poses of ``frame`` in the root frame of its tf tree at the times ``at``, and the chain."""
+    if frame not in edges:
+        return None
+    chain = [frame]
+    while chain[-1] in edges and edges[chain[-1]][0] not in chain:
+        chain.append(edges[chain[-1]][0])
+    chain.reverse()  # root first
+    pose: FloatArray | None = None
+    for child in chain[1:]:
+        st, ps = _series(edges[child][1])
+        p = _interpolate(st, ps, at)
+        pose = p if pose is None else _compose(pose, p)
+    assert pose is not None
+    return pose, chain
+
+
+def _with_offset(poses: FloatArray, offset: tuple[float, float, float]) -> FloatArray:
+    if offset == (0.0, 0.0, 0.0):
+        return poses
+    return _compose(poses, np.repeat(np.array([offset], dtype=np.float64), len(poses), axis=0))
+
+
+def read_bag(
+    path: PathArg,
+    *,
+    scan_topic: str | None = None,
+    odom_topic: str | None = None,
+    tf: bool = True,
+    laser_frame: str | None = None,
+    base_to_laser: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    path_topic: str | None = None,
+    grid_topic: str | None = None,
+    unknown: str | float = "occupied",
+) -> BagData:
+    """Read the laser scans, their poses, paths and grids of a ROS 1 or ROS 2 bag.
+
+    Parameters
+    ----------
+    path : path-like
+        A ROS 1 ``.bag`` file, a ROS 2 bag folder (with ``metadata.yaml``), or a bare ROS 2
+        ``.db3`` / ``.mcap`` file.
+    scan_topic : str, optional
+        The ``sensor_msgs/LaserScan`` topic; by default the bag's only one.
+    odom_topic : str, optional
+        Take the poses from this ``nav_msgs/Odometry`` topic (see the module's pose order).
+    tf : bool, default True
+        Allow ``/tf`` and ``/tf_static`` as the pose source.
+    laser_frame : str, optional
+        The laser's tf frame; by default the ``frame_id`` of the first scan (or ``laser``).
+    base_to_laser : (x, y, yaw), default (0, 0, 0)
+        The laser's fixed pose on the robot base [m, m, rad], applied when the pose source
+        gives the base (a tf chain ending at a base frame, an Odometry of another child frame).
+    path_topic, grid_topic : str, optional
+        The ``nav_msgs/Path`` and ``nav_msgs/OccupancyGrid`` topics; by default the only one
+        (``/rvp/local_path`` among several in a bag of :func:`write_bag`); none is read when
+        there are several and no choice.
+    unknown : {"occupied", "free"} or float, default "occupied"
+        Weight of the unknown grid cells (-1), as in :func:`~rvp_pymunk.maps.read_ros_yaml`.
+
+    Returns
+    -------
+    BagData
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable bag, no or several LaserScan topics, no pose source, a bad
+        message; one line naming the file and the topic.
+    """
+    src = Path(path)
+    unknown_w = _unknown_weight(unknown, src)
+    try:
+        offset = tuple(float(v) for v in base_to_laser)
+    except (TypeError, ValueError):
+        raise _fail(src, f"base_to_laser: expected (x, y, yaw), got {base_to_laser!r}") from None
+    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+        raise _fail(src, f"base_to_laser: expected three finite numbers, got {base_to_laser!r}")
+    off3: tuple[float, float, float] = (offset[0], offset[1], offset[2])
+    if not src.exists():
+        raise _fail(src, "bag not found")
+
+    chosen: dict[str, str | None] = {}
+
+    def choose(topics: Mapping[str, str]) -> set[str]:
+        chosen["scan"] = _pick(src, topics, SCAN, scan_topic, "scan_topic", required=True)
+        chosen["odom"] = (_pick(src, topics, ODOM, odom_topic, "odom_topic", required=False)
+                          if odom_topic is not None or sum(t == ODOM for t in topics.values()) == 1
+                          else None)
+        chosen["path"] = _pick(src, topics, PATH, path_topic, "path_topic", required=False,
+                               prefer=LOCAL_PATH_TOPIC)
+        chosen["grid"] = _pick(src, topics, GRID, grid_topic, "grid_topic", required=False)
+        want = {t for t in chosen.values() if t is not None}
+        own = {POSE_TOPIC: POSE2D, STAMP_TOPIC: FLOAT64, RAW_ODOM_TOPIC: FLOAT64_ARRAY,
+               META_TOPIC: STRING}
+        want |= {t for t, ty in own.items() if topics.get(t) == ty}
+        if tf:
+            want |= {t for t, ty in topics.items() if ty == TF}
+        return want
+
+    topics, counts, msgs = _read_messages(src, choose)
+    scan_t = chosen["scan"]
+    assert scan_t is not None
+    skipped: dict[str, int] = {}
+    for t, ty in topics.items():
+        if ty not in KNOWN_TYPES:
+            skipped[ty or "?"] = skipped.get(ty or "?", 0) + counts.get(t, 0)
+
+    meta: dict[str, Any] = {}
+    if msgs.get(META_TOPIC):
+        try:
+            meta = dict(json.loads(str(msgs[META_TOPIC][-1][1].data)))
+        except (ValueError, TypeError):
+            logger.warning("%s: topic %s: not our metadata, ignored", src, META_TOPIC)
+    for k, v in dict(meta.get("skipped", {})).items():
+        skipped[str(k)] = skipped.get(str(k), 0) + int(v)
+
+    scan_msgs = msgs[scan_t]
+    if not scan_msgs:
+        raise _fail(src, f"topic {scan_t}: no messages")
+    rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
+    hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
+    stamps = [_stamp_s(m.header) for _, m in scan_msgs]
+    if len(hdr_ns) > 1 and not hdr_ns.any():
+        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
+        hdr_ns = rec.copy()
+        stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
+    frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
+
+    poses: FloatArray | None = None
+    odometry = np.zeros((0, 4))
+    source = ""
+    own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
+    if odom_topic is None and own_pose and len(own_pose) == len(scan_msgs) == len(own_stamp):
+        if [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
+            poses = np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64)
+            stamps = [float(m.data) for _, m in own_stamp]
+            source = "rvp"
+            if msgs.get(RAW_ODOM_TOPIC):
+                raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
+                if raw.size % 4 == 0:
+                    odometry = raw.reshape(-1, 4).copy()
+        else:
+            logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
+                        STAMP_TOPIC, scan_t)
+    if poses is None and tf and odom_topic is None:
+        edges = _tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
+        target = frame if frame in edges else next((b for b in _BASE_FRAMES if b in edges), None)
+        got = _tf_poses(edges, target, hdr_ns) if target is not None else None
+        if got is not None:
+            poses = got[0] if target == frame else _with_offset(got[0], off3)
+            source = "tf:" + "->".join(got[1]) + ("" if target == frame else f"+base_to_laser->{frame}")
+    odom_t = chosen["odom"]
+    if poses is None and odom_t is not None:
+        om = msgs[odom_t]
+        if not om:
+            raise _fail(src, f"topic {odom_t}: no messages")
+        ost = np.array([_stamp_ns(m.header) for _, m in om], dtype=np.int64)
+        raw_p = np.array([_pose_of(m.pose.pose) for _, m in om], dtype=np.float64)
+        order = np.argsort(ost, kind="stable")
+        ost, raw_p = ost[order], raw_p[order]
+        odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], raw_p])
+        poses = _interpolate(ost, raw_p, hdr_ns)
+        child = str(om[0][1].child_frame_id).lstrip("/")
+        if child != frame:
+            poses = _with_offset(poses, off3)
+        source = f"odom:{odom_t}"
+        n_out = int(((hdr_ns < ost[0]) | (hdr_ns > ost[-1])).sum())
+        if n_out:
+            logger.warning("%s: %d scans outside the time span of %s; their pose is the nearest end",
+                        src, n_out, odom_t)
+    if poses is None:
+        what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
+        odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
+        odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
+               else "no nav_msgs/Odometry topic")
+        raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
+
+    kinds: list[str] = []
+    for kind, n in meta.get("kinds", []):
+        kinds += [str(kind)] * int(n)
+    if len(kinds) != len(scan_msgs):
+        kinds = ["LaserScan"] * len(scan_msgs)
+    scans = []
+    for k, (_, m) in enumerate(scan_msgs):
+        pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
+        if not np.all(np.isfinite(pose)):
+            raise _fail(src, f"topic {scan_t}: scan {k}: pose is not finite")
+        scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=float(m.angle_min),
+                          angle_increment=float(m.angle_increment),
+                          ranges=np.asarray(m.ranges, dtype=np.float32).astype(np.float64),
+                          range_min=float(m.range_min), range_max=float(m.range_max),
+                          kind=kinds[k]))
+    params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
+    laser_log = LaserLog(source=os.fspath(src), scans=tuple(scans), odometry=odometry,
+                         params=params, skipped=skipped)
+
+    paths: list[tuple[float, FloatArray]] = []
+    if chosen["path"] is not None:
+        for _, m in msgs[chosen["path"]]:
+            xy = np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
+                          dtype=np.float64).reshape(-1, 2)
+            paths.append((_stamp_s(m.header), xy))
+    grids: list[tuple[float, OccupancyGrid]] = []
+    if chosen["grid"] is not None:
+        grids = [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w))
+                 for _, m in msgs[chosen["grid"]]]
+    logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src, len(scans), scan_t,
+             source, len(paths), len(grids))
+    return BagData(log=laser_log, paths=paths, grids=grids, topics=dict(topics), pose_source=source)
+
+
+def read_laser_bag(path: PathArg, **kw: Any) -> LaserLog:
+    """The :class:`LaserLog` of :func:`read_bag` (same keywords)."""
+    return read_bag(path, **kw).log
+
+
+# -- writing ------------------------------------------------------------------------------------
+def _field(obj: Any, name: str) -> Any:
+    if isinstance(obj, Mapping):
+        return obj[name]
+    return getattr(obj, name)
+
+
+def _xy(value: Any, what: str) -> FloatArray:
+    try:
+        a = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{what}: not an array of numbers") from None
+    if a.size == 0:
+        a = a.reshape(0, 2)
+    if a.ndim != 2 or a.shape[1] != 2 or not np.all(np.isfinite(a)):
+        raise InputError(f"{what}: expected a finite (N, 2) array, got shape {a.shape}")
+    return a
+
+
+def _storage_plugin(storage: str) -> tuple[Any, str]:
+    from rosbags.rosbag2 import StoragePlugin
+
+    s = storage.lower()
+    if s not in ("mcap", "sqlite3"):
+        raise InputError(f"storage: expected 'mcap' or 'sqlite3', got {storage!r}")
+    if s == "mcap":
+        plugin = getattr(StoragePlugin, "MCAP", None)
+        if plugin is not None:
+            return plugin, "mcap"
+        logger.warning("this rosbags has no mcap storage; writing sqlite3")
+    return StoragePlugin.SQLITE3, "sqlite3"
+
+
+def _check_log(log: LaserLog) -> None:
+    if not isinstance(log, LaserLog):
+        raise InputError(f"log: expected a LaserLog, got {type(log).__name__}")
+    if not log.scans:
+        raise InputError(f"{log.source}: no scans to write")
+    rounded = 0
+    for s in log.scans:
+        if not (math.isfinite(s.stamp) and s.stamp >= 0):
+            raise InputError(f"{log.source}: scan {s.index}: stamp {s.stamp!r} is not a time >= 0")
+        if not np.all(np.isfinite(s.pose)):
+            raise InputError(f"{log.source}: scan {s.index}: pose is not finite")
+        vals = np.array([s.angle_min, s.angle_increment, s.range_min, s.range_max], dtype=np.float64)
+        with np.errstate(over="ignore"):
+            if (np.any(vals.astype(np.float32).astype(np.float64) != vals)
+                    or np.any(s.ranges.astype(np.float32).astype(np.float64)[np.isfinite(s.ranges)]
+                              != s.ranges[np.isfinite(s.ranges)])):
+                rounded += 1
+    if rounded:
+        logger.warning("%s: %d scans have values that are not float32; LaserScan rounds them",
+                    log.source, rounded)
+
+
+def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArray, FloatArray]],
+                plugin: Any) -> None:
+    from rosbags.rosbag2 import Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_HUMBLE)
+    T = ts.types
+    Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
+    Point, Quat = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
+    Pose, PoseStamped = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/PoseStamped"]
+    Vector3 = T["geometry_msgs/msg/Vector3"]
+
+    def header(t: float, frame: str) -> Any:
+        sec, nsec = _to_time(t)
+        return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
+
+    def quat(yaw: float) -> Any:
+        x, y, z, w = yaw_to_quaternion(yaw)
+        return Quat(x=x, y=y, z=z, w=w)
+
+    def pose(x: float, y: float, yaw: float) -> Any:
+        return Pose(position=Point(x=x, y=y, z=0.0), orientation=quat(yaw))
+
+    cov = np.zeros(36, dtype=np.float64)
+    with Writer(bag_dir, version=9, storage_plugin=plugin) as w:
+        conn = {topic: w.add_connection(topic, ty, typestore=ts) for topic, ty in (
+            ("/scan", SCAN), ("/odom", ODOM), ("/tf", TF), (POSE_TOPIC, POSE2D),
+            (STAMP_TOPIC, FLOAT64), (META_TOPIC, STRING))}
+
+        def put(topic: str, rec_ns: int, msg: Any) -> None:
+            w.write(conn[topic], rec_ns, ts.serialize_cdr(msg, msg.__msgtype__))
+
+        kinds: list[list[Any]] = []
+        for s in log.scans:
+            if kinds and kinds[-1][0] == s.kind:
+                kinds[-1][1] += 1
+            else:
+                kinds.append([s.kind, 1])
+        meta = {"writer": "rvp_pymunk", "source": os.path.basename(log.source),
+                "params": log.params, "skipped": log.skipped, "kinds": kinds}
+        first_ns = sum(x * m for x, m in zip(_to_time(log.scans[0].stamp), (_NS, 1), strict=True))
+        put(META_TOPIC, first_ns, T[STRING](data=json.dumps(meta, sort_keys=True)))
+        if len(log.odometry):
+            odo = np.asarray(log.odometry, dtype=np.float64).reshape(-1, 4)
+            conn[RAW_ODOM_TOPIC] = w.add_connection(RAW_ODOM_TOPIC, FLOAT64_ARRAY, typestore=ts)
+            dims = [T["std_msgs/msg/MultiArrayDimension"](label="odometry", size=len(odo), stride=odo.size),
+                    T["std_msgs/msg/MultiArrayDimension"](label="stamp_x_y_theta", size=4, stride=4)]
+            put(RAW_ODOM_TOPIC, first_ns, T[FLOAT64_ARRAY](
+                layout=T["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=0),
+                data=odo.reshape(-1).copy()))
+        prev = -1
+        for s in log.scans:
+            sec, nsec = _to_time(s.stamp)
+            rec = max(sec * _NS + nsec, prev + 1)  # strictly increasing: the order survives
+            if rec != sec * _NS + nsec and prev >= 0:
+                logger.debug("scan %d: record time moved after the previous one", s.index)
+            prev = rec
+            x, y, th = (float(v) for v in s.pose)
+            n = len(s.ranges)
+            amin, inc = np.float32(s.angle_min), np.float32(s.angle_increment)
+            put("/scan", rec, T[SCAN](
+                header=header(s.stamp, "laser"), angle_min=float(amin),
+                angle_max=float(amin + np.float32(max(n - 1, 0)) * inc), angle_increment=float(inc),
+                time_increment=0.0, scan_time=0.0, range_min=float(np.float32(s.range_min)),
+                range_max=float(np.float32(s.range_max)),
+                ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
+            put("/odom", rec, T[ODOM](
+                header=header(s.stamp, "map"), child_frame_id="laser",
+                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(x, y, th), covariance=cov),
+                twist=T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](linear=Vector3(x=0.0, y=0.0, z=0.0),
+                                                       angular=Vector3(x=0.0, y=0.0, z=0.0)),
+                    covariance=cov)))
+            put("/tf", rec, T[TF](transforms=[T["geometry_msgs/msg/TransformStamped"](
+                header=header(s.stamp, "map"), child_frame_id="laser",
+                transform=T["geometry_msgs/msg/Transform"](
+                    translation=Vector3(x=x, y=y, z=0.0), rotation=quat(th)))]))
+            put(POSE_TOPIC, rec, T[POSE2D](x=x, y=y, theta=th))
+            put(STAMP_TOPIC, rec, T[FLOAT64](data=float(s.stamp)))
+        if cycles:
+            conn[STALE_PLAN_TOPIC] = w.add_connection(STALE_PLAN_TOPIC, PATH, typestore=ts)
+            conn[LOCAL_PATH_TOPIC] = w.add_connection(LOCAL_PATH_TOPIC, PATH, typestore=ts)
+            for t, stale, local in cycles:
+                sec, nsec = _to_time(t)
+                for topic, xy in ((STALE_PLAN_TOPIC, stale), (LOCAL_PATH_TOPIC, local)):
+                    d = np.diff(xy, axis=0)
+                    yaws = np.arctan2(d[:, 1], d[:, 0]).tolist() if len(xy) > 1 else [0.0]
+                    yaws = [*yaws, yaws[-1]][: len(xy)]
+                    put(topic, sec * _NS + nsec, T[PATH](header=header(t, "map"), poses=[
+                        PoseStamped(header=header(t, "map"), pose=pose(float(px), float(py), yaw))
+                        for (px, py), yaw in zip(xy, yaws, strict=True)]))
+
+
+def _check_cycles(cycles: Sequence[Any] | None) -> list[tuple[float, FloatArray, FloatArray]]:
+    """``(stamp, global_path, path)`` of every cycle, checked."""
+    out = []
+    for k, c in enumerate(cycles or ()):
+        try:
+            t = float(_field(c, "stamp"))
+            stale, local = _field(c, "global_path"), _field(c, "path")
+        except (KeyError, AttributeError, TypeError, ValueError) as exc:
+            raise InputError(f"cycles[{k}]: expected stamp, global_path and path ({_why(exc)})") from None
+        if not (math.isfinite(t) and t >= 0):
+            raise InputError(f"cycles[{k}]: stamp {t!r} is not a time >= 0")
+        out.append((t, _xy(stale, f"cycles[{k}].global_path"), _xy(local, f"cycles[{k}].path")))
+    return out
+
+
+def write_bag(
+    out: PathArg,
+    log: LaserLog,
+    *,
+    cycles: Sequence[Any] | None = None,
+    storage: str = "mcap",
+    overwrite: bool = False,
+) -> Path:
+    """Write a :class:`LaserLog` as a ROS 2 bag folder, atomically.
+
+    Topics: ``/scan`` (``sensor_msgs/LaserScan``, frame ``laser``), ``/odom``
+    (``nav_msgs/Odometry`` of the laser pose, frame ``map``, child ``laser``), ``/tf``
+    (``map -> laser``), ``/rvp/pose`` (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
+    ``/rvp/stamp`` (``std_msgs/Float64``: the float seconds of the scan), ``/rvp/meta``
+    (``std_msgs/String``, JSON: params, skipped counts, message kinds), ``/rvp/odometry``
+    (``std_msgs/Float64MultiArray``, the raw odometry, when the log has some) and, with
+    ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``, frame ``map``).
+    Header stamps are the scan's seconds rounded to the nanosecond; record times increase
+    strictly so that the scan order survives any reader.
+
+    Parameters
+    ----------
+    out : path-like
+        The bag folder to create.
+    log : LaserLog
+        The scans; stamps must be finite and >= 0.
+    cycles : sequence, optional
+        Objects or mappings with ``stamp`` [s], ``global_path`` ``(N, 2)`` and ``path``
+        ``(M, 2)``, one per planning cycle.
+    storage : {"mcap", "sqlite3"}, default "mcap"
+        The ROS 2 storage; ``mcap`` falls back to ``sqlite3`` (logged) if this ``rosbags``
+        lacks it.
+    overwrite : bool, default False
+        Replace an existing ``out``; otherwise an existing ``out`` is an error.
+
+    Returns
+    -------
+    Path
+        ``out``.
+
+    Raises
+    ------
+    InputError
+        ``out`` exists (without ``overwrite``), a bad log or cycle; nothing is left behind.
+    """
+    dest = Path(out)
+    plugin, name = _storage_plugin(storage)
+    _check_log(log)
+    checked = _check_cycles(cycles)
+    if (dest.exists() or dest.is_symlink()) and not overwrite:
+        raise _fail(dest, "exists already (use overwrite)")
+    dest.parent.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}."))
+    try:
+        try:
+            _write_into(tmp / dest.name, log, checked, plugin)
+        except InputError:
+            raise
+        except Exception as exc:  # rosbags' WriterError, serialisation errors
+            from rosbags.rosbag2 import WriterError
+            from rosbags.serde import SerdeError
+
+            if isinstance(exc, WriterError | SerdeError):
+                raise _fail(dest, f"cannot write the bag ({_why(exc)})") from None
+            raise
+        if dest.exists() or dest.is_symlink():
+            os.replace(dest, tmp / ".old")  # overwrite: move the old one aside, then swap
+        os.replace(tmp / dest.name, dest)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    logger.info("%s: %d scans written (%s storage)", dest, len(log.scans), name)
+    return dest
+
+
+def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
+    """Read a CARMEN log (:func:`rvp_pymunk.io.carmen.read_carmen`) and write it as a ROS 2 bag.
+
+    Keywords go to :func:`write_bag` (``storage``, ``overwrite``, ``cycles``).
+    """
+    dest = Path(out)
+    if (dest.exists() or dest.is_symlink()) and not kw.get("overwrite", False):
+        raise _fail(dest, "exists already (use overwrite)")  # before reading a long log
+    try:
+        from .carmen import read_carmen
+    except ModuleNotFoundError as exc:
+        if exc.name != f"{__package__}.carmen":
+            raise
+        raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
+    return write_bag(dest, read_carmen(src), **kw)
+
+
+# -- command line -------------------------------------------------------------------------------
+def _cmd_convert(args: argparse.Namespace) -> int:
+    out = convert(args.log, args.out, storage=args.storage, overwrite=args.overwrite)
+    print(f"{args.log} -> {out} ({args.storage})")
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add ``rvp convert LOG OUT [--storage mcap|sqlite3] [--overwrite]`` to ``sub``."""
+    c = sub.add_parser("convert", help="convert a CARMEN laser log into a ROS 2 bag")
+    c.add_argument("log", help="CARMEN log (.log or .log.gz)")
+    c.add_argument("out", help="bag folder to create")
+    c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
+                   help="ROS 2 storage (default mcap)")
+    c.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    c.set_defaults(func=_cmd_convert)
