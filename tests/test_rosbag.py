@@ -274,6 +274,9 @@ def test_nothing_is_left_behind_on_failure(tmp_path: Path, monkeypatch: pytest.M
     with pytest.raises(InputError, match=r"cycles\[0\]\.path"):
         write_bag(tmp_path / "b", make_log(), cycles=[{"stamp": 1.0, "global_path": [[0, 0]],
                                                       "path": [[0, np.nan]]}])
+    late = make_log(n=1, t0=2.0**31)
+    with pytest.raises(InputError, match=r"made.log: scan 0: stamp .* not a time in \[0, 2147483647\)"):
+        write_bag(tmp_path / "b", late)
     with pytest.raises(InputError, match="no scans"):
         write_bag(tmp_path / "b", LaserLog("empty", ()))
     real = rosbag._write_into

@@ -97,6 +97,7 @@ STALE_PLAN_TOPIC = "/rvp/stale_plan"
 LOCAL_PATH_TOPIC = "/rvp/local_path"
 _BASE_FRAMES = ("base_link", "base_footprint", "base")
 _NS = 1_000_000_000
+_MAX_SEC = 2**31 - 1  # builtin_interfaces/Time.sec is an int32
 
 
 def _fail(source: PathArg, what: str) -> InputError:
@@ -565,8 +566,9 @@ def _check_log(log: LaserLog) -> None:
         raise InputError(f"{log.source}: no scans to write")
     rounded = 0
     for s in log.scans:
-        if not (math.isfinite(s.stamp) and s.stamp >= 0):
-            raise InputError(f"{log.source}: scan {s.index}: stamp {s.stamp!r} is not a time >= 0")
+        if not (math.isfinite(s.stamp) and 0 <= s.stamp < _MAX_SEC):
+            raise InputError(f"{log.source}: scan {s.index}: stamp {s.stamp!r} is not a time in "
+                             f"[0, {_MAX_SEC}) s (builtin_interfaces/Time)")
         if not np.all(np.isfinite(s.pose)):
             raise InputError(f"{log.source}: scan {s.index}: pose is not finite")
         vals = np.array([s.angle_min, s.angle_increment, s.range_min, s.range_max], dtype=np.float64)
@@ -682,8 +684,8 @@ def _check_cycles(cycles: Sequence[Any] | None) -> list[tuple[float, FloatArray,
             stale, local = _field(c, "global_path"), _field(c, "path")
         except (KeyError, AttributeError, TypeError, ValueError) as exc:
             raise InputError(f"cycles[{k}]: expected stamp, global_path and path ({_why(exc)})") from None
-        if not (math.isfinite(t) and t >= 0):
-            raise InputError(f"cycles[{k}]: stamp {t!r} is not a time >= 0")
+        if not (math.isfinite(t) and 0 <= t < _MAX_SEC):
+            raise InputError(f"cycles[{k}]: stamp {t!r} is not a time in [0, {_MAX_SEC}) s")
         out.append((t, _xy(stale, f"cycles[{k}].global_path"), _xy(local, f"cycles[{k}].path")))
     return out
 
