@@ -463,11 +463,11 @@ def _not_a_bag(p: Path) -> Path:
 
 @pytest.mark.parametrize("make,kw,words", [
     (lambda p: p / "missing.bag", {}, ["missing.bag", "not found"]),
-    (_folder_without_metadata, {}, ["empty", "cannot read the bag"]),
+    (_folder_without_metadata, {}, ["empty", "no metadata.yaml"]),
     (_not_a_bag, {}, ["notes.txt", "cannot read the bag"]),
     (_corrupt_ros1, {}, ["junk.bag", "cannot read the bag"]),
     (_truncated_mcap, {}, ["cut", "cannot read the bag"]),
-    (_no_scan, {}, ["noscan", "no sensor_msgs/LaserScan topic"]),
+    (_no_scan, {}, ["noscan", "no sensor_msgs/LaserScan topic", "/odom (nav_msgs/Odometry)"]),
     (_two_scans, {}, ["twoscans", "/front, /rear", "scan_topic"]),
     (_two_scans, {"scan_topic": "/side"}, ["twoscans", "topic /side", "/front, /rear"]),
     (_two_scans, {"scan_topic": "/odom"}, ["twoscans", "topic /odom", "expected sensor_msgs/LaserScan"]),

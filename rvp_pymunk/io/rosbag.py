@@ -225,7 +225,8 @@ def _pick(path: Path, topics: Mapping[str, str], msgtype: str, wanted: str | Non
         return prefer
     if not have:
         if required:
-            raise _fail(path, f"no {short} topic ({what})")
+            listed = ", ".join(f"{t} ({ty.replace('/msg/', '/')})" for t, ty in sorted(topics.items()))
+            raise _fail(path, f"no {short} topic (the bag has: {listed or 'no topics'})")
         return None
     if required:
         raise _fail(path, f"{len(have)} {short} topics, choose one with {what}: {', '.join(have)}")
@@ -390,6 +391,8 @@ def read_bag(
     off3: tuple[float, float, float] = (offset[0], offset[1], offset[2])
     if not src.exists():
         raise _fail(src, "bag not found")
+    if src.is_dir() and not (src / "metadata.yaml").is_file():
+        raise _fail(src, "not a ROS 2 bag folder (no metadata.yaml)")
 
     chosen: dict[str, str | None] = {}
 
