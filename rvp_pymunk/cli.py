@@ -137,9 +137,10 @@ def _extra_commands(sub: Any) -> None:
     """Commands of the other layers (``dataset``, ``bench``, ``drive``) register here. A
     module that fails to import is an error, not a command silently missing."""
     from .bench import runner
+    from .io import rosbag
     from .online import drive
 
-    for m in (runner, drive):
+    for m in (runner, drive, rosbag):
         m.register(sub)
 
 
