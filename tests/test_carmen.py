@@ -1,0 +1,223 @@
+"""rvp_pymunk.io.carmen: the shipped CARMEN logs, the beam convention, and bad files."""
+
+from __future__ import annotations
+
+import gzip
+import hashlib
+import math
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.io.carmen import read_carmen
+
+LIDAR = Path(__file__).resolve().parent.parent / "scenes" / "lidar"
+
+# name: (laser lines, beams), from the shared README
+SHIPPED = {
+    "aces-corrected.log.gz": (440, 180),
+    "fhw-corrected.log.gz": (488, 180),
+    "freiburg-campus-corrected.log.gz": (2008, 360),
+    "orebro-corrected.log.gz": (237, 181),
+    "seattle-corrected.log.gz": (241, 361),
+}
+
+TAIL = "1.0 host 1.0"  # timestamp host logger_timestamp
+
+
+def _flaser(ranges: list[float], pose: tuple[float, float, float], n: int | None = None) -> str:
+    n = len(ranges) if n is None else n
+    r = " ".join(repr(x) for x in ranges)
+    p = " ".join(repr(x) for x in pose)
+    return f"FLASER {n} {r} {p} {p} {TAIL}"
+
+
+def _write(path: Path, lines: list[str]) -> Path:
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def test_checksums_match_the_readme() -> None:
+    text = (LIDAR / "README.md").read_text()
+    sums = dict((name, digest) for digest, name in re.findall(r"^([0-9a-f]{64})  (\S+)$", text, re.M))
+    assert set(sums) == set(SHIPPED)
+    for name, digest in sums.items():
+        assert hashlib.sha256((LIDAR / name).read_bytes()).hexdigest() == digest, name
+
+
+@pytest.mark.parametrize("name", sorted(SHIPPED))
+def test_shipped_logs_parse(name: str) -> None:
+    lines, beams = SHIPPED[name]
+    lg = read_carmen(LIDAR / name)
+    assert len(lg) == lines
+    assert {len(s.ranges) for s in lg.scans} == {beams}
+    assert [s.index for s in lg.scans] == list(range(lines))
+    assert {s.kind for s in lg.scans} == {"FLASER"}
+    assert lg.skipped == {"NEFF": lines}        # the scan matcher's lines, one per scan
+    s = lg.scans[0]
+    inc = math.pi / beams if beams % 2 == 0 else math.pi / (beams - 1)
+    assert s.angle_increment == float(np.float32(inc))
+    assert s.angle_min == float(np.float32(-math.pi / 2))
+    assert s.range_max == 40.0
+    tr = lg.trajectory
+    assert np.all(np.isfinite(tr)) and np.all(np.abs(tr[:, 2]) <= math.pi)
+    assert all(s.ranges.dtype == np.float64 for s in lg.scans)
+    assert np.array_equal(s.ranges, s.ranges.astype(np.float32).astype(np.float64))
+    # the 81.83 m "no echo" readings and the 0 readings are no return
+    for sc in lg.scans[:20]:
+        ok = sc.valid()
+        assert np.all((sc.ranges[ok] > 0.05) & (sc.ranges[ok] < 40.0))
+        assert not np.any(ok[(sc.ranges <= 0.05) | (sc.ranges >= 40.0)])
+
+
+def test_even_beam_count_points(tmp_path: Path) -> None:
+    # n = 4, increment pi/4 from -pi/2; pose (1, 2) heading pi/2: world angles 0, 45, 90, 135 deg
+    f = _write(tmp_path / "even.log", [_flaser([1.0, 2.0, 3.0, 4.0], (1.0, 2.0, math.pi / 2))])
+    s = read_carmen(f).scans[0]
+    r2 = math.sqrt(2.0)
+    expected = [[2.0, 2.0], [1.0 + r2, 2.0 + r2], [1.0, 5.0], [1.0 - 2 * r2, 2.0 + 2 * r2]]
+    np.testing.assert_allclose(s.points(), expected, atol=1e-6)
+
+
+def test_odd_beam_count_points_and_no_return_limits(tmp_path: Path) -> None:
+    # n = 5, increment pi/4 (pi / (n - 1)) from -pi/2; 0.05 and 40 are no return, 0.051 is one
+    f = _write(tmp_path / "odd.log", [_flaser([1.0, 0.05, 40.0, 39.99, 0.051], (0.0, 0.0, 0.0))])
+    s = read_carmen(f).scans[0]
+    c = 39.99 / math.sqrt(2.0)
+    np.testing.assert_allclose(s.points(), [[0.0, -1.0], [c, c], [0.0, 0.051]], atol=1e-5)
+    assert s.valid().tolist() == [True, False, False, True, True]
+
+
+def test_max_range_keyword(tmp_path: Path) -> None:
+    f = _write(tmp_path / "mr.log", [_flaser([1.0, 30.0], (0.0, 0.0, 0.0))])
+    assert len(read_carmen(f).scans[0].points()) == 2
+    assert len(read_carmen(f, max_range=20.0).scans[0].points()) == 1
+
+
+def test_robotlaser1_line(tmp_path: Path) -> None:
+    # 3 readings from -pi/2 every pi/2, 2 remissions, laser at (1, 2) heading 0
+    line = (f"ROBOTLASER1 0 {-math.pi / 2!r} {math.pi!r} {math.pi / 2!r} 30.0 0.01 0 "
+            f"3 1.0 2.0 35.0 2 0.5 0.6 1.0 2.0 0.0 0.9 2.0 0.0 0.1 0.0 0.5 0.3 0.0 {TAIL}")
+    lg = read_carmen(_write(tmp_path / "rl.log", [line]))
+    s = lg.scans[0]
+    assert s.kind == "ROBOTLASER1" and s.range_max == 30.0    # the laser's own max_range
+    np.testing.assert_allclose(s.points(), [[1.0, 1.0], [3.0, 2.0]], atol=1e-6)
+    np.testing.assert_array_equal(s.pose, [1.0, 2.0, 0.0])
+
+
+def test_rlaser_odom_param_and_unknown_types_counted(tmp_path: Path) -> None:
+    lines = [
+        "# CARMEN Logfile", "", "PARAM robot_front_laser_max 81.9 1.0 host 1.0",
+        "ODOM 1.5 2.5 0.25 0.1 0.0 0.0 3.0 host 3.0",
+        "RAWLASER1 0 -1.57 3.14 0.0175 81.9 0.01 0 2 1.0 2.0 0 4.0 host 4.0",
+        "TRUEPOS 0 0 0 0 0 0 5.0 host 5.0", "SYNC tag 6.0 host 6.0", "TRUEPOS 1 1 1 1 1 1 7.0 h 7",
+        _flaser([1.0, 2.0], (0.0, 0.0, 7.0)).replace("FLASER", "RLASER"),
+    ]
+    lg = read_carmen(_write(tmp_path / "mixed.log", lines))
+    assert lg.skipped == {"RAWLASER1": 1, "TRUEPOS": 2, "SYNC": 1}
+    assert lg.params == {"robot_front_laser_max": "81.9"}
+    assert lg.odometry.tolist() == [[3.0, 1.5, 2.5, 0.25]]
+    s = lg.scans[0]
+    assert s.kind == "RLASER"
+    assert s.pose[2] == round(7.0 - 2 * math.pi, 9)          # canonical_yaw
+
+
+def test_log_and_gz_give_identical_laser_logs(tmp_path: Path) -> None:
+    gz = LIDAR / "orebro-corrected.log.gz"
+    plain = tmp_path / "orebro.log"
+    plain.write_bytes(gzip.decompress(gz.read_bytes()))
+    a, b = read_carmen(gz), read_carmen(plain)
+    assert len(a) == len(b)
+    for x, y in zip(a.scans, b.scans, strict=True):
+        assert (x.index, x.stamp, x.angle_min, x.angle_increment, x.range_min, x.range_max,
+                x.kind) == (y.index, y.stamp, y.angle_min, y.angle_increment, y.range_min,
+                            y.range_max, y.kind)
+        assert np.array_equal(x.pose, y.pose) and np.array_equal(x.ranges, y.ranges)
+    assert np.array_equal(a.odometry, b.odometry)
+    assert (a.params, a.skipped) == (b.params, b.skipped)
+
+
+GOOD = _flaser([1.0, 2.0, 3.0, 4.0], (0.0, 0.0, 0.0))
+BAD_LINES = {
+    "truncated": ("FLASER 4 1.0 2.0 3.0", "truncated line"),
+    "wrong_beam_count": (_flaser([1.0, 2.0, 3.0], (0.0, 0.0, 0.0), n=4), "wrong beam count"),
+    "too_many_ranges": (_flaser([1.0, 2.0, 3.0, 4.0, 5.0], (0.0, 0.0, 0.0), n=4), "wrong beam count"),
+    "non_numeric_range": (GOOD.replace(" 2.0 ", " 2.0x ", 1), "non-numeric"),
+    "non_numeric_count": (GOOD.replace("FLASER 4", "FLASER four"), "non-numeric"),
+    "fractional_count": (GOOD.replace("FLASER 4", "FLASER 4.5"), "integer"),
+    "nan_pose": (_flaser([1.0, 2.0, 3.0, 4.0], (0.0, float("nan"), 0.0)), "NaN"),
+    "inf_heading": (_flaser([1.0, 2.0, 3.0, 4.0], (0.0, 0.0, float("inf"))), "NaN or infinite"),
+    "odom_non_numeric": ("ODOM 0 0 zero 0 0 0 1.0 host 1.0", "non-numeric"),
+    "odom_truncated": ("ODOM 0 0", "truncated"),
+    "odom_nan": ("ODOM nan 0 0 0 0 0 1.0 host 1.0", "NaN"),
+    "param_truncated": ("PARAM lonely", "truncated"),
+    "robotlaser_truncated": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 35.0 0 1.0 2.0",
+                             "truncated"),
+    "robotlaser_wrong_count": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 0 "
+                               f"1 2 0 1 2 0 0 0 0 0 0 {TAIL}", "wrong beam count"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(BAD_LINES))
+def test_bad_line_names_file_and_line(tmp_path: Path, case: str) -> None:
+    bad, what = BAD_LINES[case]
+    f = _write(tmp_path / f"{case}.log", ["# header", GOOD, bad, GOOD])
+    with pytest.raises(InputError, match=rf"{re.escape(str(f))}:3: .*({what})"):
+        read_carmen(f)
+
+
+def _gz_corrupt(tmp_path: Path) -> Path:
+    data = bytearray(gzip.compress(("\n".join([GOOD] * 2000) + "\n").encode()))
+    for k in range(len(data) // 2, len(data) // 2 + 40):
+        data[k] ^= 0xFF
+    f = tmp_path / "corrupt.log.gz"
+    f.write_bytes(bytes(data))
+    return f
+
+
+def _gz_truncated(tmp_path: Path) -> Path:
+    data = gzip.compress(("\n".join([GOOD] * 2000) + "\n").encode())
+    f = tmp_path / "truncated.log.gz"
+    f.write_bytes(data[: len(data) // 2])
+    return f
+
+
+def _gz_bad_trailer(tmp_path: Path) -> Path:
+    data = bytearray(gzip.compress((GOOD + "\n").encode()))
+    data[-8] ^= 0xFF   # CRC
+    f = tmp_path / "crc.log.gz"
+    f.write_bytes(bytes(data))
+    return f
+
+
+def _empty(tmp_path: Path) -> Path:
+    return _write(tmp_path / "empty.log", ["# only a comment", "ODOM 0 0 0 0 0 0 1.0 host 1.0"])
+
+
+@pytest.mark.parametrize("make", [_gz_corrupt, _gz_truncated, _gz_bad_trailer],
+                         ids=["corrupt", "truncated", "bad_crc"])
+def test_bad_gzip_names_file_and_line(tmp_path: Path, make: object) -> None:
+    f = make(tmp_path)  # type: ignore[operator]
+    with pytest.raises(InputError, match=rf"{re.escape(str(f))}:\d+: corrupt or truncated gzip"):
+        read_carmen(f)
+
+
+def test_log_without_laser_lines_names_the_file(tmp_path: Path) -> None:
+    f = _empty(tmp_path)
+    with pytest.raises(InputError, match=rf"{re.escape(str(f))}: no laser message"):
+        read_carmen(f)
+
+
+def test_size_cap(tmp_path: Path) -> None:
+    f = _write(tmp_path / "big.log", [GOOD] * 100)
+    with pytest.raises(InputError, match=rf"{re.escape(str(f))}:\d+: the log is larger than 1000 bytes"):
+        read_carmen(f, max_bytes=1000)
+    assert len(read_carmen(f)) == 100
+
+
+def test_missing_file_is_oserror(tmp_path: Path) -> None:
+    with pytest.raises(FileNotFoundError):
+        read_carmen(tmp_path / "nope.log")
