@@ -135,6 +135,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _extra_commands(sub: Any) -> None:
     """Commands of the other modules (dataset, bench, drive) register here."""
+    __import__("rvp_pymunk.online.replay", fromlist=["register"]).register(sub)
     for mod in ("bench", "drive"):
         try:
             m = __import__(f"rvp_pymunk.{mod}", fromlist=["register"])

@@ -1,0 +1,636 @@
+"""``rvp replay``: a real laser log replayed scan by scan through the planner.
+
+For every ``every``-th laser scan of the log:
+
+* the sensed environment is that scan's returns in the world frame (with ``accumulate=N``, the
+  union of the returns of the last ``N`` scans);
+* the stale global plan is the straight chord from the scan's pose to the point ``lookahead``
+  metres further along the recorded trajectory (the polyline of the scan poses); scans with
+  less than ``lookahead`` metres of trajectory left, or whose chord is shorter than
+  ``min_chord``, are skipped (and counted);
+* the grid is :meth:`~rvp_pymunk.OccupancyGrid.from_points` of all the returns over a window,
+  the chord's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not cost a
+  1,600 x 1,600 grid;
+* :func:`~rvp_pymunk.plan` reshapes the chord with ``Params(safety_margin=margin, seed=scan)``.
+
+Every plan is then checked by replay itself, not by the planner: ``min_clearance`` is the exact
+distance from the local path (a polyline) to every return of the sensed scans, inside the
+window or not. A scan is *feasible* when the recorded trajectory between the chord's ends keeps
+the margin from those returns: the robot drove there, so a safe path exists. The success rate
+is over feasible scans, by the exact check; ``false_safe`` counts plans the planner called safe
+that the exact check finds closer than the margin.
+
+Outputs (:func:`write_replay`), every file written atomically: ``replay.jsonl`` (one record per
+planned scan), ``summary.json``, ``replay.png`` and, with ``frames=True``,
+``frames/frame_00000.png ...`` and ``replay.gif``. matplotlib and PIL are imported by the
+drawing functions only.
+"""
+
+from __future__ import annotations
+
+import argparse
+import hashlib
+import importlib
+import json
+import logging
+import math
+import os
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy.spatial import cKDTree
+
+from .. import OccupancyGrid, Params, plan
+from .._io import atomic_bytes, atomic_path, write_json
+from ..errors import InputError
+from ..geometry import arc_length, densify, point_segment_distance
+from ..io.laser import LaserLog
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+__all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "register", "replay",
+           "write_replay"]
+
+log = logging.getLogger(__name__)
+FloatArray = NDArray[np.float64]
+
+BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+OUTCOMES = ("safe", "unsafe", "false_safe")
+"""``safe``: the exact check passes; ``false_safe``: the planner said safe, the exact check
+does not; ``unsafe``: neither."""
+
+
+# -- loading ------------------------------------------------------------------------------
+def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
+             max_range: float = 40.0) -> LaserLog:
+    """Read a laser log, choosing the reader from the file.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        A CARMEN log (``.log``, ``.log.gz``, any other file) or a ROS bag (a folder with
+        ``metadata.yaml``, or a ``.bag``, ``.mcap`` or ``.db3`` file).
+    scan_topic : str, optional
+        The ``sensor_msgs/LaserScan`` topic of a bag (default: the reader's choice).
+    max_range : float, optional
+        Ranges at or beyond are no return [m] (CARMEN logs).
+
+    Returns
+    -------
+    LaserLog
+
+    Raises
+    ------
+    InputError
+        A bad file, or a bag when :mod:`rvp_pymunk.io.rosbag` is not installed.
+    OSError
+        The file cannot be opened.
+    """
+    p = Path(path)
+    is_bag = (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
+    if is_bag:
+        try:
+            rosbag = importlib.import_module("rvp_pymunk.io.rosbag")
+        except ModuleNotFoundError as exc:
+            if exc.name != "rvp_pymunk.io.rosbag":
+                raise
+            raise InputError(f"{path}: ROS bags need rvp_pymunk.io.rosbag, which is not "
+                             f"installed") from None
+        lg: LaserLog = rosbag.read_bag(path, scan_topic=scan_topic)
+        return lg
+    if p.is_dir():
+        raise InputError(f"{path}: a folder without metadata.yaml is neither a ROS 2 bag nor a "
+                         f"CARMEN log")
+    from ..io.carmen import read_carmen
+
+    return read_carmen(path, max_range=max_range)
+
+
+# -- geometry -----------------------------------------------------------------------------
+def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
+                    tree: cKDTree | None = None) -> float:
+    """Exact minimum distance from a polyline to a point set (``inf`` with no points).
+
+    The polyline is densified to ``spacing``; a KD-tree gives the nearest point of every
+    vertex, and every densified segment that could come closer than the best vertex (its
+    endpoints' distance minus half its length) is measured exactly against the points within
+    reach of its midpoint.
+
+    Examples
+    --------
+    >>> exact_clearance([[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0], [12.0, 0.0]], 4.0)
+    2.0
+    """
+    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    if len(pts) == 0:
+        return math.inf
+    line = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    kd = tree if tree is not None else cKDTree(pts)
+    dense = densify(line, spacing) if len(line) > 1 else line
+    d, _ = kd.query(dense)
+    best = float(d.min())
+    if len(dense) < 2:
+        return best
+    a, b = dense[:-1], dense[1:]
+    half = 0.5 * np.hypot(*(b - a).T)
+    near = np.minimum(d[:-1], d[1:])
+    for k in np.nonzero(near - half < best)[0]:
+        idx = kd.query_ball_point(0.5 * (a[k] + b[k]), float(near[k] + half[k]))
+        if idx:
+            best = min(best, float(point_segment_distance(pts[idx], a[k], b[k]).min()))
+    return best
+
+
+def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float) -> tuple[FloatArray, int]:
+    """The point ``lookahead`` metres after vertex ``i`` along the polyline ``xy`` (arc
+    lengths ``s``), and the index ``j`` of the first vertex at or beyond it; ``j == len(xy)``
+    when the polyline is too short.
+
+    Examples
+    --------
+    >>> xy = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    >>> end, j = chord_end(xy, arc_length(xy), 0, 2.0)
+    >>> end.tolist(), j
+    ([1.0, 1.0], 2)
+    """
+    target = s[i] + lookahead
+    j = int(np.searchsorted(s, target, side="left"))
+    if j >= len(xy):
+        return xy[-1].copy(), len(xy)
+    if s[j] == target:
+        return xy[j].copy(), j
+    t = (target - s[j - 1]) / (s[j] - s[j - 1])
+    return xy[j - 1] + t * (xy[j] - xy[j - 1]), j
+
+
+def _window(a: FloatArray, b: FloatArray, pad: float, res: float
+            ) -> tuple[FloatArray, tuple[int, int]]:
+    lo = np.minimum(a, b) - pad
+    hi = np.maximum(a, b) + pad
+    org = np.floor(lo / res) * res
+    span = np.ceil((hi - org) / res).astype(np.int64)
+    return org, (int(span[1]), int(span[0]))
+
+
+# -- the replay ---------------------------------------------------------------------------
+@dataclass(frozen=True, eq=False)
+class ReplayReport:
+    """What :func:`replay` found: one record per planned scan and the summary."""
+
+    records: list[dict[str, Any]]
+    """One dict per planned scan (the lines of ``replay.jsonl``)."""
+    summary: dict[str, Any]
+    """Counts, rates, timing and the options (``summary.json``)."""
+    log: LaserLog = field(repr=False)
+    """The replayed log (for the drawings)."""
+
+
+def _json_float(x: float) -> float | None:
+    return float(x) if math.isfinite(x) else None
+
+
+def _check_int(value: int, name: str) -> int:
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InputError(f"{name}: must be an integer >= 1, got {value!r}")
+    return int(value)
+
+
+def _check_pos(value: float, name: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, int | float | np.floating):
+        raise InputError(f"{name}: must be a positive number, got {value!r}")
+    v = float(value)
+    if not (math.isfinite(v) and v > 0):
+        raise InputError(f"{name}: must be a positive number, got {value!r}")
+    return v
+
+
+def _sha256(source: str) -> str | None:
+    p = Path(source)
+    h = hashlib.sha256()
+    if p.is_file():
+        files = [p]
+    elif p.is_dir():
+        files = sorted(f for f in p.rglob("*") if f.is_file())
+    else:
+        return None
+    for f in files:
+        if p.is_dir():
+            h.update(str(f.relative_to(p)).encode() + b"\0")
+        with open(f, "rb") as fh:
+            for block in iter(lambda: fh.read(1 << 20), b""):
+                h.update(block)
+    return h.hexdigest()
+
+
+def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: float = 0.3,
+           resolution: float = 0.05, max_range: float = 40.0, accumulate: int = 1,
+           params: Params | None = None, progress: Callable[[int, int], None] | None = None,
+           min_chord: float = 0.5) -> ReplayReport:
+    """Replay a laser log through the planner, every ``every``-th scan.
+
+    Parameters
+    ----------
+    log_ : LaserLog
+        The scans, with their poses (:func:`load_log`).
+    every : int, optional
+        Plan at scans ``0, every, 2 every, ...``.
+    lookahead : float, optional
+        Length along the recorded trajectory to the chord's end [m].
+    margin : float, optional
+        Safety margin [m], of the planner and of the exact checks.
+    resolution : float, optional
+        Grid cell size [m]; the exact checks densify paths to ``resolution / 2``.
+    max_range : float, optional
+        Returns at or beyond this range are ignored [m].
+    accumulate : int, optional
+        The sensed environment is the returns of the last ``accumulate`` scans.
+    params : Params, optional
+        Planner parameters, used as given (their ``safety_margin`` is then the margin of the
+        checks); default ``Params(safety_margin=margin, seed=scan)``.
+    progress : callable, optional
+        ``progress(done, total)`` after every considered scan.
+    min_chord : float, optional
+        Skip scans whose chord is shorter [m] (the robot turned back).
+
+    Returns
+    -------
+    ReplayReport
+
+    Raises
+    ------
+    InputError, ParamsError
+        An option out of its domain.
+
+    Examples
+    --------
+    A robot drives along the middle of a 2 m wide corridor; its laser sees both walls.
+
+    >>> from rvp_pymunk.io.laser import Scan
+    >>> a = np.linspace(-np.pi / 2, np.pi / 2, 181)
+    >>> with np.errstate(divide="ignore"):
+    ...     r = np.where(np.abs(np.sin(a)) > 0.05, 1.0 / np.abs(np.sin(a)), np.inf)
+    >>> scans = tuple(Scan(index=k, stamp=float(k), pose=np.array([0.5 * k, 0.0, 0.0]),
+    ...                    angle_min=-np.pi / 2, angle_increment=np.pi / 180, ranges=r,
+    ...                    range_min=0.05, range_max=40.0) for k in range(30))
+    >>> rep = replay(LaserLog("corridor", scans), every=10, lookahead=5.0, margin=0.3,
+    ...              resolution=0.1)
+    >>> [(r["scan"], r["feasible"], r["outcome"]) for r in rep.records]
+    [(0, True, 'safe'), (10, True, 'safe')]
+    >>> rep.summary["success_rate"], rep.summary["skipped"]
+    (1.0, {'end_of_log': 1, 'short_chord': 0})
+    """
+    every = _check_int(every, "every")
+    accumulate = _check_int(accumulate, "accumulate")
+    lookahead = _check_pos(lookahead, "lookahead")
+    resolution = _check_pos(resolution, "resolution")
+    max_range = _check_pos(max_range, "max_range")
+    min_chord = _check_pos(min_chord, "min_chord")
+    if params is not None and not isinstance(params, Params):
+        raise InputError(f"params: expected a Params, got {type(params).__name__}")
+    if params is None:
+        margin = float(Params(safety_margin=margin).safety_margin)   # validates it
+    else:
+        margin = float(params.safety_margin)
+    scans = log_.scans
+    if not scans:
+        raise InputError(f"{log_.source}: no laser scans to replay")
+    xy = np.ascontiguousarray(log_.trajectory[:, :2])
+    s = arc_length(xy)
+    pad = max(2.0, lookahead / 2.0)
+    spacing = resolution / 2.0
+    returns = [sc.points(max_range=max_range) for sc in scans]
+    records: list[dict[str, Any]] = []
+    skipped = {"end_of_log": 0, "short_chord": 0}
+    todo = range(0, len(scans), every)
+    for done, i in enumerate(todo, start=1):
+        if s[-1] - s[i] < lookahead:
+            skipped["end_of_log"] += 1
+        else:
+            start = xy[i].copy()
+            end, j = chord_end(xy, s, i, lookahead)
+            if float(np.hypot(*(end - start))) < min_chord:
+                skipped["short_chord"] += 1
+            else:
+                records.append(_plan_scan(i, scans[i].pose, start, end,
+                                          np.vstack([xy[i:j], end[None]]),
+                                          np.vstack(returns[max(0, i - accumulate + 1): i + 1]),
+                                          margin, resolution, spacing, pad, params))
+        if progress is not None:
+            progress(done, len(todo))
+    summary = _summary(records, skipped, log_, margin, {
+        "every": every, "lookahead": lookahead, "margin": margin, "resolution": resolution,
+        "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
+        "window_pad": pad, "params": params.as_dict() if params is not None else None,
+    })
+    return ReplayReport(records=records, summary=summary, log=log_)
+
+
+def _plan_scan(i: int, pose: FloatArray, start: FloatArray, end: FloatArray,
+               driven: FloatArray, pts: FloatArray, margin: float, res: float, spacing: float,
+               pad: float, params: Params | None) -> dict[str, Any]:
+    """Plan and check one scan; the record of ``replay.jsonl``."""
+    org, shape = _window(start, end, pad, res)
+    grid = OccupancyGrid.from_points(pts, res, origin=org, shape=shape)
+    p = params if params is not None else Params(safety_margin=margin, seed=i)
+    chord = np.array([start, end])
+    t0 = time.perf_counter()
+    result = plan(chord, grid, p)
+    seconds = time.perf_counter() - t0
+    tree = cKDTree(pts) if len(pts) else None
+    clearance = exact_clearance(result.path, pts, spacing, tree)
+    driven_clearance = exact_clearance(driven, pts, spacing, tree)
+    feasible = driven_clearance >= margin
+    ok = clearance >= margin
+    false_safe = bool(result.safe) and not ok
+    outcome = "safe" if ok else ("false_safe" if false_safe else "unsafe")
+    log.debug("scan %d: %s, exact clearance %.3f m, %.1f ms", i, result.status.value, clearance,
+              seconds * 1e3)
+    return {
+        "scan": i,
+        "pose": [float(v) for v in pose],
+        "global_path": chord.tolist(),
+        "path": np.asarray(result.path, dtype=np.float64).tolist(),
+        "status": result.status.value,
+        "safe": bool(result.safe),
+        "feasible": bool(feasible),
+        "success": bool(ok),
+        "outcome": outcome,
+        "min_clearance": _json_float(clearance),
+        "planner_min_clearance": _json_float(float(result.min_clearance)),
+        "trajectory_min_clearance": _json_float(driven_clearance),
+        "false_safe": false_safe,
+        "time_s": seconds,
+        "iterations": int(result.iterations),
+        "rescued": bool(result.rescued),
+        "points": len(pts),
+        "grid_shape": list(shape),
+    }
+
+
+def _summary(records: list[dict[str, Any]], skipped: dict[str, int], log_: LaserLog,
+             margin: float, options: dict[str, Any]) -> dict[str, Any]:
+    feas = [r for r in records if r["feasible"]]
+    times = np.array([r["time_s"] for r in records], dtype=np.float64)
+    return {
+        "log": Path(log_.source).name,
+        "log_sha256": _sha256(log_.source),
+        "laser_scans": len(log_.scans),
+        "scans": len(records),
+        "skipped": dict(skipped),
+        "feasible": len(feas),
+        "successes": sum(r["success"] for r in feas),
+        "success_rate": (sum(r["success"] for r in feas) / len(feas)) if feas else None,
+        "success_rate_all": (sum(r["success"] for r in records) / len(records)) if records else None,
+        "planner_safe": sum(r["safe"] for r in records),
+        "false_safe": sum(r["false_safe"] for r in records),
+        "statuses": {k: sum(r["status"] == k for r in records)
+                     for k in sorted({r["status"] for r in records})},
+        "median_time_s": float(np.median(times)) if len(times) else None,
+        "p99_time_s": float(np.percentile(times, 99)) if len(times) else None,
+        "max_time_s": float(times.max()) if len(times) else None,
+        "options": options,
+    }
+
+
+# -- outputs ------------------------------------------------------------------------------
+def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: bool = False,
+                 fps: int = 5, progress: Callable[[int, int], None] | None = None) -> list[Path]:
+    """Write ``replay.jsonl``, ``summary.json``, ``replay.png`` (and the frames and
+    ``replay.gif`` with ``frames=True``) into ``out``, each file atomically."""
+    d = Path(out)
+    d.mkdir(parents=True, exist_ok=True)
+    lines = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in report.records)
+    written = [atomic_bytes(d / "replay.jsonl", lines.encode("utf-8")),
+               write_json(d / "summary.json", report.summary),
+               plot_replay(report, d / "replay.png")]
+    if frames:
+        written += write_frames(report, d, fps=fps, progress=progress)
+    return written
+
+
+_COLOURS = {"safe": "tab:green", "unsafe": "tab:red", "false_safe": "magenta"}
+
+
+def _map_points(report: ReplayReport, limit: int = 300_000) -> FloatArray:
+    mr = float(report.summary["options"]["max_range"])
+    pts = [sc.points(max_range=mr) for sc in report.log.scans]
+    allp = np.vstack(pts) if pts else np.zeros((0, 2))
+    if len(allp) > limit:
+        allp = allp[:: int(math.ceil(len(allp) / limit))]
+    return allp
+
+
+def _sensed(report: ReplayReport, i: int) -> FloatArray:
+    o = report.summary["options"]
+    lo = max(0, i - int(o["accumulate"]) + 1)
+    pts = [sc.points(max_range=float(o["max_range"])) for sc in report.log.scans[lo: i + 1]]
+    return np.vstack(pts)
+
+
+def _worst(report: ReplayReport, k: int = 4) -> list[dict[str, Any]]:
+    """The failed records with the least clearance (or the least clear ones if none failed)."""
+    def key(r: dict[str, Any]) -> float:
+        c = r["min_clearance"]
+        return math.inf if c is None else float(c)
+
+    failed = [r for r in report.records if not r["success"]]
+    pool = failed if failed else list(report.records)
+    return sorted(pool, key=key)[:k]
+
+
+def _draw_record(ax: Axes, report: ReplayReport, r: dict[str, Any], *, pad: float) -> None:
+    pts = _sensed(report, r["scan"])
+    g = np.asarray(r["global_path"])
+    path = np.asarray(r["path"])
+    lo = np.minimum(g.min(axis=0), path.min(axis=0))
+    hi = np.maximum(g.max(axis=0), path.max(axis=0))
+    mid, half = (lo + hi) / 2, float((hi - lo).max()) / 2 + pad
+    ax.plot(*pts.T, ".", color="0.2", ms=2)
+    ax.plot(*g.T, "--", color="tab:blue", lw=1)
+    ax.plot(*path.T, "-", color=_COLOURS[r["outcome"]], lw=1.5)
+    ax.plot(*g[0], "o", color="k", ms=3)
+    if len(pts) and r["min_clearance"] is not None:      # the return nearest to the path
+        near = pts[int(np.argmin(np.hypot(*(densify(path, 0.01)[:, None, :] - pts[None]).T).min(axis=0)))]
+        ax.plot(*near, "x", color=_COLOURS[r["outcome"]], ms=6)
+    if half > 0:
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_aspect("equal")
+
+
+def _new_figure(w: float, h: float, dpi: int) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Any, target: Path, dpi: int) -> Path:
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return target
+
+
+def plot_replay(report: ReplayReport, target: str | os.PathLike[str]) -> Path:
+    """The whole log: the map of all returns (light), the trajectory, every planned path
+    coloured by outcome, and the worst cases as insets; written atomically."""
+    from matplotlib.lines import Line2D
+
+    fig = _new_figure(11, 9, 100)
+    ax = fig.add_axes((0.06, 0.06, 0.62, 0.88))
+    m = _map_points(report)
+    ax.plot(*m.T, ",", color="0.75", rasterized=True)
+    tr = report.log.trajectory
+    ax.plot(tr[:, 0], tr[:, 1], "-", color="k", lw=0.6)
+    for r in report.records:
+        p = np.asarray(r["path"])
+        ax.plot(*p.T, "-", color=_COLOURS[r["outcome"]], lw=1.0 if r["outcome"] == "safe" else 1.8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    sm = report.summary
+    rate = sm["success_rate"]
+    ax.set_title(f"{sm['log']}: {sm['scans']} plans, {sm['feasible']} feasible, success "
+                 f"{'-' if rate is None else f'{100 * rate:.1f} %'}, false safe {sm['false_safe']}",
+                 fontsize=10)
+    n = {k: sum(r["outcome"] == k for r in report.records) for k in OUTCOMES}
+    ax.legend(handles=[Line2D([], [], color="k", lw=0.6, label="recorded trajectory")]
+              + [Line2D([], [], color=_COLOURS[k], label=f"{k.replace('_', ' ')} ({n[k]})")
+                 for k in OUTCOMES], loc="best", fontsize=8)
+    worst = _worst(report)
+    for k, r in enumerate(worst):
+        ins = fig.add_axes((0.72, 0.75 - k * 0.23, 0.26, 0.2))
+        _draw_record(ins, report, r, pad=1.0)
+        c = r["min_clearance"]
+        ins.set_title(f"scan {r['scan']} {r['status']}, {r['outcome'].replace('_', ' ')}\n"
+                      f"clearance {'-' if c is None else f'{c:.2f}'} m, feasible {r['feasible']}",
+                      fontsize=7)
+        ins.tick_params(labelsize=6)
+    return _save(fig, Path(target), 100)
+
+
+def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int = 5,
+                 progress: Callable[[int, int], None] | None = None) -> list[Path]:
+    """``out/frames/frame_00000.png ...`` (one per planned scan: the map, the current scan,
+    the chord and the reshaped path around the robot) and ``out/replay.gif``."""
+    from PIL import Image
+
+    d = Path(out) / "frames"
+    d.mkdir(parents=True, exist_ok=True)
+    for old in d.glob("frame_*.png"):
+        old.unlink()
+    m = _map_points(report, limit=200_000)
+    tr = report.log.trajectory
+    half = float(report.summary["options"]["lookahead"]) + 3.0
+    paths: list[Path] = []
+    for k, r in enumerate(report.records):
+        fig = _new_figure(5, 5, 80)
+        ax = fig.add_axes((0.1, 0.08, 0.86, 0.84))
+        x, y, th = r["pose"]
+        near = (np.abs(m[:, 0] - x) < half) & (np.abs(m[:, 1] - y) < half)
+        ax.plot(*m[near].T, ",", color="0.75")
+        ax.plot(tr[:, 0], tr[:, 1], "-", color="0.4", lw=0.6)
+        _draw_record(ax, report, r, pad=0.0)
+        ax.plot([x, x + 0.6 * math.cos(th)], [y, y + 0.6 * math.sin(th)], "k-", lw=2)
+        ax.set_xlim(x - half, x + half)
+        ax.set_ylim(y - half, y + half)
+        c = r["min_clearance"]
+        ax.set_title(f"scan {r['scan']}: {r['status']}, {r['outcome'].replace('_', ' ')}, "
+                     f"clearance {'-' if c is None else f'{c:.2f}'} m", fontsize=8)
+        ax.tick_params(labelsize=6)
+        paths.append(_save(fig, d / f"frame_{k:05d}.png", 80))
+        if progress is not None:
+            progress(k + 1, len(report.records))
+    gif = Path(out) / "replay.gif"
+    if paths:
+        images = []
+        for f in paths:
+            with Image.open(f) as im:
+                images.append(im.convert("RGB").convert("P", palette=Image.Palette.ADAPTIVE))
+        with atomic_path(gif) as tmp:
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=int(1000 / max(1, fps)), loop=0)
+        paths.append(gif)
+    return paths
+
+
+# -- command line -------------------------------------------------------------------------
+def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[], None]]:
+    """A tqdm bar on stderr (the package's own bar if tqdm is missing)."""
+    try:
+        from tqdm import tqdm
+    except ImportError:
+        from .._progress import Progress
+
+        prog = Progress(total, label)
+        return (lambda done, _total: prog.update(done)), prog.close
+    bar = tqdm(total=total, desc=label, file=sys.stderr, unit="scan", disable=None, leave=False)
+
+    def update(done: int, _total: int) -> None:
+        bar.update(done - bar.n)
+
+    return update, bar.close
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range)
+    every = _check_int(args.every, "--every")
+    update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
+    try:
+        rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
+                     resolution=args.resolution, max_range=args.max_range,
+                     accumulate=args.accumulate, progress=update)
+    finally:
+        close()
+    fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
+    try:
+        write_replay(rep, Path(args.out), frames=args.frames, progress=fupdate)
+    finally:
+        fclose()
+    s = rep.summary
+    rate = s["success_rate"]
+    med, p99 = s["median_time_s"], s["p99_time_s"]
+    print(f"{s['log']}: {s['scans']} scans planned, {s['feasible']} feasible, success "
+          f"{'-' if rate is None else f'{100 * rate:.1f} %'} over feasible, false safe "
+          f"{s['false_safe']}, plan median {'-' if med is None else f'{med * 1e3:.1f}'} ms p99 "
+          f"{'-' if p99 is None else f'{p99 * 1e3:.1f}'} ms -> {args.out}")
+    return 0
+
+
+def register(sub: Any) -> None:
+    """Add ``rvp replay`` to an argparse subparsers object."""
+    r = sub.add_parser("replay", help="replay a real laser log through the planner, scan by scan")
+    r.add_argument("log", help="CARMEN log (.log, .log.gz) or ROS bag (folder, .bag, .mcap, .db3)")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--every", type=int, default=1, help="plan at every K-th scan (default 1)")
+    r.add_argument("--lookahead", type=float, default=8.0,
+                   help="chord length along the recorded trajectory [m] (default 8)")
+    r.add_argument("--margin", type=float, default=0.3, help="safety margin [m] (default 0.3)")
+    r.add_argument("--resolution", type=float, default=0.05, help="grid cell size [m] (default 0.05)")
+    r.add_argument("--max-range", type=float, default=40.0,
+                   help="ranges at or beyond are no return [m] (default 40)")
+    r.add_argument("--accumulate", type=int, default=1,
+                   help="sense the union of the last N scans (default 1)")
+    r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
+    r.add_argument("--scan-topic", default=None, help="LaserScan topic of a ROS bag")
+    r.set_defaults(func=_cmd_replay)
+
+
+def main(argv: Sequence[str] | None = None) -> int:  # pragma: no cover - via rvp_pymunk.cli
+    """``python -m rvp_pymunk.online.replay LOG --out DIR ...``."""
+    from ..cli import main as cli_main
+
+    return cli_main(["replay", *(sys.argv[1:] if argv is None else argv)])
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
