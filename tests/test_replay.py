@@ -276,8 +276,11 @@ def _no_temp_files(d: Path) -> None:
 
 
 def test_write_replay_outputs_are_whole(tmp_path: Path) -> None:
-    lg = corridor_log(n=25)
-    rep = replay(lg, every=8, lookahead=4.0, resolution=0.1)
+    # a pillar 0.2 m off the driven line and a 0.9 m margin in a 2 m corridor: failures too,
+    # so replay.png draws them as insets
+    lg = corridor_log(n=25, extra=[(6.0, 0.2, 7.0, 0.2)])
+    rep = replay(lg, every=8, lookahead=4.0, resolution=0.1, margin=0.9)
+    assert any(not r["success"] for r in rep.records)
     write_replay(rep, tmp_path, frames=True)
     lines = (tmp_path / "replay.jsonl").read_text().splitlines()
     assert [json.loads(x)["scan"] for x in lines] == [r["scan"] for r in rep.records]

@@ -457,7 +457,8 @@ def _draw_record(ax: Axes, report: ReplayReport, r: dict[str, Any], *, pad: floa
     ax.plot(*path.T, "-", color=_COLOURS[r["outcome"]], lw=1.5)
     ax.plot(*g[0], "o", color="k", ms=3)
     if len(pts) and r["min_clearance"] is not None:      # the return nearest to the path
-        near = pts[int(np.argmin(np.hypot(*(densify(path, 0.01)[:, None, :] - pts[None]).T).min(axis=0)))]
+        d, _ = cKDTree(densify(path, 0.01)).query(pts)
+        near = pts[int(np.argmin(d))]
         ax.plot(*near, "x", color=_COLOURS[r["outcome"]], ms=6)
     if half > 0:
         ax.set_xlim(mid[0] - half, mid[0] + half)
@@ -582,8 +583,11 @@ def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
-    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range)
     every = _check_int(args.every, "--every")
+    _check_int(args.accumulate, "--accumulate")
+    for name in ("lookahead", "margin", "resolution", "max_range"):
+        _check_pos(getattr(args, name), "--" + name.replace("_", "-"))
+    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range)
     update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
     try:
         rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
