@@ -509,7 +509,7 @@ def plot_replay(report: ReplayReport, target: str | os.PathLike[str]) -> Path:
                  for k in OUTCOMES], loc="best", fontsize=8)
     worst = _worst(report)
     for k, r in enumerate(worst):
-        ins = fig.add_axes((0.72, 0.75 - k * 0.23, 0.26, 0.2))
+        ins = fig.add_axes((0.72, 0.76 - k * 0.24, 0.26, 0.17))
         _draw_record(ins, report, r, pad=1.0)
         c = r["min_clearance"]
         ins.set_title(f"scan {r['scan']} {r['status']}, {r['outcome'].replace('_', ' ')}\n"
