@@ -138,9 +138,9 @@ def _extra_commands(sub: Any) -> None:
     module that fails to import is an error, not a command silently missing."""
     from .bench import runner
     from .io import rosbag
-    from .online import drive
+    from .online import drive, replay
 
-    for m in (runner, drive, rosbag):
+    for m in (runner, drive, replay, rosbag):
         m.register(sub)
 
 
