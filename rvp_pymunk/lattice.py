@@ -48,10 +48,12 @@ def _dp(
     max_jump: int,
     smooth: float | FloatArray,
     edges: BoolArray | None = None,
+    edge_cost: FloatArray | None = None,
 ) -> tuple[IntArray, float] | None:
     """Minimum-cost sequence of one node per station, lateral jumps bounded.
 
-    Minimises ``sum_k cost[k, i_k] + sum_k smooth[k] (i_{k+1} - i_k)^2`` over index
+    Minimises ``sum_k cost[k, i_k] + sum_k smooth[k] (i_{k+1} - i_k)^2`` (plus, with
+    ``edge_cost``, the cost of each edge used, indexed like ``edges``) over index
     sequences ``i_0 .. i_{S-1}`` with ``admissible[k, i_k]``, ``|i_{k+1} - i_k| <= max_jump``
     and, with ``edges``, ``edges[k, i_{k+1}, i_k - i_{k+1} + max_jump]`` (the edge from node
     ``j + m - max_jump`` of station ``k`` to node ``j`` of station ``k + 1`` is ``edges[k, j,
@@ -69,6 +71,8 @@ def _dp(
         Weight of the squared index change of each station pair.
     edges : ndarray of bool, shape (S - 1, O, 2 max_jump + 1), optional
         Usable edges (all within ``max_jump`` if omitted).
+    edge_cost : ndarray, shape (S - 1, O, 2 max_jump + 1), optional
+        Cost of each edge.
 
     Returns
     -------
@@ -96,6 +100,8 @@ def _dp(
     for k in range(n_st - 1):
         pad[jump : jump + n_off] = v
         tot = sliding_window_view(pad, width) + sm[k] * d2  # tot[j, m]: from j + m - jump
+        if edge_cost is not None:
+            tot = tot + edge_cost[k]
         if edges is not None:
             tot = np.where(edges[k], tot, np.inf)
         m = np.argmin(tot, axis=1)
@@ -234,6 +240,7 @@ def lattice(
     normal_window: float | None = None,
     progress: bool = True,
     within_grid: bool = True,
+    deviation: str = "distance",
 ) -> BaselineResult:
     r"""Frenet-lattice minimum-deviation path: the best safe path near the global path.
 
@@ -242,8 +249,7 @@ def lattice(
     ``max(res, d_c / 2)``) of arc length apart. At each station a unit normal ``n_k``, the
     tangent (``x(s_k + w) - x(s_k - w)``, ``w = normal_window``, auto ``10 ds``, clipped to
     the path) rotated by +90 degrees: smoothed, so the normals turn gradually through a
-    sharp corner and the offset lines of a wiggly global path fold less (on the first 100
-    benchmark scenarios a window of ``2 ds`` found a corridor in 92 %, ``10 ds`` in 96 %). Nodes
+    sharp corner and the offset lines of a wiggly global path fold less. Nodes
     ``q_{k,i} = x_k + o_i n_k`` at offsets ``o_i = i * step``, ``|o_i| <= W`` (``step =
     offset_step``, auto ``res / 2``; ``W = half_width``).
 
@@ -252,13 +258,17 @@ def lattice(
 
     .. math::
 
-        J = \sum_k o_k^2 \, \bar{s}_k
-            + \lambda \sum_k \left(\frac{o_{k+1} - o_k}{s_{k+1} - s_k}\right)^2 (s_{k+1} - s_k)
+        J = \sum_k \frac{e_k^2 + e_{k+1}^2}{2} \, |q_{k+1} - q_k|
+            + \lambda \sum_k \frac{(o_{k+1} - o_k)^2}{s_{k+1} - s_k}
 
-    (``\bar{s}_k`` half the arc length of the two pieces beside station ``k``, the
-    trapezoid rule of ``\int o^2 ds``; ``\lambda = smoothness`` [m^2] penalises the squared
-    slope of the offset: 0 is minimum deviation alone, a corner at each obstacle) subject
-    to
+    the trapezoid rule of ``\int e^2 ds`` along the lattice path, ``e`` the distance of a
+    node to the global polyline (``deviation="distance"``, the quantity
+    :func:`mean_squared_deviation` averages; taken to the nearest point of the global path
+    densified every ``step / 4``, an upper bound within ``step / 8`` of the exact distance)
+    or its offset ``|o|`` (``deviation="offset"``, the classic Frenet cost; the two differ
+    where the path bends, most at a hairpin, whose other leg a node may be close to), plus
+    ``lambda = smoothness`` [m^2] times the integral of the squared slope ``(do/ds)^2`` (0 is
+    minimum deviation alone, with a corner at each obstacle). Subject to
 
     * every node used keeps ``>= d_c`` from every sensed point (``>= d_c + 1e-9``, all
       nodes' clearances from one KD-tree query);
@@ -268,9 +278,7 @@ def lattice(
       least one step);
     * with ``progress``, every edge makes progress: ``(q_{k+1} - q_k) . (x_{k+1} - x_k) >
       0``; on the inside of a turn tighter than the offset the nodes fold back, and such
-      edges are refused (without it a path may step backwards there: more scenarios
-      solved, 99 % instead of 96 % of the first 100, but not every answer is a path a
-      vehicle would drive);
+      edges are refused (without it a path may step backwards there);
     * with ``within_grid``, nodes stay inside the grid's extent (outside it the grid sees
       no obstacle, so a path there would be "safe" for nothing); the forced start and goal
       are exempt.
@@ -283,20 +291,19 @@ def lattice(
     for each station pair with an edge that cuts a corner, every edge of that pair and its
     two neighbours on either side is checked, the failing ones removed, and the programme
     solved again, until the optimum's edges all pass (each round checks at least one new
-    pair, so it ends). If no path exists, or the optimum reaches the band's edge and the
-    cost exceeds ``2 (W + step)^3 / (3 max_slope)`` (a lower bound on the offset cost of any
-    path that leaves the band: it ramps up to and down from ``|o| > W`` no faster than
-    ``max_slope``), ``W`` is doubled, up to ``max_half_width`` (auto the smaller of the
-    grid's diagonal and ``max_slope L / 2``, beyond which no offset is reachable from both
-    ends of a global path of length ``L``).
-    A global path that already keeps the margin is returned as it is.
+    pair, so it ends). If no path exists, or the optimum uses the band's outermost offset
+    (a wider band might do better), ``W`` is doubled, up to ``max_half_width`` (auto the
+    smaller of the grid's diagonal and ``max_slope L / 2``, beyond which no offset is
+    reachable from both ends of a global path of length ``L``). A global path that already
+    keeps the margin is returned as it is.
 
-    The result is optimal over the lattice; its mean squared deviation from the global path
-    is within the discretisation (about ``step`` in offset, and the chords between stations)
-    of the continuous optimum with the same slope bound. The returned path's ``safe`` and
-    ``min_clearance`` are the exact polyline clearance (:meth:`OccupancyGrid.polyline_clearance`).
-    Known limitation: the progress test is local, so at a hairpin of the global path tighter
-    than the offsets, distant parts of the lattice path may still cross each other (the
+    The result is optimal over the lattice. It is not the continuous optimum: offsets are
+    quantised to ``step`` and stations to ``ds``, slopes are bounded, and a lattice path
+    visits every station in order, so it cannot skip a stretch of the global path (a path
+    across the mouth of a hairpin can have a smaller mean deviation than any lattice path).
+    The returned path's ``safe`` and ``min_clearance`` are the exact polyline clearance
+    (:meth:`OccupancyGrid.polyline_clearance`). The progress test is local: at a hairpin
+    tighter than the offsets, distant parts of the path may still cross each other (the
     crossing path is still checked exactly for collision).
 
     Parameters
@@ -325,6 +332,8 @@ def lattice(
         Refuse edges that step backwards along the global path.
     within_grid : bool
         Keep the nodes inside the grid's extent.
+    deviation : {"distance", "offset"}
+        The ``e`` of the cost: distance to the global path, or offset along the normal.
 
     Returns
     -------
@@ -385,9 +394,15 @@ def lattice(
     st, nrm = _frame(path, ds, window)
     n_st = len(st)
     piece = np.hypot(*np.diff(st, axis=0).T)
-    weight = np.zeros(n_st)
-    weight[:-1] += 0.5 * piece
-    weight[1:] += 0.5 * piece
+    if deviation not in ("distance", "offset"):
+        raise InputError(f"deviation: expected 'distance' or 'offset', got {deviation!r}")
+    fine = densify(path, 0.25 * step)
+    fine_tree = cKDTree(fine)
+
+    def near_global(q: FloatArray) -> FloatArray:
+        d, _ = fine_tree.query(q)
+        return np.asarray(d, dtype=np.float64)
+
     jumps = np.maximum(1, np.floor(slope * piece / step + 1e-9)).astype(np.intp)
     jump = int(jumps.max())
     smooth = lam * step**2 / piece
@@ -412,7 +427,13 @@ def lattice(
         ok[0] = ok[-1] = False
         ok[0, zero] = ok[-1, zero] = True
         clr[0, zero], clr[-1, zero] = ends
-        cost = off[None, :] ** 2 * weight[:, None]
+        if deviation == "offset":
+            e2 = np.broadcast_to(off[None, :] ** 2, (n_st, n_off))
+        else:
+            e2 = np.zeros((n_st, n_off))  # only admissible nodes are used
+            e2[ok] = near_global(nodes[ok]) ** 2
+            e2[:, zero] = 0.0
+        cost = np.zeros((n_st, n_off))
         # edges[k, j, m]: from node j + m - jump of station k to node j of station k + 1
         mm = np.arange(2 * jump + 1)
         src = np.arange(n_off)[:, None] + mm[None, :] - jump  # (O, W)
@@ -428,11 +449,15 @@ def lattice(
         if progress:
             edges &= prog > 0
         edges &= ok[1:, :, None] & ok[:-1][:, src_c]
+        # the trapezoid rule of the integral of e^2 along the edge
+        seg = nodes[1:, :, None, :] - nodes[:-1][:, src_c]
+        ecost = 0.5 * (e2[1:, :, None] + e2[:-1][:, src_c]) * np.hypot(seg[..., 0], seg[..., 1])
+        ecost = np.where(edges, ecost, 0.0)
         checked = np.zeros(n_st - 1, dtype=bool)
         sol: tuple[IntArray, float] | None = None
         while True:
             iterations += 1
-            sol = _dp(cost, ok, jump, smooth, edges)
+            sol = _dp(cost, ok, jump, smooth, edges, ecost)
             if sol is None:
                 break
             idx = sol[0]
@@ -457,11 +482,9 @@ def lattice(
             steps += len(kk)
             edges[kk[~passed], jj[~passed], mm_[~passed]] = False
         if sol is not None:
-            idx, total = sol
+            idx = sol[0]
             best = nodes[np.arange(n_st), idx]
-            at_edge = bool(np.abs(idx - zero).max() >= k_max)
-            bound = 2.0 * (k_max * step + step) ** 3 / (3.0 * slope)
-            if not at_edge or total <= bound:
+            if int(np.abs(idx - zero).max()) < k_max:
                 break
         if width >= wmax:
             break

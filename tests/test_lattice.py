@@ -49,6 +49,7 @@ def test_dp_is_optimal_against_enumeration(trial: int) -> None:
     ok = rng.random((n_st, n_off)) < 0.8
     smooth = rng.random(n_st - 1) * 2 if trial % 2 else float(rng.random())
     edges = rng.random((n_st - 1, n_off, 2 * jump + 1)) < 0.85 if trial % 3 else None
+    ecost = rng.random((n_st - 1, n_off, 2 * jump + 1)) if trial % 4 else None
     sm = np.broadcast_to(smooth, (n_st - 1,))
     best, arg = math.inf, None
     for seq in itertools.product(range(n_off), repeat=n_st):
@@ -61,10 +62,10 @@ def test_dp_is_optimal_against_enumeration(trial: int) -> None:
             if abs(j - i) > jump or (edges is not None and not edges[k, j, i - j + jump]):
                 good = False
                 break
-            total += sm[k] * (j - i) ** 2
+            total += sm[k] * (j - i) ** 2 + (0.0 if ecost is None else ecost[k, j, i - j + jump])
         if good and total < best - 1e-12:
             best, arg = total, seq
-    got = _dp(cost, ok, jump, smooth, edges)
+    got = _dp(cost, ok, jump, smooth, edges, ecost)
     if arg is None:
         assert got is None
         return
@@ -74,7 +75,9 @@ def test_dp_is_optimal_against_enumeration(trial: int) -> None:
     # the indices returned achieve the cost returned, within the constraints
     assert all(ok[k, i] for k, i in enumerate(idx))
     again = sum(cost[k, i] for k, i in enumerate(idx)) + sum(
-        sm[k] * (idx[k + 1] - idx[k]) ** 2 for k in range(n_st - 1)
+        sm[k] * (idx[k + 1] - idx[k]) ** 2
+        + (0.0 if ecost is None else ecost[k, idx[k + 1], idx[k] - idx[k + 1] + jump])
+        for k in range(n_st - 1)
     )
     assert again == pytest.approx(total, abs=1e-12)
     assert np.all(np.abs(np.diff(idx)) <= jump)
