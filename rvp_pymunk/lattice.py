@@ -2,10 +2,13 @@
 
 :func:`lattice` answers "how close to the global path can a safe path be?" on the same
 input and with the same interface as the baselines of :mod:`rvp_pymunk.baselines`, so RVP's
-deviation can be put over the best deviation a safe path reaches (a ratio >= 1 up to the
-lattice's discretisation). :func:`mean_squared_deviation` is the deviation measure to do it
-with: the mean squared distance to the global path over points spaced evenly along a path,
-so that paths sampled differently compare.
+deviation can be put over the best deviation a lattice path reaches. The ratio is >= 1 up
+to the lattice's discretisation, except where its structure leaves a better path out: a
+lattice path visits the stations of the global path in order, so it cannot cut across the
+mouth of a hairpin as a string can (see :func:`lattice`).
+:func:`mean_squared_deviation` is the deviation measure to do it with: the mean squared
+distance to the global path over points spaced evenly along a path, so that paths sampled
+differently compare.
 
 Both are pure numpy/scipy and deterministic.
 """
@@ -96,10 +99,11 @@ def _dp(
     v = np.where(admissible[0], cost[0], np.inf)
     back = np.empty((max(n_st - 1, 0), n_off), dtype=np.intp)
     pad = np.full(n_off + 2 * jump, np.inf)
+    view = sliding_window_view(pad, width)  # view[j, m] = pad[j + m]: from node j + m - jump
     rows = np.arange(n_off)
     for k in range(n_st - 1):
         pad[jump : jump + n_off] = v
-        tot = sliding_window_view(pad, width) + sm[k] * d2  # tot[j, m]: from j + m - jump
+        tot = view + sm[k] * d2
         if edge_cost is not None:
             tot = tot + edge_cost[k]
         if edges is not None:
@@ -240,7 +244,7 @@ def lattice(
     normal_window: float | None = None,
     progress: bool = True,
     within_grid: bool = True,
-    deviation: str = "distance",
+    deviation: str = "offset",
 ) -> BaselineResult:
     r"""Frenet-lattice minimum-deviation path: the best safe path near the global path.
 
@@ -261,24 +265,28 @@ def lattice(
         J = \sum_k \frac{e_k^2 + e_{k+1}^2}{2} \, |q_{k+1} - q_k|
             + \lambda \sum_k \frac{(o_{k+1} - o_k)^2}{s_{k+1} - s_k}
 
-    the trapezoid rule of ``\int e^2 ds`` along the lattice path, ``e`` the distance of a
-    node to the global polyline (``deviation="distance"``, the quantity
-    :func:`mean_squared_deviation` averages; taken to the nearest point of the global path
-    densified every ``step / 4``, an upper bound within ``step / 8`` of the exact distance)
-    or its offset ``|o|`` (``deviation="offset"``, the classic Frenet cost; the two differ
-    where the path bends, most at a hairpin, whose other leg a node may be close to), plus
-    ``lambda = smoothness`` [m^2] times the integral of the squared slope ``(do/ds)^2`` (0 is
-    minimum deviation alone, with a corner at each obstacle). Subject to
+    the trapezoid rule of ``\int e^2 ds`` along the lattice path plus ``lambda =
+    smoothness`` [m^2] times the integral of the squared slope ``(do/ds)^2`` (0 is
+    minimum deviation alone, with a corner at each obstacle). ``e`` is a node's offset
+    ``|o|`` (``deviation="offset"``, the classic Frenet cost) or its distance to the global
+    polyline (``deviation="distance"``, the quantity :func:`mean_squared_deviation`
+    averages, to the nearest point of the global path densified every ``step / 4``: an
+    upper bound within ``step / 8``). They differ where the path bends, most at a hairpin
+    whose other leg a node may be close to. On the first 200 benchmark scenarios (189
+    solved) both gave the same mean squared deviation in 166, the offset cost a smaller one
+    in 22 and a larger one in 1, in two thirds of the time: it is the default. Subject to
 
-    * every node used keeps ``>= d_c`` from every sensed point (``>= d_c + 1e-9``, all
-      nodes' clearances from one KD-tree query);
+    * every node used keeps ``>= d_c`` from every sensed point (``>= d_c + 1e-9``; the
+      clearances of all nodes the jump bound can reach from both ends, from one KD-tree
+      query);
     * every edge used keeps ``>= d_c`` along its whole segment (exact point-to-segment
       distance, see below);
     * ``|o_{k+1} - o_k| <= max_slope (s_{k+1} - s_k)`` (rounded down to whole steps, at
       least one step);
     * with ``progress``, every edge makes progress: ``(q_{k+1} - q_k) . (x_{k+1} - x_k) >
       0``; on the inside of a turn tighter than the offset the nodes fold back, and such
-      edges are refused (without it a path may step backwards there);
+      edges are refused (without it more scenarios are solved, but the paths step
+      backwards and retrace themselves in spurs: not paths to measure others against);
     * with ``within_grid``, nodes stay inside the grid's extent (outside it the grid sees
       no obstacle, so a path there would be "safe" for nothing); the forced start and goal
       are exempt.
@@ -332,8 +340,8 @@ def lattice(
         Refuse edges that step backwards along the global path.
     within_grid : bool
         Keep the nodes inside the grid's extent.
-    deviation : {"distance", "offset"}
-        The ``e`` of the cost: distance to the global path, or offset along the normal.
+    deviation : {"offset", "distance"}
+        The ``e`` of the cost: offset along the normal, or distance to the global path.
 
     Returns
     -------
@@ -407,6 +415,8 @@ def lattice(
     jump = int(jumps.max())
     smooth = lam * step**2 / piece
     chord = np.diff(st, axis=0)
+    reach = np.minimum(np.concatenate(([0], np.cumsum(jumps))),
+                       np.concatenate((np.cumsum(jumps[::-1])[::-1], [0])))
     # ties between the sides: the programme prefers smaller indices; flip the offsets' order
     side = -1.0 if np.random.default_rng(int(seed)).random() < 0.5 else 1.0
     margin = d_c + _TIGHT
@@ -418,12 +428,15 @@ def lattice(
         n_off = len(off)
         zero = k_max
         nodes = st[:, None, :] + off[None, :, None] * nrm[:, None, :]  # (S, O, 2)
-        clr = obs.clearance(nodes.reshape(-1, 2)).reshape(n_st, n_off)
-        steps += clr.size
-        ok = clr >= margin
+        # nodes the jump bound lets a path reach from both ends, inside the grid
+        ok = np.abs(np.arange(n_off) - zero)[None, :] <= reach[:, None]
         if within_grid:
             ok &= (nodes[..., 0] >= x0) & (nodes[..., 0] <= x1)
             ok &= (nodes[..., 1] >= y0) & (nodes[..., 1] <= y1)
+        clr = np.full((n_st, n_off), -np.inf)
+        clr[ok] = obs.clearance(nodes[ok])
+        steps += int(ok.sum())
+        ok &= clr >= margin
         ok[0] = ok[-1] = False
         ok[0, zero] = ok[-1, zero] = True
         clr[0, zero], clr[-1, zero] = ends
