@@ -1,0 +1,166 @@
+"""Path quality against the yardstick: RVP's deviation over the Frenet lattice's.
+
+    python tools/bench_quality.py [--n 200] [--seed 2026] [--start 0] [--json FILE]
+        [--map-size M] [--path-length L] [--clutter LO,HI] [--planners rvp,rvp_no_rescue,lattice]
+
+On scenarios ``start .. start + n - 1`` of ``rvp_pymunk.dataset.scenario(i, seed)`` (the
+bench's default family; ``--map-size``, ``--path-length``, ``--clutter`` change its
+``ScenarioConfig``) it runs
+
+* ``rvp``: ``rvp.plan`` with ``Params(safety_margin=d_c, seed=s.seed)`` (with its rescue),
+* ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2),
+* ``lattice``: the Frenet-lattice minimum-deviation planner (defaults),
+
+and verifies every path with an independent dense check written here (the path sampled
+every res / 10, the distance to the obstacle cell centres by a KD-tree, success iff
+``>= d_c - 1e-9``, as ``rvp bench`` counts success). Per planner: success rate, flags that
+lied, median / p99 plan time, median / p95 of ``metrics.max_curvature`` (turning angle over
+the mean of the two segments beside each vertex) over its verified paths, median mean squared
+deviation. Times are wall clock (``perf_counter``) and this process's CPU time
+(``process_time``, less sensitive to other load on a shared machine). Then the ratio ``msd(rvp) / msd(lattice)`` (``mean_squared_deviation``: the
+trapezoid mean over points 0.05 m apart along the path of the squared distance to the global
+path) over the scenarios where the global path collides and both paths verify; scenarios
+where the lattice's deviation is 0 are skipped and counted. Each planner runs once on
+scenario ``start`` before timing (imports, caches). Deterministic except the times.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+import rvp_pymunk as rvp
+from rvp_pymunk import dataset
+from rvp_pymunk.metrics import max_curvature
+
+try:  # after the restructuring
+    from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation  # type: ignore[import-not-found]
+except ImportError:
+    from rvp_pymunk.lattice import lattice, mean_squared_deviation
+
+Planner = Callable[[dataset.Scenario], Any]
+
+PLANNERS: dict[str, Planner] = {
+    "rvp": lambda s: rvp.plan(s.global_path, s.grid, rvp.Params(safety_margin=s.safety_margin, seed=s.seed)),
+    "rvp_no_rescue": lambda s: rvp.plan(
+        s.global_path, s.grid, rvp.Params(safety_margin=s.safety_margin, seed=s.seed, rescue=False)
+    ),
+    "lattice": lambda s: lattice(s.global_path, s.grid, safety_margin=s.safety_margin, seed=s.seed),
+}
+
+
+def verified(path: np.ndarray, grid: rvp.OccupancyGrid, d_c: float) -> bool:
+    """Independent dense check: samples every res / 10 against every obstacle cell centre."""
+    i, j = np.nonzero(grid.values > 0)
+    if len(i) == 0:
+        return True
+    centres = grid.origin + (np.column_stack((j, i)) + 0.5) * grid.resolution
+    step = grid.resolution / 10
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        k = max(1, math.ceil(float(np.hypot(*(b - a))) / step))
+        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
+    return bool(cKDTree(centres).query(np.concatenate(pts))[0].min() >= d_c - 1e-9)
+
+
+def run(n: int, seed: int, start: int, config: dataset.ScenarioConfig, names: list[str]) -> list[dict[str, Any]]:
+    first = dataset.scenario(start, seed, config)
+    for name in names:
+        PLANNERS[name](first)
+    rows = []
+    for i in range(start, start + n):
+        s = dataset.scenario(i, seed, config)
+        row: dict[str, Any] = {"id": i, "path_collides": bool(s.path_collides), "feasible": bool(s.feasible)}
+        for name in names:
+            fn = PLANNERS[name]
+            t0, c0 = time.perf_counter(), time.process_time()
+            r = fn(s)
+            dt, cpu = time.perf_counter() - t0, time.process_time() - c0
+            path = np.asarray(r.path, dtype=np.float64)
+            ok = verified(path, s.grid, s.safety_margin)
+            row[name] = {
+                "status": str(getattr(r.status, "value", r.status)),
+                "safe": bool(r.safe),
+                "verified": ok,
+                "time_s": dt,
+                "cpu_s": cpu,
+                "msd": mean_squared_deviation(path, s.global_path),
+                "max_curvature": float(max_curvature(path)),
+            }
+        rows.append(row)
+    return rows
+
+
+def _q(xs: list[float], q: float) -> float:
+    return float(np.percentile(xs, q)) if xs else float("nan")
+
+
+def report(rows: list[dict[str, Any]], seed: int, names: list[str]) -> str:
+    n = len(rows)
+    out = [f"{n} scenarios of dataset.scenario(i, {seed}), ids {rows[0]['id']}..{rows[-1]['id']}; "
+           f"global path collides in {sum(r['path_collides'] for r in rows)}", ""]
+    out.append(f"{'planner':<15}{'success':>9}{'false safe':>11}{'median ms':>10}{'p99 ms':>8}"
+               f"{'cpu med':>8}{'cpu p99':>8}{'kappa med':>10}{'kappa p95':>10}{'msd med':>9}")
+    for name in names:
+        rec = [r[name] for r in rows]
+        ok = [x for x in rec if x["verified"]]
+        t = [1e3 * x["time_s"] for x in rec]
+        c = [1e3 * x["cpu_s"] for x in rec]
+        kap = [x["max_curvature"] for x in ok]
+        out.append(f"{name:<15}{100 * len(ok) / n:>8.1f}%{sum(x['safe'] and not x['verified'] for x in rec):>11d}"
+                   f"{_q(t, 50):>10.1f}{_q(t, 99):>8.1f}{_q(c, 50):>8.1f}{_q(c, 99):>8.1f}{_q(kap, 50):>10.2f}{_q(kap, 95):>10.2f}"
+                   f"{_q([x['msd'] for x in ok], 50):>9.3f}")
+    if "lattice" not in names:
+        return "\n".join(out)
+    out += ["", "msd(planner) / msd(lattice), global path colliding, both verified:",
+            f"{'planner':<15}{'n':>5}{'median':>8}{'p90':>8}{'min':>7}{'< 1':>6}{'skipped (lattice msd 0)':>25}"]
+    for name in (x for x in names if x != "lattice"):
+        both = [r for r in rows if r["path_collides"] and r[name]["verified"] and r["lattice"]["verified"]]
+        zero = [r for r in both if r["lattice"]["msd"] == 0.0]
+        ratio = [r[name]["msd"] / r["lattice"]["msd"] for r in both if r["lattice"]["msd"] > 0.0]
+        out.append(f"{name:<15}{len(ratio):>5d}{_q(ratio, 50):>8.2f}{_q(ratio, 90):>8.2f}"
+                   f"{min(ratio, default=float('nan')):>7.2f}{sum(x < 1 for x in ratio):>6d}{len(zero):>25d}")
+    lat_fail = [r["id"] for r in rows if not r["lattice"]["verified"]]
+    out += ["", f"lattice without a path ({len(lat_fail)}): {lat_fail}"]
+    return "\n".join(out)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=(__doc__ or "").splitlines()[0])
+    ap.add_argument("--n", type=int, default=200)
+    ap.add_argument("--seed", type=int, default=2026)
+    ap.add_argument("--start", type=int, default=0)
+    ap.add_argument("--json", help="write the per-scenario records to this file")
+    ap.add_argument("--map-size", type=float, help="square map side [m] (default the dataset's)")
+    ap.add_argument("--path-length", type=float, help="global path length [m] (default the dataset's range)")
+    ap.add_argument("--clutter", help="LO,HI number of objects (default the dataset's)")
+    ap.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, of {', '.join(PLANNERS)}")
+    a = ap.parse_args()
+    kw: dict[str, Any] = {}
+    if a.map_size is not None:
+        kw["map_size"] = (a.map_size, a.map_size)
+    if a.path_length is not None:
+        kw["path_length"] = (a.path_length, a.path_length)
+    if a.clutter is not None:
+        lo, hi = (int(x) for x in a.clutter.split(","))
+        kw["clutter"] = (lo, hi)
+    names = [x for x in a.planners.split(",") if x]
+    unknown = sorted(set(names) - set(PLANNERS))
+    if unknown:
+        ap.error(f"unknown planners {unknown}; known: {sorted(PLANNERS)}")
+    rows = run(a.n, a.seed, a.start, dataset.ScenarioConfig(**kw), names)
+    if a.json:
+        with open(a.json, "w", encoding="utf-8") as f:
+            json.dump(rows, f, indent=1)
+    print(report(rows, a.seed, names))
+
+
+if __name__ == "__main__":
+    main()
