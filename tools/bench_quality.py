@@ -41,7 +41,7 @@ from rvp_pymunk import dataset
 from rvp_pymunk.metrics import max_curvature
 
 try:  # after the restructuring
-    from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation  # type: ignore[import-not-found]
+    from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation
 except ImportError:
     from rvp_pymunk.lattice import lattice, mean_squared_deviation
 
