@@ -8,11 +8,11 @@ import math
 import numpy as np
 import pytest
 
-from rvp_pymunk.dataset import ScenarioConfig, scenario
-from rvp_pymunk.environment import OccupancyGrid
+from rvp_pymunk.bench.dataset import ScenarioConfig, scenario
+from rvp_pymunk.bench.lattice import _dp, _Obstacles, _polyline_distance, lattice, mean_squared_deviation
+from rvp_pymunk.core.environment import OccupancyGrid
+from rvp_pymunk.core.geometry import densify, point_to_polyline_distance, resample
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.geometry import densify, point_to_polyline_distance, resample
-from rvp_pymunk.lattice import _dp, _Obstacles, _polyline_distance, lattice, mean_squared_deviation
 
 RES = 0.2
 D_C = 0.3
@@ -92,7 +92,7 @@ def test_segments_clear_is_exact() -> None:
     b = a + rng.normal(scale=0.3, size=a.shape)
     ca, cb = obs.clearance(a), obs.clearance(b)
     got = obs.segments_clear(a, b, ca, cb, D_C)
-    from rvp_pymunk.geometry import point_segment_distance
+    from rvp_pymunk.core.geometry import point_segment_distance
 
     truth = point_segment_distance(g.points[None], a[:, None], b[:, None]).min(axis=1) >= D_C
     assert np.array_equal(got, truth)

@@ -37,13 +37,10 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 import rvp_pymunk as rvp
-from rvp_pymunk import dataset
-from rvp_pymunk.metrics import max_curvature
+from rvp_pymunk.bench import dataset
+from rvp_pymunk.core.metrics import max_curvature
 
-try:  # after the restructuring
-    from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation
-except ImportError:
-    from rvp_pymunk.lattice import lattice, mean_squared_deviation
+from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation
 
 Planner = Callable[[dataset.Scenario], Any]
 

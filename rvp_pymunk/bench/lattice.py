@@ -24,10 +24,10 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
-from rvp_pymunk.baselines import BaselineResult
-from rvp_pymunk.environment import OccupancyGrid
-from rvp_pymunk.errors import InputError
-from rvp_pymunk.geometry import arc_length, as_path, densify, point_segment_distance, resample
+from ..core.environment import OccupancyGrid
+from ..core.geometry import arc_length, as_path, densify, point_segment_distance, resample
+from ..errors import InputError
+from .baselines import BaselineResult
 
 __all__ = ["lattice", "mean_squared_deviation"]
 
