@@ -137,10 +137,10 @@ def _extra_commands(sub: Any) -> None:
     """Commands of the other layers (``dataset``, ``bench``, ``drive``) register here. A
     module that fails to import is an error, not a command silently missing."""
     from .bench import runner
-    from .io import rosbag
+    from .io import rosbag_write
     from .online import drive, replay
 
-    for m in (runner, drive, replay, rosbag):
+    for m in (runner, drive, replay, rosbag_write):
         m.register(sub)
 
 

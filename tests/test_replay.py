@@ -254,20 +254,31 @@ def test_importing_replay_does_not_import_matplotlib() -> None:
     assert subprocess.run([sys.executable, "-c", code], check=False).returncode == 0
 
 
-def test_bag_without_reader(tmp_path: Path) -> None:
-    try:
-        import rvp_pymunk.io.rosbag  # noqa: F401
-    except ModuleNotFoundError:
-        pass
-    else:
-        pytest.skip("rvp_pymunk.io.rosbag is installed")
+def test_replaying_the_converted_bag_gives_the_same_paths_bit_for_bit(tmp_path: Path) -> None:
+    """Issue 9's round trip: CARMEN log -> ``rvp convert`` -> ROS 2 bag -> replay, against
+    replaying the log itself (20 real ACES scans)."""
+    from rvp_pymunk.cli import main
+
+    data = Path(__file__).parent / "data"
+    log_path = data / "aces_small.log"
+    assert main(["convert", str(log_path), str(tmp_path / "bag")]) == 0
+    a = replay(load_log(log_path), every=3, lookahead=2.0)
+    b = replay(load_log(tmp_path / "bag"), every=3, lookahead=2.0)
+    assert len(a.records) == len(b.records) > 0
+    for ra, rb in zip(a.records, b.records, strict=True):
+        assert ra["scan"] == rb["scan"] and ra["pose"] == rb["pose"]
+        assert ra["global_path"] == rb["global_path"]
+        assert np.asarray(ra["path"]).tobytes() == np.asarray(rb["path"]).tobytes()
+        assert ra["status"] == rb["status"] and ra["min_clearance"] == rb["min_clearance"]
+
+
+def test_a_folder_that_is_no_bag_is_refused(tmp_path: Path) -> None:
     from rvp_pymunk.errors import InputError
 
     (tmp_path / "bag").mkdir()
     (tmp_path / "bag" / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
-    for p in (tmp_path / "bag", tmp_path / "x.mcap"):
-        with pytest.raises(InputError, match=r"ROS bags need rvp_pymunk\.io\.rosbag"):
-            load_log(p)
+    with pytest.raises(InputError, match="bag"):
+        load_log(tmp_path / "bag")
 
 
 # -- outputs and the command line -----------------------------------------------------------

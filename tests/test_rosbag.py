@@ -20,7 +20,9 @@ from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
 from rvp_pymunk.io import rosbag
 from rvp_pymunk.io.laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, yaw_to_quaternion
-from rvp_pymunk.io.rosbag import BagData, read_bag, read_laser_bag, write_bag
+from rvp_pymunk.io import rosbag_write
+from rvp_pymunk.io.rosbag import BagData, read_bag, read_laser_bag
+from rvp_pymunk.io.rosbag_write import write_bag
 
 DATA = Path(__file__).parent / "data"
 TS2 = get_typestore(Stores.ROS2_HUMBLE)
@@ -279,13 +281,13 @@ def test_nothing_is_left_behind_on_failure(tmp_path: Path, monkeypatch: pytest.M
         write_bag(tmp_path / "b", late)
     with pytest.raises(InputError, match="no scans"):
         write_bag(tmp_path / "b", LaserLog("empty", ()))
-    real = rosbag._write_into
+    real = rosbag_write._write_into
 
     def dies(bag_dir: Path, *a: Any) -> None:
         real(bag_dir, *a)  # a complete bag in the temporary folder, then a crash
         raise RuntimeError("disk on fire")
 
-    monkeypatch.setattr(rosbag, "_write_into", dies)
+    monkeypatch.setattr(rosbag_write, "_write_into", dies)
     with pytest.raises(RuntimeError):
         write_bag(tmp_path / "b", make_log())
     assert list(tmp_path.iterdir()) == []
@@ -411,8 +413,7 @@ def test_the_shipped_aces_bag() -> None:
 
 
 def test_convert_matches_the_shipped_bag(tmp_path: Path) -> None:
-    pytest.importorskip("rvp_pymunk.io.carmen")
-    out = rosbag.convert(DATA / "aces_small.log", tmp_path / "a")
+    out = rosbag_write.convert(DATA / "aces_small.log", tmp_path / "a")
     new, old = read_laser_bag(out), read_laser_bag(DATA / "aces_small")
     assert len(new) == len(old) == 20
     for s, t in zip(new.scans, old.scans, strict=True):

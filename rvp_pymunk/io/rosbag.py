@@ -25,10 +25,9 @@ Topics of other types are skipped and counted in :attr:`LaserLog.skipped`. Every
 a file is an :class:`~rvp_pymunk.errors.InputError` of one line naming the file (and the topic);
 no exception of ``rosbags`` leaks.
 
-:func:`write_bag` writes a :class:`LaserLog` (and optionally the planner's cycles) as a ROS 2
-bag that RViz2 and Foxglove open: ``/scan``, ``/odom``, ``/tf`` and the exact pose topics,
-from which :func:`read_bag` gets back the same log bit for bit. :func:`convert` turns a CARMEN
-log into such a bag; ``rvp convert LOG OUT`` is its command line.
+:func:`rvp_pymunk.io.rosbag_write.write_bag` writes a :class:`LaserLog` (and optionally the
+planner's cycles) as a ROS 2 bag, from which :func:`read_bag` gets back the same log bit for
+bit; ``rvp convert LOG OUT`` is its command line.
 
 Examples
 --------
@@ -37,6 +36,7 @@ Examples
 >>> scans = tuple(Scan(index=k, stamp=0.1 * k, pose=np.array([0.5 * k, 0.0, 0.25]),
 ...                    angle_min=-1.5, angle_increment=0.75, ranges=np.array([1.0, np.inf, 2.5, 3.0, 0.5]),
 ...                    range_min=0.25, range_max=40.0) for k in range(3))
+>>> from rvp_pymunk.io.rosbag_write import write_bag
 >>> with tempfile.TemporaryDirectory() as tmp:
 ...     out = write_bag(Path(tmp) / "run", LaserLog("demo", scans))
 ...     back = read_bag(out).log
@@ -48,15 +48,12 @@ True
 
 from __future__ import annotations
 
-import argparse
 import contextlib
 import json
 import logging
 import math
 import os
-import shutil
-import tempfile
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -66,10 +63,10 @@ from numpy.typing import NDArray
 
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
-from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, yaw_to_quaternion
+from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw
 from .maps import _unknown_weight
 
-__all__ = ["BagData", "convert", "read_bag", "read_laser_bag", "register", "write_bag"]
+__all__ = ["BagData", "read_bag", "read_laser_bag"]
 
 logger = logging.getLogger(__name__)
 
@@ -530,273 +527,3 @@ def read_laser_bag(path: PathArg, **kw: Any) -> LaserLog:
 
 
 # -- writing ------------------------------------------------------------------------------------
-def _field(obj: Any, name: str) -> Any:
-    if isinstance(obj, Mapping):
-        return obj[name]
-    return getattr(obj, name)
-
-
-def _xy(value: Any, what: str) -> FloatArray:
-    try:
-        a = np.array(value, dtype=np.float64)
-    except (TypeError, ValueError):
-        raise InputError(f"{what}: not an array of numbers") from None
-    if a.size == 0:
-        a = a.reshape(0, 2)
-    if a.ndim != 2 or a.shape[1] != 2 or not np.all(np.isfinite(a)):
-        raise InputError(f"{what}: expected a finite (N, 2) array, got shape {a.shape}")
-    return a
-
-
-def _storage_plugin(storage: str) -> tuple[Any, str]:
-    from rosbags.rosbag2 import StoragePlugin
-
-    s = storage.lower()
-    if s not in ("mcap", "sqlite3"):
-        raise InputError(f"storage: expected 'mcap' or 'sqlite3', got {storage!r}")
-    if s == "mcap":
-        plugin = getattr(StoragePlugin, "MCAP", None)
-        if plugin is not None:
-            return plugin, "mcap"
-        logger.warning("this rosbags has no mcap storage; writing sqlite3")
-    return StoragePlugin.SQLITE3, "sqlite3"
-
-
-def _check_log(log: LaserLog) -> None:
-    if not isinstance(log, LaserLog):
-        raise InputError(f"log: expected a LaserLog, got {type(log).__name__}")
-    if not log.scans:
-        raise InputError(f"{log.source}: no scans to write")
-    rounded = 0
-    for s in log.scans:
-        if not (math.isfinite(s.stamp) and 0 <= s.stamp < _MAX_SEC):
-            raise InputError(f"{log.source}: scan {s.index}: stamp {s.stamp!r} is not a time in "
-                             f"[0, {_MAX_SEC}) s (builtin_interfaces/Time)")
-        if not np.all(np.isfinite(s.pose)):
-            raise InputError(f"{log.source}: scan {s.index}: pose is not finite")
-        vals = np.array([s.angle_min, s.angle_increment, s.range_min, s.range_max], dtype=np.float64)
-        with np.errstate(over="ignore"):
-            if (np.any(vals.astype(np.float32).astype(np.float64) != vals)
-                    or np.any(s.ranges.astype(np.float32).astype(np.float64)[np.isfinite(s.ranges)]
-                              != s.ranges[np.isfinite(s.ranges)])):
-                rounded += 1
-    if rounded:
-        logger.warning("%s: %d scans have values that are not float32; LaserScan rounds them",
-                    log.source, rounded)
-
-
-def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArray, FloatArray]],
-                plugin: Any) -> None:
-    from rosbags.rosbag2 import Writer
-    from rosbags.typesys import Stores, get_typestore
-
-    ts = get_typestore(Stores.ROS2_HUMBLE)
-    T = ts.types
-    Time, Header = T["builtin_interfaces/msg/Time"], T["std_msgs/msg/Header"]
-    Point, Quat = T["geometry_msgs/msg/Point"], T["geometry_msgs/msg/Quaternion"]
-    Pose, PoseStamped = T["geometry_msgs/msg/Pose"], T["geometry_msgs/msg/PoseStamped"]
-    Vector3 = T["geometry_msgs/msg/Vector3"]
-
-    def header(t: float, frame: str) -> Any:
-        sec, nsec = _to_time(t)
-        return Header(stamp=Time(sec=sec, nanosec=nsec), frame_id=frame)
-
-    def quat(yaw: float) -> Any:
-        x, y, z, w = yaw_to_quaternion(yaw)
-        return Quat(x=x, y=y, z=z, w=w)
-
-    def pose(x: float, y: float, yaw: float) -> Any:
-        return Pose(position=Point(x=x, y=y, z=0.0), orientation=quat(yaw))
-
-    cov = np.zeros(36, dtype=np.float64)
-    with Writer(bag_dir, version=9, storage_plugin=plugin) as w:
-        conn = {topic: w.add_connection(topic, ty, typestore=ts) for topic, ty in (
-            ("/scan", SCAN), ("/odom", ODOM), ("/tf", TF), (POSE_TOPIC, POSE2D),
-            (STAMP_TOPIC, FLOAT64), (META_TOPIC, STRING))}
-
-        def put(topic: str, rec_ns: int, msg: Any) -> None:
-            w.write(conn[topic], rec_ns, ts.serialize_cdr(msg, msg.__msgtype__))
-
-        kinds: list[list[Any]] = []
-        for s in log.scans:
-            if kinds and kinds[-1][0] == s.kind:
-                kinds[-1][1] += 1
-            else:
-                kinds.append([s.kind, 1])
-        meta = {"writer": "rvp_pymunk", "source": os.path.basename(log.source),
-                "params": log.params, "skipped": log.skipped, "kinds": kinds}
-        first_ns = sum(x * m for x, m in zip(_to_time(log.scans[0].stamp), (_NS, 1), strict=True))
-        put(META_TOPIC, first_ns, T[STRING](data=json.dumps(meta, sort_keys=True)))
-        if len(log.odometry):
-            odo = np.asarray(log.odometry, dtype=np.float64).reshape(-1, 4)
-            conn[RAW_ODOM_TOPIC] = w.add_connection(RAW_ODOM_TOPIC, FLOAT64_ARRAY, typestore=ts)
-            dims = [T["std_msgs/msg/MultiArrayDimension"](label="odometry", size=len(odo), stride=odo.size),
-                    T["std_msgs/msg/MultiArrayDimension"](label="stamp_x_y_theta", size=4, stride=4)]
-            put(RAW_ODOM_TOPIC, first_ns, T[FLOAT64_ARRAY](
-                layout=T["std_msgs/msg/MultiArrayLayout"](dim=dims, data_offset=0),
-                data=odo.reshape(-1).copy()))
-        prev = -1
-        for s in log.scans:
-            sec, nsec = _to_time(s.stamp)
-            rec = max(sec * _NS + nsec, prev + 1)  # strictly increasing: the order survives
-            if rec != sec * _NS + nsec and prev >= 0:
-                logger.debug("scan %d: record time moved after the previous one", s.index)
-            prev = rec
-            x, y, th = (float(v) for v in s.pose)
-            n = len(s.ranges)
-            amin, inc = np.float32(s.angle_min), np.float32(s.angle_increment)
-            put("/scan", rec, T[SCAN](
-                header=header(s.stamp, "laser"), angle_min=float(amin),
-                angle_max=float(amin + np.float32(max(n - 1, 0)) * inc), angle_increment=float(inc),
-                time_increment=0.0, scan_time=0.0, range_min=float(np.float32(s.range_min)),
-                range_max=float(np.float32(s.range_max)),
-                ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
-            put("/odom", rec, T[ODOM](
-                header=header(s.stamp, "map"), child_frame_id="laser",
-                pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(x, y, th), covariance=cov),
-                twist=T["geometry_msgs/msg/TwistWithCovariance"](
-                    twist=T["geometry_msgs/msg/Twist"](linear=Vector3(x=0.0, y=0.0, z=0.0),
-                                                       angular=Vector3(x=0.0, y=0.0, z=0.0)),
-                    covariance=cov)))
-            put("/tf", rec, T[TF](transforms=[T["geometry_msgs/msg/TransformStamped"](
-                header=header(s.stamp, "map"), child_frame_id="laser",
-                transform=T["geometry_msgs/msg/Transform"](
-                    translation=Vector3(x=x, y=y, z=0.0), rotation=quat(th)))]))
-            put(POSE_TOPIC, rec, T[POSE2D](x=x, y=y, theta=th))
-            put(STAMP_TOPIC, rec, T[FLOAT64](data=float(s.stamp)))
-        if cycles:
-            conn[STALE_PLAN_TOPIC] = w.add_connection(STALE_PLAN_TOPIC, PATH, typestore=ts)
-            conn[LOCAL_PATH_TOPIC] = w.add_connection(LOCAL_PATH_TOPIC, PATH, typestore=ts)
-            for t, stale, local in cycles:
-                sec, nsec = _to_time(t)
-                for topic, xy in ((STALE_PLAN_TOPIC, stale), (LOCAL_PATH_TOPIC, local)):
-                    d = np.diff(xy, axis=0)
-                    yaws = np.arctan2(d[:, 1], d[:, 0]).tolist() if len(xy) > 1 else [0.0]
-                    yaws = [*yaws, yaws[-1]][: len(xy)]
-                    put(topic, sec * _NS + nsec, T[PATH](header=header(t, "map"), poses=[
-                        PoseStamped(header=header(t, "map"), pose=pose(float(px), float(py), yaw))
-                        for (px, py), yaw in zip(xy, yaws, strict=True)]))
-
-
-def _check_cycles(cycles: Sequence[Any] | None) -> list[tuple[float, FloatArray, FloatArray]]:
-    """``(stamp, global_path, path)`` of every cycle, checked."""
-    out = []
-    for k, c in enumerate(cycles or ()):
-        try:
-            t = float(_field(c, "stamp"))
-            stale, local = _field(c, "global_path"), _field(c, "path")
-        except (KeyError, AttributeError, TypeError, ValueError) as exc:
-            raise InputError(f"cycles[{k}]: expected stamp, global_path and path ({_why(exc)})") from None
-        if not (math.isfinite(t) and 0 <= t < _MAX_SEC):
-            raise InputError(f"cycles[{k}]: stamp {t!r} is not a time in [0, {_MAX_SEC}) s")
-        out.append((t, _xy(stale, f"cycles[{k}].global_path"), _xy(local, f"cycles[{k}].path")))
-    return out
-
-
-def write_bag(
-    out: PathArg,
-    log: LaserLog,
-    *,
-    cycles: Sequence[Any] | None = None,
-    storage: str = "mcap",
-    overwrite: bool = False,
-) -> Path:
-    """Write a :class:`LaserLog` as a ROS 2 bag folder, atomically.
-
-    Topics: ``/scan`` (``sensor_msgs/LaserScan``, frame ``laser``), ``/odom``
-    (``nav_msgs/Odometry`` of the laser pose, frame ``map``, child ``laser``), ``/tf``
-    (``map -> laser``), ``/rvp/pose`` (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
-    ``/rvp/stamp`` (``std_msgs/Float64``: the float seconds of the scan), ``/rvp/meta``
-    (``std_msgs/String``, JSON: params, skipped counts, message kinds), ``/rvp/odometry``
-    (``std_msgs/Float64MultiArray``, the raw odometry, when the log has some) and, with
-    ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``, frame ``map``).
-    Header stamps are the scan's seconds rounded to the nanosecond; record times increase
-    strictly so that the scan order survives any reader.
-
-    Parameters
-    ----------
-    out : path-like
-        The bag folder to create.
-    log : LaserLog
-        The scans; stamps must be finite and >= 0.
-    cycles : sequence, optional
-        Objects or mappings with ``stamp`` [s], ``global_path`` ``(N, 2)`` and ``path``
-        ``(M, 2)``, one per planning cycle.
-    storage : {"mcap", "sqlite3"}, default "mcap"
-        The ROS 2 storage; ``mcap`` falls back to ``sqlite3`` (logged) if this ``rosbags``
-        lacks it.
-    overwrite : bool, default False
-        Replace an existing ``out``; otherwise an existing ``out`` is an error.
-
-    Returns
-    -------
-    Path
-        ``out``.
-
-    Raises
-    ------
-    InputError
-        ``out`` exists (without ``overwrite``), a bad log or cycle; nothing is left behind.
-    """
-    dest = Path(out)
-    plugin, name = _storage_plugin(storage)
-    _check_log(log)
-    checked = _check_cycles(cycles)
-    if (dest.exists() or dest.is_symlink()) and not overwrite:
-        raise _fail(dest, "exists already (use overwrite)")
-    dest.parent.mkdir(parents=True, exist_ok=True)
-    tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}."))
-    try:
-        try:
-            _write_into(tmp / dest.name, log, checked, plugin)
-        except InputError:
-            raise
-        except Exception as exc:  # rosbags' WriterError, serialisation errors
-            from rosbags.rosbag2 import WriterError
-            from rosbags.serde import SerdeError
-
-            if isinstance(exc, WriterError | SerdeError):
-                raise _fail(dest, f"cannot write the bag ({_why(exc)})") from None
-            raise
-        if dest.exists() or dest.is_symlink():
-            os.replace(dest, tmp / ".old")  # overwrite: move the old one aside, then swap
-        os.replace(tmp / dest.name, dest)
-    finally:
-        shutil.rmtree(tmp, ignore_errors=True)
-    logger.info("%s: %d scans written (%s storage)", dest, len(log.scans), name)
-    return dest
-
-
-def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
-    """Read a CARMEN log (:func:`rvp_pymunk.io.carmen.read_carmen`) and write it as a ROS 2 bag.
-
-    Keywords go to :func:`write_bag` (``storage``, ``overwrite``, ``cycles``).
-    """
-    dest = Path(out)
-    if (dest.exists() or dest.is_symlink()) and not kw.get("overwrite", False):
-        raise _fail(dest, "exists already (use overwrite)")  # before reading a long log
-    try:
-        from .carmen import read_carmen
-    except ModuleNotFoundError as exc:
-        if exc.name != f"{__package__}.carmen":
-            raise
-        raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
-    return write_bag(dest, read_carmen(src), **kw)
-
-
-# -- command line -------------------------------------------------------------------------------
-def _cmd_convert(args: argparse.Namespace) -> int:
-    out = convert(args.log, args.out, storage=args.storage, overwrite=args.overwrite)
-    print(f"{args.log} -> {out} ({args.storage})")
-    return 0
-
-
-def register(sub: Any) -> None:
-    """Add ``rvp convert LOG OUT [--storage mcap|sqlite3] [--overwrite]`` to ``sub``."""
-    c = sub.add_parser("convert", help="convert a CARMEN laser log into a ROS 2 bag")
-    c.add_argument("log", help="CARMEN log (.log or .log.gz)")
-    c.add_argument("out", help="bag folder to create")
-    c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
-                   help="ROS 2 storage (default mcap)")
-    c.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
-    c.set_defaults(func=_cmd_convert)

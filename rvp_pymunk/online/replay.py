@@ -30,7 +30,6 @@ from __future__ import annotations
 
 import argparse
 import hashlib
-import importlib
 import json
 import logging
 import math
@@ -91,22 +90,16 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
     Raises
     ------
     InputError
-        A bad file, or a bag when :mod:`rvp_pymunk.io.rosbag` is not installed.
+        A bad file.
     OSError
         The file cannot be opened.
     """
     p = Path(path)
     is_bag = (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
     if is_bag:
-        try:
-            rosbag = importlib.import_module("rvp_pymunk.io.rosbag")
-        except ModuleNotFoundError as exc:
-            if exc.name != "rvp_pymunk.io.rosbag":
-                raise
-            raise InputError(f"{path}: ROS bags need rvp_pymunk.io.rosbag, which is not "
-                             f"installed") from None
-        lg: LaserLog = rosbag.read_bag(path, scan_topic=scan_topic)
-        return lg
+        from ..io.rosbag import read_laser_bag  # rosbags loads only when a bag is read
+
+        return read_laser_bag(path, scan_topic=scan_topic)
     if p.is_dir():
         raise InputError(f"{path}: a folder without metadata.yaml is neither a ROS 2 bag nor a "
                          f"CARMEN log")
@@ -568,14 +561,9 @@ def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int 
 
 # -- command line -------------------------------------------------------------------------
 def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[], None]]:
-    """A tqdm bar on stderr (the package's own bar if tqdm is missing)."""
-    try:
-        from tqdm import tqdm
-    except ImportError:
-        from .._shared.progress import Progress
+    """A tqdm bar on stderr (hidden when stderr is not a terminal)."""
+    from tqdm import tqdm
 
-        prog = Progress(total, label)
-        return (lambda done, _total: prog.update(done)), prog.close
     bar = tqdm(total=total, desc=label, file=sys.stderr, unit="scan", disable=None, leave=False)
 
     def update(done: int, _total: int) -> None:
