@@ -369,3 +369,19 @@ def test_replay_a_whole_shipped_log(tmp_path: Path) -> None:
     lg = read_carmen(LIDAR / "aces-corrected.log.gz")
     _check_false_safe(lg, recs, 0.3, 0.05)
     _no_temp_files(tmp_path)
+
+
+def test_replay_bag_carries_the_plans(tmp_path: Path) -> None:
+    """``--bag``: the scans and, per planned scan, the stale plan and the local path."""
+    from rvp_pymunk.cli import main
+    from rvp_pymunk.io.rosbag import read_bag
+
+    data = Path(__file__).parent / "data"
+    assert main(["replay", str(data / "aces_small.log"), "--out", str(tmp_path / "r"),
+                 "--every", "5", "--lookahead", "2", "--bag"]) == 0
+    recs = [json.loads(x) for x in (tmp_path / "r" / "replay.jsonl").read_text().splitlines()]
+    bag = read_bag(tmp_path / "r" / "replay_bag", path_topic="/rvp/local_path")
+    assert len(bag.log) == 20
+    assert len(bag.paths) == len(recs) > 0
+    for (_, xy), r in zip(bag.paths, recs, strict=True):
+        np.testing.assert_array_equal(xy, np.asarray(r["path"]))

@@ -396,17 +396,30 @@ def _summary(records: list[dict[str, Any]], skipped: dict[str, int], log_: Laser
 
 # -- outputs ------------------------------------------------------------------------------
 def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: bool = False,
-                 fps: int = 5, progress: Callable[[int, int], None] | None = None) -> list[Path]:
+                 fps: int = 5, progress: Callable[[int, int], None] | None = None,
+                 bag: bool = False) -> list[Path]:
     """Write ``replay.jsonl``, ``summary.json``, ``replay.png`` (and the frames and
-    ``replay.gif`` with ``frames=True``) into ``out``, each file atomically."""
+    ``replay.gif`` with ``frames=True``) into ``out``, each file atomically. With ``bag=True``
+    also ``replay_bag/``: a ROS 2 bag of the scans, the poses, and at each planned scan the
+    stale plan (``/rvp/stale_plan``) and the local path (``/rvp/local_path``) as
+    ``nav_msgs/Path``, to open in RViz2 or Foxglove."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
+    if bag:
+        from ..io.rosbag_write import write_bag
+
+        stamps = {s.index: s.stamp for s in report.log.scans}
+        cycles = [{"stamp": stamps[r["scan"]], "global_path": r["global_path"], "path": r["path"]}
+                  for r in report.records]
+        bag_dir = write_bag(d / "replay_bag", report.log, cycles=cycles, overwrite=True)
     lines = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in report.records)
     written = [atomic_bytes(d / "replay.jsonl", lines.encode("utf-8")),
                write_json(d / "summary.json", report.summary),
                plot_replay(report, d / "replay.png")]
     if frames:
         written += write_frames(report, d, fps=fps, progress=progress)
+    if bag:
+        written.append(bag_dir)
     return written
 
 
@@ -587,7 +600,7 @@ def _cmd_replay(args: argparse.Namespace) -> int:
         close()
     fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
     try:
-        write_replay(rep, Path(args.out), frames=args.frames, progress=fupdate)
+        write_replay(rep, Path(args.out), frames=args.frames, progress=fupdate, bag=args.bag)
     finally:
         fclose()
     s = rep.summary
@@ -615,5 +628,8 @@ def register(sub: Any) -> None:
     r.add_argument("--accumulate", type=int, default=1,
                    help="sense the union of the last N scans (default 1)")
     r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
+    r.add_argument("--bag", action="store_true",
+                   help="also write replay_bag/: a ROS 2 bag of the scans, poses, stale plans "
+                        "and local paths (RViz2, Foxglove)")
     r.add_argument("--scan-topic", default=None, help="LaserScan topic of a ROS bag")
     r.set_defaults(func=_cmd_replay)
