@@ -316,3 +316,32 @@ def test_no_temporary_files_left_behind(tmp_path: Path) -> None:
 def test_bad_index_arguments_raise() -> None:
     with pytest.raises(InputError, match="index"):
         scenario(-1)
+
+
+def test_paper_like_family_has_trees_and_bushes_only() -> None:
+    """``kinds=('tree', 'bush')``: the paper's obstacle kinds; weights of bushes are soft."""
+    from rvp_pymunk.bench import dataset as ds
+
+    cfg = ScenarioConfig(kinds=("bush", "tree"))
+    assert cfg.kinds == ("tree", "bush")  # canonical order
+    assert ScenarioConfig.from_dict(cfg.to_dict()) == cfg
+    drawn: list[str] = []
+    real = ds._object
+
+    def spy(rng: object, kind: str, pos: object, heading: float) -> object:
+        drawn.append(kind)
+        return real(rng, kind, pos, heading)  # type: ignore[arg-type]
+
+    ds._object = spy  # type: ignore[assignment]
+    try:
+        for i in range(15):
+            ds.scenario(i, 5, cfg)
+    finally:
+        ds._object = real
+    assert drawn and set(drawn) <= {"tree", "bush"} and {"tree", "bush"} <= set(drawn)
+
+
+@pytest.mark.parametrize("bad", [(), ("tree", "boulder"), "rock,,", 3])
+def test_kinds_must_be_known(bad: object) -> None:
+    with pytest.raises(InputError, match="kinds"):
+        ScenarioConfig(kinds=bad)  # type: ignore[arg-type]

@@ -162,6 +162,11 @@ class ScenarioConfig:
         0.3, "probability that an object is dropped onto the path (expected share), in [0, 1]"
     )
     wall_probability: float = _f(0.2, "probability of a short wall, in [0, 1]")
+    kinds: tuple[str, ...] = _f(
+        ("tree", "bush", "rock", "log", "wall"),
+        "obstacle kinds drawn (of tree, bush, rock, log, wall); ('tree', 'bush') is the "
+        "paper-like family",
+    )
 
     def __post_init__(self) -> None:
         name = "ScenarioConfig"
@@ -194,6 +199,15 @@ class ScenarioConfig:
             if d <= 0:
                 raise InputError(f"{name}.safety_margin: must be > 0, got {self.safety_margin!r}")
             object.__setattr__(self, "safety_margin", d)
+        kinds = self.kinds
+        if isinstance(kinds, str):
+            kinds = tuple(k.strip() for k in kinds.split(","))
+        if not isinstance(kinds, tuple | list) or not kinds or any(
+            k not in ALL_KINDS for k in kinds
+        ):
+            raise InputError(f"{name}.kinds: expected a non-empty list of {', '.join(ALL_KINDS)}, "
+                             f"got {self.kinds!r}")
+        object.__setattr__(self, "kinds", tuple(k for k in ALL_KINDS if k in kinds))
         for key in ("on_path_fraction", "wall_probability"):
             v = _num(getattr(self, key), f"{name}.{key}")
             if not 0 <= v <= 1:
@@ -467,6 +481,8 @@ def _object(rng: np.random.Generator, kind: str, pos: FloatArray, heading: float
 
 _KINDS = ("tree", "bush", "rock", "log")
 _KIND_P = (0.35, 0.30, 0.20, 0.15)
+ALL_KINDS = (*_KINDS, "wall")
+"""The obstacle kinds of the generator; :attr:`ScenarioConfig.kinds` picks among them."""
 _RADIUS = {"tree": 0.3, "bush": 0.8, "rock": 0.6, "log": 0.3, "wall": 0.2}  # typical, for offsets
 
 
@@ -500,10 +516,16 @@ def _draw(rng: np.random.Generator, index: int, seed: int, cfg: ScenarioConfig) 
     # the objects
     n_obj = int(rng.integers(cfg.clutter[0], cfg.clutter[1] + 1))
     jobs: list[tuple[str, bool]] = []
-    for _ in range(n_obj):
-        kind = str(rng.choice(_KINDS, p=_KIND_P))
+    kinds = tuple(k for k in _KINDS if k in cfg.kinds)
+    if kinds == _KINDS:
+        probs = _KIND_P
+    else:  # a sub-family: the same odds among the kinds it keeps
+        probs = tuple(p / sum(_KIND_P[_KINDS.index(k)] for k in kinds)
+                      for p in (_KIND_P[_KINDS.index(k)] for k in kinds))
+    for _ in range(n_obj if kinds else 0):
+        kind = str(rng.choice(kinds, p=probs))
         jobs.append((kind, bool(rng.random() < cfg.on_path_fraction)))
-    if rng.random() < cfg.wall_probability:
+    if "wall" in cfg.kinds and rng.random() < cfg.wall_probability:
         jobs.append(("wall", bool(rng.random() < 0.5)))
 
     values = np.zeros(shape, dtype=np.float64)
