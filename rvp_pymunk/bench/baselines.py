@@ -49,7 +49,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 
-from ..core.environment import OccupancyGrid, _positive
+from .._shared.validate import integer, positive
+from ..core.environment import OccupancyGrid
 from ..core.geometry import as_path, densify, normals_of
 from ..core.metrics import collision
 from ..errors import InputError
@@ -106,10 +107,9 @@ def _check(
     path = as_path(global_path, name="global_path")
     if not isinstance(grid, OccupancyGrid):
         raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
-    d_c = _positive(safety_margin, "safety_margin")
-    for value, name, low in ((seed, "seed", 0), (max_iters, "max_iters", 1)):
-        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
-            raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    d_c = positive(safety_margin, "safety_margin")
+    integer(seed, "seed", low=0)
+    integer(max_iters, "max_iters", low=1)
     return path, d_c
 
 

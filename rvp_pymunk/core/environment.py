@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from .._shared.validate import positive as _positive
 from ..errors import InputError
 from .geometry import densify, point_segment_distance
 
@@ -25,18 +26,6 @@ MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
 FloatArray = NDArray[np.float64]
-
-
-def _positive(value: float, name: str) -> float:
-    if isinstance(value, bool | str | bytes):
-        raise InputError(f"{name}: expected a number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise InputError(f"{name}: must be a positive finite number, got {value!r}")
-    return v
 
 
 class OccupancyGrid:

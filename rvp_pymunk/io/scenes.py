@@ -49,7 +49,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import Params
 from ..errors import InputError, RVPError
@@ -59,8 +59,6 @@ __all__ = ["Scene", "load_scene"]
 
 FloatArray = NDArray[np.float64]
 
-MAX_CELLS = 5e7
-"""Largest inline grid a scene may ask for (400 MB of float64)."""
 
 _TOP = {"name", "description", "seed", "environment", "path", "params", "drive"}
 _ENV = {

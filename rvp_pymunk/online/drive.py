@@ -22,6 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._shared.files import atomic_write, write_json
+from .._shared.validate import positive_option as _positive
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
@@ -231,16 +232,6 @@ def _cmd_drive(args: argparse.Namespace) -> int:
           f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} "
           f"plan median {np.median(t) * 1e3:.1f} ms p99 {np.percentile(t, 99) * 1e3:.1f} ms -> {out}")
     return 0 if rep.reached_goal and not rep.collision else 1
-
-
-def _positive(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not (math.isfinite(v) and v > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return v
 
 
 def register(sub: Any) -> None:

@@ -1,0 +1,91 @@
+"""Validators of user-given numbers, one place for the checks and their messages.
+
+Each returns the value as a Python number or raises :class:`~rvp_pymunk.errors.InputError`
+(:func:`positive_option`: :class:`argparse.ArgumentTypeError`, for an ``argparse`` ``type=``)
+whose message starts with the name of the value, e.g. ``"resolution: must be finite, got nan"``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from ..errors import InputError
+
+__all__ = ["finite", "integer", "positive", "positive_option"]
+
+
+def finite(value: object, name: str) -> float:
+    """``value`` as a finite float; numeric strings (``"0.25"``, ``"1e3"``) are accepted.
+
+    Examples
+    --------
+    >>> finite("1e3", "x")
+    1000.0
+    >>> finite(True, "x")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: x: expected a number, got True
+    """
+    if isinstance(value, bool):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{name}: must be finite, got {value!r}")
+    return v
+
+
+def positive(value: object, name: str) -> float:
+    """``value`` as a positive finite float; strings and bools are refused.
+
+    Examples
+    --------
+    >>> positive(0.5, "resolution")
+    0.5
+    >>> positive(0, "resolution")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: resolution: must be a positive finite number, got 0
+    """
+    if isinstance(value, bool | str | bytes):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v <= 0:
+        raise InputError(f"{name}: must be a positive finite number, got {value!r}")
+    return v
+
+
+def integer(value: object, name: str, *, low: int = 0) -> int:
+    """``value`` as an int ``>= low``; bools, floats and strings are refused.
+
+    Examples
+    --------
+    >>> integer(3, "n", low=1)
+    3
+    >>> integer(-1, "index")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: index: expected an integer >= 0, got -1
+    """
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+        raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def positive_option(text: str) -> float:
+    """An ``argparse`` ``type=`` for a positive finite number given on the command line."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return v

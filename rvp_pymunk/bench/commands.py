@@ -1,0 +1,115 @@
+"""The benchmark as commands: ``rvp dataset`` and ``rvp bench``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+from .._shared.progress import Progress
+from ..errors import InputError
+from .dataset import Scenario, ScenarioConfig, save, scenario
+from .planners import PLANNERS
+from .records import REPORT, SUMMARY
+from .report import summarize, summary_table, write_report
+from .runner import run_bench
+
+__all__ = ["register"]
+
+
+def _config(args: argparse.Namespace) -> ScenarioConfig:
+    kw: dict[str, Any] = {}
+    if args.resolution is not None:
+        kw["resolution"] = args.resolution
+    if args.map_size is not None:
+        kw["map_size"] = tuple(args.map_size)
+    if args.clutter is not None:
+        kw["clutter"] = tuple(args.clutter)
+    if args.curvature is not None:
+        kw["curvature"] = tuple(args.curvature)
+    return ScenarioConfig(**kw)
+
+
+def _cmd_dataset(args: argparse.Namespace) -> int:
+    if args.n < 1 or args.seed < 0:
+        raise InputError("--n must be >= 1 and --seed >= 0")
+    cfg = _config(args)
+    prog = Progress(args.n, "dataset")
+    stats = {"feasible": 0, "collides": 0}
+
+    def scenarios() -> Iterator[Scenario]:
+        for i in range(args.n):
+            s = scenario(i, args.seed, cfg)
+            stats["feasible"] += s.feasible
+            stats["collides"] += s.path_collides
+            prog.update(i + 1)
+            yield s
+
+    index = save(scenarios(), args.out)
+    prog.close()
+    print(f"{args.n} scenarios (seed {args.seed}) -> {index.parent}: "
+          f"feasible {100 * stats['feasible'] / args.n:.1f} %, "
+          f"global path collides {100 * stats['collides'] / args.n:.1f} %")
+    return 0
+
+
+def _cmd_bench(args: argparse.Namespace) -> int:
+    out = Path(args.out)
+    if args.report_only:
+        summary = summarize(out)
+        write_report(out)
+        print(summary_table(summary), end="")
+        print(f"-> {out / SUMMARY}, {out / REPORT}")
+        return 0
+    if args.n is None or args.seed is None:
+        raise InputError("--n and --seed are required (unless --report-only)")
+    if args.dask is not None and args.workers is not None:
+        raise InputError("--workers and --dask exclude each other")
+    t0 = time.perf_counter()
+    summary = run_bench(out, n=args.n, seed=args.seed, planners=args.planners,
+                        config=_config(args), dask=args.dask,
+                        workers=1 if args.workers is None else args.workers)
+    wall = time.perf_counter() - t0
+    print(summary_table(summary), end="")
+    print(f"{summary['records']} records, {summary['n_scenarios']} scenarios "
+          f"({summary['feasible']} feasible) in {wall:.1f} s -> {out / SUMMARY}, {out / REPORT}")
+    return 0
+
+
+def _add_config_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--resolution", type=float, default=None, metavar="R",
+                   help="grid cell size [m] (default 0.2)")
+    p.add_argument("--map-size", type=float, nargs=2, default=None, metavar=("W", "H"),
+                   help="map width and height [m] (default 20 20)")
+    p.add_argument("--clutter", type=int, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="number of objects, a range (default 5 25)")
+    p.add_argument("--curvature", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+                   help="curvature level of the global path, within [0, 1] (default 0 1)")
+
+
+def register(sub: Any) -> None:
+    """Add the ``dataset`` and ``bench`` commands to the ``rvp`` subparsers ``sub``."""
+    d = sub.add_parser("dataset", help="write seeded benchmark scenarios (.npz) to a folder")
+    d.add_argument("--n", type=int, required=True, help="number of scenarios")
+    d.add_argument("--seed", type=int, required=True, help="benchmark seed")
+    d.add_argument("--out", required=True, help="output folder")
+    _add_config_args(d)
+    d.set_defaults(func=_cmd_dataset)
+
+    b = sub.add_parser("bench", help="run the planners on seeded scenarios (resumable)")
+    b.add_argument("--n", type=int, default=None, help="number of scenarios")
+    b.add_argument("--seed", type=int, default=None, help="benchmark seed")
+    b.add_argument("--planners", default=None,
+                   help=f"comma-separated planners (default all: {','.join(PLANNERS)})")
+    b.add_argument("--workers", type=int, default=None, help="local worker processes (default 1)")
+    b.add_argument("--dask", default=None, metavar="ADDRESS",
+                   help="run on a Dask scheduler, e.g. tcp://host:8786")
+    b.add_argument("--out", required=True, help="output folder (resumed if it holds a run)")
+    b.add_argument("--report-only", action="store_true",
+                   help="only recompute summary.json and report.md from results.jsonl")
+    _add_config_args(b)
+    b.set_defaults(func=_cmd_bench)
+

@@ -1,0 +1,320 @@
+"""The summary (``summary.json``) and the report (``report.md`` and its plots) of a
+benchmark run, recomputed from ``results.jsonl`` alone.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from .._shared.files import atomic_write, write_json
+from .._shared.types import FloatArray
+from ..core.planner import plan
+from .dataset import ScenarioConfig, scenario
+from .planners import PLANNERS, rvp_params
+from .records import REPORT, RUN_JSON, SUMMARY, load_records, read_run
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+__all__ = ["PAPER_SUCCESS", "summarize", "summary_table", "write_report"]
+
+PAPER_SUCCESS = 0.943
+"""The success rate RVP reaches in the paper (10,000 random scenarios)."""
+
+
+def _median(xs: Iterable[Any]) -> float | None:
+    v = [float(x) for x in xs if x is not None]
+    return float(np.median(v)) if v else None
+
+
+def _percentile(xs: Iterable[Any], q: float) -> float | None:
+    v = [float(x) for x in xs if x is not None]
+    return float(np.percentile(v, q)) if v else None
+
+
+def _rate(k: int, n: int) -> float | None:
+    return k / n if n else None
+
+
+def _planner_stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
+    ok = [r for r in recs if r.get("error") is None]
+    feas = [r for r in recs if r.get("feasible")]
+    coll = [r for r in recs if r.get("path_collides")]
+    wins = sum(bool(r.get("verified")) for r in recs)
+    statuses: dict[str, int] = {}
+    for r in recs:
+        statuses[str(r.get("status"))] = statuses.get(str(r.get("status")), 0) + 1
+    disagree = sum(
+        r.get("clearance_exact") is not None and r.get("safety_margin") is not None
+        and bool(r["verified"]) != (r["clearance_exact"] >= r["safety_margin"] - 1e-9)
+        for r in ok
+    )
+    return {
+        "n": len(recs),
+        "success": wins,
+        "success_rate": _rate(wins, len(recs)),
+        "feasible_n": len(feas),
+        "feasible_success_rate": _rate(sum(bool(r.get("verified")) for r in feas), len(feas)),
+        "colliding_n": len(coll),
+        "colliding_success_rate": _rate(sum(bool(r.get("verified")) for r in coll), len(coll)),
+        "safe_claimed": sum(bool(r.get("safe")) for r in recs),
+        "false_safe": sum(bool(r.get("false_safe")) for r in recs),
+        "errors": sum(r.get("error") is not None for r in recs),
+        "endpoint_failures": sum(r.get("endpoints_ok") is False for r in ok),
+        "left_grid": sum(r.get("in_grid") is False for r in ok),
+        "exact_disagreements": int(disagree),
+        "median_time_s": _median(r.get("time_s") for r in recs),
+        "p99_time_s": _percentile((r.get("time_s") for r in recs), 99),
+        "median_deviation": _median(r.get("deviation") for r in ok),
+        "median_mse_cross_track": _median(r.get("mse_cross_track") for r in ok),
+        "median_length_ratio": _median(r.get("length_ratio") for r in ok),
+        "statuses": dict(sorted(statuses.items())),
+    }
+
+
+def _scenarios(records: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
+    """Difficulty fields of each scenario id (from its first record that has them)."""
+    out: dict[int, dict[str, Any]] = {}
+    for r in records:
+        if r.get("feasible") is not None and int(r["id"]) not in out:
+            out[int(r["id"])] = r
+    return out
+
+
+def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[str, Any]:
+    """Statistics per planner from ``directory/results.jsonl`` alone; ``summary.json``.
+
+    Success is the paper's: the returned path is verified collision-free (``verified``).
+
+    Parameters
+    ----------
+    directory : path
+        A benchmark folder.
+    write : bool
+        Write ``directory/summary.json`` (atomically).
+
+    Returns
+    -------
+    dict
+        ``{"planners": {name: {"n", "success_rate", "feasible_success_rate", "false_safe",
+        "median_time_s", "p99_time_s", "median_deviation", "errors", ...}}, "n_scenarios",
+        "feasible", "path_collides", "records"}`` (rates are ``None`` over no scenario).
+    """
+    d = Path(directory)
+    records = load_records(d)
+    by_planner: dict[str, list[dict[str, Any]]] = {}
+    for r in records:
+        by_planner.setdefault(str(r.get("planner")), []).append(r)
+    order = {name: k for k, name in enumerate(PLANNERS)}  # registry order, then by name
+    names = sorted(by_planner, key=lambda p: (order.get(p, len(order)), p))
+    scen = _scenarios(records)
+    summary = {
+        "planners": {p: _planner_stats(by_planner[p]) for p in names},
+        "n_scenarios": len({int(r["id"]) for r in records}),
+        "feasible": sum(bool(s.get("feasible")) for s in scen.values()),
+        "path_collides": sum(bool(s.get("path_collides")) for s in scen.values()),
+        "records": len(records),
+        "seeds": sorted({int(r["seed"]) for r in records}),
+    }
+    if write:
+        write_json(d / SUMMARY, summary)
+    return summary
+
+
+def _pct(x: float | None) -> str:
+    return "-" if x is None else f"{100 * x:.1f} %"
+
+
+def _ms(x: float | None) -> str:
+    return "-" if x is None else f"{1e3 * x:.1f}"
+
+
+def _num(x: float | None, fmt: str = ".3g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def summary_table(summary: dict[str, Any]) -> str:
+    """The per-planner table of a summary, as Markdown."""
+    head = ("| planner | n | success | feasible | global path collides | false safe | errors "
+            "| left grid | median dP [m²] | median MSE [m²] | median length ratio "
+            "| median time [ms] | p99 time [ms] |\n" + "|---" * 13 + "|\n")
+    rows = []
+    for name, s in summary["planners"].items():
+        rows.append(
+            f"| {name} | {s['n']} | {_pct(s['success_rate'])} | {_pct(s['feasible_success_rate'])} "
+            f"| {_pct(s['colliding_success_rate'])} | {s['false_safe']} | {s['errors']} "
+            f"| {s['left_grid']} "
+            f"| {_num(s['median_deviation'])} | {_num(s['median_mse_cross_track'])} "
+            f"| {_num(s['median_length_ratio'], '.4f')} | {_ms(s['median_time_s'])} "
+            f"| {_ms(s['p99_time_s'])} |"
+        )
+    return head + "\n".join(rows) + "\n"
+
+
+def _figure(size: tuple[float, float]) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Any, target: Path) -> Path:
+    def write(p: Path) -> None:
+        fig.savefig(p, format="png", dpi=100, bbox_inches="tight")
+
+    return atomic_write(target, write)
+
+
+def _bins(values: FloatArray, k: int) -> FloatArray:
+    edges = np.unique(np.quantile(values, np.linspace(0.0, 1.0, k + 1)))
+    if len(edges) < 2:
+        edges = np.array([values.min(), values.min() + 1.0])
+    return np.asarray(edges, dtype=np.float64)
+
+
+def _plot_difficulty(records: list[dict[str, Any]], planners: list[str], target: Path) -> Path:
+    fig = _figure((11.0, 4.2))
+    axes = fig.subplots(1, 2)
+    for ax, key, label in ((axes[0], "n_objects", "objects in the scenario"),
+                           (axes[1], "collision_fraction", "share of the global path in collision")):
+        vals = np.array([float(r[key]) for r in records if r.get(key) is not None])
+        if len(vals) == 0:
+            continue
+        edges = _bins(vals, 6)
+        for p in planners:
+            rs = [r for r in records if r["planner"] == p and r.get(key) is not None]
+            x = np.array([float(r[key]) for r in rs])
+            ok = np.array([bool(r.get("verified")) for r in rs])
+            idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
+            centres, rates = [], []
+            for b in range(len(edges) - 1):
+                sel = idx == b
+                if sel.any():
+                    centres.append(0.5 * (edges[b] + edges[b + 1]))
+                    rates.append(100.0 * ok[sel].mean())
+            ax.plot(centres, rates, "o-", label=p)
+        ax.set_xlabel(label + " (quantile bins)")
+        ax.set_ylabel("success (verified collision-free) [%]")
+        ax.set_ylim(-2, 102)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("Success by difficulty")
+    return _save(fig, target)
+
+
+def _plot_ecdf(records: list[dict[str, Any]], planners: list[str], key: str, xlabel: str,
+               target: Path, linthresh: float) -> Path:
+    fig = _figure((7.0, 4.5))
+    ax: Axes = fig.subplots()
+    for p in planners:
+        v = np.sort([float(r[key]) for r in records if r["planner"] == p and r.get(key) is not None])
+        if len(v):
+            ax.step(v, np.arange(1, len(v) + 1) / len(v), where="post", label=p)
+    ax.set_xscale("symlog", linthresh=linthresh)
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel("fraction of scenarios")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=8)
+    return _save(fig, target)
+
+
+def _worst(records: list[dict[str, Any]], k: int) -> list[dict[str, Any]]:
+    """The ``k`` worst records: errors, then unverified by clearance, then by deviation."""
+
+    def key(r: dict[str, Any]) -> tuple[int, float]:
+        if r.get("error") is not None:
+            return (0, 0.0)
+        if not r.get("verified"):
+            return (1, float(r.get("clearance_exact") or 0.0))
+        return (2, -float(r.get("mse_cross_track") or 0.0))
+
+    return sorted(records, key=lambda r: (*key(r), int(r["id"])))[:k]
+
+
+def _plot_gallery(worst: list[dict[str, Any]], config: ScenarioConfig, target: Path) -> Path:
+    from ..viz.plots import plot_result
+
+    cols = min(3, len(worst))
+    rows = math.ceil(len(worst) / cols)
+    fig = _figure((5.0 * cols, 5.0 * rows))
+    axes = np.atleast_1d(fig.subplots(rows, cols, squeeze=False)).ravel()
+    for ax, r in zip(axes, worst, strict=False):
+        s = scenario(int(r["id"]), int(r["seed"]), config)
+        head = f"#{s.id}: {r['status']}, verified={r['verified']}"
+        try:
+            res = plan(s.global_path, s.grid, rvp_params(s))
+            plot_result(res, s.grid, s.global_path, ax=ax,
+                        title=f"{head}\nclearance {res.min_clearance:.3f} m "
+                              f"(d_c {s.safety_margin:g}), dP {res.deviation:.3g} m²")
+        except Exception as exc:
+            ax.set_title(f"{head}\n{type(exc).__name__}: {exc}", fontsize=9)
+    for ax in axes[len(worst):]:
+        ax.set_axis_off()
+    fig.suptitle("rvp: the worst cases (rerun from the scenario seed)")
+    return _save(fig, target)
+
+
+def write_report(directory: str | os.PathLike[str]) -> Path:
+    """``report.md`` and its plots from ``results.jsonl`` (and ``run.json`` for the gallery).
+
+    Plots: ``success_by_difficulty.png``, ``deviation.png`` and ``time.png`` (distributions
+    per planner), ``worst_rvp.png`` (at most 6 worst cases of ``rvp``, each rerun from its
+    scenario seed). Every file is written atomically. Returns the path of ``report.md``.
+    """
+    d = Path(directory)
+    summary = summarize(d, write=False)
+    records = load_records(d)
+    planners = list(summary["planners"])
+    run = read_run(d / RUN_JSON) if (d / RUN_JSON).exists() else None
+    plots = [
+        ("Success by difficulty", _plot_difficulty(records, planners, d / "success_by_difficulty.png")),
+        ("Mean squared cross-track error (distribution)",
+         _plot_ecdf(records, planners, "mse_cross_track", "mean squared cross-track error [m²]",
+                    d / "deviation.png", 1e-4)),
+        ("Planning time (distribution)",
+         _plot_ecdf(records, planners, "time_s", "planning time [s]", d / "time.png", 1e-3)),
+    ]
+    rvp_recs = [r for r in records if r["planner"] == "rvp"]
+    if rvp_recs and run is not None:
+        cfg = ScenarioConfig.from_dict(run["config"])
+        plots.append(("rvp: worst cases", _plot_gallery(_worst(rvp_recs, 6), cfg,
+                                                        d / "worst_rvp.png")))
+    lines = [
+        "# RVP benchmark report",
+        "",
+        f"{summary['records']} records, {summary['n_scenarios']} scenarios "
+        f"(seed {', '.join(map(str, summary['seeds']))}), {summary['feasible']} certified "
+        f"feasible, {summary['path_collides']} whose global path collides.",
+        "",
+        "Success = the returned path is verified collision-free by the benchmark's own dense "
+        "check (the paper's !delta_c). *feasible*: over the certified-feasible scenarios; "
+        "*global path collides*: over the scenarios where the input path is in collision. "
+        "*left grid*: paths that leave the sensed grid (nothing is known there, so the check "
+        "sees no obstacle). dP sums over the returned points and so depends on how densely a "
+        "planner samples its path; the MSE (mean over the path densified to res/10) does not. "
+        f"The paper reports {100 * PAPER_SUCCESS:.1f} % for RVP over 10,000 scenarios.",
+        "",
+        summary_table(summary),
+    ]
+    if run is not None:
+        lines += ["", "Scenario configuration: `" + json.dumps(run["config"], sort_keys=True)
+                  + "`", ""]
+    for title, p in plots:
+        lines += [f"## {title}", "", f"![{title}]({p.name})", ""]
+    text = "\n".join(lines)
+
+    def write(p: Path) -> None:
+        p.write_text(text, encoding="utf-8")
+
+    return atomic_write(d / REPORT, write)
+
+
