@@ -46,9 +46,10 @@ from dataclasses import dataclass
 from typing import Protocol
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy import ndimage
 
+from .._shared.types import FloatArray
 from .._shared.validate import integer, positive
 from ..core.environment import OccupancyGrid
 from ..core.geometry import as_path, densify, normals_of
@@ -65,7 +66,6 @@ __all__ = [
 
 logger = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -30,11 +30,11 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
-from numpy.typing import NDArray
+
+from .._shared.types import BoolArray, FloatArray
 
 __all__ = ["LaserLog", "Scan", "canonical_yaw", "quaternion_to_yaw", "yaw_to_quaternion"]
 
-FloatArray = NDArray[np.float64]
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -92,7 +92,7 @@ class Scan:
         """``(n,)``: beam angles in the laser frame [rad], ``angle_min + k * angle_increment``."""
         return float(self.angle_min) + np.arange(len(self.ranges)) * float(self.angle_increment)
 
-    def valid(self, max_range: float | None = None, min_range: float | None = None) -> NDArray[np.bool_]:
+    def valid(self, max_range: float | None = None, min_range: float | None = None) -> BoolArray:
         """Mask of the beams that returned, within ``[min_range, max_range)`` if given."""
         lo = self.range_min if min_range is None else max(self.range_min, min_range)
         hi = self.range_max if max_range is None else min(self.range_max, max_range)

@@ -1,13 +1,14 @@
 """Read occupancy maps from files into an :class:`~rvp_pymunk.OccupancyGrid`.
 
-Formats:
+Formats, one module each (this module re-exports their readers):
 
-* **ROS map_server YAML + image** (:func:`read_ros_yaml`, :func:`write_ros_yaml`), decoded
-  exactly as nav2_map_server's ``map_io`` does (trinary, scale and raw modes, ``negate``,
-  channel averaging, alpha);
-* a **plain image** read the same way with thresholds given in Python (:func:`read_image`);
-* **Moving AI** ``.map`` benchmark grids (:func:`read_movingai`);
-* **point clouds** in CSV or ``.npy`` (:func:`read_point_cloud`).
+* **ROS map_server YAML + image** (:mod:`~rvp_pymunk.io.rosmap`: :func:`read_ros_yaml`,
+  :func:`write_ros_yaml`), decoded exactly as nav2_map_server's ``map_io`` does (trinary,
+  scale and raw modes, ``negate``, channel averaging, alpha);
+* a **plain image** read the same way with thresholds given in Python
+  (:mod:`~rvp_pymunk.io.image`: :func:`read_image`);
+* **Moving AI** ``.map`` benchmark grids (:mod:`~rvp_pymunk.io.movingai`: :func:`read_movingai`);
+* **point clouds** in CSV or ``.npy`` (:mod:`~rvp_pymunk.io.pointcloud`: :func:`read_point_cloud`).
 
 :func:`load_grid` picks the reader from the file suffix. Every problem with a file (missing,
 unreadable, bad key, bad value) raises :class:`~rvp_pymunk.errors.InputError` whose message

@@ -15,9 +15,12 @@ from ..core.environment import OccupancyGrid
 from ..errors import InputError
 from .mapfile import PathArg, fail, number, origin_xy, read_text
 
-__all__ = ["read_point_cloud"]
+__all__ = ["read_point_cloud", "read_xy_csv"]
 
-def _load_csv(p: Path) -> FloatArray:
+def read_xy_csv(p: Path) -> FloatArray:
+    """Points of a text file, ``(N, 2)`` or ``(N, 3)`` float64: one ``x, y[, weight]`` a line,
+    separated by commas or whitespace, an optional header line first, ``#`` comments and blank
+    lines skipped. Every problem is an ``InputError`` naming the file and the line."""
     rows: list[list[float]] = []
     ncols = 0
     seen_line = False
@@ -119,7 +122,7 @@ def read_point_cloud(
         if len(hw) != 2 or min(hw) < 1:
             raise fail(p, f"shape: expected two positive integers, got {shape!r}")
         shp = (hw[0], hw[1])
-    data = _load_npy(p) if p.suffix.lower() == ".npy" else _load_csv(p)
+    data = _load_npy(p) if p.suffix.lower() == ".npy" else read_xy_csv(p)
     weights = data[:, 2] if data.shape[1] == 3 else None
     try:
         return OccupancyGrid.from_points(

@@ -37,27 +37,26 @@ Format::
 
 from __future__ import annotations
 
-import difflib
 import math
 import tomllib
-import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
+from .._shared.hints import did_you_mean
+from .._shared.types import FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
+from .pointcloud import read_xy_csv
 
 __all__ = ["Scene", "load_scene"]
 
-FloatArray = NDArray[np.float64]
 
 
 _TOP = {"name", "description", "seed", "environment", "path", "params", "drive"}
@@ -109,8 +108,7 @@ class _Ctx:
     def keys(self, table: Mapping[str, Any], allowed: set[str], where: str) -> None:
         for k in table:
             if k not in allowed:
-                near = difflib.get_close_matches(k, sorted(allowed), n=1)
-                hint = f" (did you mean {near[0]!r}?)" if near else ""
+                hint = did_you_mean(k, allowed)
                 raise self.fail(f"{where}.{k}" if where else k, f"unknown key{hint}")
 
     def table(self, doc: Mapping[str, Any], key: str, where: str) -> Mapping[str, Any]:
@@ -167,8 +165,7 @@ def _shape(ctx: _Ctx, t: Any, where: str) -> shapes.Shape:
         raise ctx.fail(where, "expected a table")
     kind = t.get("type")
     if kind not in _SHAPE_KEYS:
-        near = difflib.get_close_matches(str(kind), sorted(_SHAPE_KEYS), n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        hint = did_you_mean(kind, _SHAPE_KEYS)
         raise ctx.fail(f"{where}.type", f"expected one of {sorted(_SHAPE_KEYS)}, got {kind!r}{hint}")
     ctx.keys(t, _SHAPE_KEYS[kind] | {"type", "weight"}, where)
     w = ctx.number(t, "weight", where, positive=True, default=1.0)
@@ -207,8 +204,7 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
     ctx.keys(env, _ENV, w)
     kind = env.get("kind")
     if kind not in _KIND_KEYS:
-        near = difflib.get_close_matches(str(kind), sorted(_KIND_KEYS), n=1)
-        hint = f" (did you mean {near[0]!r}?)" if near else ""
+        hint = did_you_mean(kind, _KIND_KEYS)
         raise ctx.fail(f"{w}.kind", f"expected one of {sorted(_KIND_KEYS)}, got {kind!r}{hint}")
     ctx.keys(env, _KIND_KEYS[kind] | {"kind", "shapes", "crop"}, w)
     try:
@@ -287,15 +283,10 @@ def _path(ctx: _Ctx, t: Mapping[str, Any]) -> FloatArray:
     else:
         f = ctx.file(t, w)
         where = f"{w}.file"
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")  # an empty file is reported below, in one line
-            try:
-                raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#")
-            except ValueError:
-                try:
-                    raw = np.loadtxt(f, delimiter=",", ndmin=2, comments="#", skiprows=1)
-                except ValueError as exc:
-                    raise ctx.fail(where, f"{f.name}: not a CSV of x, y numbers ({exc})") from None
+        try:
+            raw = read_xy_csv(f)
+        except InputError as exc:
+            raise ctx.fail(where, f"{f.name}: not a CSV of x, y numbers ({exc})") from None
         if raw.size == 0:
             raise ctx.fail(where, f"{f.name}: no points in the file")
         if raw.ndim == 2 and raw.shape[1] > 2:

@@ -35,6 +35,7 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 
@@ -49,7 +50,6 @@ __all__ = [
     "rasterize",
 ]
 
-FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.intp]
 

@@ -44,12 +44,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from .._shared.files import atomic_path
 from ..core.environment import OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import Params
 from ..core.planner import Result, plan
 from ..core.reshape import Frame
-from .plots import _atomic_output
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -209,7 +209,7 @@ class FrameRecorder:
 
     def _save(self, surf: pygame.Surface) -> Path:
         out = self.frames_dir / f"frame_{len(self._paths):05d}.png"
-        with _atomic_output(out) as tmp:
+        with atomic_path(out) as tmp:
             pygame.image.save(surf, str(tmp))
         self._paths.append(out)
         return out
@@ -351,7 +351,7 @@ def write_gif(
     durations = [ms] * len(images)
     durations[-1] = max(ms, round(1000.0 * hold_last))
     out = Path(gif_path)
-    with _atomic_output(out) as tmp:
+    with atomic_path(out) as tmp:
         images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
                        duration=durations, loop=0)
     log.info("wrote %s (%d frames)", out, len(images))
@@ -393,7 +393,7 @@ def write_mp4(
         w, h = im.size
     w2, h2 = w + (w % 2), h + (h % 2)  # yuv420p needs even sizes
     out = Path(mp4_path)
-    with _atomic_output(out) as tmp:
+    with atomic_path(out) as tmp:
         writer = imageio_ffmpeg.write_frames(
             str(tmp), (w2, h2), fps=fps, codec="libx264", pix_fmt_out="yuv420p",
             macro_block_size=1, ffmpeg_log_level="error",

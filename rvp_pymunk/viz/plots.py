@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from .._shared.files import atomic_path
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.field import force_profile
 from ..core.geometry import as_path
@@ -60,7 +61,6 @@ __all__ = [
 ]
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 Progress = Callable[[int], None]
 
 GLOBAL_COLOUR = "blue"
@@ -78,9 +78,6 @@ DPI = 110
 
 # ---------------------------------------------------------------------------------------
 # files
-_atomic_output = atomic_path  # one atomic-write helper for the package (rvp_pymunk._io)
-
-
 def _new_figure(figsize: tuple[float, float]) -> Figure:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -91,7 +88,7 @@ def _new_figure(figsize: tuple[float, float]) -> Figure:
 
 
 def _save_figure(fig: Figure, out: str | os.PathLike[str]) -> Path:
-    with _atomic_output(out) as tmp:
+    with atomic_path(out) as tmp:
         fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
     log.info("wrote %s", out)
     return Path(out)
