@@ -25,7 +25,7 @@ def _layer(module: str) -> str:
     """The layer of ``rvp_pymunk.<layer>[...]``; the package root (``__version__``) is
     ``__init__``."""
     parts = module.split(".")
-    return parts[1] if len(parts) > 1 and parts[1] in LAYERS + ["_compat"] else "__init__"
+    return parts[1] if len(parts) > 1 and parts[1] in [*LAYERS, "_compat"] else "__init__"
 
 
 def _imports(path: Path) -> list[tuple[str, int, bool]]:

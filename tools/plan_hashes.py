@@ -42,11 +42,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--compare", default=None)
     a = ap.parse_args(argv)
 
-    from rvp_pymunk.dataset import scenario
-    from rvp_pymunk.replan import Replanner
-
     import rvp_pymunk as rvp
     from rvp_pymunk.bench import PLANNERS, rvp_params
+    from rvp_pymunk.dataset import scenario
+    from rvp_pymunk.replan import Replanner
 
     out: dict[str, str] = {}
     for i in range(a.n):
