@@ -13,6 +13,7 @@ from PIL import Image
 
 import rvp_pymunk as rvp
 from rvp_pymunk import render
+from rvp_pymunk._shared.files import atomic_path
 
 MAGENTA = (255, 0, 255)
 BLUE = (0, 0, 255)
@@ -134,7 +135,7 @@ def test_save_plot_replaces_an_existing_file(case, tmp_path) -> None:
 def test_atomic_output_leaves_the_old_file_when_writing_fails(tmp_path) -> None:
     out = tmp_path / "x.png"
     out.write_bytes(b"old")
-    with pytest.raises(OSError), render._atomic_output(out) as tmp:
+    with pytest.raises(OSError), atomic_path(out) as tmp:
         tmp.write_bytes(b"half")
         raise OSError("disk full")
     assert out.read_bytes() == b"old"

@@ -18,7 +18,21 @@ from ..errors import InputError
 from .dataset import ScenarioConfig
 from .planners import PLANNERS, UNAVAILABLE
 
-__all__ = ["RECORD_FIELDS", "REPORT", "RESULTS", "RUN_JSON", "SUMMARY", "load_records"]
+__all__ = [
+    "RECORD_FIELDS",
+    "REPORT",
+    "RESULTS",
+    "RUN_JSON",
+    "SUMMARY",
+    "ResultsWriter",
+    "load_records",
+    "lock_folder",
+    "merge_run",
+    "planner_list",
+    "read_results",
+    "read_run",
+    "run_args",
+]
 
 log = logging.getLogger(__name__)
 
@@ -139,11 +153,13 @@ def lock_folder(directory: Path) -> Iterator[None]:
 # the run's arguments
 # =========================================================================================
 def run_args(n: int, seed: int, planners: list[str], config: ScenarioConfig) -> dict[str, Any]:
+    """The contents of ``run.json`` for these arguments."""
     return {"format": RUN_FORMAT, "version": RUN_VERSION, "n": n, "seed": seed,
             "planners": planners, "config": config.to_dict(), "rvp_version": __version__}
 
 
 def read_run(path: Path) -> dict[str, Any]:
+    """``run.json``, checked (``InputError`` for an unreadable or foreign file)."""
     try:
         run = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, ValueError) as exc:
@@ -177,6 +193,7 @@ def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str
 
 
 def planner_list(planners: Sequence[str] | str | None) -> list[str]:
+    """Planner names (a list or ``"a,b"``; ``None`` is all), checked against :data:`PLANNERS`."""
     if planners is None:
         return list(PLANNERS)
     names = planners.split(",") if isinstance(planners, str) else list(planners)

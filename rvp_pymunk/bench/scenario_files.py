@@ -35,6 +35,7 @@ Saving into a directory that already has an index merges the entries (same ``id`
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import math
@@ -42,7 +43,7 @@ import os
 import zipfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 import numpy as np
 
@@ -76,6 +77,10 @@ def _summary(s: Scenario, name: str) -> dict[str, Any]:
         "path_collides": s.path_collides,
         "family": s.family,
     }
+
+
+def _savez(fh: BinaryIO, arrays: dict[str, Any]) -> None:
+    np.savez_compressed(fh, **arrays)
 
 
 def save(scenarios: Iterable[Scenario], directory: str | os.PathLike[str]) -> Path:
@@ -129,7 +134,7 @@ def save(scenarios: Iterable[Scenario], directory: str | os.PathLike[str]) -> Pa
             "path_collides": np.bool_(s.path_collides),
             "family": np.array(s.family),
         }
-        atomic_stream(out / name, lambda fh, a=arrays: np.savez_compressed(fh, **a))
+        atomic_stream(out / name, functools.partial(_savez, arrays=arrays))
         entries[s.id] = _summary(s, name)
         logger.debug("saved %s", out / name)
     index = {

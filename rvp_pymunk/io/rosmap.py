@@ -8,7 +8,7 @@ import io
 import os
 import re
 from pathlib import Path
-from typing import Any, ClassVar
+from typing import Any
 
 import numpy as np
 import yaml
@@ -38,18 +38,23 @@ _NO_NUMBERS = frozenset(
 )
 
 
-class _MapLoader(yaml.SafeLoader):
-    """PyYAML's safe loader, numbers kept as text, duplicate keys refused."""
-
-    yaml_implicit_resolvers: ClassVar[dict[Any, list[Any]]] = {
+def _resolvers_without_numbers() -> dict[Any, list[tuple[str, re.Pattern[str]]]]:
+    """The safe loader's implicit resolvers (first character -> (tag, regexp)) less numbers."""
+    return {
         first: [(tag, rx) for tag, rx in resolvers if tag not in _NO_NUMBERS]
         for first, resolvers in yaml.SafeLoader.yaml_implicit_resolvers.items()
     }
 
+
+class _MapLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, numbers kept as text, duplicate keys refused."""
+
+    yaml_implicit_resolvers = _resolvers_without_numbers()
+
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)  # type: ignore[no-untyped-call]
+            key = self.construct_object(key_node, deep=True)
             line = key_node.start_mark.line + 1
             try:
                 first = seen.get(key)
