@@ -136,10 +136,10 @@ def build_parser() -> argparse.ArgumentParser:
 def _extra_commands(sub: Any) -> None:
     """Commands of the other layers (``dataset``, ``bench``, ``drive``) register here. A
     module that fails to import is an error, not a command silently missing."""
-    from .bench import commands as bench_commands
+    from .bench import commands as runner  # register() lives in bench.commands
     from .online import drive
 
-    for m in (bench_commands, drive):
+    for m in (runner, drive):
         m.register(sub)
 
 

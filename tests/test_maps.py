@@ -541,3 +541,28 @@ def test_load_grid_errors(tmp_path: Path, name: str, kw: dict[str, object], what
     with pytest.raises(InputError, match=what) as err:
         load_grid(path, **kw)
     assert str(path) in str(err.value)
+
+
+@pytest.mark.parametrize(
+    ("resolution", "negate", "expected_res", "expected"),
+    [
+        ("5e-1", "0", 0.5, [[1.0, 0.0]]),  # a string in YAML 1.1: read as the number it spells
+        ("010", "n", 10.0, [[1.0, 0.0]]),  # octal 8 in YAML 1.1: read as decimal, as yaml-cpp
+        ("'0.5'", "yes", 0.5, [[0.0, 1.0]]),
+        ("0.5", "Off", 0.5, [[1.0, 0.0]]),
+        ("0.5", "Y", 0.5, [[0.0, 1.0]]),
+    ],
+)
+def test_yaml_numbers_and_booleans_read_as_nav2_reads_them(
+    tmp_path: Path, resolution: str, negate: str, expected_res: float, expected: list[list[float]]
+) -> None:
+    path = one_row_map(tmp_path, [0, 254], resolution=resolution, negate=negate)
+    g = read_ros_yaml(path, unknown=0.5)
+    assert g.resolution == expected_res and g.values.tolist() == expected
+
+
+def test_duplicate_yaml_key_names_both_lines(tmp_path: Path) -> None:
+    path = tmp_path / "dup.yaml"
+    path.write_text("image: m.pgm\nresolution: 0.1\nimage: n.pgm\n")
+    with pytest.raises(InputError, match=r"line 3: duplicate key 'image' \(first on line 1\)"):
+        read_ros_yaml(path)

@@ -33,9 +33,9 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
-from .._shared.types import FloatArray
+from .._shared.types import BoolArray, FloatArray, IntArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 
@@ -50,8 +50,6 @@ __all__ = [
     "rasterize",
 ]
 
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.intp]
 
 
 @runtime_checkable
