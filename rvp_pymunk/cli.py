@@ -136,11 +136,11 @@ def build_parser() -> argparse.ArgumentParser:
 def _extra_commands(sub: Any) -> None:
     """Commands of the other layers (``dataset``, ``bench``, ``drive``) register here. A
     module that fails to import is an error, not a command silently missing."""
-    from .bench import runner
+    from .bench import commands
     from .io import rosbag_write
     from .online import drive, replay
 
-    for m in (runner, drive, replay, rosbag_write):
+    for m in (commands, drive, replay, rosbag_write):
         m.register(sub)
 
 

@@ -18,9 +18,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io import rosbag
+from rvp_pymunk.io import rosbag, rosbag_write
 from rvp_pymunk.io.laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, yaw_to_quaternion
-from rvp_pymunk.io import rosbag_write
 from rvp_pymunk.io.rosbag import BagData, read_bag, read_laser_bag
 from rvp_pymunk.io.rosbag_write import write_bag
 

@@ -38,9 +38,8 @@ from scipy.spatial import cKDTree
 
 import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
-from rvp_pymunk.core.metrics import max_curvature
-
 from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation
+from rvp_pymunk.core.metrics import max_curvature
 
 Planner = Callable[[dataset.Scenario], Any]
 

@@ -229,6 +229,76 @@ def _result(
 # =========================================================================================
 # the planner
 # =========================================================================================
+def _options(path: FloatArray, grid: OccupancyGrid, safety_margin: float, seed: int,
+             station_spacing: float | None, offset_step: float | None, half_width: float,
+             max_half_width: float | None, max_slope: float, smoothness: float,
+             normal_window: float | None) -> tuple[float, ...]:
+    """Validated options of :func:`lattice`: ``d_c, ds, step, W, max_slope, W_max, w,
+    lambda``."""
+    if not isinstance(grid, OccupancyGrid):
+        raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
+    d_c = _positive(safety_margin, "safety_margin")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
+    res = float(grid.resolution)
+    ds = _positive(station_spacing, "station_spacing") if station_spacing is not None else max(res, 0.5 * d_c)
+    step = _positive(offset_step, "offset_step") if offset_step is not None else 0.5 * res
+    width = _positive(half_width, "half_width")
+    x0, x1, y0, y1 = grid.extent
+    slope = _positive(max_slope, "max_slope")
+    wmax = (
+        _positive(max_half_width, "max_half_width")
+        if max_half_width is not None
+        else min(math.hypot(x1 - x0, y1 - y0), 0.5 * slope * float(arc_length(path)[-1]))
+    )
+    wmax = max(wmax, width)
+    window = _positive(normal_window, "normal_window") if normal_window is not None else 10.0 * ds
+    if isinstance(smoothness, bool) or not (math.isfinite(float(smoothness)) and smoothness >= 0):
+        raise InputError(f"smoothness: must be a finite number >= 0, got {smoothness!r}")
+    return d_c, ds, step, width, slope, wmax, window, float(smoothness)
+
+
+def _edges(nodes: FloatArray, off: FloatArray, ok: BoolArray, e2: FloatArray, st: FloatArray,
+           nrm: FloatArray, jumps: IntArray, jump: int, progress: bool
+           ) -> tuple[IntArray, BoolArray, FloatArray]:
+    """The lattice's edges between consecutive stations: ``src[j, m]`` the node of station
+    ``k`` that edge ``m`` into node ``j`` of station ``k + 1`` leaves (clipped), whether the
+    edge exists (``edges[k, j, m]``: within the jump bound, between admissible nodes, making
+    progress if asked), and its cost, the trapezoid rule of ``e^2`` along it."""
+    n_off = len(off)
+    chord = np.diff(st, axis=0)
+    # edges[k, j, m]: from node j + m - jump of station k to node j of station k + 1
+    mm = np.arange(2 * jump + 1)
+    src = np.arange(n_off)[:, None] + mm[None, :] - jump  # (O, W)
+    inside = (src >= 0) & (src < n_off)
+    src_c = np.clip(src, 0, n_off - 1)
+    edges = inside[None] & (np.abs(mm - jump)[None, None, :] <= jumps[:, None, None])
+    # progress along the chord: (x1 - x0 + o_j n1 - o_i n0) . c
+    c0 = np.einsum("ki,ki->k", chord, chord)
+    a1 = np.einsum("ki,ki->k", nrm[1:], chord)
+    a0 = np.einsum("ki,ki->k", nrm[:-1], chord)
+    prog = (c0[:, None, None] + off[None, :, None] * a1[:, None, None]
+            - off[src_c][None] * a0[:, None, None])
+    if progress:
+        edges &= prog > 0
+    edges &= ok[1:, :, None] & ok[:-1][:, src_c]
+    seg = nodes[1:, :, None, :] - nodes[:-1][:, src_c]
+    ecost = 0.5 * (e2[1:, :, None] + e2[:-1][:, src_c]) * np.hypot(seg[..., 0], seg[..., 1])
+    return src_c, edges, np.where(edges, ecost, 0.0)
+
+
+def _answered(path: FloatArray, grid: OccupancyGrid, d_c: float, ends: FloatArray
+              ) -> BaselineResult | None:
+    """The answer when there is nothing to plan: an end too close, or the global path safe."""
+    if ends[0] < d_c:
+        return _result(path, grid, d_c, 0, 0, "invalid_start")
+    if ends[1] < d_c:
+        return _result(path, grid, d_c, 0, 0, "invalid_goal")
+    if grid.polyline_clearance(path) >= d_c:
+        return _result(path, grid, d_c, 0, 0, None)
+    return None
+
+
 def lattice(
     global_path: ArrayLike,
     grid: OccupancyGrid,
@@ -368,53 +438,26 @@ def lattice(
     (True, 0.7)
     """
     path = as_path(global_path, name="global_path")
-    if not isinstance(grid, OccupancyGrid):
-        raise InputError(f"grid: expected an OccupancyGrid, got {type(grid).__name__}")
-    d_c = _positive(safety_margin, "safety_margin")
-    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-        raise InputError(f"seed: expected an integer >= 0, got {seed!r}")
-    res = float(grid.resolution)
-    ds = _positive(station_spacing, "station_spacing") if station_spacing is not None else max(res, 0.5 * d_c)
-    step = _positive(offset_step, "offset_step") if offset_step is not None else 0.5 * res
-    width = _positive(half_width, "half_width")
+    d_c, ds, step, width, slope, wmax, window, lam = _options(
+        path, grid, safety_margin, seed, station_spacing, offset_step, half_width,
+        max_half_width, max_slope, smoothness, normal_window)
     x0, x1, y0, y1 = grid.extent
-    slope = _positive(max_slope, "max_slope")
-    wmax = (
-        _positive(max_half_width, "max_half_width")
-        if max_half_width is not None
-        else min(math.hypot(x1 - x0, y1 - y0), 0.5 * slope * float(arc_length(path)[-1]))
-    )
-    wmax = max(wmax, width)
-    window = _positive(normal_window, "normal_window") if normal_window is not None else 10.0 * ds
-    if isinstance(smoothness, bool) or not (math.isfinite(float(smoothness)) and smoothness >= 0):
-        raise InputError(f"smoothness: must be a finite number >= 0, got {smoothness!r}")
-    lam = float(smoothness)
 
     obs = _Obstacles(grid)
     ends = obs.clearance(path[[0, -1]])
-    if ends[0] < d_c:
-        return _result(path, grid, d_c, 0, 0, "invalid_start")
-    if ends[1] < d_c:
-        return _result(path, grid, d_c, 0, 0, "invalid_goal")
-    if grid.polyline_clearance(path) >= d_c:
-        return _result(path, grid, d_c, 0, 0, None)
+    done = _answered(path, grid, d_c, ends)
+    if done is not None:
+        return done
 
     st, nrm = _frame(path, ds, window)
     n_st = len(st)
     piece = np.hypot(*np.diff(st, axis=0).T)
     if deviation not in ("distance", "offset"):
         raise InputError(f"deviation: expected 'distance' or 'offset', got {deviation!r}")
-    fine = densify(path, 0.25 * step)
-    fine_tree = cKDTree(fine)
-
-    def near_global(q: FloatArray) -> FloatArray:
-        d, _ = fine_tree.query(q)
-        return np.asarray(d, dtype=np.float64)
-
+    fine_tree = cKDTree(densify(path, 0.25 * step))
     jumps = np.maximum(1, np.floor(slope * piece / step + 1e-9)).astype(np.intp)
     jump = int(jumps.max())
     smooth = lam * step**2 / piece
-    chord = np.diff(st, axis=0)
     reach = np.minimum(np.concatenate(([0], np.cumsum(jumps))),
                        np.concatenate((np.cumsum(jumps[::-1])[::-1], [0])))
     # ties between the sides: the programme prefers smaller indices; flip the offsets' order
@@ -444,28 +487,10 @@ def lattice(
             e2 = np.broadcast_to(off[None, :] ** 2, (n_st, n_off))
         else:
             e2 = np.zeros((n_st, n_off))  # only admissible nodes are used
-            e2[ok] = near_global(nodes[ok]) ** 2
+            e2[ok] = np.asarray(fine_tree.query(nodes[ok])[0], dtype=np.float64) ** 2
             e2[:, zero] = 0.0
         cost = np.zeros((n_st, n_off))
-        # edges[k, j, m]: from node j + m - jump of station k to node j of station k + 1
-        mm = np.arange(2 * jump + 1)
-        src = np.arange(n_off)[:, None] + mm[None, :] - jump  # (O, W)
-        inside = (src >= 0) & (src < n_off)
-        src_c = np.clip(src, 0, n_off - 1)
-        edges = inside[None] & (np.abs(mm - jump)[None, None, :] <= jumps[:, None, None])
-        # progress along the chord: (x1 - x0 + o_j n1 - o_i n0) . c
-        c0 = np.einsum("ki,ki->k", chord, chord)
-        a1 = np.einsum("ki,ki->k", nrm[1:], chord)
-        a0 = np.einsum("ki,ki->k", nrm[:-1], chord)
-        prog = (c0[:, None, None] + off[None, :, None] * a1[:, None, None]
-                - off[src_c][None] * a0[:, None, None])
-        if progress:
-            edges &= prog > 0
-        edges &= ok[1:, :, None] & ok[:-1][:, src_c]
-        # the trapezoid rule of the integral of e^2 along the edge
-        seg = nodes[1:, :, None, :] - nodes[:-1][:, src_c]
-        ecost = 0.5 * (e2[1:, :, None] + e2[:-1][:, src_c]) * np.hypot(seg[..., 0], seg[..., 1])
-        ecost = np.where(edges, ecost, 0.0)
+        src_c, edges, ecost = _edges(nodes, off, ok, e2, st, nrm, jumps, jump, progress)
         checked = np.zeros(n_st - 1, dtype=bool)
         sol: tuple[IntArray, float] | None = None
         while True:
@@ -489,7 +514,7 @@ def lattice(
             checked[near] = True
             kk, jj, mm_ = np.nonzero(edges[near])
             kk = near[kk]
-            ii = src[jj, mm_]
+            ii = src_c[jj, mm_]  # edges exist only where src is inside: src_c == src
             passed = obs.segments_clear(nodes[kk, ii], nodes[kk + 1, jj], clr[kk, ii],
                                         clr[kk + 1, jj], margin)
             steps += len(kk)

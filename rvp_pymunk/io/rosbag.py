@@ -64,7 +64,7 @@ from numpy.typing import NDArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw
-from .maps import _unknown_weight
+from .mapfile import unknown_weight as _unknown_weight
 
 __all__ = ["BagData", "read_bag", "read_laser_bag"]
 
@@ -330,6 +330,84 @@ def _with_offset(poses: FloatArray, offset: tuple[float, float, float]) -> Float
     return _compose(poses, np.repeat(np.array([offset], dtype=np.float64), len(poses), axis=0))
 
 
+def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
+          msgs: Mapping[str, list[tuple[int, Any]]]) -> tuple[dict[str, Any], dict[str, int]]:
+    """Our metadata topic (if any) and the skipped message types with their counts."""
+    skipped: dict[str, int] = {}
+    for t, ty in topics.items():
+        if ty not in KNOWN_TYPES:
+            skipped[ty or "?"] = skipped.get(ty or "?", 0) + counts.get(t, 0)
+    meta: dict[str, Any] = {}
+    if msgs.get(META_TOPIC):
+        try:
+            meta = dict(json.loads(str(msgs[META_TOPIC][-1][1].data)))
+        except (ValueError, TypeError):
+            logger.warning("%s: topic %s: not our metadata, ignored", src, META_TOPIC)
+    for k, v in dict(meta.get("skipped", {})).items():
+        skipped[str(k)] = skipped.get(str(k), 0) + int(v)
+    return meta, skipped
+
+
+def _offset(src: Path, base_to_laser: object) -> tuple[float, float, float]:
+    """``base_to_laser`` as three finite floats ``(x, y, yaw)``."""
+    try:
+        offset = tuple(float(v) for v in base_to_laser)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise _fail(src, f"base_to_laser: expected (x, y, yaw), got {base_to_laser!r}") from None
+    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+        raise _fail(src, f"base_to_laser: expected three finite numbers, got {base_to_laser!r}")
+    return (offset[0], offset[1], offset[2])
+
+
+def _path_of(m: Any) -> FloatArray:
+    """The ``(N, 2)`` points of a ``nav_msgs/Path``."""
+    return np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
+                    dtype=np.float64).reshape(-1, 2)
+
+
+def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64],
+                frame: str, offset: tuple[float, float, float]) -> tuple[FloatArray, FloatArray]:
+    """The laser poses at the stamps ``at`` from an Odometry topic (interpolated; the fixed
+    ``offset`` applied unless its child frame is the laser's), and the raw odometry
+    ``(k, 4)``."""
+    if not om:
+        raise _fail(src, f"topic {topic}: no messages")
+    ost = np.array([_stamp_ns(m.header) for _, m in om], dtype=np.int64)
+    raw_p = np.array([_pose_of(m.pose.pose) for _, m in om], dtype=np.float64)
+    order = np.argsort(ost, kind="stable")
+    ost, raw_p = ost[order], raw_p[order]
+    odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], raw_p])
+    poses = _interpolate(ost, raw_p, at)
+    if str(om[0][1].child_frame_id).lstrip("/") != frame:
+        poses = _with_offset(poses, offset)
+    n_out = int(((at < ost[0]) | (at > ost[-1])).sum())
+    if n_out:
+        logger.warning("%s: %d scans outside the time span of %s; their pose is the nearest end",
+                       src, n_out, topic)
+    return poses, odometry
+
+
+def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
+           stamps: list[float], meta: dict[str, Any]) -> list[Scan]:
+    """The :class:`Scan` of every LaserScan message, with its pose (heading canonical)."""
+    kinds: list[str] = []
+    for kind, n in meta.get("kinds", []):
+        kinds += [str(kind)] * int(n)
+    if len(kinds) != len(scan_msgs):
+        kinds = ["LaserScan"] * len(scan_msgs)
+    scans = []
+    for k, (_, m) in enumerate(scan_msgs):
+        pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
+        if not np.all(np.isfinite(pose)):
+            raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
+        scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=float(m.angle_min),
+                          angle_increment=float(m.angle_increment),
+                          ranges=np.asarray(m.ranges, dtype=np.float32).astype(np.float64),
+                          range_min=float(m.range_min), range_max=float(m.range_max),
+                          kind=kinds[k]))
+    return scans
+
+
 def read_bag(
     path: PathArg,
     *,
@@ -379,13 +457,7 @@ def read_bag(
     """
     src = Path(path)
     unknown_w = _unknown_weight(unknown, src)
-    try:
-        offset = tuple(float(v) for v in base_to_laser)
-    except (TypeError, ValueError):
-        raise _fail(src, f"base_to_laser: expected (x, y, yaw), got {base_to_laser!r}") from None
-    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
-        raise _fail(src, f"base_to_laser: expected three finite numbers, got {base_to_laser!r}")
-    off3: tuple[float, float, float] = (offset[0], offset[1], offset[2])
+    off3 = _offset(src, base_to_laser)
     if not src.exists():
         raise _fail(src, "bag not found")
     if src.is_dir() and not (src / "metadata.yaml").is_file():
@@ -412,19 +484,7 @@ def read_bag(
     topics, counts, msgs = _read_messages(src, choose)
     scan_t = chosen["scan"]
     assert scan_t is not None
-    skipped: dict[str, int] = {}
-    for t, ty in topics.items():
-        if ty not in KNOWN_TYPES:
-            skipped[ty or "?"] = skipped.get(ty or "?", 0) + counts.get(t, 0)
-
-    meta: dict[str, Any] = {}
-    if msgs.get(META_TOPIC):
-        try:
-            meta = dict(json.loads(str(msgs[META_TOPIC][-1][1].data)))
-        except (ValueError, TypeError):
-            logger.warning("%s: topic %s: not our metadata, ignored", src, META_TOPIC)
-    for k, v in dict(meta.get("skipped", {})).items():
-        skipped[str(k)] = skipped.get(str(k), 0) + int(v)
+    meta, skipped = _meta(src, topics, counts, msgs)
 
     scan_msgs = msgs[scan_t]
     if not scan_msgs:
@@ -463,23 +523,8 @@ def read_bag(
             source = "tf:" + "->".join(got[1]) + ("" if target == frame else f"+base_to_laser->{frame}")
     odom_t = chosen["odom"]
     if poses is None and odom_t is not None:
-        om = msgs[odom_t]
-        if not om:
-            raise _fail(src, f"topic {odom_t}: no messages")
-        ost = np.array([_stamp_ns(m.header) for _, m in om], dtype=np.int64)
-        raw_p = np.array([_pose_of(m.pose.pose) for _, m in om], dtype=np.float64)
-        order = np.argsort(ost, kind="stable")
-        ost, raw_p = ost[order], raw_p[order]
-        odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], raw_p])
-        poses = _interpolate(ost, raw_p, hdr_ns)
-        child = str(om[0][1].child_frame_id).lstrip("/")
-        if child != frame:
-            poses = _with_offset(poses, off3)
+        poses, odometry = _odom_poses(src, odom_t, msgs[odom_t], hdr_ns, frame, off3)
         source = f"odom:{odom_t}"
-        n_out = int(((hdr_ns < ost[0]) | (hdr_ns > ost[-1])).sum())
-        if n_out:
-            logger.warning("%s: %d scans outside the time span of %s; their pose is the nearest end",
-                        src, n_out, odom_t)
     if poses is None:
         what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
         odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
@@ -487,35 +532,16 @@ def read_bag(
                else "no nav_msgs/Odometry topic")
         raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
 
-    kinds: list[str] = []
-    for kind, n in meta.get("kinds", []):
-        kinds += [str(kind)] * int(n)
-    if len(kinds) != len(scan_msgs):
-        kinds = ["LaserScan"] * len(scan_msgs)
-    scans = []
-    for k, (_, m) in enumerate(scan_msgs):
-        pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
-        if not np.all(np.isfinite(pose)):
-            raise _fail(src, f"topic {scan_t}: scan {k}: pose is not finite")
-        scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=float(m.angle_min),
-                          angle_increment=float(m.angle_increment),
-                          ranges=np.asarray(m.ranges, dtype=np.float32).astype(np.float64),
-                          range_min=float(m.range_min), range_max=float(m.range_max),
-                          kind=kinds[k]))
+    scans = _scans(src, scan_t, scan_msgs, poses, stamps, meta)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     laser_log = LaserLog(source=os.fspath(src), scans=tuple(scans), odometry=odometry,
                          params=params, skipped=skipped)
 
-    paths: list[tuple[float, FloatArray]] = []
-    if chosen["path"] is not None:
-        for _, m in msgs[chosen["path"]]:
-            xy = np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
-                          dtype=np.float64).reshape(-1, 2)
-            paths.append((_stamp_s(m.header), xy))
-    grids: list[tuple[float, OccupancyGrid]] = []
-    if chosen["grid"] is not None:
-        grids = [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w))
-                 for _, m in msgs[chosen["grid"]]]
+    paths = ([] if chosen["path"] is None else
+             [(_stamp_s(m.header), _path_of(m)) for _, m in msgs[chosen["path"]]])
+    grids = ([] if chosen["grid"] is None else
+             [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w))
+              for _, m in msgs[chosen["grid"]]])
     logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src, len(scans), scan_t,
              source, len(paths), len(grids))
     return BagData(log=laser_log, paths=paths, grids=grids, topics=dict(topics), pose_source=source)

@@ -33,8 +33,9 @@ from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._shared.types import BoolArray, FloatArray, IntArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 
@@ -49,9 +50,6 @@ __all__ = [
     "rasterize",
 ]
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
-IntArray = NDArray[np.intp]
 
 
 @runtime_checkable
