@@ -19,7 +19,14 @@ import numpy as np
 from ..errors import ParamsError
 from .forcelaw import LawFactory, PaperLaw
 
-__all__ = ["Params", "Resolved"]
+__all__ = ["MAX_STEPS", "MIN_STEPS_CAP", "Params", "Resolved"]
+
+MAX_STEPS = 1_000_000
+"""Upper bound of ``Params.max_steps``: one integration never runs longer."""
+MIN_STEPS_CAP = 1000
+"""The wait before a steady state may be declared is ``min(ceil(p_min max_steps),
+MIN_STEPS_CAP)`` steps, so a large ``max_steps`` does not force a long wait (the default
+``p_min = 0.02``, ``max_steps = 1500`` waits 30 steps)."""
 
 
 def _f(default: Any, doc: str, **meta: Any) -> Any:
@@ -78,11 +85,15 @@ class Params:
     accel_tol: float | None = _f(
         None, "a_t [m/s^2]: steady state when every |x''| < a_t; auto 0.02 res k_a / m", gt=0
     )
-    min_steps_fraction: float = _f(0.02, "p_min [-]: no steady state before p_min max_steps", ge=0, le=1)
-    max_steps: int = _f(1500, "max steps of one integration", gt=0)
+    min_steps_fraction: float = _f(
+        0.02, "p_min [-]: no steady state before min(p_min max_steps, MIN_STEPS_CAP = 1000) "
+        "steps", ge=0, le=1
+    )
+    max_steps: int = _f(1500, "max steps of one integration, at most MAX_STEPS = 1,000,000",
+                        gt=0, le=1_000_000)
     # --- iterations (Algorithm 2) -------------------------------------------------------
     decay: float = _f(1.0, "lambda [-]: a1 and a2 scaled by lambda^(k-1) at iteration k", gt=0)
-    max_iters: int = _f(8, "max iterations of Algorithm 2", gt=0)
+    max_iters: int = _f(8, "max iterations of Algorithm 2, at most 1000", gt=0, le=1000)
     # --- output ----------------------------------------------------------------------
     smoothing: float = _f(
         0.02, "s [-]: spline smoothing, RMS misfit allowed as a fraction of res", ge=0

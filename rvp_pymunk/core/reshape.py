@@ -13,7 +13,8 @@
 The integration:
 
 - fixed time step ``dt`` (pymunk's integrator is explicit; see :func:`stable_dt`);
-- steady state: after ``p_min * max_steps`` steps, every ``|x''| < a_t``;
+- steady state: after ``min(p_min * max_steps, MIN_STEPS_CAP)`` steps (1000 at most),
+  every ``|x''| < a_t``;
 - divergence: a non-finite or runaway position stops the pass (it is never returned);
 - stagnation: masses with clearance ``< d_c`` that have settled are stuck in a local
   minimum of the field (the pushes of the cells around them cancel); a contiguous group of
@@ -40,7 +41,7 @@ from .environment import OccupancyGrid
 from .field import ObstacleField
 from .geometry import arc_length, normals_of
 from .metrics import Collision
-from .params import Params
+from .params import MIN_STEPS_CAP, Params
 from .problem import Problem, StringModel
 from .spline import fit_resample
 
@@ -146,7 +147,7 @@ def integrate(
     dt = stable_dt(params, field.stiffness * scale)
     a_t = params.accel_tol if params.accel_tol is not None else 0.0
     d_c = params.safety_margin
-    min_steps = int(math.ceil(params.min_steps_fraction * params.max_steps))
+    min_steps = min(int(math.ceil(params.min_steps_fraction * params.max_steps)), MIN_STEPS_CAP)
     force_fn = (lambda p: field.sample(p, scale)) if scale > 0 else (lambda p: np.zeros_like(p))
     if injection == "callback":
         string.install_callback(force_fn)
