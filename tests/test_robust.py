@@ -2,13 +2,20 @@
 
 from __future__ import annotations
 
+import json
+import math
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
 
 import rvp_pymunk as rvp
+from rvp_pymunk.cli import main
 from rvp_pymunk.core.params import MAX_STEPS, MIN_STEPS_CAP
+from rvp_pymunk.io.scenes import load_scene
+from rvp_pymunk.online import drive as drive_mod
+from rvp_pymunk.online.drive import MAX_CYCLES, drive
 
 
 def test_max_steps_has_a_documented_bound() -> None:
@@ -32,3 +39,77 @@ def test_a_large_max_steps_does_not_force_a_long_wait() -> None:
 def test_default_wait_is_unchanged() -> None:
     p = rvp.Params()
     assert min(int(np.ceil(p.min_steps_fraction * p.max_steps)), MIN_STEPS_CAP) == 30
+
+
+# --- rvp drive ----------------------------------------------------------------------------
+def _drive_scene(tmp_path: Path, name: str = "small drive") -> Path:
+    scene = tmp_path / "d.toml"
+    scene.write_text(
+        f"name = {json.dumps(name)}\n"
+        '[environment]\nkind = "shapes"\nextent = [0, 12, 0, 6]\nresolution = 0.25\n'
+        '[[environment.shapes]]\ntype = "circle"\ncenter = [6, 3]\nradius = 0.6\n'
+        "[drive]\nstart = [1, 3]\ngoal = [11, 3]\nspeed = 2.0\nrate = 5.0\nsensor_range = 4.0\n"
+        "lookahead = 6.0\n"
+    )
+    return scene
+
+
+def test_drive_with_an_absurd_sensor_range_is_the_whole_map(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path)
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o"), "--sensor-range", "1e300"])
+    assert rc in (0, 1), capsys.readouterr().err
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert math.isfinite(d["sensor_range"]) and d["sensor_range"] <= math.hypot(12, 6) + 1e-9
+    assert (tmp_path / "o" / "drive.png").stat().st_size > 0
+
+
+def test_drive_at_a_crawl_stops_after_max_cycles(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path)
+    t0 = time.perf_counter()
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o"), "--speed", "0.0001",
+               "--max-cycles", "5"])
+    assert time.perf_counter() - t0 < 60
+    assert rc == 1
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert d["cycles"] == 5 and d["reached_goal"] is False
+    assert d["outcome"] == "did not reach the goal in 5 cycles"
+    assert "did not reach the goal in 5 cycles" in capsys.readouterr().out
+
+
+def test_drive_default_cycles_are_capped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scene = load_scene(_drive_scene(tmp_path))
+    monkeypatch.setattr(drive_mod, "MAX_CYCLES", 4)  # the default bound is min(3 L / step + 50, cap)
+    rep = drive(scene, speed=1e-6)
+    assert MAX_CYCLES == 10_000
+    assert rep.cycles == 4 and not rep.reached_goal
+    assert rep.outcome == "did not reach the goal in 4 cycles"
+    with pytest.raises(rvp.InputError, match="max_cycles"):
+        drive(scene, max_cycles=0)
+
+
+@pytest.mark.parametrize("name", ["$\\frac{$", "a $x$ b", "100% $$ \\ {", "^_~"])
+def test_any_scene_name_draws(tmp_path: Path, name: str,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path, name)
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o")])
+    assert rc in (0, 1), capsys.readouterr().err
+    assert "Traceback" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "o" / "drive.json").read_text())["scene"] == name
+    assert (tmp_path / "o" / "drive.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_user_titles_draw_literally() -> None:
+    from rvp_pymunk.viz.plots import plot_result
+
+    grid = rvp.OccupancyGrid(np.zeros((8, 16)), resolution=0.25)
+    line = [[0.5, 1.0], [3.5, 1.0]]
+    ax = plot_result(rvp.plan(line, grid), grid, line, title="$\\frac{$")
+    ax.figure.canvas.draw()  # mathtext would raise ValueError here
+    assert ax.get_title() == "$\\frac{$"
+
+
+def test_drive_uses_no_pyplot() -> None:
+    src = (Path(__file__).parent.parent / "rvp_pymunk" / "online" / "drive.py").read_text()
+    assert "pyplot" not in src

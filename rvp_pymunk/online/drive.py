@@ -5,6 +5,11 @@ obstacles that appeared since the global plan show up as it approaches. At every
 sample (``rate`` Hz) the :class:`~rvp_pymunk.replan.Replanner` plans a local path from the
 current pose; the vehicle then moves ``speed / rate`` metres along it. If the local path
 is unsafe, the vehicle moves only along its safe prefix (and stops if there is none).
+
+Every run is bounded: it ends at the goal, after 20 cycles without moving (stalled), or after
+``max_cycles`` cycles, by default ``3 L / (speed / rate) + 50`` for a global path of length
+``L``, at most :data:`MAX_CYCLES` (10,000); the report's ``outcome`` says which. A sensor
+range beyond the map's diagonal sees the whole map, so it is bounded by the diagonal.
 """
 
 from __future__ import annotations
@@ -21,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._shared.files import atomic_write, write_json
+from .._shared.files import write_json
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
@@ -29,7 +34,10 @@ from ..errors import InputError
 from ..io.scenes import Scene, load_scene
 from .replanner import Replanner
 
-__all__ = ["DriveReport", "drive", "register"]
+__all__ = ["MAX_CYCLES", "DriveReport", "drive", "register"]
+
+MAX_CYCLES = 10_000
+"""Cap of the default number of cycles of :func:`drive` (``--max-cycles``)."""
 
 log = logging.getLogger(__name__)
 FloatArray = NDArray[np.float64]
@@ -48,6 +56,8 @@ class DriveReport:
     statuses: list[str] = field(default_factory=list)
     safety_margin: float = 0.0
     reroutes: int = 0
+    outcome: str = ""
+    """``"reached the goal"``, ``"stalled"`` or ``"did not reach the goal in N cycles"``."""
 
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.plan_times) if self.plan_times else np.zeros(1)
@@ -65,6 +75,7 @@ class DriveReport:
             },
             "statuses": {s: self.statuses.count(s) for s in sorted(set(self.statuses))},
             "reroutes": self.reroutes,
+            "outcome": self.outcome,
             "driven_length": float(arc_length(self.trajectory)[-1]) if len(self.trajectory) > 1
             else 0.0,
         }
@@ -76,10 +87,21 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
 
     Both grids must share geometry (the scene's map plus new obstacles, and the map alone).
     """
+    rng_m = min(float(rng_m), _diagonal(true_grid, pose))
     xs, ys = true_grid.cell_centres()
     near = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 <= rng_m**2
     values = np.where(near, true_grid.values, prior.values)
     return OccupancyGrid(values, true_grid.resolution, true_grid.origin)
+
+
+def _diagonal(grid: OccupancyGrid, pose: FloatArray | None = None) -> float:
+    """A range that covers the whole grid from ``pose`` (its diagonal plus the distance of
+    ``pose`` from the grid's corner): any larger sensor range sees the same."""
+    x0, x1, y0, y1 = grid.extent
+    d = math.hypot(x1 - x0, y1 - y0)
+    if pose is not None:
+        d += math.hypot(float(pose[0]) - x0, float(pose[1]) - y0)
+    return d
 
 
 def _advance(path: FloatArray, dist: float) -> FloatArray:
@@ -117,11 +139,38 @@ def drive(
     max_cycles: int | None = None,
     on_cycle: Callable[[int, FloatArray, Result, OccupancyGrid], None] | None = None,
 ) -> DriveReport:
-    """Simulate the vehicle on ``scene`` (see the module docstring)."""
+    """Simulate the vehicle on ``scene`` (see the module docstring).
+
+    Parameters
+    ----------
+    scene : Scene
+        A drive scene: the true grid, the stale grid, the global path on the stale one.
+    speed, rate : float
+        Vehicle speed [m/s] and replanning rate [Hz]; it moves ``speed / rate`` per cycle.
+    sensor_range : float
+        What it sees of the true map [m]; bounded by the map's diagonal.
+    lookahead, time_budget
+        Passed to the :class:`~rvp_pymunk.replan.Replanner`.
+    max_cycles : int, optional
+        Bound of the cycles; by default ``3 L / (speed / rate) + 50``, at most
+        :data:`MAX_CYCLES`.
+    on_cycle : callable, optional
+        Called after every plan with ``(cycle, pose, result, sensed_grid)``.
+
+    Raises
+    ------
+    InputError
+        For a non-positive or non-finite speed, rate, sensor range or lookahead, or a
+        ``max_cycles`` below 1.
+    """
     for name, v in (("speed", speed), ("rate", rate), ("sensor_range", sensor_range),
                     ("lookahead", lookahead)):
-        if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+        if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
             raise InputError(f"{name}: must be a positive number, got {v!r}")
+    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(
+            max_cycles, int) or max_cycles < 1):
+        raise InputError(f"max_cycles: must be an integer >= 1, got {max_cycles!r}")
+    sensor_range = min(float(sensor_range), _diagonal(scene.grid))
     truth = scene.grid
     prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
     gpath = scene.global_path
@@ -129,7 +178,8 @@ def drive(
     goal = gpath[-1]
     step = speed / rate
     if max_cycles is None:
-        max_cycles = int(3 * arc_length(gpath)[-1] / step) + 50
+        need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
+        max_cycles = int(min(need, float(MAX_CYCLES)))
     rp = Replanner(gpath, scene.params, lookahead=lookahead, time_budget=time_budget)
     pose = gpath[0].copy()
     traj = [pose[None]]
@@ -138,6 +188,7 @@ def drive(
     reached = False
     stalled = 0
     cycles = 0
+    outcome = ""
     for cycles in range(1, max_cycles + 1):
         seen = sense(truth, prior, pose, sensor_range)
         t0 = time.perf_counter()
@@ -157,10 +208,15 @@ def drive(
         pose = new_pose
         if np.hypot(*(pose - goal)) < max(1e-6, 0.5 * step) or np.hypot(*(pose - goal)) < 1e-9:
             reached = True
+            outcome = "reached the goal"
             break
         if stalled >= 20:
             log.warning("vehicle stalled for 20 cycles at %s", pose)
+            outcome = "stalled"
             break
+    if not outcome:
+        outcome = f"did not reach the goal in {cycles} cycles"
+        log.warning("drive: %s (max_cycles=%d)", outcome, max_cycles)
     trajectory = np.vstack(traj)
     keep = np.ones(len(trajectory), dtype=bool)
     keep[1:] = np.hypot(*np.diff(trajectory, axis=0).T) > 1e-12
@@ -168,40 +224,21 @@ def drive(
     clr = truth.polyline_clearance(trajectory) if len(trajectory) > 1 else float(
         truth.clearance(trajectory)[0])
     return DriveReport(reached, bool(clr < d_c), clr, cycles, times, trajectory, gpath,
-                       statuses, d_c, rp.reroutes)
+                       statuses, d_c, rp.reroutes, outcome)
 
 
 def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
-    """Map (true obstacles; new ones shaded), global path, driven trajectory; atomically."""
-    import matplotlib
+    """Map (true obstacles; new ones shaded), global path, driven trajectory; atomically.
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    The scene's name is drawn literally (no mathtext); see
+    :func:`rvp_pymunk.viz.plots.save_drive_plot`.
+    """
+    from ..viz.plots import save_drive_plot
 
-    g = scene.grid
-    fig, ax = plt.subplots(figsize=(10, 10 * (g.extent[3] - g.extent[2])
-                                    / max(g.extent[1] - g.extent[0], 1e-9) + 0.8))
-    ax.imshow(g.values, origin="lower", extent=g.extent, cmap="Greys", vmin=0, vmax=1)
-    if scene.stale_grid is not None:
-        new = np.where((g.values > 0) & (scene.stale_grid.values == 0), 1.0, np.nan)
-        ax.imshow(new, origin="lower", extent=g.extent, cmap="autumn", vmin=0, vmax=1, alpha=0.8)
-    ax.plot(*report.global_path.T, "b--", lw=1.5, label="global path (stale map)")
-    ax.plot(*report.trajectory.T, "m-", lw=2, label="driven trajectory")
-    ax.plot(*report.global_path[0], "go", ms=8, label="start")
-    ax.plot(*report.global_path[-1], "r*", ms=12, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    ax.set_title(f"{scene.name}: reached={report.reached_goal}, collision={report.collision}, "
-                 f"min clearance {report.min_clearance:.2f} m")
-    ax.legend(loc="best", fontsize=8)
-
-    def save(p: Path) -> None:
-        fig.savefig(p, format="png", dpi=100, bbox_inches="tight")
-
-    atomic_write(out, save)
-    plt.close(fig)
-    return out
+    title = (f"{scene.name}: reached={report.reached_goal}, collision={report.collision}, "
+             f"min clearance {report.min_clearance:.2f} m")
+    return save_drive_plot(scene.grid, scene.stale_grid, report.global_path,
+                           report.trajectory, title, out)
 
 
 def _cmd_drive(args: argparse.Namespace) -> int:
@@ -210,6 +247,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     speed = args.speed if args.speed is not None else float(d.get("speed", 1.0))
     rate = args.rate if args.rate is not None else float(d.get("rate", 10.0))
     rng_m = args.sensor_range if args.sensor_range is not None else float(d.get("sensor_range", 8.0))
+    rng_m = min(rng_m, _diagonal(scene.grid))  # more sees nothing more (and 1e300**2 overflows)
     look = float(d.get("lookahead", 12.0))
     budget = d.get("time_budget")
     out = Path(args.out)
@@ -220,7 +258,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         recorder = DriveRecorder(scene.grid, scene.global_path, out, sensor_range=rng_m)
     rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
                 time_budget=float(budget) if budget is not None else None,
-                on_cycle=recorder)
+                max_cycles=args.max_cycles, on_cycle=recorder)
     if recorder is not None:
         recorder.finish(rep.trajectory)
     write_json(out / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
@@ -228,7 +266,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     plot_drive(rep, scene, out / "drive.png")
     t = np.asarray(rep.plan_times)
     print(f"{scene.name}: reached_goal={rep.reached_goal} collision={rep.collision} "
-          f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} "
+          f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}) "
           f"plan median {np.median(t) * 1e3:.1f} ms p99 {np.percentile(t, 99) * 1e3:.1f} ms -> {out}")
     return 0 if rep.reached_goal and not rep.collision else 1
 
@@ -243,6 +281,16 @@ def _positive(text: str) -> float:
     return v
 
 
+def _count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    return v
+
+
 def register(sub: Any) -> None:
     d = sub.add_parser("drive", help="simulate a vehicle replanning along a scene")
     d.add_argument("scene", help="drive scene (TOML with a [drive] table)")
@@ -250,6 +298,10 @@ def register(sub: Any) -> None:
     d.add_argument("--speed", type=_positive, default=None, help="vehicle speed [m/s] (default 1)")
     d.add_argument("--rate", type=_positive, default=None, help="replanning rate [Hz] (default 10)")
     d.add_argument("--sensor-range", type=_positive, default=None,
-                   help="sensor range [m] (default 8)")
+                   help="sensor range [m] (default 8; beyond the map's diagonal it sees the "
+                        "whole map)")
+    d.add_argument("--max-cycles", type=_count, default=None,
+                   help=f"stop after this many cycles (default 3 L / (speed / rate) + 50 for a "
+                        f"global path of length L, at most {MAX_CYCLES})")
     d.add_argument("--frames", action="store_true", help="also dump frames of the run")
     d.set_defaults(func=_cmd_drive)
