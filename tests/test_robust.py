@@ -113,3 +113,25 @@ def test_user_titles_draw_literally() -> None:
 def test_drive_uses_no_pyplot() -> None:
     src = (Path(__file__).parent.parent / "rvp_pymunk" / "online" / "drive.py").read_text()
     assert "pyplot" not in src
+
+
+# --- scene files ------------------------------------------------------------------------
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
+def test_run_on_an_endless_file_is_refused(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    t0 = time.perf_counter()
+    assert main(["run", "/dev/zero", "--out", str(tmp_path / "o")]) == 2
+    assert time.perf_counter() - t0 < 10
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "/dev/zero" in err and "16 MiB" in err
+
+
+def test_a_scene_file_over_the_cap_is_refused(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    from rvp_pymunk.io import scenes
+
+    src = tmp_path / "big.toml"
+    src.write_bytes(b"# " + b"x" * 200 + b"\n")
+    monkeypatch.setattr(scenes, "MAX_SCENE_BYTES", 100)
+    with pytest.raises(rvp.InputError, match="big.toml: scene file larger than"):
+        load_scene(src)

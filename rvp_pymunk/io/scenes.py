@@ -33,6 +33,9 @@ Format::
 
     [params]                         # any field of rvp_pymunk.Params
     safety_margin = 0.3
+
+A scene file is at most :data:`MAX_SCENE_BYTES` (16 MiB); a larger one (or an endless one
+such as ``/dev/zero``) is refused after reading that much.
 """
 
 from __future__ import annotations
@@ -55,7 +58,7 @@ from ..core.params import Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
 
-__all__ = ["Scene", "load_scene"]
+__all__ = ["MAX_SCENE_BYTES", "Scene", "load_scene"]
 
 FloatArray = NDArray[np.float64]
 
@@ -338,21 +341,36 @@ def _params(ctx: _Ctx, t: Mapping[str, Any], seed: Any) -> Params:
         raise ctx.fail("[params]." + msg.split(":", 1)[0], msg.split(": ", 1)[-1]) from None
 
 
+MAX_SCENE_BYTES = 16 * 1024 * 1024
+"""The largest scene file :func:`load_scene` reads [bytes]."""
+
+
+def _read_capped(src: Path, cap: int) -> bytes:
+    """At most ``cap`` bytes of ``src``; :class:`InputError` if it holds more."""
+    try:
+        with open(src, "rb") as fh:
+            data = fh.read(cap + 1)
+    except OSError as exc:
+        raise InputError(f"{src}: cannot read scene file ({exc.strerror or exc})") from None
+    if len(data) > cap:
+        size = f"{cap / 2**20:g} MiB" if cap >= 2**20 else f"{cap} bytes"
+        raise InputError(f"{src}: scene file larger than {size} "
+                         "(a scene is a small TOML file; maps go in files it names)")
+    return data
+
+
 def load_scene(path: str | Path) -> Scene:
     """Read and validate a scene file.
 
     Raises
     ------
     InputError
-        Naming the file and the key for every problem (missing file, bad TOML, unknown or
-        missing key, wrong value).
+        Naming the file and the key for every problem (missing file, a file larger than
+        :data:`MAX_SCENE_BYTES`, bad TOML, unknown or missing key, wrong value).
     """
     src = Path(path)
     ctx = _Ctx(src)
-    try:
-        text = src.read_bytes()
-    except OSError as exc:
-        raise InputError(f"{src}: cannot read scene file ({exc.strerror or exc})") from None
+    text = _read_capped(src, MAX_SCENE_BYTES)
     try:
         doc = tomllib.loads(text.decode("utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
