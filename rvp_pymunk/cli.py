@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._shared.files import write_csv, write_json
+from ._shared.files import staged_outputs, write_csv, write_json
 from ._shared.progress import Progress
 from .core.metrics import path_length
 from .core.planner import Result, plan
@@ -56,11 +56,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     result = plan(scene.global_path, scene.grid, scene.params)
     seconds = time.perf_counter() - t0
-    write_csv(out / "path.csv", result.path)
     from .viz.plots import save_plot
 
-    save_plot(result, scene.grid, scene.global_path, out / "plot.png")
-    write_json(out / "result.json", _result_json(scene, result, seconds))
+    # all three outputs or none: a failure leaves the folder's older set as it was
+    with staged_outputs(out) as stage:
+        write_csv(stage / "path.csv", result.path)
+        save_plot(result, scene.grid, scene.global_path, stage / "plot.png")
+        write_json(stage / "result.json", _result_json(scene, result, seconds))
     print(
         f"{scene.name}: {result.status.value}, {result.iterations} iterations, "
         f"{result.steps} steps, {seconds * 1e3:.0f} ms, min clearance "
@@ -84,12 +86,14 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             raise _Fail(f"--mp4: {exc}") from None
 
     prog = Progress(scene.params.max_steps, "animate")
-    result, frames, gif = animate(
-        scene.global_path, scene.grid, scene.params, Path(args.out), every=args.every,
-        fps=args.fps, progress=prog.update, mp4=args.mp4,
-    )
+    out = Path(args.out)
+    with staged_outputs(out) as stage:
+        result, frames, gif = animate(
+            scene.global_path, scene.grid, scene.params, stage, every=args.every,
+            fps=args.fps, progress=prog.update, mp4=args.mp4,
+        )
     prog.close()
-    print(f"{scene.name}: {result.status.value}, {len(frames)} frames -> {gif}")
+    print(f"{scene.name}: {result.status.value}, {len(frames)} frames -> {out / gif.name}")
     return 0 if result.safe else 1
 
 
@@ -111,7 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-v", "--verbose", action="store_true", help="log what the planner does")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    r = sub.add_parser("run", help="plan one scene; write result.json, path.csv, plot.png")
+    r = sub.add_parser(
+        "run", help="plan one scene; write result.json, path.csv, plot.png",
+        description="Plan one scene; write result.json, path.csv and plot.png to the output "
+                    "folder, all three or none.",
+        epilog="exit codes: 0 the path is safe, 1 the planner finished but the path is "
+               "unsafe, 2 bad input (one line on stderr)",
+    )
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", default="out", help="output folder (default: out)")
     r.set_defaults(func=_cmd_run)

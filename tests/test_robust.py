@@ -17,6 +17,8 @@ from rvp_pymunk.io.scenes import load_scene
 from rvp_pymunk.online import drive as drive_mod
 from rvp_pymunk.online.drive import MAX_CYCLES, drive
 
+SCENES = Path(__file__).parent.parent / "scenes"
+
 
 def test_max_steps_has_a_documented_bound() -> None:
     with pytest.raises(rvp.ParamsError, match="max_steps: must be <= 1000000"):
@@ -135,3 +137,42 @@ def test_a_scene_file_over_the_cap_is_refused(tmp_path: Path,
     monkeypatch.setattr(scenes, "MAX_SCENE_BYTES", 100)
     with pytest.raises(rvp.InputError, match="big.toml: scene file larger than"):
         load_scene(src)
+
+
+# --- whole output sets ------------------------------------------------------------------
+def test_run_writes_all_outputs_or_none(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from rvp_pymunk.viz import plots
+
+    out = tmp_path / "o"
+    assert main(["run", str(SCENES / "free_space.toml"), "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"path.csv", "plot.png", "result.json"}
+
+    def broken(*_: object, **__: object) -> None:
+        raise OSError(28, "No space left on device", str(out / "plot.png"))
+
+    monkeypatch.setattr(plots, "save_plot", broken)
+    assert main(["run", str(SCENES / "one_obstacle.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(out / "plot.png") in err and ".rvp-staging" not in err
+    # the old set, untouched and complete; no staging folder left behind
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
+    from rvp_pymunk._shared.files import staged_outputs
+
+    with pytest.raises(OSError) as info, staged_outputs(tmp_path / "o") as stage:
+        (stage / "sub").mkdir()
+        open(stage / "sub" / "missing" / "x.json", "rb")  # noqa: SIM115
+    assert info.value.filename == str(tmp_path / "o" / "sub" / "missing" / "x.json")
+    assert list((tmp_path / "o").iterdir()) == []
+
+
+def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "0 the path is safe" in text
+    assert "1 the planner finished but the path is unsafe" in text
+    assert "2 bad input" in text

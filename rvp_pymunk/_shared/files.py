@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import shutil
 import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -13,7 +14,15 @@ from typing import Any, BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-__all__ = ["atomic_bytes", "atomic_path", "atomic_stream", "atomic_write", "write_csv", "write_json"]
+__all__ = [
+    "atomic_bytes",
+    "atomic_path",
+    "atomic_stream",
+    "atomic_write",
+    "staged_outputs",
+    "write_csv",
+    "write_json",
+]
 
 
 def _mode(target: Path) -> int:
@@ -76,3 +85,50 @@ def write_csv(target: str | os.PathLike[str], path: NDArray[np.float64], header:
     """A polyline as CSV (``repr`` precision: reading it back gives the same floats)."""
     lines = [header] + [f"{x!r},{y!r}" for x, y in path.tolist()]
     return atomic_bytes(target, ("\n".join(lines) + "\n").encode("utf-8"))
+
+
+def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
+    """``exc`` with its file names under the staging folder ``tmp`` mapped into ``dest``."""
+    def fix(name: object) -> object:
+        if isinstance(name, str | os.PathLike):
+            p = Path(name)
+            try:
+                rel = p.relative_to(tmp)
+            except ValueError:
+                return name
+            # a temporary name of atomic_path (".stem.XXXX.suffix") stands for its target
+            return str(dest / rel)
+        return name
+
+    new = type(exc)(exc.errno, exc.strerror or str(exc), fix(exc.filename))
+    if exc.filename2 is not None:
+        new = type(exc)(exc.errno, exc.strerror or str(exc), fix(exc.filename), None,
+                        fix(exc.filename2))
+    return new
+
+
+@contextlib.contextmanager
+def staged_outputs(target: str | os.PathLike[str]) -> Iterator[Path]:
+    """Yield a fresh staging folder inside the output folder ``target``; a command writes
+    all its outputs there. When the block ends without error, every file and folder in it
+    is moved into ``target`` (a folder of the same name is replaced whole); otherwise none
+    is, and ``target`` keeps its old outputs. Either way the staging folder is removed.
+
+    An ``OSError`` raised in the block names the user's path (under ``target``), not the
+    staging folder.
+    """
+    dest = Path(target)
+    dest.mkdir(parents=True, exist_ok=True)
+    tmp = Path(tempfile.mkdtemp(dir=dest, prefix=".rvp-staging-"))
+    try:
+        try:
+            yield tmp
+        except OSError as exc:
+            raise _user_path(exc, tmp, dest) from None
+        for item in sorted(tmp.iterdir()):
+            final = dest / item.name
+            if final.is_dir() and not final.is_symlink():
+                shutil.rmtree(final)
+            os.replace(item, final)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._shared.files import write_json
+from .._shared.files import staged_outputs, write_json
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
@@ -251,19 +251,22 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     look = float(d.get("lookahead", 12.0))
     budget = d.get("time_budget")
     out = Path(args.out)
-    recorder = None
-    if args.frames:
-        from ..viz.frames import DriveRecorder
+    # every output or none: a failure leaves the folder's older set as it was
+    with staged_outputs(out) as stage:
+        recorder = None
+        if args.frames:
+            from ..viz.frames import DriveRecorder
 
-        recorder = DriveRecorder(scene.grid, scene.global_path, out, sensor_range=rng_m)
-    rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
-                time_budget=float(budget) if budget is not None else None,
-                max_cycles=args.max_cycles, on_cycle=recorder)
-    if recorder is not None:
-        recorder.finish(rep.trajectory)
-    write_json(out / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
-                                    "sensor_range": rng_m, "lookahead": look, **rep.as_dict()})
-    plot_drive(rep, scene, out / "drive.png")
+            recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m)
+        rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
+                    time_budget=float(budget) if budget is not None else None,
+                    max_cycles=args.max_cycles, on_cycle=recorder)
+        if recorder is not None:
+            recorder.finish(rep.trajectory)
+        write_json(stage / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
+                                          "sensor_range": rng_m, "lookahead": look,
+                                          **rep.as_dict()})
+        plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
     print(f"{scene.name}: reached_goal={rep.reached_goal} collision={rep.collision} "
           f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}) "
