@@ -176,3 +176,57 @@ def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> No
     assert "0 the path is safe" in text
     assert "1 the planner finished but the path is unsafe" in text
     assert "2 bad input" in text
+
+
+# --- long paths ---------------------------------------------------------------------------
+def _noisy(n: int, length: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, length, n)
+    return np.column_stack((x, 5.0 + 3.0 * np.sin(x / 40.0) + rng.normal(0.0, 0.05, n)))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
+    from rvp_pymunk.core import geometry
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 600))
+    n = int(rng.integers(1, 3000))
+    scale = rng.choice([0.01, 1.0, 10.0], size=(m, 1))
+    poly = np.cumsum(rng.normal(0.0, 1.0, (m, 2)) * scale, axis=0)
+    pts = poly[rng.integers(0, m, n)] + rng.normal(0.0, float(rng.choice([0.01, 1, 30])), (n, 2))
+    fast = geometry._tree_distance(pts, poly)
+    oracle = geometry._all_pairs_distance(pts, poly)
+    np.testing.assert_allclose(fast, oracle, rtol=0, atol=1e-9)
+
+
+def test_path_deviation_scales_and_keeps_small_inputs_bit_identical() -> None:
+    from rvp_pymunk.core import geometry
+
+    gp = _noisy(10_000, 1000.0, seed=1)
+    path = _noisy(10_000, 1000.0, seed=2)
+    t0 = time.perf_counter()
+    dev = rvp.path_deviation(path, gp)
+    assert time.perf_counter() - t0 < 2.0
+    oracle = float(np.sum(geometry._all_pairs_distance(path[::50], gp) ** 2))
+    assert abs(float(np.sum(rvp.cross_track_error(path[::50], gp) ** 2)) - oracle) \
+        < 1e-9
+    assert dev > 0
+    small = _noisy(300, 30.0)
+    assert np.array_equal(geometry.point_to_polyline_distance(small, gp[:200]),
+                          geometry._all_pairs_distance(small, gp[:200]))
+
+
+def test_spline_of_many_points_is_fast_and_honest() -> None:
+    from rvp_pymunk.core.spline import fit_resample
+
+    pts = _noisy(10_000, 1000.0)
+    t0 = time.perf_counter()
+    path, kappa = fit_resample(pts, 0.2, smoothing=0.02, scale=0.4)
+    assert time.perf_counter() - t0 < 2.0
+    assert np.array_equal(path[0], pts[0]) and np.array_equal(path[-1], pts[-1])
+    assert len(path) == len(kappa)
+    from rvp_pymunk.core.geometry import point_to_polyline_distance
+
+    assert point_to_polyline_distance(path, pts).max() < 0.3  # follows the points
+    assert np.all(np.isfinite(kappa))

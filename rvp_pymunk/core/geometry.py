@@ -121,8 +121,17 @@ def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> Float
     return d
 
 
+ALL_PAIRS_LIMIT = 4_000_000
+"""Above this many point-segment pairs :func:`point_to_polyline_distance` finds candidate
+segments with a KD-tree instead of trying every segment (same distances to ~1e-15)."""
+
+
 def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
     """Exact distance from each point to the polyline (the cross-track error ``e(y)``).
+
+    Up to :data:`ALL_PAIRS_LIMIT` point-segment pairs every segment is tried; beyond, a
+    KD-tree over the densified polyline gives each point the few segments that can be the
+    nearest (``O((N + M) log M)``), and the exact distance to those is taken.
 
     Examples
     --------
@@ -131,6 +140,16 @@ def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> Floa
     [2.0, 5.0]
     """
     points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
+    if len(polyline) == 1:
+        return np.asarray(np.hypot(*(points - polyline[0]).T), dtype=np.float64)
+    if len(points) * (len(polyline) - 1) > ALL_PAIRS_LIMIT:
+        return _tree_distance(points, polyline)
+    return _all_pairs_distance(points, polyline)
+
+
+def _all_pairs_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
+    """Every point against every segment: ``O(N M)``, the oracle of :func:`_tree_distance`."""
     best = np.full(len(points), np.inf)
     a, b = polyline[:-1], polyline[1:]
     # chunk over points to bound memory at O(chunk * segments)
@@ -138,6 +157,52 @@ def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> Floa
     for i in range(0, len(points), chunk):
         p = points[i : i + chunk, None, :]
         best[i : i + chunk] = point_segment_distance(p, a[None], b[None]).min(axis=1)
+    return best
+
+
+def _tree_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
+    """:func:`_all_pairs_distance` through candidate segments.
+
+    The polyline is densified to spacing ``delta``; every point of it is then within
+    ``delta / 2`` of a dense point of its own segment. With ``d0`` the distance of a point
+    to its nearest dense point, its nearest polyline point is at most ``d0``, so a dense
+    point of the nearest segment lies within ``d0 + delta / 2``: the segments of the dense
+    points in that ball (a dense vertex stands for both of its segments) hold the nearest.
+    """
+    from scipy.spatial import cKDTree
+
+    a, b = polyline[:-1], polyline[1:]
+    seglen = np.hypot(*(b - a).T)
+    total = float(seglen.sum())
+    n_dense = min(max(len(points), len(a)), 1_000_000)
+    delta = max(total / n_dense, 1e-12 * max(1.0, float(np.abs(polyline).max())))
+    k = np.maximum(1, np.ceil(seglen / delta)).astype(np.intp)
+    seg = np.repeat(np.arange(len(a)), k)
+    first = np.concatenate(([0], np.cumsum(k)[:-1]))
+    t = (np.arange(int(k.sum())) - first[seg]) / k[seg]
+    dense = np.vstack((a[seg] + t[:, None] * (b - a)[seg], polyline[-1:]))
+    seg = np.concatenate((seg, [len(a) - 1]))
+    vertex = np.concatenate((t == 0.0, [True]))
+    delta_max = float((seglen / k).max())
+    tree = cKDTree(dense)
+    d0, _ = tree.query(points)
+    radius = d0 + 0.5 * delta_max
+    radius = radius * (1.0 + 1e-12) + 1e-12 * max(1.0, float(np.abs(dense).max()))
+    best = np.full(len(points), np.inf)
+    chunk = 4096
+    for i in range(0, len(points), chunk):
+        lists = tree.query_ball_point(points[i : i + chunk], radius[i : i + chunk])
+        counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+        idx = np.fromiter((j for x in lists for j in x), dtype=np.intp, count=int(counts.sum()))
+        owner = np.repeat(np.arange(len(lists)), counts)
+        # each dense point's own segment, and the previous one for a vertex
+        prev = vertex[idx] & (seg[idx] > 0)
+        cand = np.concatenate((seg[idx], seg[idx][prev] - 1))
+        own = np.concatenate((owner, owner[prev]))
+        d = point_segment_distance(points[i + own], a[cand], b[cand])
+        part = np.full(len(lists), np.inf)
+        np.minimum.at(part, own, d)
+        best[i : i + chunk] = part
     return best
 
 

@@ -4,6 +4,7 @@ curvature at every output point (from the spline's derivatives)."""
 from __future__ import annotations
 
 import warnings
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -11,9 +12,15 @@ from scipy.interpolate import splev, splprep
 
 from .geometry import arc_length, resample
 
-__all__ = ["fit_resample"]
+__all__ = ["SMOOTHING_POINTS_LIMIT", "fit_resample"]
 
 FloatArray = NDArray[np.float64]
+
+SMOOTHING_POINTS_LIMIT = 2000
+"""Up to this many points the smoothing spline is FITPACK's own (``splprep`` with ``s``,
+whose knot search costs ``O(N^2)``: 8 s for 3,000 points); beyond, it is a least-squares
+spline on fixed knots at every ``q``-th point, the largest ``q`` in 16, 8, 4, 2 that meets
+the same misfit bound ``s`` (``O(N)``; the densest, q = 2, if none does)."""
 
 
 def fit_resample(
@@ -83,7 +90,10 @@ def _evaluate(
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # FITPACK's warnings are judged by the caller
         try:
-            tck, _ = splprep(pts.T, u=u, w=w, k=k, s=s)
+            if s > 0 and len(pts) > SMOOTHING_POINTS_LIMIT:
+                tck = _fixed_knot_fit(pts, u, w, k, s)
+            else:
+                tck, _ = splprep(pts.T, u=u, w=w, k=k, s=s)
         except (ValueError, TypeError):
             return None
         n_dense = max(200, 8 * int(np.ceil(arc_length(pts)[-1] / spacing)))
@@ -104,3 +114,22 @@ def _evaluate(
         kappa = (dx * ddy - dy * ddx) / np.power(dx * dx + dy * dy, 1.5)
     kappa = np.nan_to_num(np.asarray(kappa, dtype=np.float64), nan=0.0, posinf=0.0, neginf=0.0)
     return path, kappa
+
+
+def _fixed_knot_fit(pts: FloatArray, u: FloatArray, w: FloatArray, k: int, s: float) -> Any:
+    """Least-squares spline of degree ``k`` with interior knots at every ``q``-th parameter
+    value: the sparsest ``q`` in (16, 8, 4, 2) whose weighted squared misfit is ``<= s``
+    (``q = 2`` if none is); see :data:`SMOOTHING_POINTS_LIMIT`."""
+    tck: Any = None
+    for q in (2, 4, 8, 16):
+        inner = u[q:-q:q]
+        inner = inner[(inner > u[0]) & (inner < u[-1])]
+        knots = np.concatenate((np.full(k + 1, u[0]), inner, np.full(k + 1, u[-1])))
+        fit, _ = splprep(pts.T, u=u, w=w, k=k, t=knots, task=-1)
+        x, y = splev(u, fit)
+        misfit = float(np.sum((w * (x - pts[:, 0])) ** 2 + (w * (y - pts[:, 1])) ** 2))
+        if tck is None or misfit <= s:
+            tck = fit
+        if misfit > s:
+            break
+    return tck
