@@ -1,0 +1,143 @@
+"""Soak test of the online replanner: ``rvp drive``'s loop at 10 Hz for N cycles.
+
+The vehicle drives a drive scene (default ``scenes/drive_depot.toml``) from its start to its
+goal, again and again, until N replanning cycles have run. It reports
+
+* memory: the process's resident set size (``/proc/self/statm``; or, with
+  ``--tracemalloc``, Python's traced allocations) after the first lap's first cycle and at
+  the end, and whether the end is within 10 % of the start;
+* lies: results that said ``safe`` while an independent check (a KD-tree of the occupied
+  cell centres of the grid the planner was given, against the path densified to
+  ``res / 8``) finds a point closer than the margin; and, for information, safe results
+  closer than the margin to the true map (obstacles beyond sensor range are unknown to the
+  planner, so those are not lies);
+* cycle time: median, p99 and max of ``Replanner.update``.
+
+Usage::
+
+    python tools/soak.py --cycles 10000 [--scene scenes/drive_depot.toml] [--json out.json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import sys
+import time
+import tracemalloc
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from rvp_pymunk.core.environment import OccupancyGrid
+from rvp_pymunk.core.planner import Result
+from rvp_pymunk.io.scenes import load_scene
+from rvp_pymunk.online.drive import drive
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def rss_bytes() -> int:
+    """Resident set size of this process [bytes] (0 where /proc is missing)."""
+    try:
+        with open("/proc/self/statm") as fh:
+            return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
+    except (OSError, ValueError, IndexError):
+        return 0
+
+
+def brute_clearance(path: np.ndarray, grid: OccupancyGrid) -> float:
+    """Distance from ``path`` (densified to res / 8) to the nearest occupied cell centre."""
+    i, j = np.nonzero(np.asarray(grid.values) > 0)
+    if len(i) == 0:
+        return math.inf
+    centres = np.asarray(grid.origin) + (np.column_stack((j, i)) + 0.5) * grid.resolution
+    step = grid.resolution / 8.0
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        k = max(1, int(math.ceil(float(np.hypot(*(b - a))) / step)))
+        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
+    d, _ = cKDTree(centres).query(np.concatenate(pts))
+    return float(d.min())
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--cycles", type=int, default=10_000, help="replanning cycles (10000)")
+    ap.add_argument("--scene", default=str(ROOT / "scenes" / "drive_depot.toml"))
+    ap.add_argument("--rate", type=float, default=10.0, help="replanning rate [Hz] (10)")
+    ap.add_argument("--tracemalloc", action="store_true",
+                    help="measure Python allocations instead of RSS (slower)")
+    ap.add_argument("--json", default=None, help="also write the report here")
+    args = ap.parse_args(argv)
+    if args.cycles < 1:
+        ap.error("--cycles: must be >= 1")
+    scene = load_scene(args.scene)
+    d = dict(scene.drive or {})
+    truth = scene.grid
+    margin = scene.params.safety_margin
+    if args.tracemalloc:
+        tracemalloc.start()
+
+    def memory() -> int:
+        return tracemalloc.get_traced_memory()[0] if args.tracemalloc else rss_bytes()
+
+    counts = {"cycles": 0, "safe": 0, "lies": 0, "unsafe_vs_truth": 0}
+    mem_start: list[int] = []
+    times: list[float] = []
+
+    def check(cycle: int, pose: np.ndarray, result: Result, seen: OccupancyGrid) -> None:
+        counts["cycles"] += 1
+        if not mem_start:
+            mem_start.append(memory())
+        if result.safe:
+            counts["safe"] += 1
+            path = np.asarray(result.path)
+            if brute_clearance(path, seen) < margin - 1e-9:
+                counts["lies"] += 1
+            if brute_clearance(path, truth) < margin - 1e-9:
+                counts["unsafe_vs_truth"] += 1
+
+    laps = 0
+    t0 = time.perf_counter()
+    while counts["cycles"] < args.cycles:
+        rep = drive(scene, speed=float(d.get("speed", 1.0)), rate=args.rate,
+                    sensor_range=float(d.get("sensor_range", 8.0)),
+                    lookahead=float(d.get("lookahead", 12.0)),
+                    max_cycles=args.cycles - counts["cycles"], on_cycle=check)
+        times.extend(rep.plan_times)
+        laps += 1
+        if rep.cycles == 0:
+            break
+    wall = time.perf_counter() - t0
+    mem_end = memory()
+    t = np.asarray(times)
+    start = mem_start[0] if mem_start else 0
+    report = {
+        "scene": scene.name,
+        "cycles": counts["cycles"],
+        "laps": laps,
+        "wall_s": wall,
+        "memory": "tracemalloc" if args.tracemalloc else "rss",
+        "memory_start_mib": start / 2**20,
+        "memory_end_mib": mem_end / 2**20,
+        "memory_growth": (mem_end - start) / start if start else None,
+        "memory_flat_within_10pct": bool(start and mem_end <= 1.1 * start),
+        "safe_results": counts["safe"],
+        "lies": counts["lies"],
+        "safe_but_closer_than_margin_to_true_map": counts["unsafe_vs_truth"],
+        "cycle_ms": {"median": float(np.median(t)) * 1e3, "p99": float(np.percentile(t, 99)) * 1e3,
+                     "max": float(t.max()) * 1e3},
+    }
+    text = json.dumps(report, indent=2)
+    print(text)
+    if args.json:
+        Path(args.json).write_text(text + "\n")
+    return 0 if counts["lies"] == 0 else 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())
