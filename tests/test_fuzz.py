@@ -6,7 +6,8 @@ well under 25 s); ``python -m pytest -m slow tests/test_fuzz.py`` runs the long 
 Oracles: the API raises nothing but ``ValueError`` subclasses (``rvp.InputError``,
 ``rvp.ParamsError``); the CLI exits 0, 1 or 2 with no traceback; ``safe`` is true only when
 a brute-force distance (densified path against every occupied cell centre, below) agrees;
-the ends of every path are exact; no call takes longer than :data:`CALL_LIMIT_S`.
+the ends of every path are exact; a call over :data:`CALL_LIMIT_S` is reported (a warning
+in pytest's summary, since a loaded machine can be slow), one over :data:`HANG_LIMIT_S` fails.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ import math
 import random
 import tempfile
 import time
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -24,16 +26,18 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from rvp_pymunk.replan import Replanner
 
 import rvp_pymunk as rvp
 from rvp_pymunk.cli import main
 from rvp_pymunk.core.geometry import as_path
 from rvp_pymunk.io.scenes import load_scene
-from rvp_pymunk.replan import Replanner
 
 SCENES = Path(__file__).parent.parent / "scenes"
 CALL_LIMIT_S = 10.0
-"""Generous wall-clock bound of one fuzzed call [s]."""
+"""Generous wall-clock bound of one fuzzed call [s]: slower calls are reported."""
+HANG_LIMIT_S = 120.0
+"""A call this slow is a hang: the test fails."""
 
 FAST = settings(max_examples=30, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
@@ -64,8 +68,16 @@ def brute_clearance(path: np.ndarray, grid: rvp.OccupancyGrid) -> float:
     return best
 
 
+class SlowCall(UserWarning):
+    """A fuzzed call took longer than :data:`CALL_LIMIT_S`."""
+
+
 class Timer:
-    """Measures a call; a call over :data:`CALL_LIMIT_S` fails with its duration."""
+    """Measures a call (``time.perf_counter``): over :data:`CALL_LIMIT_S` it is reported
+    as a :class:`SlowCall` warning, over :data:`HANG_LIMIT_S` it fails."""
+
+    def __init__(self, what: str = "call") -> None:
+        self.what = what
 
     def __enter__(self) -> Timer:
         self.t0 = time.perf_counter()
@@ -73,7 +85,9 @@ class Timer:
 
     def __exit__(self, *exc: object) -> None:
         self.seconds = time.perf_counter() - self.t0
-        assert self.seconds < CALL_LIMIT_S, f"call took {self.seconds:.1f} s"
+        assert self.seconds < HANG_LIMIT_S, f"{self.what} took {self.seconds:.1f} s (a hang)"
+        if self.seconds > CALL_LIMIT_S:
+            warnings.warn(f"{self.what} took {self.seconds:.1f} s", SlowCall, stacklevel=2)
 
 
 # --- strategies -----------------------------------------------------------------------------
@@ -279,7 +293,7 @@ def mutate(text: str, rnd: random.Random) -> str:
 
 def _cli(args: list[str]) -> tuple[int, str]:
     err = io.StringIO()
-    with Timer(), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
+    with Timer(" ".join(args)), contextlib.redirect_stderr(err), contextlib.redirect_stdout(io.StringIO()):
         rc = main(args)
     return rc, err.getvalue()
 

@@ -27,7 +27,7 @@ def test_readme_python_runs_as_pasted(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)  # the README's relative paths (scenes/...) are from the repo root
     namespace: dict[str, object] = {"__name__": "__readme__"}
     for k, block in enumerate(_python_blocks()):
-        exec(compile(block, f"README.md python block {k}", "exec"), namespace)  # noqa: S102
+        exec(compile(block, f"README.md python block {k}", "exec"), namespace)
     assert os.getcwd() == str(ROOT)
 
 

@@ -135,7 +135,7 @@ def test_a_scene_file_over_the_cap_is_refused(tmp_path: Path,
     src = tmp_path / "big.toml"
     src.write_bytes(b"# " + b"x" * 200 + b"\n")
     monkeypatch.setattr(scenes, "MAX_SCENE_BYTES", 100)
-    with pytest.raises(rvp.InputError, match="big.toml: scene file larger than"):
+    with pytest.raises(rvp.InputError, match=r"big\.toml: scene file larger than"):
         load_scene(src)
 
 
@@ -165,7 +165,7 @@ def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
 
     with pytest.raises(OSError) as info, staged_outputs(tmp_path / "o") as stage:
         (stage / "sub").mkdir()
-        open(stage / "sub" / "missing" / "x.json", "rb")  # noqa: SIM115
+        open(stage / "sub" / "missing" / "x.json", "rb")
     assert info.value.filename == str(tmp_path / "o" / "sub" / "missing" / "x.json")
     assert list((tmp_path / "o").iterdir()) == []
 
@@ -230,3 +230,18 @@ def test_spline_of_many_points_is_fast_and_honest() -> None:
 
     assert point_to_polyline_distance(path, pts).max() < 0.3  # follows the points
     assert np.all(np.isfinite(kappa))
+
+
+@pytest.mark.parametrize(("table", "key"), [("[environment]", "kind"),
+                                            ("[[environment.shapes]]", "type")])
+def test_a_non_string_kind_is_an_input_error(tmp_path: Path, table: str, key: str) -> None:
+    """Found by tests/test_fuzz.py: ``kind = []`` raised TypeError (unhashable list)."""
+    text = (SCENES / "one_obstacle.toml").read_text()
+    lines = text.splitlines()
+    start = lines.index(table)
+    k = next(i for i in range(start, len(lines)) if lines[i].startswith(f"{key} ="))
+    lines[k] = f"{key} = []"
+    src = tmp_path / "s.toml"
+    src.write_text("\n".join(lines) + "\n")
+    with pytest.raises(rvp.InputError, match=rf"\.{key}: expected one of"):
+        load_scene(src)

@@ -171,7 +171,7 @@ def _shape(ctx: _Ctx, t: Any, where: str) -> shapes.Shape:
     if not isinstance(t, dict):
         raise ctx.fail(where, "expected a table")
     kind = t.get("type")
-    if kind not in _SHAPE_KEYS:
+    if not isinstance(kind, str) or kind not in _SHAPE_KEYS:
         near = difflib.get_close_matches(str(kind), sorted(_SHAPE_KEYS), n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
         raise ctx.fail(f"{where}.type", f"expected one of {sorted(_SHAPE_KEYS)}, got {kind!r}{hint}")
@@ -211,7 +211,7 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
     w = "[environment]"
     ctx.keys(env, _ENV, w)
     kind = env.get("kind")
-    if kind not in _KIND_KEYS:
+    if not isinstance(kind, str) or kind not in _KIND_KEYS:
         near = difflib.get_close_matches(str(kind), sorted(_KIND_KEYS), n=1)
         hint = f" (did you mean {near[0]!r}?)" if near else ""
         raise ctx.fail(f"{w}.kind", f"expected one of {sorted(_KIND_KEYS)}, got {kind!r}{hint}")
