@@ -4,8 +4,9 @@ The vehicle drives a drive scene (default ``scenes/drive_depot.toml``) from its 
 goal, again and again, until N replanning cycles have run. It reports
 
 * memory: the process's resident set size (``/proc/self/statm``; or, with
-  ``--tracemalloc``, Python's traced allocations) after the first lap's first cycle and at
-  the end, and whether the end is within 10 % of the start;
+  ``--tracemalloc``, Python's traced allocations) after the first cycle, after every lap
+  and at the end, and whether the end is within 10 % of the start (and of the first lap's
+  end, once the caches are warm);
 * lies: results that said ``safe`` while an independent check (a KD-tree of the occupied
   cell centres of the grid the planner was given, against the path densified to
   ``res / 8``) finds a point closer than the margin; and, for information, safe results
@@ -102,6 +103,7 @@ def main(argv: list[str] | None = None) -> int:
                 counts["unsafe_vs_truth"] += 1
 
     laps = 0
+    per_lap: list[int] = []
     t0 = time.perf_counter()
     while counts["cycles"] < args.cycles:
         rep = drive(scene, speed=float(d.get("speed", 1.0)), rate=args.rate,
@@ -110,6 +112,7 @@ def main(argv: list[str] | None = None) -> int:
                     max_cycles=args.cycles - counts["cycles"], on_cycle=check)
         times.extend(rep.plan_times)
         laps += 1
+        per_lap.append(memory())
         if rep.cycles == 0:
             break
     wall = time.perf_counter() - t0
@@ -126,6 +129,9 @@ def main(argv: list[str] | None = None) -> int:
         "memory_end_mib": mem_end / 2**20,
         "memory_growth": (mem_end - start) / start if start else None,
         "memory_flat_within_10pct": bool(start and mem_end <= 1.1 * start),
+        "memory_after_each_lap_mib": [round(m / 2**20, 2) for m in per_lap],
+        "memory_growth_after_first_lap": (mem_end - per_lap[0]) / per_lap[0]
+        if len(per_lap) > 1 and per_lap[0] else None,
         "safe_results": counts["safe"],
         "lies": counts["lies"],
         "safe_but_closer_than_margin_to_true_map": counts["unsafe_vs_truth"],
