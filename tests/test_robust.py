@@ -1,0 +1,247 @@
+"""Issue 12: inputs that used to crash, hang or leave half an output set behind."""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rvp_pymunk as rvp
+from rvp_pymunk.cli import main
+from rvp_pymunk.core.params import MAX_STEPS, MIN_STEPS_CAP
+from rvp_pymunk.io.scenes import load_scene
+from rvp_pymunk.online import drive as drive_mod
+from rvp_pymunk.online.drive import MAX_CYCLES, drive
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+def test_max_steps_has_a_documented_bound() -> None:
+    with pytest.raises(rvp.ParamsError, match="max_steps: must be <= 1000000"):
+        rvp.Params(max_steps=10**9)
+    assert rvp.Params(max_steps=MAX_STEPS).max_steps == MAX_STEPS
+
+
+def test_a_large_max_steps_does_not_force_a_long_wait() -> None:
+    v = np.zeros((20, 40))
+    v[8:12, 18:22] = 1.0
+    grid = rvp.OccupancyGrid(v, resolution=0.25)
+    path = [[0.5, 2.5], [9.5, 2.5]]
+    t0 = time.perf_counter()
+    r = rvp.reshape(path, grid, rvp.Params(max_steps=MAX_STEPS))
+    assert time.perf_counter() - t0 < 30
+    # the string settles once the capped wait is over, long before max_steps
+    assert r.steps < 20 * MIN_STEPS_CAP
+
+
+def test_default_wait_is_unchanged() -> None:
+    p = rvp.Params()
+    assert min(int(np.ceil(p.min_steps_fraction * p.max_steps)), MIN_STEPS_CAP) == 30
+
+
+# --- rvp drive ----------------------------------------------------------------------------
+def _drive_scene(tmp_path: Path, name: str = "small drive") -> Path:
+    scene = tmp_path / "d.toml"
+    scene.write_text(
+        f"name = {json.dumps(name)}\n"
+        '[environment]\nkind = "shapes"\nextent = [0, 12, 0, 6]\nresolution = 0.25\n'
+        '[[environment.shapes]]\ntype = "circle"\ncenter = [6, 3]\nradius = 0.6\n'
+        "[drive]\nstart = [1, 3]\ngoal = [11, 3]\nspeed = 2.0\nrate = 5.0\nsensor_range = 4.0\n"
+        "lookahead = 6.0\n"
+    )
+    return scene
+
+
+def test_drive_with_an_absurd_sensor_range_is_the_whole_map(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path)
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o"), "--sensor-range", "1e300"])
+    assert rc in (0, 1), capsys.readouterr().err
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert math.isfinite(d["sensor_range"]) and d["sensor_range"] <= math.hypot(12, 6) + 1e-9
+    assert (tmp_path / "o" / "drive.png").stat().st_size > 0
+
+
+def test_drive_at_a_crawl_stops_after_max_cycles(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path)
+    t0 = time.perf_counter()
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o"), "--speed", "0.0001",
+               "--max-cycles", "5"])
+    assert time.perf_counter() - t0 < 60
+    assert rc == 1
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert d["cycles"] == 5 and d["reached_goal"] is False
+    assert d["outcome"] == "did not reach the goal in 5 cycles"
+    assert "did not reach the goal in 5 cycles" in capsys.readouterr().out
+
+
+def test_drive_default_cycles_are_capped(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    scene = load_scene(_drive_scene(tmp_path))
+    monkeypatch.setattr(drive_mod, "MAX_CYCLES", 4)  # the default bound is min(3 L / step + 50, cap)
+    rep = drive(scene, speed=1e-6)
+    assert MAX_CYCLES == 10_000
+    assert rep.cycles == 4 and not rep.reached_goal
+    assert rep.outcome == "did not reach the goal in 4 cycles"
+    with pytest.raises(rvp.InputError, match="max_cycles"):
+        drive(scene, max_cycles=0)
+
+
+@pytest.mark.parametrize("name", ["$\\frac{$", "a $x$ b", "100% $$ \\ {", "^_~"])
+def test_any_scene_name_draws(tmp_path: Path, name: str,
+                              capsys: pytest.CaptureFixture[str]) -> None:
+    scene = _drive_scene(tmp_path, name)
+    rc = main(["drive", str(scene), "--out", str(tmp_path / "o")])
+    assert rc in (0, 1), capsys.readouterr().err
+    assert "Traceback" not in capsys.readouterr().err
+    assert json.loads((tmp_path / "o" / "drive.json").read_text())["scene"] == name
+    assert (tmp_path / "o" / "drive.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_user_titles_draw_literally() -> None:
+    from rvp_pymunk.viz.plots import plot_result
+
+    grid = rvp.OccupancyGrid(np.zeros((8, 16)), resolution=0.25)
+    line = [[0.5, 1.0], [3.5, 1.0]]
+    ax = plot_result(rvp.plan(line, grid), grid, line, title="$\\frac{$")
+    ax.figure.canvas.draw()  # mathtext would raise ValueError here
+    assert ax.get_title() == "$\\frac{$"
+
+
+def test_drive_uses_no_pyplot() -> None:
+    src = (Path(__file__).parent.parent / "rvp_pymunk" / "online" / "drive.py").read_text()
+    assert "pyplot" not in src
+
+
+# --- scene files ------------------------------------------------------------------------
+@pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
+def test_run_on_an_endless_file_is_refused(tmp_path: Path,
+                                           capsys: pytest.CaptureFixture[str]) -> None:
+    t0 = time.perf_counter()
+    assert main(["run", "/dev/zero", "--out", str(tmp_path / "o")]) == 2
+    assert time.perf_counter() - t0 < 10
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "/dev/zero" in err and "16 MiB" in err
+
+
+def test_a_scene_file_over_the_cap_is_refused(tmp_path: Path,
+                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    from rvp_pymunk.io import scenes
+
+    src = tmp_path / "big.toml"
+    src.write_bytes(b"# " + b"x" * 200 + b"\n")
+    monkeypatch.setattr(scenes, "MAX_SCENE_BYTES", 100)
+    with pytest.raises(rvp.InputError, match=r"big\.toml: scene file larger than"):
+        load_scene(src)
+
+
+# --- whole output sets ------------------------------------------------------------------
+def test_run_writes_all_outputs_or_none(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                        capsys: pytest.CaptureFixture[str]) -> None:
+    from rvp_pymunk.viz import plots
+
+    out = tmp_path / "o"
+    assert main(["run", str(SCENES / "free_space.toml"), "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert set(before) == {"path.csv", "plot.png", "result.json"}
+
+    def broken(*_: object, **__: object) -> None:
+        raise OSError(28, "No space left on device", str(out / "plot.png"))
+
+    monkeypatch.setattr(plots, "save_plot", broken)
+    assert main(["run", str(SCENES / "one_obstacle.toml"), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and str(out / "plot.png") in err and ".rvp-staging" not in err
+    # the old set, untouched and complete; no staging folder left behind
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
+    from rvp_pymunk._shared.files import staged_outputs
+
+    with pytest.raises(OSError) as info, staged_outputs(tmp_path / "o") as stage:
+        (stage / "sub").mkdir()
+        open(stage / "sub" / "missing" / "x.json", "rb")
+    assert info.value.filename == str(tmp_path / "o" / "sub" / "missing" / "x.json")
+    assert list((tmp_path / "o").iterdir()) == []
+
+
+def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["run", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "0 the path is safe" in text
+    assert "1 the planner finished but the path is unsafe" in text
+    assert "2 bad input" in text
+
+
+# --- long paths ---------------------------------------------------------------------------
+def _noisy(n: int, length: float, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, length, n)
+    return np.column_stack((x, 5.0 + 3.0 * np.sin(x / 40.0) + rng.normal(0.0, 0.05, n)))
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
+    from rvp_pymunk.core import geometry
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(2, 600))
+    n = int(rng.integers(1, 3000))
+    scale = rng.choice([0.01, 1.0, 10.0], size=(m, 1))
+    poly = np.cumsum(rng.normal(0.0, 1.0, (m, 2)) * scale, axis=0)
+    pts = poly[rng.integers(0, m, n)] + rng.normal(0.0, float(rng.choice([0.01, 1, 30])), (n, 2))
+    fast = geometry._tree_distance(pts, poly)
+    oracle = geometry._all_pairs_distance(pts, poly)
+    np.testing.assert_allclose(fast, oracle, rtol=0, atol=1e-9)
+
+
+def test_path_deviation_scales_and_keeps_small_inputs_bit_identical() -> None:
+    from rvp_pymunk.core import geometry
+
+    gp = _noisy(10_000, 1000.0, seed=1)
+    path = _noisy(10_000, 1000.0, seed=2)
+    t0 = time.perf_counter()
+    dev = rvp.path_deviation(path, gp)
+    assert time.perf_counter() - t0 < 2.0
+    oracle = float(np.sum(geometry._all_pairs_distance(path[::50], gp) ** 2))
+    assert abs(float(np.sum(rvp.cross_track_error(path[::50], gp) ** 2)) - oracle) \
+        < 1e-9
+    assert dev > 0
+    small = _noisy(300, 30.0)
+    assert np.array_equal(geometry.point_to_polyline_distance(small, gp[:200]),
+                          geometry._all_pairs_distance(small, gp[:200]))
+
+
+def test_spline_of_many_points_is_fast_and_honest() -> None:
+    from rvp_pymunk.core.spline import fit_resample
+
+    pts = _noisy(10_000, 1000.0)
+    t0 = time.perf_counter()
+    path, kappa = fit_resample(pts, 0.2, smoothing=0.02, scale=0.4)
+    assert time.perf_counter() - t0 < 2.0
+    assert np.array_equal(path[0], pts[0]) and np.array_equal(path[-1], pts[-1])
+    assert len(path) == len(kappa)
+    from rvp_pymunk.core.geometry import point_to_polyline_distance
+
+    assert point_to_polyline_distance(path, pts).max() < 0.3  # follows the points
+    assert np.all(np.isfinite(kappa))
+
+
+@pytest.mark.parametrize(("table", "key"), [("[environment]", "kind"),
+                                            ("[[environment.shapes]]", "type")])
+def test_a_non_string_kind_is_an_input_error(tmp_path: Path, table: str, key: str) -> None:
+    """Found by tests/test_fuzz.py: ``kind = []`` raised TypeError (unhashable list)."""
+    text = (SCENES / "one_obstacle.toml").read_text()
+    lines = text.splitlines()
+    start = lines.index(table)
+    k = next(i for i in range(start, len(lines)) if lines[i].startswith(f"{key} ="))
+    lines[k] = f"{key} = []"
+    src = tmp_path / "s.toml"
+    src.write_text("\n".join(lines) + "\n")
+    with pytest.raises(rvp.InputError, match=rf"\.{key}: expected one of"):
+        load_scene(src)
