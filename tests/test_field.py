@@ -37,8 +37,17 @@ def test_field_is_linear_in_gain_and_weight() -> None:
     f1 = brute_force_field(grid, pts, a2=1.0, **KW)
     f3 = brute_force_field(grid, pts, a2=3.0, **KW)
     np.testing.assert_allclose(f3, 3 * f1)
-    g2 = rvp.OccupancyGrid(2 * grid.values, grid.resolution, grid.origin)
-    np.testing.assert_allclose(brute_force_field(g2, pts, a2=1.0, **KW), 2 * f1)
+    # linear in the weights up to c_max (the grid's weights are in [0, 1]) ...
+    g2 = rvp.OccupancyGrid(0.5 * grid.values, grid.resolution, grid.origin)
+    np.testing.assert_allclose(brute_force_field(g2, pts, a2=1.0, **KW), 0.5 * f1)
+    # ... and saturated beyond: a weight of 1e6 pushes as hard as one of c_max
+    from rvp_pymunk.core.environment import C_MAX
+    heavy = rvp.OccupancyGrid((grid.values > 0) * 1e6, grid.resolution, grid.origin)
+    unit = rvp.OccupancyGrid((grid.values > 0) * C_MAX, grid.resolution, grid.origin)
+    np.testing.assert_allclose(brute_force_field(heavy, pts, a2=1.0, **KW),
+                               brute_force_field(unit, pts, a2=1.0, **KW))
+    fh = ObstacleField.compute(heavy, **KW).sample(pts)
+    np.testing.assert_allclose(fh, ObstacleField.compute(unit, **KW).sample(pts))
 
 
 def test_single_cell_pushes_away_radially_and_decays() -> None:

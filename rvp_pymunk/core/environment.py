@@ -1,9 +1,29 @@
 """The sensed environment ``x_eps``: an occupancy grid of obstacle weights.
 
-``values[i, j] = eps`` in ``[0, c_max]``; the centre of cell ``(i, j)`` is
+``values[i, j] = eps >= 0``; the centre of cell ``(i, j)`` is
 ``origin + ((j + 0.5) * res, (i + 0.5) * res)``: row 0 at the origin, at the bottom (ROS
-``OccupancyGrid`` order). A cell with ``eps > 0`` is an obstacle of weight ``eps``; its centre
-is a sensed point. Parts of a path outside the grid see no obstacles.
+``OccupancyGrid`` order). A cell with ``eps > 0`` is an obstacle of weight ``eps``.
+
+What the safety checks (``clearance``, ``polyline_clearance``, hence ``delta_c``, the
+planner's ``safe`` and ``min_clearance``, invalid starts and goals) measure to, the *sensed
+points*, depends on how the grid was made (:attr:`OccupancyGrid.sensed`):
+
+``"points"``
+    A grid from a point cloud (:meth:`OccupancyGrid.from_points`,
+    :func:`rvp_pymunk.io.maps.read_point_cloud`) keeps the exact points (those of weight
+    ``> 0``): distances are to the points themselves, not to the centres of their cells.
+    Points outside the raster still count for safety; the obstacle *field* (the force) is
+    computed from the raster alone and ignores them.
+``"centres"`` (the default for arrays, images, ROS and Moving AI maps)
+    An occupied cell is the point at its centre. A path may pass up to ``res / sqrt(2)``
+    closer than ``d_c`` to the cell's far corner.
+``"squares"`` (opt in: ``OccupancyGrid(values, res, origin, cells="squares")``)
+    Conservative: an occupied cell is its whole square, and distances are exact distances to
+    the nearest occupied square (0 inside one).
+
+Weights above :data:`C_MAX` are obstacles like any other for safety; the field uses
+``min(eps, C_MAX)`` (the paper bounds ``eps`` by ``c_max``). Parts of a path outside the
+grid see no obstacles unless exact points lie there.
 """
 
 from __future__ import annotations
@@ -17,9 +37,19 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
-from .geometry import densify, point_segment_distance
+from .geometry import densify, point_segment_distance, point_square_distance, \
+    segment_square_distance
 
-__all__ = ["MAX_CELLS", "OccupancyGrid"]
+__all__ = ["CELLS", "C_MAX", "MAX_CELLS", "OccupancyGrid"]
+
+C_MAX = 1.0
+"""``c_max``: the largest weight the obstacle field uses; heavier cells push no harder (the
+paper bounds ``eps`` by ``c_max``). They are still obstacles for every safety check."""
+
+CELLS = ("centres", "squares")
+"""What an occupied cell of a grid without exact points is: its centre, or its square."""
+
+_HALF_DIAG = 1.0 / math.sqrt(2.0)
 
 MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
@@ -39,6 +69,32 @@ def _positive(value: float, name: str) -> float:
     return v
 
 
+def _point_cloud(points: ArrayLike, weights: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
+    """Validated ``(N, 2)`` finite points and their ``N`` finite weights ``>= 0``."""
+    try:
+        pts = np.array(points, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"points: not an array of numbers ({exc})") from None
+    if pts.size == 0:
+        pts = pts.reshape(0, 2)
+    if pts.ndim != 2 or pts.shape[1] != 2:
+        raise InputError(f"points: expected shape (N, 2), got {pts.shape}")
+    if not np.all(np.isfinite(pts)):
+        raise InputError("points: NaN or infinite coordinates")
+    if weights is None:
+        w = np.ones(len(pts))
+    else:
+        try:
+            w = np.array(weights, dtype=np.float64).reshape(-1)
+        except (TypeError, ValueError) as exc:
+            raise InputError(f"weights: not an array of numbers ({exc})") from None
+        if w.shape != (len(pts),):
+            raise InputError(f"weights: expected {len(pts)} values, got {w.shape[0]}")
+        if not np.all(np.isfinite(w)) or np.any(w < 0):
+            raise InputError("weights: must be finite and >= 0")
+    return pts, w
+
+
 class OccupancyGrid:
     """An occupancy grid of obstacle weights, row 0 at the bottom.
 
@@ -50,6 +106,14 @@ class OccupancyGrid:
         Cell size in metres.
     origin : (float, float)
         World coordinates of the lower-left corner of cell ``(0, 0)``, metres.
+    cells : {"centres", "squares"}
+        What an occupied cell is for the safety checks when there are no exact ``points``:
+        the point at its centre (the default) or its whole square (conservative).
+    points : array_like, shape (K, 2), optional
+        The exact sensed points the raster was made from (see :meth:`from_points`): the
+        safety checks measure to them (those of weight ``> 0``) instead of to the cells.
+    point_weights : array_like, shape (K,), optional
+        Their weights (1 by default).
 
     Examples
     --------
@@ -58,6 +122,9 @@ class OccupancyGrid:
     [[1.75, 2.25]]
     >>> float(g.clearance([[1.75, 3.25]])[0])
     1.0
+    >>> sq = OccupancyGrid([[0, 1], [0, 0]], resolution=0.5, origin=(1.0, 2.0), cells="squares")
+    >>> float(sq.clearance([[1.75, 3.25]])[0])
+    0.75
     """
 
     def __init__(
@@ -65,6 +132,10 @@ class OccupancyGrid:
         values: ArrayLike,
         resolution: float = 0.2,
         origin: ArrayLike = (0.0, 0.0),
+        *,
+        cells: str = "centres",
+        points: ArrayLike | None = None,
+        point_weights: ArrayLike | None = None,
     ) -> None:
         try:
             arr = np.array(values, dtype=np.float64)
@@ -87,6 +158,27 @@ class OccupancyGrid:
         org.setflags(write=False)
         self.values: FloatArray = arr
         self.origin: FloatArray = org
+        if cells not in CELLS:
+            raise InputError(f"cells: expected one of {CELLS}, got {cells!r}")
+        self.cells: str = cells
+        self._exact: tuple[FloatArray, FloatArray] | None = None
+        if points is not None:
+            if cells != "centres":
+                raise InputError("cells: exact points and cells='squares' exclude each other")
+            pts, w = _point_cloud(points, point_weights)
+            keep = w > 0
+            pts, w = np.ascontiguousarray(pts[keep]), np.ascontiguousarray(w[keep])
+            pts.setflags(write=False)
+            w.setflags(write=False)
+            self._exact = (pts, w)
+        elif point_weights is not None:
+            raise InputError("point_weights: given without points")
+
+    @property
+    def sensed(self) -> str:
+        """What the safety checks measure to: ``"points"`` (the exact points the grid was
+        built from), ``"centres"`` or ``"squares"`` (of the occupied cells)."""
+        return "points" if self._exact is not None else self.cells
 
     # -- construction -----------------------------------------------------------------
     @classmethod
@@ -100,36 +192,24 @@ class OccupancyGrid:
         shape: tuple[int, int] | None = None,
         padding: float = 0.0,
     ) -> OccupancyGrid:
-        """Rasterise a point cloud (a lidar scan, say) into a grid.
+        """Rasterise a point cloud (a lidar scan, say) into a grid that keeps the points.
 
         A cell holds the largest weight of the points that fall in it (weight 1 by default).
         Without ``origin``/``shape`` the grid covers the points plus ``padding`` metres.
+        The grid keeps every point of weight ``> 0``, inside its raster or not: the safety
+        checks measure to them exactly (:attr:`sensed` is ``"points"``); the field uses the
+        raster only.
 
         Examples
         --------
         >>> g = OccupancyGrid.from_points([[0.05, 0.05], [0.95, 0.45]], resolution=0.1)
         >>> g.values.shape, int(g.values.sum())
         ((5, 10), 2)
+        >>> round(float(g.clearance([[0.0, 0.0]])[0]), 12), g.sensed  # the point (0.05, 0.05)
+        (0.070710678119, 'points')
         """
         res = _positive(resolution, "resolution")
-        try:
-            pts = np.array(points, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise InputError(f"points: not an array of numbers ({exc})") from None
-        if pts.size == 0:
-            pts = pts.reshape(0, 2)
-        if pts.ndim != 2 or pts.shape[1] != 2:
-            raise InputError(f"points: expected shape (N, 2), got {pts.shape}")
-        if not np.all(np.isfinite(pts)):
-            raise InputError("points: NaN or infinite coordinates")
-        if weights is None:
-            w = np.ones(len(pts))
-        else:
-            w = np.array(weights, dtype=np.float64).reshape(-1)
-            if w.shape != (len(pts),):
-                raise InputError(f"weights: expected {len(pts)} values, got {w.shape[0]}")
-            if not np.all(np.isfinite(w)) or np.any(w < 0):
-                raise InputError("weights: must be finite and >= 0")
+        pts, w = _point_cloud(points, weights)
         if padding < 0 or not math.isfinite(padding):
             raise InputError(f"padding: must be >= 0, got {padding!r}")
         if origin is None:
@@ -158,7 +238,7 @@ class OccupancyGrid:
             i = np.floor((pts[:, 1] - org[1]) / res).astype(np.int64)
             inside = (i >= 0) & (i < shape[0]) & (j >= 0) & (j < shape[1])
             np.maximum.at(values, (i[inside], j[inside]), w[inside])
-        return cls(values, resolution=res, origin=org)
+        return cls(values, resolution=res, origin=org, points=pts, point_weights=w)
 
     @classmethod
     def from_ros_yaml(cls, path: str | os.PathLike[str], *, unknown: str | float = "occupied"
@@ -217,8 +297,12 @@ class OccupancyGrid:
         ys = self.origin[1] + (np.arange(h) + 0.5) * self.resolution
         return xs, ys
 
-    def crop(self, lo: ArrayLike, hi: ArrayLike) -> OccupancyGrid:
+    def crop(self, lo: ArrayLike, hi: ArrayLike, *, margin: float = 1.0) -> OccupancyGrid:
         """The cells whose extent meets the box ``lo``-``hi`` [m], at least one cell.
+
+        The crop keeps :attr:`cells`; a grid with exact points keeps those within ``margin``
+        [m] of the cropped extent. A check on the crop therefore ignores what lies further
+        out: the planner's own verdict uses the whole grid it was passed.
 
         Examples
         --------
@@ -234,40 +318,87 @@ class OccupancyGrid:
         i0 = int(np.clip(math.floor((lo_[1] - self.origin[1]) / res), 0, h - 1))
         j1 = int(np.clip(math.ceil((hi_[0] - self.origin[0]) / res), j0 + 1, w))
         i1 = int(np.clip(math.ceil((hi_[1] - self.origin[1]) / res), i0 + 1, h))
-        return OccupancyGrid(self.values[i0:i1, j0:j1], res,
-                             self.origin + np.array([j0, i0]) * res)
+        org = self.origin + np.array([j0, i0]) * res
+        if self._exact is None:
+            return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, cells=self.cells)
+        pts, w = self._exact
+        top = org + np.array([j1 - j0, i1 - i0]) * res
+        keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1)
+        return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, points=pts[keep],
+                             point_weights=w[keep])
 
     @cached_property
-    def _obstacles(self) -> tuple[FloatArray, FloatArray]:
+    def _cells(self) -> tuple[FloatArray, FloatArray]:
         i, j = np.nonzero(self.values > 0)
         pts = self.origin + (np.column_stack((j, i)) + 0.5) * self.resolution
         return np.ascontiguousarray(pts, dtype=np.float64), self.values[i, j].copy()
 
     @property
+    def cell_points(self) -> FloatArray:
+        """Centres of the cells with ``eps > 0``, ``(K, 2)`` (what the field sums over)."""
+        return self._cells[0]
+
+    @property
+    def cell_weights(self) -> FloatArray:
+        """The weight ``eps`` of each cell of :attr:`cell_points`."""
+        return self._cells[1]
+
+    @property
     def points(self) -> FloatArray:
-        """The sensed points ``x_eps``: centres of the cells with ``eps > 0``, ``(K, 2)``."""
-        return self._obstacles[0]
+        """The sensed points ``x_eps``: the exact points of a grid built from them, else
+        the centres of the cells with ``eps > 0`` (the squares' centres with
+        ``cells="squares"``), ``(K, 2)``."""
+        return self._exact[0] if self._exact is not None else self._cells[0]
 
     @property
     def weights(self) -> FloatArray:
         """The weight ``eps`` of each sensed point."""
-        return self._obstacles[1]
+        return self._exact[1] if self._exact is not None else self._cells[1]
 
     @cached_property
     def _tree(self) -> cKDTree | None:
+        # one tree, built on first use and kept (the grid is immutable)
         return cKDTree(self.points) if len(self.points) else None
 
+    def _candidates(self, q: FloatArray, radius: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Flattened ``(query index, point index)`` of the points within ``radius`` of
+        each ``q``."""
+        assert self._tree is not None
+        cand = self._tree.query_ball_point(q, radius)
+        lengths = np.fromiter((len(c) for c in cand), dtype=np.int64, count=len(cand))
+        seg = np.repeat(np.arange(len(q)), lengths)
+        idx = np.fromiter((k for c in cand for k in c), dtype=np.int64, count=int(lengths.sum()))
+        return seg, idx
+
     def clearance(self, points: ArrayLike) -> FloatArray:
-        """Distance from each point to the nearest sensed point (``inf`` with none)."""
+        """Distance from each point to the nearest sensed point, or occupied square with
+        ``cells="squares"`` (``inf`` with none).
+
+        Examples
+        --------
+        >>> g = OccupancyGrid.from_points([[0.26, 0.0]], resolution=0.2, origin=(0, -0.1),
+        ...                               shape=(1, 2))
+        >>> round(float(g.clearance([[0.0, 0.0]])[0]), 12)  # the point, not its cell centre
+        0.26
+        """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         if self._tree is None:
             return np.full(len(p), np.inf)
         d, _ = self._tree.query(p)
-        return np.asarray(d, dtype=np.float64)
+        d = np.asarray(d, dtype=np.float64)
+        if self.sensed != "squares" or not len(p):
+            return d
+        # the nearest square's centre is within d + half diagonal of the nearest centre's
+        half = 0.5 * self.resolution
+        q, idx = self._candidates(p, d + _HALF_DIAG * self.resolution + 1e-12)
+        ds = point_square_distance(p[q], self.points[idx], half)
+        out = np.full(len(p), np.inf)
+        np.minimum.at(out, q, ds)
+        return out
 
     def polyline_clearance(self, path: ArrayLike) -> float:
         """Exact minimum distance from the polyline (its segments, not only its vertices) to
-        the sensed points; ``inf`` with none."""
+        the sensed points (or occupied squares); ``inf`` with none."""
         p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
         if self._tree is None:
             return math.inf
@@ -279,10 +410,13 @@ class OccupancyGrid:
         mid = 0.5 * (a + b)
         half = 0.5 * np.hypot(*(b - a).T)
         dmid, _ = self._tree.query(mid)
-        cand = self._tree.query_ball_point(mid, dmid + half + 1e-12)
-        lengths = np.fromiter((len(c) for c in cand), dtype=np.int64, count=len(cand))
-        seg = np.repeat(np.arange(len(mid)), lengths)
-        idx = np.fromiter((k for c in cand for k in c), dtype=np.int64, count=int(lengths.sum()))
+        if self.sensed == "squares":
+            # a square within D of the segment has its centre within D + half + half
+            # diagonal of the midpoint, and D <= dmid (the midpoint is on the segment)
+            seg, idx = self._candidates(mid, dmid + half + _HALF_DIAG * self.resolution + 1e-12)
+            d = segment_square_distance(a[seg], b[seg], self.points[idx], 0.5 * self.resolution)
+            return float(d.min())
+        seg, idx = self._candidates(mid, dmid + half + 1e-12)
         d = point_segment_distance(self.points[idx], a[seg], b[seg])
         return float(d.min())
 
@@ -290,5 +424,6 @@ class OccupancyGrid:
         h, w = self.shape
         return (
             f"OccupancyGrid({h}x{w}, resolution={self.resolution:g}, "
-            f"origin=({self.origin[0]:g}, {self.origin[1]:g}), obstacles={len(self.points)})"
+            f"origin=({self.origin[0]:g}, {self.origin[1]:g}), obstacles={len(self.points)}"
+            + (f", sensed={self.sensed!r})" if self.sensed != "centres" else ")")
         )

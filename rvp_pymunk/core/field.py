@@ -11,7 +11,11 @@ paper's by default:
 integrated over the sensed region in polar coordinates. On a grid the integral ``dr dtheta``
 becomes a sum over cells with weight ``res**2 / r`` (the polar Jacobian), and ``r`` is clamped
 below at ``res / 2``. The sum is linear in ``eps`` and in ``a2``: it is the convolution of the
-grid with one vector kernel, done by FFT, and sampled bilinearly at the masses.
+grid with one vector kernel, done by FFT, and sampled bilinearly at the masses. The field
+uses ``min(eps, c_max)`` (:data:`~rvp_pymunk.core.environment.C_MAX`): the paper bounds the
+weights, and an unbounded weight (1e6, say) would fling the string off the map. Heavier cells
+are still obstacles for every safety check. The field sums over the raster's cells only
+(exact points of a point-cloud grid, and points outside its raster, do not enter it).
 
 Sign convention: :func:`kernel` and every field value are the force *on the mass*.
 """
@@ -27,7 +31,7 @@ from scipy import ndimage
 from scipy.signal import fftconvolve
 
 from .._shared.types import FloatArray
-from .environment import OccupancyGrid
+from .environment import C_MAX, OccupancyGrid
 from .forcelaw import ForceLaw, PaperLaw, force_profile
 
 __all__ = ["ObstacleField", "brute_force_field", "force_profile", "kernel"]
@@ -81,7 +85,7 @@ def brute_force_field(
     fl = _law(law, a1, a3, n)
     p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     out = np.zeros_like(p)
-    src, w = grid.points, grid.weights
+    src, w = grid.cell_points, np.minimum(grid.cell_weights, C_MAX)
     for k in range(len(p)):
         f = kernel(p[k] - src, res=grid.resolution, law=fl, a2=a2, cutoff=cutoff)
         out[k] = (w[:, None] * f).sum(axis=0)
@@ -129,7 +133,8 @@ class ObstacleField:
         res = grid.resolution
         rad = int(math.ceil(cutoff / res))
         pad = rad + 1
-        eps = np.pad(grid.values, pad)
+        # weights above c_max push no harder (they stay obstacles for the safety checks)
+        eps = np.pad(np.minimum(grid.values, C_MAX), pad)
         origin = grid.origin - pad * res
         if not np.any(eps > 0):
             z = np.zeros_like(eps)

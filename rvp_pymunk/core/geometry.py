@@ -17,8 +17,10 @@ __all__ = [
     "densify",
     "normals_of",
     "point_segment_distance",
+    "point_square_distance",
     "point_to_polyline_distance",
     "resample",
+    "segment_square_distance",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -119,6 +121,59 @@ def point_segment_distance(p: FloatArray, a: FloatArray, b: FloatArray) -> Float
     q = a + t[..., None] * ab
     d: FloatArray = np.hypot(*np.moveaxis(p - q, -1, 0))
     return d
+
+
+def point_square_distance(p: FloatArray, c: FloatArray, half: float) -> FloatArray:
+    """Distance from points ``p`` to the axis-aligned squares of centres ``c`` and half side
+    ``half`` (0 inside), broadcast over ``(..., 2)``.
+
+    Examples
+    --------
+    >>> point_square_distance(np.array([[3.5, 4.5], [0.2, 0.0]]), np.zeros(2), 0.5).tolist()
+    [5.0, 0.0]
+    """
+    g = np.maximum(np.abs(np.asarray(p, np.float64) - c) - half, 0.0)
+    d: FloatArray = np.hypot(g[..., 0], g[..., 1])
+    return d
+
+
+def segment_square_distance(a: FloatArray, b: FloatArray, c: FloatArray, half: float
+                            ) -> FloatArray:
+    """Exact distance from the segments ``a-b`` to the axis-aligned squares of centres ``c``
+    and half side ``half`` (0 where they meet), all ``(K, 2)``.
+
+    Two disjoint convex polygons are closest at a vertex of one of them, so the distance is
+    the least of the segment's ends to the square and of the square's corners to the
+    segment; the segments that cross a square (a Liang-Barsky clip) are at 0.
+
+    Examples
+    --------
+    >>> a, b = np.array([[-2.0, 1.0], [-2.0, 0.0]]), np.array([[2.0, 1.0], [2.0, 0.0]])
+    >>> segment_square_distance(a, b, np.zeros((2, 2)), 0.5).tolist()
+    [0.5, 0.0]
+    """
+    a, b, c = (np.asarray(v, np.float64).reshape(-1, 2) for v in (a, b, c))
+    d = np.minimum(point_square_distance(a, c, half), point_square_distance(b, c, half))
+    for sx, sy in ((-1, -1), (-1, 1), (1, -1), (1, 1)):
+        corner = c + half * np.array([sx, sy], dtype=np.float64)
+        d = np.minimum(d, point_segment_distance(corner, a, b))
+    # Liang-Barsky: the part of t in [0, 1] where a + t (b - a) is inside the square
+    ab = b - a
+    lo, hi = c - half, c + half
+    t0, t1 = np.zeros(len(a)), np.ones(len(a))
+    meets = np.ones(len(a), dtype=bool)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for k in range(2):
+            flat = ab[:, k] == 0
+            inside = (a[:, k] >= lo[:, k]) & (a[:, k] <= hi[:, k])
+            meets &= ~flat | inside
+            ta = (lo[:, k] - a[:, k]) / ab[:, k]
+            tb = (hi[:, k] - a[:, k]) / ab[:, k]
+            t0 = np.where(flat, t0, np.maximum(t0, np.minimum(ta, tb)))
+            t1 = np.where(flat, t1, np.minimum(t1, np.maximum(ta, tb)))
+    meets &= t0 <= t1
+    out: FloatArray = np.where(meets, 0.0, d)
+    return out
 
 
 def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
