@@ -96,6 +96,11 @@ class Params:
         0.5, "[res]: a pass that leaves the path closer than this (in cells) to an obstacle "
         "goes to the rescue at once", ge=0
     )
+    max_detour: float | None = _f(
+        3.0, "[-]: a path longer than max_detour (L + 2 d_c), L the global path's length, is "
+        "not safe (status detour_too_long): no absurd path is called safe; None: no bound",
+        ge=1,
+    )
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )

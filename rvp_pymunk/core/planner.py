@@ -36,7 +36,9 @@ class Status(enum.Enum):
     """How a plan ended. The string value is what the command line and JSON show."""
 
     SAFE = "safe"
-    """The returned path keeps the safety margin everywhere along it."""
+    """The returned path keeps the safety margin everywhere along it (to every sensed point,
+    or occupied square, of the whole grid passed) and is no absurd detour
+    (``Params.max_detour``)."""
     UNSAFE = "unsafe"
     """``max_iters`` reached (and the rescue, if on, failed): the path collides."""
     INVALID_START = "invalid_start"
@@ -47,6 +49,9 @@ class Status(enum.Enum):
     """The integration went non-finite even with smaller steps; the input path is returned."""
     TIMEOUT = "timeout"
     """``time_budget`` ran out; the best path so far is returned (``safe`` tells if it is)."""
+    DETOUR_TOO_LONG = "detour_too_long"
+    """The path keeps the margin but is longer than ``Params.max_detour (L + 2 d_c)``
+    (``L`` the global path's length): an absurd detour (off the map, say) is not safe."""
 
     def __str__(self) -> str:
         return self.value
@@ -75,7 +80,8 @@ class Result:
     path: FloatArray
     """Local path ``x_lP``, ``(M, 2)``, evenly spaced in arc length, exact start and goal."""
     safe: bool
-    """True only if ``path`` keeps ``safety_margin`` everywhere along it (exact check)."""
+    """True only if ``path`` keeps ``safety_margin`` everywhere along it (exact check against
+    the whole grid passed) and is no longer than ``Params.max_detour`` allows."""
     status: Status
     iterations: int
     """Passes of Algorithm 1 run (0 when the global path was already safe)."""
@@ -112,6 +118,10 @@ def _result(
 ) -> Result:
     chk = check if check is not None else prob.check(path)
     safe = not chk.collides
+    if safe and prob.too_long(path):
+        safe = False
+        if status is None or status is Status.TIMEOUT:
+            status = Status.DETOUR_TOO_LONG
     if status is None:
         status = Status.SAFE if safe else Status.UNSAFE
     return Result(
@@ -207,8 +217,9 @@ class _Search:
         self.timed_out = False
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
-        """Remember the pass if it is the best so far; True if it is safe."""
-        safe = not c.collides
+        """Remember the pass if it is the best so far; True if it is safe (and no absurd
+        detour)."""
+        safe = not c.collides and not self.prob.too_long(ps_path)
         rank = (0.0 if safe else 1.0,
                 path_deviation(ps_path, self.prob.global_path) if safe else -c.min_clearance)
         if self.best is None or rank < self.best.rank:
@@ -346,7 +357,7 @@ def plan(
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         guide = rescue_guide(prob)
         ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
-        if not ok and not search.timed_out and guide.safe:
+        if not ok and not search.timed_out and guide.safe and not prob.too_long(guide.path):
             # the string could not improve on the route: the route itself is the answer
             search.best = _Best((0.0, path_deviation(guide.path, prob.global_path)),
                                 guide.path, guide.curvature, True)

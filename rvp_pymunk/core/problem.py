@@ -108,6 +108,8 @@ class Problem:
         self.params: Resolved = params.resolve(grid.resolution, law=model.force_law)
         p = self.params
         length = float(arc_length(self.global_path)[-1])
+        self.length = length
+        """Length ``L`` of the global path [m]."""
         for what, spacing, most in (("masses", p.spacing, MAX_MASSES),
                                     ("output points", p.out_spacing, 10 * MAX_MASSES)):
             count = length / spacing
@@ -162,6 +164,17 @@ class Problem:
     def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
         """Collision ``delta_c`` of ``path`` against the whole grid the caller passed."""
         return collision(path, self.grid, self.params.safety_margin, exact=exact)
+
+    def detour_limit(self) -> float:
+        """The longest path that may be called safe [m]: ``max_detour (L + 2 d_c)``."""
+        p = self.params
+        if p.max_detour is None:
+            return math.inf
+        return p.max_detour * (self.length + 2.0 * p.safety_margin)
+
+    def too_long(self, path: FloatArray) -> bool:
+        """Whether ``path`` is a detour longer than :meth:`detour_limit`."""
+        return bool(arc_length(path)[-1] > self.detour_limit())
 
     def endpoints_clear(self) -> tuple[bool, bool]:
         """Whether the start and the goal keep the margin (else no path can be safe)."""

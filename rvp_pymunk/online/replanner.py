@@ -8,6 +8,7 @@ local path, within an optional time budget.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -17,7 +18,8 @@ from numpy.typing import ArrayLike, NDArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, as_path, point_to_polyline_distance
 from ..core.params import Params
-from ..core.planner import Result, plan
+from ..core.metrics import collision
+from ..core.planner import Result, Status, plan
 from ..errors import InputError
 
 __all__ = ["Replanner", "crop"]
@@ -49,6 +51,19 @@ def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float, hi: floa
     return float(sq[k]) if np.isfinite(d[k]) else lo
 
 
+def _judge(result: Result, sensed: OccupancyGrid, d_c: float) -> Result:
+    """``result`` judged against everything sensed, not only the look-ahead window it was
+    planned in: ``safe``, ``status`` and ``min_clearance`` from the exact check of its path
+    against the whole grid (issue 12: a path that left the window was called safe)."""
+    chk = collision(result.path, sensed, d_c)
+    safe = result.safe and not chk.collides
+    status = Status.UNSAFE if result.safe and not safe else result.status
+    if safe == result.safe and chk.min_clearance == result.min_clearance:
+        return result
+    return dataclasses.replace(result, safe=safe, status=status,
+                               min_clearance=chk.min_clearance)
+
+
 class Replanner:
     """Stateful local planner for a vehicle following ``global_path``.
 
@@ -63,6 +78,10 @@ class Replanner:
         Length of global path re-shaped at each cycle [m].
     time_budget : float, optional
         Wall-clock budget per :meth:`update` [s].
+
+    Each cycle plans on a window of the sensed grid around the look-ahead, but its result
+    is judged on the whole sensed grid: ``safe``, ``status`` and ``min_clearance`` come from
+    the exact check of the returned path against everything the caller passed.
 
     Examples
     --------
@@ -148,6 +167,7 @@ class Replanner:
         except InputError:
             # a degenerate local problem (pose on the goal): nothing to plan
             result = plan(np.vstack((p, gp[-1])), window, self.params)
+        result = _judge(result, sensed, d_c)
         self.last = np.array(result.path)
         self._last_goal_s = s_goal
         self.cycles += 1
