@@ -232,7 +232,8 @@ def test_no_absurd_path_is_called_safe_with_huge_weights() -> None:
         assert path_length(r.path) <= limit or r.status is Status.DETOUR_TOO_LONG
         if r.safe:
             assert path_length(r.path) <= limit
-            assert abs(r.min_clearance - seg_point_oracle(np.asarray(r.path), grid.points, dense=False)) < 1e-9
+            truth = seg_point_oracle(np.asarray(r.path), grid.points, dense=False)
+            assert abs(r.min_clearance - truth) < 1e-9
             assert r.min_clearance >= 0.3
 
 

@@ -37,8 +37,7 @@ from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from ..errors import InputError
-from .geometry import densify, point_segment_distance, point_square_distance, \
-    segment_square_distance
+from .geometry import densify, point_segment_distance, point_square_distance, segment_square_distance
 
 __all__ = ["CELLS", "C_MAX", "MAX_CELLS", "OccupancyGrid"]
 
@@ -55,6 +54,7 @@ MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 def _positive(value: float, name: str) -> float:
@@ -321,11 +321,11 @@ class OccupancyGrid:
         org = self.origin + np.array([j0, i0]) * res
         if self._exact is None:
             return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, cells=self.cells)
-        pts, w = self._exact
+        pts, wts = self._exact
         top = org + np.array([j1 - j0, i1 - i0]) * res
         keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1)
         return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, points=pts[keep],
-                             point_weights=w[keep])
+                             point_weights=wts[keep])
 
     @cached_property
     def _cells(self) -> tuple[FloatArray, FloatArray]:
@@ -360,13 +360,13 @@ class OccupancyGrid:
         # one tree, built on first use and kept (the grid is immutable)
         return cKDTree(self.points) if len(self.points) else None
 
-    def _candidates(self, q: FloatArray, radius: FloatArray) -> tuple[FloatArray, FloatArray]:
+    def _candidates(self, q: FloatArray, radius: FloatArray) -> tuple[IntArray, IntArray]:
         """Flattened ``(query index, point index)`` of the points within ``radius`` of
         each ``q``."""
         assert self._tree is not None
         cand = self._tree.query_ball_point(q, radius)
         lengths = np.fromiter((len(c) for c in cand), dtype=np.int64, count=len(cand))
-        seg = np.repeat(np.arange(len(q)), lengths)
+        seg = np.repeat(np.arange(len(q), dtype=np.int64), lengths)
         idx = np.fromiter((k for c in cand for k in c), dtype=np.int64, count=int(lengths.sum()))
         return seg, idx
 

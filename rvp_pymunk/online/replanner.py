@@ -17,8 +17,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, as_path, point_to_polyline_distance
-from ..core.params import Params
 from ..core.metrics import collision
+from ..core.params import Params
 from ..core.planner import Result, Status, plan
 from ..errors import InputError
 
