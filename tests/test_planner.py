@@ -120,8 +120,11 @@ def test_a_huge_time_step_never_returns_a_non_finite_path(one_box) -> None:  # t
     path, grid = one_box
     r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, dt=50.0, rescue=False, max_iters=2))
     assert np.all(np.isfinite(r.path))
-    assert any(h.outcome == "diverged" for h in r.history) or r.safe
-    assert r.safe == (dense_clearance(r.path, grid, 0.01) >= 0.3)
+    # dt=50 flings the string ~20 km out: that absurd detour was once called safe (issue 12)
+    assert any(h.outcome == "diverged" for h in r.history) or r.safe or (
+        r.status is rvp.Status.DETOUR_TOO_LONG)
+    long = float(np.hypot(*np.diff(r.path, axis=0).T).sum()) > 3.0 * (18.0 + 0.6)
+    assert r.safe == (dense_clearance(r.path, grid, 0.01) >= 0.3 and not long)
 
 
 def test_observer_sees_every_step_and_costs_nothing_when_absent(one_box) -> None:  # type: ignore[no-untyped-def]
