@@ -3,7 +3,9 @@
 Plans ``--n`` random problems on grids built by :meth:`OccupancyGrid.from_points` (random
 clustered clouds, 0.05-0.2 m cells, 0.1-0.5 m margins) and checks each returned path with a
 brute-force oracle: the exact minimum distance from the path's segments to every given
-point. Prints the false-safe count and the median planning time::
+point. Prints the false-safe count, the median planning time and the median time of one
+exact check of the returned path (fresh grid, KD-tree built) to the points and to the
+cell centres::
 
     python tools/false_safe.py --n 200
 """
@@ -41,6 +43,8 @@ def main() -> None:
     a = ap.parse_args()
     rng = np.random.default_rng(a.seed)
     false_safe, safe, times, worst = 0, 0, [], np.inf
+    check_pts: list[float] = []
+    check_centres: list[float] = []
     for _ in range(a.n):
         res = float(rng.uniform(0.05, 0.2))
         d_c = float(rng.uniform(0.1, 0.5))
@@ -54,6 +58,17 @@ def main() -> None:
         t0 = time.perf_counter()
         r = plan(gp, grid, Params(safety_margin=d_c, max_iters=4))
         times.append(time.perf_counter() - t0)
+        # the cost of the exact check alone: to the points vs to the cell centres (fresh
+        # grids, so each pays for building its KD-tree)
+        from rvp_pymunk.core.metrics import collision
+        for g, acc in ((OccupancyGrid(grid.values, res, grid.origin, points=pts)
+                        if hasattr(grid, "sensed") else None, check_pts),
+                       (OccupancyGrid(grid.values, res, grid.origin), check_centres)):
+            if g is None:
+                continue
+            t1 = time.perf_counter()
+            collision(r.path, g, d_c)
+            acc.append(time.perf_counter() - t1)
         if r.safe:
             safe += 1
             m = oracle(np.asarray(r.path), pts)
@@ -61,7 +76,9 @@ def main() -> None:
             false_safe += m < d_c
     out = {"plans": a.n, "safe": safe, "false_safe": int(false_safe),
            "worst_violation_m": float(-worst) if worst < 0 else 0.0,
-           "median_plan_s": float(np.median(times))}
+           "median_plan_s": float(np.median(times)),
+           "median_check_points_s": float(np.median(check_pts)) if check_pts else None,
+           "median_check_centres_s": float(np.median(check_centres))}
     print(json.dumps(out))
     if a.json:
         with open(a.json, "w") as f:
