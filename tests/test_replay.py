@@ -193,8 +193,9 @@ def _check_false_safe(lg: LaserLog, rep_records: list[dict], margin: float, res:
 
 def test_false_safe_is_detected_by_the_exact_check() -> None:
     # the driven line y = 0.03 passes a return at y = 0.31 (0.28 m < margin 0.3) whose cell
-    # [0.3, 0.4) has its centre 0.32 m away: a planner that checks cell centres calls the chord
-    # safe, replay's exact check must not
+    # [0.3, 0.4) has its centre 0.32 m away: a planner that checked cell centres called the
+    # chord safe; the planner now measures to the return itself, and replay's own exact check
+    # agrees with it
     pts = [np.array([4.0, 0.31])]
     scans = []
     for k in range(25):
@@ -211,9 +212,11 @@ def test_false_safe_is_detected_by_the_exact_check() -> None:
     rep = replay(lg, every=100, lookahead=8.0, margin=0.3, resolution=0.1)
     (r,) = rep.records
     assert not r["feasible"]                                    # the robot itself passed at 0.28 m
+    assert not r["false_safe"]
     if r["safe"]:
-        assert r["false_safe"] and r["min_clearance"] == pytest.approx(0.28, abs=1e-9)
-    _check_false_safe(lg, rep.records, 0.3, 0.1)
+        assert r["min_clearance"] >= 0.3
+        assert np.asarray(r["path"]).tobytes() != np.asarray(r["global_path"]).tobytes()
+    assert _check_false_safe(lg, rep.records, 0.3, 0.1) == 0
 
 
 def test_false_safe_never_true_on_a_real_log() -> None:
@@ -222,10 +225,7 @@ def test_false_safe_never_true_on_a_real_log() -> None:
     rep = replay(lg, every=30, lookahead=6.0, margin=0.3, resolution=0.05)
     assert len(rep.records) >= 3
     assert rep.summary["log_sha256"] is not None
-    n = _check_false_safe(lg, rep.records, 0.3, 0.05)
-    if n:
-        pytest.xfail(f"{n} plans false safe within the cell-centre rasterisation bound: "
-                     "from_points does not keep the given points yet")
+    assert _check_false_safe(lg, rep.records, 0.3, 0.05) == 0
 
 
 def test_accumulate_senses_the_last_scans() -> None:
