@@ -1,11 +1,12 @@
 """Path quality against the yardstick: RVP's deviation over the Frenet lattice's.
 
     python tools/bench_quality.py [--n 200] [--seed 2026] [--start 0] [--json FILE]
-        [--map-size M] [--path-length L] [--clutter LO,HI] [--planners rvp,rvp_no_rescue,lattice]
+        [--map-size M] [--path-length L] [--clutter LO,HI] [--kinds tree,bush]
+        [--planners rvp,rvp_no_rescue,lattice]
 
 On scenarios ``start .. start + n - 1`` of ``rvp_pymunk.dataset.scenario(i, seed)`` (the
 bench's default family; ``--map-size``, ``--path-length``, ``--clutter`` change its
-``ScenarioConfig``) it runs
+``ScenarioConfig``; ``--kinds tree,bush`` is the paper-like family) it runs
 
 * ``rvp``: ``rvp.plan`` with ``Params(safety_margin=d_c, seed=s.seed)`` (with its rescue),
 * ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2),
@@ -138,6 +139,7 @@ def main() -> None:
     ap.add_argument("--map-size", type=float, help="square map side [m] (default the dataset's)")
     ap.add_argument("--path-length", type=float, help="global path length [m] (default the dataset's range)")
     ap.add_argument("--clutter", help="LO,HI number of objects (default the dataset's)")
+    ap.add_argument("--kinds", help="comma-separated obstacle kinds, e.g. tree,bush (the paper-like family)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, of {', '.join(PLANNERS)}")
     a = ap.parse_args()
     kw: dict[str, Any] = {}
@@ -148,6 +150,8 @@ def main() -> None:
     if a.clutter is not None:
         lo, hi = (int(x) for x in a.clutter.split(","))
         kw["clutter"] = (lo, hi)
+    if a.kinds is not None:
+        kw["kinds"] = tuple(k.strip() for k in a.kinds.split(",") if k.strip())
     names = [x for x in a.planners.split(",") if x]
     unknown = sorted(set(names) - set(PLANNERS))
     if unknown:

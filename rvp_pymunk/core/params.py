@@ -96,6 +96,15 @@ class Params:
         0.5, "[res]: a pass that leaves the path closer than this (in cells) to an obstacle "
         "goes to the rescue at once", ge=0
     )
+    tighten: bool = _f(
+        True, "after the first safe path, let the string settle back toward the global path "
+        "(anchors on it) under a weaker obstacle gain, keeping the last safe path"
+    )
+    max_curvature: float | None = _f(
+        None, "kappa_max [1/m]: largest discrete curvature allowed at every output point "
+        "(metrics.max_curvature: turning angle over the mean of the two segments beside it); "
+        "None is no limit", gt=0
+    )
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )

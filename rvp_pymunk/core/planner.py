@@ -21,11 +21,12 @@ from .._shared.types import FloatArray
 from ..errors import InputError
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
-from .metrics import Collision, path_deviation
+from .metrics import Collision, max_curvature, path_deviation
 from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
+from .tighten import tighten
 
 __all__ = ["MAX_MASSES", "IterationRecord", "Model", "Result", "Status", "plan", "reshape"]
 
@@ -47,6 +48,9 @@ class Status(enum.Enum):
     """The integration went non-finite even with smaller steps; the input path is returned."""
     TIMEOUT = "timeout"
     """``time_budget`` ran out; the best path so far is returned (``safe`` tells if it is)."""
+    CURVATURE = "curvature"
+    """Safe paths were found, but none within ``Params.max_curvature``: the safe one of
+    least maximum curvature is returned (``safe`` is true, the limit is exceeded)."""
 
     def __str__(self) -> str:
         return self.value
@@ -204,16 +208,38 @@ class _Search:
         self.history: list[IterationRecord] = []
         self.steps = 0
         self.best: _Best | None = None
+        self.safe: list[_Best] = []
+        """Every safe pass, for the curvature limit to choose among."""
         self.timed_out = False
+        self.anchor: FloatArray | None = None
+        """Where the tightening ties a rescued string's anchors (the rescue's tight route)."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
         """Remember the pass if it is the best so far; True if it is safe."""
         safe = not c.collides
         rank = (0.0 if safe else 1.0,
                 path_deviation(ps_path, self.prob.global_path) if safe else -c.min_clearance)
+        cand = _Best(rank, ps_path, kappa, rescue)
+        if safe:
+            self.safe.append(cand)
         if self.best is None or rank < self.best.rank:
-            self.best = _Best(rank, ps_path, kappa, rescue)
+            self.best = cand
         return safe
+
+    def within_curvature(self) -> bool:
+        """Apply ``Params.max_curvature``: the best becomes the safe pass of least deviation
+        within the limit; False (the best becomes the safe pass of least maximum curvature)
+        when no safe pass is within it."""
+        limit = self.prob.params.max_curvature
+        if limit is None or not self.safe:
+            return True
+        kmax = [max_curvature(c.path) for c in self.safe]
+        ok = [c for c, k in zip(self.safe, kmax, strict=True) if k <= limit]
+        if ok:
+            self.best = min(ok, key=lambda c: c.rank)
+            return True
+        self.best = self.safe[int(np.argmin(kmax))]
+        return False
 
     def iterate(self, start: FloatArray, *, rescue: bool, iters: int) -> bool:
         """Algorithm 2's loop from ``start``; True when a pass gave a safe path."""
@@ -257,6 +283,30 @@ class _Search:
             x = ps.path
             extra = arc_length(c.points)[bad_pts]
         return False
+
+    def tighten(self) -> None:
+        """The tightening phase (:mod:`rvp_pymunk.core.tighten`) from the best safe path:
+        the safe settlings with less deviation replace it."""
+        best = self.best
+        if best is None or best.rank[0] != 0.0:
+            return
+        for s in tighten(self.prob, best.path, rng=self.rng, first_label=len(self.history) + 1,
+                         observer=self.observer, injection=self.injection,
+                         deadline=self.deadline,
+                         anchor_path=self.anchor if best.rescued else None):
+            self.steps += s.steps
+            self.history.append(IterationRecord(len(self.history) + 1, freeze(s.masses),
+                                                freeze(s.path), s.check, s.steps,
+                                                "tighten", best.rescued))
+            if not s.check.collides:
+                self._keep(s.path, s.curvature, s.check, best.rescued)
+
+
+def _kink(p: Params, path: FloatArray) -> Status | None:
+    """``Status.CURVATURE`` if ``path`` (returned as it is) exceeds ``p.max_curvature``."""
+    if p.max_curvature is not None and max_curvature(path) > p.max_curvature:
+        return Status.CURVATURE
+    return None
 
 
 def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> FloatArray:
@@ -334,29 +384,37 @@ def plan(
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
         if not fchk.collides:
-            return _result(prob, first, np.zeros(len(first)), None, 0, 0, t0, check=fchk)
+            return _result(prob, first, np.zeros(len(first)), _kink(p, first), 0, 0, t0,
+                           check=fchk)
     if initial is not None:
         warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
-            return _result(prob, warm, np.zeros(len(warm)), None, 0, 0, t0, check=wchk)
+            return _result(prob, warm, np.zeros(len(warm)), _kink(p, warm), 0, 0, t0,
+                           check=wchk)
     search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     if not ok and not search.timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         guide = rescue_guide(prob)
+        search.anchor = guide.anchor
         ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
         if not ok and not search.timed_out and guide.safe:
             # the string could not improve on the route: the route itself is the answer
             search.best = _Best((0.0, path_deviation(guide.path, prob.global_path)),
                                 guide.path, guide.curvature, True)
+            search.safe.append(search.best)
             ok = True
+    if ok and p.tighten:
+        search.tighten()
     history = tuple(search.history)
     if search.best is None:
         status = Status.TIMEOUT if search.timed_out else Status.DIVERGED
         return _result(prob, first, np.zeros(len(first)), status, len(history), search.steps,
                        t0, history=history)
     final = Status.TIMEOUT if search.timed_out and not ok else None
+    if ok and not search.within_curvature():
+        final = Status.CURVATURE
     best = search.best
     return _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
                    rescued=best.rescued, history=history)

@@ -20,10 +20,12 @@ from .problem import Problem, evenly
 from .route import clearance_route
 from .spline import fit_resample
 
-__all__ = ["GUIDE_SMOOTHING", "Guide", "rescue_guide"]
+__all__ = ["GUIDE_SMOOTHING", "TIGHT_DEVIATION_WEIGHT", "Guide", "rescue_guide", "tight_route"]
 
 GUIDE_SMOOTHING = (0.5, 0.1, 0.0)
 """Spline smoothing tried on the route's staircase of cell centres, most first."""
+TIGHT_DEVIATION_WEIGHT = 20.0
+"""Deviation weight of :func:`tight_route` (the guide's route uses the default 0.5)."""
 
 
 @dataclass(frozen=True)
@@ -34,6 +36,20 @@ class Guide:
     curvature: FloatArray
     safe: bool
     """Whether ``path`` itself keeps the margin (sampled check): then it is an answer."""
+    anchor: FloatArray
+    """A route on the same side of the obstacles that hugs the global path
+    (:func:`tight_route`): the tightening phase ties the rescued string's anchors to it."""
+
+
+def tight_route(prob: Problem) -> FloatArray:
+    """A grid route that keeps the margin at the cell centres but otherwise hugs the global
+    path: ``d_need = d_c`` and deviation weight :data:`TIGHT_DEVIATION_WEIGHT`."""
+    p = prob.params
+    return clearance_route(
+        prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
+        reference=prob.global_path, deviation_weight=TIGHT_DEVIATION_WEIGHT,
+        clearance_wanted=p.safety_margin,
+    )
 
 
 def rescue_guide(prob: Problem) -> Guide:
@@ -49,7 +65,8 @@ def rescue_guide(prob: Problem) -> Guide:
               for sm in GUIDE_SMOOTHING]
     even = evenly(route, p.out_spacing)
     guides.append((even, np.zeros(len(even))))
+    anchor = tight_route(prob)
     for path, kappa in guides:
         if not prob.check(path, exact=False).collides:
-            return Guide(path, kappa, True)
-    return Guide(guides[0][0], guides[0][1], False)
+            return Guide(path, kappa, True, anchor)
+    return Guide(guides[0][0], guides[0][1], False, anchor)

@@ -66,10 +66,12 @@ def clearance_route(
     reference: FloatArray | None = None,
     deviation_weight: float = 0.5,
     clearance_weight: float = 1e3,
+    clearance_wanted: float | None = None,
 ) -> FloatArray:
     """Route from ``start`` to ``goal`` through cell centres, ``(N, 2)``, exact endpoints.
 
-    The grid is extended to contain both endpoints (the outside is free).
+    ``clearance_wanted`` is ``d_need`` [m], ``safety_margin + res`` by default. The grid is
+    extended to contain both endpoints (the outside is free).
     """
     res = grid.resolution
     # grow the grid so that start, goal and a margin around them are inside
@@ -83,7 +85,7 @@ def clearance_route(
     values = np.pad(grid.values, ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0])))
     big = OccupancyGrid(values, res, grid.origin - pad_lo * res)
     clr = clearance_map(big)
-    need = safety_margin + res
+    need = safety_margin + res if clearance_wanted is None else clearance_wanted
     short = np.maximum(0.0, (need - clr) / res)
     cost = 1.0 + clearance_weight * short**2
     # a cell closer than the margin itself cannot be on a safe path: a wall of cost that a
