@@ -9,6 +9,7 @@ pass of Algorithm 1 alone. Both return an immutable :class:`Result`.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
 import time
@@ -26,7 +27,7 @@ from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
-from .tighten import tighten
+from .tighten import ROUTE_FACTOR, tighten
 
 __all__ = ["MAX_MASSES", "IterationRecord", "Model", "Result", "Status", "plan", "reshape"]
 
@@ -212,6 +213,8 @@ class _Search:
         """Every safe pass, for the curvature limit to choose among."""
         self.timed_out = False
         self.anchor: FloatArray | None = None
+        self.handed_over = False
+        """Whether the paper's loop stopped early for the rescue (before ``max_iters``)."""
         """Where the tightening ties a rescued string's anchors (the rescue's tight route)."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
@@ -271,11 +274,13 @@ class _Search:
                 # pushes it along itself there (a thin wall across it, say), and more passes
                 # only push the rest further out. Hand over to the rescue at once.
                 log.info("string still inside an obstacle after pass %d: go to the rescue", k)
+                self.handed_over = k < iters
                 return False
             if p.rescue and prev is not None and n_bad >= prev[0] and (
                 c.min_clearance <= prev[1] + 0.05 * res
             ):
                 log.info("no progress at iteration %d: stop, go to the rescue", k)
+                self.handed_over = k < iters
                 return False
             prev = (n_bad, c.min_clearance)
             # insert the violating evaluation points into the next string (x_add); they lie
@@ -293,7 +298,8 @@ class _Search:
         for s in tighten(self.prob, best.path, rng=self.rng, first_label=len(self.history) + 1,
                          observer=self.observer, injection=self.injection,
                          deadline=self.deadline,
-                         anchor_path=self.anchor if best.rescued else None):
+                         anchor_path=self.anchor if best.rescued else None,
+                         first=ROUTE_FACTOR if best.rescued else 1.0):
             self.steps += s.steps
             self.history.append(IterationRecord(len(self.history) + 1, freeze(s.masses),
                                                 freeze(s.path), s.check, s.steps,
@@ -416,5 +422,17 @@ def plan(
     if ok and not search.within_curvature():
         final = Status.CURVATURE
     best = search.best
-    return _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
-                   rescued=best.rescued, history=history)
+    out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
+                  rescued=best.rescued, history=history)
+    if out.rescued and out.safe and search.handed_over and not search.timed_out:
+        # the paper's loop stopped early for the rescue: run it to its end (exactly what
+        # rescue=False returns) and keep it if it is safe with less deviation
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is None or left > 0:
+            alone = plan(global_path, grid, p.replace(rescue=False, time_budget=left),
+                         observer=observer, injection=injection, initial=initial, model=model)
+            if alone.safe and alone.status is not Status.CURVATURE and (
+                out.status is Status.CURVATURE or alone.deviation <= out.deviation
+            ):
+                return dataclasses.replace(alone, params=p, time_s=time.perf_counter() - t0)
+    return out

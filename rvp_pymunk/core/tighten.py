@@ -26,14 +26,17 @@ from .problem import Problem
 from .reshape import Observer, Outcome, integrate, place_masses
 from .spline import fit_resample
 
-__all__ = ["MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "Settled", "settle_back", "tighten"]
+__all__ = ["MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR", "Settled", "settle_back", "tighten"]
 
-MAX_SETTLES = 5
+MAX_SETTLES = 4
 """Most settlings of one tightening phase."""
 MAX_FACTOR = 4.0
 """Strongest gain fraction tried when the string does not stay safe at ``a2`` itself."""
 MIN_FACTOR = 0.01
 """Weakest gain fraction tried."""
+ROUTE_FACTOR = 1.0 / 64.0
+"""First gain fraction for a string anchored to a tight route (the rescue's): the route
+already keeps the margin, so a weak force is usually enough."""
 
 
 @dataclass(frozen=True)
@@ -97,9 +100,10 @@ def tighten(
     deadline: float | None = None,
     settles: int = MAX_SETTLES,
     anchor_path: FloatArray | None = None,
+    first: float = 1.0,
 ) -> list[Settled]:
     """Search the gain fraction ``f`` for the weakest force that still leaves the string
-    safe: ``f = 1`` first, then quartered while the settling is safe or doubled (up to
+    safe: ``f = first`` first, then quartered while the settling is safe or doubled (up to
     :data:`MAX_FACTOR`) while it is not, then bisected (geometrically) between the weakest
     safe and the strongest unsafe fraction; each settling starts from the last safe path.
     At most ``settles`` settlings; stops at the ``deadline``. Returns the settlings run, in
@@ -109,7 +113,7 @@ def tighten(
     x = safe_path
     safe_f: float | None = None
     unsafe_f: float | None = None
-    f = 1.0
+    f = first
     for k in range(settles):
         if deadline is not None and time.perf_counter() > deadline:
             break
