@@ -1,0 +1,101 @@
+"""Path quality (issue 10): the tightening phase, the rescue not pre-empting the paper's
+algorithm, the curvature limit, and no kinks added by the spline."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import rvp_pymunk as rvp
+from rvp_pymunk.bench import dataset
+from rvp_pymunk.core.planner import Status
+
+KINK_FACTOR = 3.0
+"""``c``: the output's largest discrete curvature stays within ``c`` times the masses'."""
+
+
+def discrete_curvature(path: np.ndarray) -> np.ndarray:
+    """Oracle: at each interior vertex, the turning angle over the mean of the two segments
+    beside it [1/m], written out point by point."""
+    out = []
+    for a, b, c in zip(path[:-2], path[1:-1], path[2:], strict=True):
+        u, v = b - a, c - b
+        turn = abs(math.atan2(u[0] * v[1] - u[1] * v[0], u[0] * v[0] + u[1] * v[1]))
+        out.append(turn / (0.5 * (math.hypot(*u) + math.hypot(*v))))
+    return np.array(out)
+
+
+def box_scene() -> tuple[np.ndarray, rvp.OccupancyGrid]:
+    values = np.zeros((40, 100))
+    values[17:24, 45:55] = 1  # a 2 m x 1.4 m box across the path
+    return np.array([[1.0, 4.1], [19.0, 4.1]]), rvp.OccupancyGrid(values, resolution=0.2)
+
+
+def test_tightening_lowers_the_deviation_and_stays_safe() -> None:
+    path, grid = box_scene()
+    loose = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, tighten=False))
+    tight = rvp.plan(path, grid, rvp.Params(safety_margin=0.3))
+    assert loose.safe and tight.safe and tight.min_clearance >= 0.3
+    assert tight.deviation < 0.8 * loose.deviation
+    assert any(h.outcome == "tighten" for h in tight.history)
+
+
+def test_curvature_limit_is_kept_or_reported() -> None:
+    path, grid = box_scene()
+    free = rvp.plan(path, grid, rvp.Params(safety_margin=0.3))
+    k_free = discrete_curvature(free.path).max()
+    # a limit above what the plan reaches: kept, status safe
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=1.01 * k_free))
+    assert r.status is Status.SAFE and r.safe
+    assert discrete_curvature(r.path).max() <= 1.01 * k_free
+    # a limit no safe path can keep around a box: reported, and the path is still safe
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=0.05))
+    assert r.status is Status.CURVATURE and r.safe and r.min_clearance >= 0.3
+    assert discrete_curvature(r.path).max() > 0.05
+    with pytest.raises(rvp.ParamsError):
+        rvp.Params(max_curvature=0.0)
+
+
+def test_curvature_limit_on_bench_scenarios() -> None:
+    for i in range(6):
+        s = dataset.scenario(i, 2026)
+        limit = 4.0
+        r = rvp.plan(s.global_path, s.grid,
+                     rvp.Params(safety_margin=s.safety_margin, seed=s.seed, max_curvature=limit))
+        if r.status is Status.SAFE:
+            assert discrete_curvature(r.path).max() <= limit + 1e-9
+        else:
+            assert r.status is Status.CURVATURE and r.safe
+            assert discrete_curvature(r.path).max() > limit
+
+
+@pytest.mark.parametrize("kinds", [None, ("tree", "bush")])
+def test_rescue_never_returns_more_deviation_than_the_paper_alone(
+    kinds: tuple[str, ...] | None,
+) -> None:
+    cfg = dataset.ScenarioConfig() if kinds is None else dataset.ScenarioConfig(kinds=kinds)
+    for i in range(15):
+        s = dataset.scenario(i, 2026, cfg)
+        p = rvp.Params(safety_margin=s.safety_margin, seed=s.seed)
+        alone = rvp.plan(s.global_path, s.grid, p.replace(rescue=False))
+        if not alone.safe:
+            continue
+        r = rvp.plan(s.global_path, s.grid, p)
+        assert r.safe
+        assert r.deviation <= alone.deviation * (1 + 1e-12), i
+
+
+def test_spline_adds_no_kinks() -> None:
+    checked = 0
+    for i in range(8):
+        s = dataset.scenario(i, 2026)
+        r = rvp.plan(s.global_path, s.grid, rvp.Params(safety_margin=s.safety_margin, seed=s.seed))
+        rec = [h for h in r.history if np.array_equal(h.path, r.path)]
+        if not rec:  # the global path itself, or the rescue's route: no masses behind it
+            continue
+        k_masses = discrete_curvature(np.asarray(rec[0].masses)).max()
+        assert discrete_curvature(r.path).max() <= KINK_FACTOR * k_masses + 1e-9, i
+        checked += 1
+    assert checked >= 4
