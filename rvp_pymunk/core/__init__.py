@@ -6,6 +6,8 @@ Data flows down this list; no module imports one above it:
 ``planner``        Algorithm 2: iterate passes until the path is collision-free; results
 ``rescue``         our departure: restart from a clearance-respecting route when the string
                    cannot change the side of an obstacle
+``tighten``        our departure: a safe string settles back toward the global path under a
+                   weaker force (anchors on the global path)
 ``reshape``        Algorithm 1: one pass: build the string, integrate to steady state, perturb
                    stuck masses, fit the spline
 ``string``         the pymunk bodies and springs (paper Fig. 1, eq. anchor_calc); the only
