@@ -112,6 +112,15 @@ class Params:
         "not safe (status detour_too_long): no absurd path is called safe; None: no bound",
         ge=1,
     )
+    tighten: bool = _f(
+        True, "after the first safe path, let the string settle back toward the global path "
+        "(anchors on it) under a weaker obstacle gain, keeping the last safe path"
+    )
+    max_curvature: float | None = _f(
+        None, "kappa_max [1/m]: largest discrete curvature allowed at every output point "
+        "(metrics.max_curvature: turning angle over the mean of the two segments beside it); "
+        "None is no limit", gt=0
+    )
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )

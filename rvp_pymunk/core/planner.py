@@ -9,6 +9,7 @@ pass of Algorithm 1 alone. Both return an immutable :class:`Result`.
 
 from __future__ import annotations
 
+import dataclasses
 import enum
 import logging
 import time
@@ -21,11 +22,12 @@ from .._shared.types import FloatArray
 from ..errors import InputError
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
-from .metrics import Collision, path_deviation
+from .metrics import Collision, max_curvature, path_deviation
 from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
+from .tighten import ROUTE_FACTOR, tighten
 
 __all__ = ["MAX_MASSES", "IterationRecord", "Model", "Result", "Status", "plan", "reshape"]
 
@@ -52,6 +54,9 @@ class Status(enum.Enum):
     DETOUR_TOO_LONG = "detour_too_long"
     """The path keeps the margin but is longer than ``Params.max_detour (L + 2 d_c)``
     (``L`` the global path's length): an absurd detour (off the map, say) is not safe."""
+    CURVATURE = "curvature"
+    """Safe paths were found, but none within ``Params.max_curvature``: the safe one of
+    least maximum curvature is returned (``safe`` is true, the limit is exceeded)."""
 
     def __str__(self) -> str:
         return self.value
@@ -214,7 +219,13 @@ class _Search:
         self.history: list[IterationRecord] = []
         self.steps = 0
         self.best: _Best | None = None
+        self.safe: list[_Best] = []
+        """Every safe pass, for the curvature limit to choose among."""
         self.timed_out = False
+        self.anchor: FloatArray | None = None
+        """Where the tightening ties a rescued string's anchors (the rescue's tight route)."""
+        self.handed_over = False
+        """Whether the paper's loop stopped early for the rescue (before ``max_iters``)."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
         """Remember the pass if it is the best so far; True if it is safe (and no absurd
@@ -222,9 +233,27 @@ class _Search:
         safe = not c.collides and not self.prob.too_long(ps_path)
         rank = (0.0 if safe else 1.0,
                 path_deviation(ps_path, self.prob.global_path) if safe else -c.min_clearance)
+        cand = _Best(rank, ps_path, kappa, rescue)
+        if safe:
+            self.safe.append(cand)
         if self.best is None or rank < self.best.rank:
-            self.best = _Best(rank, ps_path, kappa, rescue)
+            self.best = cand
         return safe
+
+    def within_curvature(self) -> bool:
+        """Apply ``Params.max_curvature``: the best becomes the safe pass of least deviation
+        within the limit; False (the best becomes the safe pass of least maximum curvature)
+        when no safe pass is within it."""
+        limit = self.prob.params.max_curvature
+        if limit is None or not self.safe:
+            return True
+        kmax = [max_curvature(c.path) for c in self.safe]
+        ok = [c for c, k in zip(self.safe, kmax, strict=True) if k <= limit]
+        if ok:
+            self.best = min(ok, key=lambda c: c.rank)
+            return True
+        self.best = self.safe[int(np.argmin(kmax))]
+        return False
 
     def iterate(self, start: FloatArray, *, rescue: bool, iters: int) -> bool:
         """Algorithm 2's loop from ``start``; True when a pass gave a safe path."""
@@ -256,11 +285,13 @@ class _Search:
                 # pushes it along itself there (a thin wall across it, say), and more passes
                 # only push the rest further out. Hand over to the rescue at once.
                 log.info("string still inside an obstacle after pass %d: go to the rescue", k)
+                self.handed_over = k < iters
                 return False
             if p.rescue and prev is not None and n_bad >= prev[0] and (
                 c.min_clearance <= prev[1] + 0.05 * res
             ):
                 log.info("no progress at iteration %d: stop, go to the rescue", k)
+                self.handed_over = k < iters
                 return False
             prev = (n_bad, c.min_clearance)
             # insert the violating evaluation points into the next string (x_add); they lie
@@ -268,6 +299,31 @@ class _Search:
             x = ps.path
             extra = arc_length(c.points)[bad_pts]
         return False
+
+    def tighten(self) -> None:
+        """The tightening phase (:mod:`rvp_pymunk.core.tighten`) from the best safe path:
+        the safe settlings with less deviation replace it."""
+        best = self.best
+        if best is None or best.rank[0] != 0.0:
+            return
+        for s in tighten(self.prob, best.path, rng=self.rng, first_label=len(self.history) + 1,
+                         observer=self.observer, injection=self.injection,
+                         deadline=self.deadline,
+                         anchor_path=self.anchor if best.rescued else None,
+                         first=ROUTE_FACTOR if best.rescued else 1.0):
+            self.steps += s.steps
+            self.history.append(IterationRecord(len(self.history) + 1, freeze(s.masses),
+                                                freeze(s.path), s.check, s.steps,
+                                                "tighten", best.rescued))
+            if not s.check.collides:
+                self._keep(s.path, s.curvature, s.check, best.rescued)
+
+
+def _kink(p: Params, path: FloatArray) -> Status | None:
+    """``Status.CURVATURE`` if ``path`` (returned as it is) exceeds ``p.max_curvature``."""
+    if p.max_curvature is not None and max_curvature(path) > p.max_curvature:
+        return Status.CURVATURE
+    return None
 
 
 def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> FloatArray:
@@ -345,29 +401,52 @@ def plan(
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
         if not fchk.collides:
-            return _result(prob, first, np.zeros(len(first)), None, 0, 0, t0, check=fchk)
+            return _result(prob, first, np.zeros(len(first)), _kink(p, first), 0, 0, t0,
+                           check=fchk)
     if initial is not None:
         warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
-            return _result(prob, warm, np.zeros(len(warm)), None, 0, 0, t0, check=wchk)
+            return _result(prob, warm, np.zeros(len(warm)), _kink(p, warm), 0, 0, t0,
+                           check=wchk)
     search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     if not ok and not search.timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         guide = rescue_guide(prob)
+        search.anchor = guide.anchor
         ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
         if not ok and not search.timed_out and guide.safe and not prob.too_long(guide.path):
             # the string could not improve on the route: the route itself is the answer
             search.best = _Best((0.0, path_deviation(guide.path, prob.global_path)),
                                 guide.path, guide.curvature, True)
+            search.safe.append(search.best)
             ok = True
+    if ok and p.tighten:
+        search.tighten()
     history = tuple(search.history)
     if search.best is None:
         status = Status.TIMEOUT if search.timed_out else Status.DIVERGED
         return _result(prob, first, np.zeros(len(first)), status, len(history), search.steps,
                        t0, history=history)
     final = Status.TIMEOUT if search.timed_out and not ok else None
+    if ok and not search.within_curvature():
+        final = Status.CURVATURE
     best = search.best
-    return _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
-                   rescued=best.rescued, history=history)
+    out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
+                  rescued=best.rescued, history=history)
+    if out.rescued and out.safe and search.handed_over and not search.timed_out:
+        # the paper's loop stopped early for the rescue: run it to its end (exactly what
+        # rescue=False returns) and keep it if it is safe with less deviation
+        left = None if deadline is None else deadline - time.perf_counter()
+        if left is None or left > 0:
+            alone = plan(global_path, grid, p.replace(rescue=False, time_budget=left),
+                         observer=observer, injection=injection, initial=initial, model=model)
+            better = alone.safe and alone.status is not Status.CURVATURE and (
+                out.status is Status.CURVATURE or alone.deviation <= out.deviation)
+            # the answer is the better run's, the work is both runs' (an observer saw both)
+            return dataclasses.replace(
+                alone if better else out, params=p, time_s=time.perf_counter() - t0,
+                iterations=out.iterations + alone.iterations, steps=out.steps + alone.steps,
+                history=out.history + alone.history)
+    return out
