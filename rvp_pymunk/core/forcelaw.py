@@ -44,8 +44,10 @@ TAIL_FRACTION = 1e-3
 class ForceLaw(Protocol):
     """A radial, repulsive obstacle force law."""
 
-    a1: float
-    """Radius of the full-strength zone [m] (the reference distance of :meth:`reach`)."""
+    @property
+    def a1(self) -> float:
+        """Radius of the full-strength zone [m] (the reference distance of :meth:`reach`)."""
+        ...
 
     def __call__(self, r: ArrayLike) -> FloatArray:
         """Force magnitude at distances ``r`` [m] per unit ``eps`` and unit ``a2``; finite

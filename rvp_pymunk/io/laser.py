@@ -90,7 +90,9 @@ class Scan:
     @property
     def angles(self) -> FloatArray:
         """``(n,)``: beam angles in the laser frame [rad], ``angle_min + k * angle_increment``."""
-        return float(self.angle_min) + np.arange(len(self.ranges)) * float(self.angle_increment)
+        k = np.arange(len(self.ranges), dtype=np.float64)
+        out: FloatArray = float(self.angle_min) + k * float(self.angle_increment)
+        return out
 
     def valid(self, max_range: float | None = None, min_range: float | None = None) -> BoolArray:
         """Mask of the beams that returned, within ``[min_range, max_range)`` if given."""

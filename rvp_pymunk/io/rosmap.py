@@ -46,7 +46,7 @@ def _resolvers_without_numbers() -> dict[Any, list[tuple[str, re.Pattern[str]]]]
     }
 
 
-class _MapLoader(yaml.SafeLoader):
+class _MapLoader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no types
     """PyYAML's safe loader, numbers kept as text, duplicate keys refused."""
 
     yaml_implicit_resolvers = _resolvers_without_numbers()
@@ -66,7 +66,8 @@ class _MapLoader(yaml.SafeLoader):
                     key_node.start_mark,
                 )
             seen[key] = line
-        return super().construct_mapping(node, deep=deep)
+        out: dict[Any, Any] = super().construct_mapping(node, deep=deep)
+        return out
 
 
 _Value = str | bool | list[Any] | None
