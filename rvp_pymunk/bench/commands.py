@@ -13,6 +13,7 @@ from .._shared.progress import Progress
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
+from .scenario import ALL_KINDS
 from .records import REPORT, SUMMARY
 from .report import summarize, summary_table, write_report
 from .runner import run_bench
@@ -30,6 +31,8 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
         kw["clutter"] = tuple(args.clutter)
     if args.curvature is not None:
         kw["curvature"] = tuple(args.curvature)
+    if args.kinds is not None:
+        kw["kinds"] = args.kinds
     return ScenarioConfig(**kw)
 
 
@@ -88,6 +91,9 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
                    help="number of objects, a range (default 5 25)")
     p.add_argument("--curvature", type=float, nargs=2, default=None, metavar=("LO", "HI"),
                    help="curvature level of the global path, within [0, 1] (default 0 1)")
+    p.add_argument("--kinds", default=None, metavar="K1,K2",
+                   help=f"obstacle kinds drawn, comma-separated, of {','.join(ALL_KINDS)} "
+                        "(default all; tree,bush is the paper-like family)")
 
 
 def register(sub: Any) -> None:

@@ -46,7 +46,8 @@ REPORT = "report.md"
 RECORD_FIELDS = (
     "id", "seed", "planner", "status", "safe", "verified", "false_safe", "endpoints_ok", "in_grid",
     "clearance_dense", "clearance_exact", "safety_margin", "deviation", "mse_cross_track",
-    "length_ratio", "max_curvature", "n_points", "steps", "iterations", "rescued", "time_s",
+    "length_ratio", "max_curvature", "curvature_p95", "msd", "n_points", "steps", "iterations",
+    "rescued", "time_s",
     "feasible", "n_objects", "curvature", "collision_fraction", "path_collides", "family",
     "error",
 )  # fmt: skip

@@ -53,6 +53,7 @@ from ..core.metrics import cross_track_error, max_curvature, path_deviation, pat
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, scenario
 from .planners import PLANNERS, PlanLike
+from .quality import curvature_p95, msd
 from .records import (
     RECORD_FIELDS,
     RESULTS,
@@ -131,6 +132,8 @@ def _measure(s: Scenario, res: PlanLike, seconds: float) -> dict[str, Any]:
         "mse_cross_track": float(np.mean(e**2)),
         "length_ratio": path_length(path) / path_length(gp),
         "max_curvature": float(max_curvature(path)),
+        "curvature_p95": curvature_p95(path),
+        "msd": msd(path, gp),
         "n_points": len(path),
         "steps": int(res.steps),
         "iterations": int(res.iterations),
