@@ -8,7 +8,7 @@ import contextlib
 import json
 import logging
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -32,6 +32,7 @@ __all__ = [
     "read_results",
     "read_run",
     "run_args",
+    "unique_records",
 ]
 
 log = logging.getLogger(__name__)
@@ -104,6 +105,26 @@ def load_records(directory: str | os.PathLike[str]) -> list[dict[str, Any]]:
     if not path.exists():
         raise InputError(f"{path}: no such file (run `rvp bench` first)")
     return read_results(path, repair=False)
+
+
+def unique_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The first record of each ``(id, planner)``, in file order (a duplicated line, which
+    the runner never writes but a hand-merged file may hold, counts once).
+
+    Examples
+    --------
+    >>> recs = [{"id": 0, "planner": "a", "v": 1}, {"id": 0, "planner": "a", "v": 2}]
+    >>> [r["v"] for r in unique_records(recs)]
+    [1]
+    """
+    seen: set[tuple[int, str]] = set()
+    out: list[dict[str, Any]] = []
+    for r in records:
+        key = (int(r.get("id", -1)), str(r.get("planner")))
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
 
 
 class ResultsWriter:

@@ -18,7 +18,7 @@ from .._shared.types import FloatArray
 from ..core.planner import plan
 from .dataset import ScenarioConfig, scenario
 from .planners import PLANNERS, rvp_params
-from .records import REPORT, RUN_JSON, SUMMARY, load_records, read_run
+from .records import REPORT, RUN_JSON, SUMMARY, load_records, read_run, unique_records
 
 if TYPE_CHECKING:
     from matplotlib.axes import Axes
@@ -43,7 +43,35 @@ def _rate(k: int, n: int) -> float | None:
     return k / n if n else None
 
 
-def _planner_stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
+REFERENCE = "lattice"
+"""The planner the deviation ratios are taken to (the minimum-deviation Frenet lattice)."""
+
+
+def _deviation_ratios(recs: list[dict[str, Any]],
+                      reference: dict[int, dict[str, Any]] | None) -> dict[str, Any]:
+    """``msd(planner) / msd(lattice)`` over the scenarios where the global path collides and
+    both paths are verified; ``None`` without a reference (``lattice`` not in the run)."""
+    if reference is None:
+        return {"median_deviation_ratio": None, "p90_deviation_ratio": None,
+                "n_deviation_ratio": 0, "n_deviation_ratio_zero_reference": 0}
+    ratios: list[float] = []
+    zero = 0
+    for r in recs:
+        ref = reference.get(int(r["id"]))
+        if (ref is None or not r.get("path_collides") or not r.get("verified")
+                or not ref.get("verified") or r.get("msd") is None or ref.get("msd") is None):
+            continue
+        if float(ref["msd"]) <= 0.0:
+            zero += 1
+            continue
+        ratios.append(float(r["msd"]) / float(ref["msd"]))
+    return {"median_deviation_ratio": _median(ratios),
+            "p90_deviation_ratio": _percentile(ratios, 90),
+            "n_deviation_ratio": len(ratios), "n_deviation_ratio_zero_reference": zero}
+
+
+def _planner_stats(recs: list[dict[str, Any]],
+                   reference: dict[int, dict[str, Any]] | None = None) -> dict[str, Any]:
     ok = [r for r in recs if r.get("error") is None]
     feas = [r for r in recs if r.get("feasible")]
     coll = [r for r in recs if r.get("path_collides")]
@@ -75,6 +103,10 @@ def _planner_stats(recs: list[dict[str, Any]]) -> dict[str, Any]:
         "median_deviation": _median(r.get("deviation") for r in ok),
         "median_mse_cross_track": _median(r.get("mse_cross_track") for r in ok),
         "median_length_ratio": _median(r.get("length_ratio") for r in ok),
+        "median_msd": _median(r.get("msd") for r in ok),
+        **_deviation_ratios(recs, reference),
+        "median_max_curvature": _median(r.get("max_curvature") for r in ok),
+        "p95_max_curvature": _percentile((r.get("max_curvature") for r in ok), 95),
         "statuses": dict(sorted(statuses.items())),
     }
 
@@ -86,6 +118,16 @@ def _scenarios(records: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
         if r.get("feasible") is not None and int(r["id"]) not in out:
             out[int(r["id"])] = r
     return out
+
+
+def _records_in_run(d: Path) -> list[dict[str, Any]]:
+    """The unique records of ``d/results.jsonl`` (the first of each ``(id, planner)``) whose
+    scenario id is below the ``n`` of ``d/run.json`` (all of them without one)."""
+    records = unique_records(load_records(d))
+    if (d / RUN_JSON).exists():
+        n = int(read_run(d / RUN_JSON)["n"])
+        records = [r for r in records if int(r["id"]) < n]
+    return records
 
 
 def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[str, Any]:
@@ -108,20 +150,23 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         "feasible", "path_collides", "records"}`` (rates are ``None`` over no scenario).
     """
     d = Path(directory)
-    records = load_records(d)
+    records = _records_in_run(d)
     by_planner: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by_planner.setdefault(str(r.get("planner")), []).append(r)
     order = {name: k for k, name in enumerate(PLANNERS)}  # registry order, then by name
     names = sorted(by_planner, key=lambda p: (order.get(p, len(order)), p))
     scen = _scenarios(records)
+    reference = ({int(r["id"]): r for r in by_planner[REFERENCE]}
+                 if REFERENCE in by_planner else None)
     summary = {
-        "planners": {p: _planner_stats(by_planner[p]) for p in names},
+        "planners": {p: _planner_stats(by_planner[p], reference) for p in names},
         "n_scenarios": len({int(r["id"]) for r in records}),
         "feasible": sum(bool(s.get("feasible")) for s in scen.values()),
         "path_collides": sum(bool(s.get("path_collides")) for s in scen.values()),
         "records": len(records),
         "seeds": sorted({int(r["seed"]) for r in records}),
+        "deviation_reference": REFERENCE if reference is not None else None,
     }
     if write:
         write_json(d / SUMMARY, summary)
@@ -142,20 +187,39 @@ def _num(x: float | None, fmt: str = ".3g") -> str:
 
 def summary_table(summary: dict[str, Any]) -> str:
     """The per-planner table of a summary, as Markdown."""
-    head = ("| planner | n | success | feasible | global path collides | false safe | errors "
-            "| left grid | median dP [m²] | median MSE [m²] | median length ratio "
-            "| median time [ms] | p99 time [ms] |\n" + "|---" * 13 + "|\n")
+    cols = ("planner", "n", "success", "feasible", "global path collides", "false safe",
+            "errors", "left grid", "median dP [m²]", "median MSE [m²]", "median length ratio",
+            "msd / lattice median", "msd / lattice p90", "max curvature median [1/m]",
+            "max curvature p95 [1/m]", "median time [ms]", "p99 time [ms]")
+    head = "| " + " | ".join(cols) + " |\n" + "|---" * len(cols) + "|\n"
     rows = []
     for name, s in summary["planners"].items():
-        rows.append(
-            f"| {name} | {s['n']} | {_pct(s['success_rate'])} | {_pct(s['feasible_success_rate'])} "
-            f"| {_pct(s['colliding_success_rate'])} | {s['false_safe']} | {s['errors']} "
-            f"| {s['left_grid']} "
-            f"| {_num(s['median_deviation'])} | {_num(s['median_mse_cross_track'])} "
-            f"| {_num(s['median_length_ratio'], '.4f')} | {_ms(s['median_time_s'])} "
-            f"| {_ms(s['p99_time_s'])} |"
+        cells = (
+            name, str(s["n"]), _pct(s["success_rate"]), _pct(s["feasible_success_rate"]),
+            _pct(s["colliding_success_rate"]), str(s["false_safe"]), str(s["errors"]),
+            str(s["left_grid"]), _num(s["median_deviation"]), _num(s["median_mse_cross_track"]),
+            _num(s["median_length_ratio"], ".4f"),
+            _num(s.get("median_deviation_ratio")), _num(s.get("p90_deviation_ratio")),
+            _num(s.get("median_max_curvature")), _num(s.get("p95_max_curvature")),
+            _ms(s["median_time_s"]), _ms(s["p99_time_s"]),
         )
+        rows.append("| " + " | ".join(cells) + " |")
     return head + "\n".join(rows) + "\n"
+
+
+def _ratio_note(summary: dict[str, Any]) -> str:
+    """The sentence under the table that says what the deviation ratios are over."""
+    if summary.get("deviation_reference") is None:
+        return (f"*msd / lattice*: not computed, `{REFERENCE}` is not among this run's "
+                f"planners (add it with `--planners ...,{REFERENCE}`).")
+    counts = ", ".join(f"{p} {s['n_deviation_ratio']}" for p, s in summary["planners"].items())
+    zero = sum(s["n_deviation_ratio_zero_reference"] for s in summary["planners"].values())
+    return ("*msd / lattice*: per scenario whose global path collides and where both this "
+            f"planner's and `{REFERENCE}`'s paths are verified, the mean squared deviation "
+            f"(`msd`, sampling-independent) of this planner over `{REFERENCE}`'s; scenarios: "
+            f"{counts}" + (f" ({zero} left out: `{REFERENCE}` msd 0)" if zero else "")
+            + ". *max curvature*: over the planner's error-free records, the largest "
+            "turning angle / mean adjacent segment length of the returned polyline.")
 
 
 def _figure(size: tuple[float, float]) -> Any:
@@ -272,7 +336,7 @@ def write_report(directory: str | os.PathLike[str]) -> Path:
     """
     d = Path(directory)
     summary = summarize(d, write=False)
-    records = load_records(d)
+    records = _records_in_run(d)
     planners = list(summary["planners"])
     run = read_run(d / RUN_JSON) if (d / RUN_JSON).exists() else None
     plots = [
@@ -304,6 +368,8 @@ def write_report(directory: str | os.PathLike[str]) -> Path:
         f"The paper reports {100 * PAPER_SUCCESS:.1f} % for RVP over 10,000 scenarios.",
         "",
         summary_table(summary),
+        "",
+        _ratio_note(summary),
     ]
     if run is not None:
         lines += ["", "Scenario configuration: `" + json.dumps(run["config"], sort_keys=True)
