@@ -177,7 +177,7 @@ def test_resume_may_grow_n_and_add_planners(base_run: Path, tmp_path: Path) -> N
     ("argv", "message"),
     [
         (["--seed", "4"], "seed"),
-        (["--n", "2"], "only grow"),
+        (["--kinds", "tree,bush"], "kinds"),
         (["--planners", "rvp"], "must include"),
         (["--clutter", "1", "5"], "clutter"),
     ],
@@ -310,6 +310,9 @@ def test_ctrl_c_stops_a_pool_run_between_records(tmp_path: Path) -> None:
     assert proc.returncode == 130 and "interrupted" in err
     lines = results.read_bytes()
     assert lines.endswith(b"\n") and 0 < lines.count(b"\n") < 200  # stopped early, whole lines
+    # the interrupted run's summary is rewritten from what was recorded, not left stale
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["records"] == lines.count(b"\n")
     assert cli.main([*argv, "--workers", "1"]) == 0
     keys = [(r["id"], r["planner"]) for r in records(out)]
     assert len(keys) == len(set(keys)) == 200

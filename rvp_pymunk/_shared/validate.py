@@ -14,7 +14,10 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["finite", "integer", "positive", "positive_option"]
+__all__ = ["SEED_MAX", "finite", "integer", "positive", "positive_option", "seed"]
+
+SEED_MAX = 2**63 - 1
+"""The largest seed: seeds are integers in ``[0, 2**63 - 1]`` (they are stored as int64)."""
 
 
 def finite(value: object, name: str) -> float:
@@ -77,6 +80,25 @@ def integer(value: object, name: str, *, low: int = 0) -> int:
     """
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
         raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    return int(value)
+
+
+def seed(value: object, name: str = "seed") -> int:
+    """``value`` as a seed: an int in ``[0, SEED_MAX]`` (``2**63 - 1``, an int64); the one
+    rule for every seed of the package (``rvp dataset``, ``rvp bench``, ``scenario()``).
+
+    Examples
+    --------
+    >>> seed(2026)
+    2026
+    >>> seed(2**63)
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: seed: expected an integer in [0, 2**63 - 1], got 9223372036854775808
+    """
+    if (isinstance(value, bool) or not isinstance(value, int | np.integer)
+            or not 0 <= value <= SEED_MAX):
+        raise InputError(f"{name}: expected an integer in [0, 2**63 - 1], got {value!r}")
     return int(value)
 
 

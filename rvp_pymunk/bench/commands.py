@@ -10,6 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from .._shared.progress import Progress
+from .._shared.validate import integer
+from .._shared.validate import seed as valid_seed
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
@@ -37,9 +39,9 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
-    if args.n < 1 or args.seed < 0:
-        raise InputError("--n must be >= 1 and --seed >= 0")
-    cfg = _config(args)
+    integer(args.n, "--n", low=1)
+    valid_seed(args.seed, "--seed")
+    cfg = _config(args)  # all validated before save() creates the folder
     prog = Progress(args.n, "dataset")
     stats = {"feasible": 0, "collides": 0}
 
@@ -73,7 +75,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise InputError("--workers and --dask exclude each other")
     t0 = time.perf_counter()
     summary = run_bench(out, n=args.n, seed=args.seed, planners=args.planners,
-                        config=_config(args), dask=args.dask,
+                        config=_config(args), dask=args.dask, restart=args.restart,
                         workers=1 if args.workers is None else args.workers)
     wall = time.perf_counter() - t0
     print(summary_table(summary), end="")
@@ -100,14 +102,24 @@ def register(sub: Any) -> None:
     """Add the ``dataset`` and ``bench`` commands to the ``rvp`` subparsers ``sub``."""
     d = sub.add_parser("dataset", help="write seeded benchmark scenarios (.npz) to a folder")
     d.add_argument("--n", type=int, required=True, help="number of scenarios")
-    d.add_argument("--seed", type=int, required=True, help="benchmark seed")
+    d.add_argument("--seed", type=int, required=True, help="benchmark seed, an integer in [0, 2**63 - 1]")
     d.add_argument("--out", required=True, help="output folder")
     _add_config_args(d)
     d.set_defaults(func=_cmd_dataset)
 
-    b = sub.add_parser("bench", help="run the planners on seeded scenarios (resumable)")
-    b.add_argument("--n", type=int, default=None, help="number of scenarios")
-    b.add_argument("--seed", type=int, default=None, help="benchmark seed")
+    b = sub.add_parser(
+        "bench", help="run the planners on seeded scenarios (resumable)",
+        epilog="A folder that holds a run is resumed: --seed, the generator knobs and --kinds "
+               "must be the same (else exit 2), planners may be added, --n may grow or shrink "
+               "(a smaller --n summarises ids < N only and keeps the other records). To start "
+               "over with other arguments use --restart (the old files move to "
+               "DIR/previous-K/) or another --out. summary.json and report.md are rewritten "
+               "whenever a run ends, also by an error or Ctrl-C. Exit codes: 0 done, 2 bad "
+               "input, 130 Ctrl-C.")
+    b.add_argument("--n", type=int, default=None,
+                   help="number of scenarios; on a resumed folder it may grow, or shrink "
+                        "(records of ids >= N are kept but left out of the summary)")
+    b.add_argument("--seed", type=int, default=None, help="benchmark seed, an integer in [0, 2**63 - 1]")
     b.add_argument("--planners", default=None,
                    help=f"comma-separated planners (default all: {','.join(PLANNERS)})")
     b.add_argument("--workers", type=int, default=None, help="local worker processes (default 1)")
@@ -116,6 +128,10 @@ def register(sub: Any) -> None:
     b.add_argument("--out", required=True, help="output folder (resumed if it holds a run)")
     b.add_argument("--report-only", action="store_true",
                    help="only recompute summary.json and report.md from results.jsonl")
+    b.add_argument("--restart", action="store_true",
+                   help="start the folder afresh: its previous run files (run.json, "
+                        "results.jsonl, summary, report) move to DIR/previous-K/, nothing is "
+                        "deleted; then any --n, --seed, --planners and generator knobs go")
     _add_config_args(b)
     b.set_defaults(func=_cmd_bench)
 

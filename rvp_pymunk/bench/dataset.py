@@ -57,6 +57,7 @@ from scipy.interpolate import CubicSpline
 
 from .._shared.types import FloatArray
 from .._shared.validate import integer
+from .._shared.validate import seed as valid_seed
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify, resample
 from ..core.metrics import collision, max_curvature
@@ -89,7 +90,8 @@ def scenario(index: int, seed: int = 0, config: ScenarioConfig | None = None) ->
     index : int
         Scenario index ``i >= 0``.
     seed : int
-        Benchmark seed ``s >= 0``.
+        Benchmark seed ``s``, an integer in ``[0, 2**63 - 1]``
+        (:func:`rvp_pymunk._shared.validate.seed`).
     config : ScenarioConfig, optional
         Generator knobs (default ``ScenarioConfig()``).
 
@@ -101,7 +103,7 @@ def scenario(index: int, seed: int = 0, config: ScenarioConfig | None = None) ->
     (dtype('float64'), 0.2, 0.3)
     """
     i = integer(index, "index")
-    s = integer(seed, "seed")
+    s = valid_seed(seed)
     cfg = ScenarioConfig() if config is None else config
     if not isinstance(cfg, ScenarioConfig):
         raise InputError(f"config: expected a ScenarioConfig, got {type(cfg).__name__}")

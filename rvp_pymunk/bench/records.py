@@ -28,6 +28,7 @@ __all__ = [
     "load_records",
     "lock_folder",
     "merge_run",
+    "move_run_aside",
     "planner_list",
     "read_results",
     "read_run",
@@ -195,7 +196,8 @@ def read_run(path: Path) -> dict[str, Any]:
 
 
 def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str, Any]:
-    """The resume rule: same seed and config; ``n`` may grow; planners may be added."""
+    """The resume rule: same seed and config; planners may be added; ``n`` may change (a
+    smaller ``n`` keeps every record but summarises only the ids below it)."""
     if old["seed"] != new["seed"]:
         raise InputError(f"{where}: this folder holds seed {old['seed']}, not {new['seed']}; "
                          "use another --out")
@@ -205,13 +207,37 @@ def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str
         raise InputError(f"{where}: this folder holds another scenario configuration "
                          f"(differs in {', '.join(diff)}); use another --out")
     if new["n"] < old["n"]:
-        raise InputError(f"{where}: this folder holds n={old['n']}; --n may only grow")
+        log.warning("%s: n lowered from %d to %d: the records of ids >= %d are kept but left "
+                    "out of the summary", where, old["n"], new["n"], new["n"])
     missing = [p for p in old["planners"] if p not in new["planners"]]
     if missing:
         raise InputError(f"{where}: --planners must include the folder's planners "
                          f"{','.join(old['planners'])} (missing {','.join(missing)})")
     planners = list(old["planners"]) + [p for p in new["planners"] if p not in old["planners"]]
     return {**old, "n": new["n"], "planners": planners, "rvp_version": new["rvp_version"]}
+
+
+RUN_FILES = (RUN_JSON, RESULTS, SUMMARY, REPORT, "success_by_difficulty.png", "deviation.png",
+             "time.png", "worst_rvp.png")
+"""The files of a run in its folder (what ``--restart`` moves aside)."""
+
+
+def move_run_aside(directory: Path) -> Path | None:
+    """Move the run files of ``directory`` (:data:`RUN_FILES`) into ``directory/previous-K``
+    (``K`` the first free integer from 1); return that folder, ``None`` if there was none.
+    Nothing is deleted."""
+    present = [name for name in RUN_FILES if (directory / name).exists()]
+    if not present:
+        return None
+    k = 1
+    while (directory / f"previous-{k}").exists():
+        k += 1
+    target = directory / f"previous-{k}"
+    target.mkdir()
+    for name in present:
+        os.replace(directory / name, target / name)
+    log.warning("%s: the previous run moved to %s", directory, target)
+    return target
 
 
 def planner_list(planners: Sequence[str] | str | None) -> list[str]:

@@ -49,6 +49,8 @@ import numpy as np
 
 from .._shared.files import write_json
 from .._shared.progress import Progress
+from .._shared.validate import integer
+from .._shared.validate import seed as valid_seed
 from ..core.metrics import cross_track_error, max_curvature, path_deviation, path_length
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, scenario
@@ -61,6 +63,7 @@ from .records import (
     ResultsWriter,
     lock_folder,
     merge_run,
+    move_run_aside,
     planner_list,
     read_results,
     read_run,
@@ -391,6 +394,20 @@ def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
 # =========================================================================================
 # the run
 # =========================================================================================
+def _outputs_after_a_failure(directory: Path, report: bool) -> None:
+    """Rewrite the summary (and report) of a run that ended by an exception, so no stale
+    summary outlives it; a failure here is logged, never raised over the original one."""
+    if not (directory / RESULTS).exists() or (directory / RESULTS).stat().st_size == 0:
+        return
+    try:
+        summarize(directory)
+        if report:
+            write_report(directory)
+    except Exception as exc:
+        log.warning("%s: the summary of the interrupted run was not written (%s: %s)",
+                    directory, type(exc).__name__, exc)
+
+
 def run_bench(
     out: str | os.PathLike[str],
     *,
@@ -402,6 +419,7 @@ def run_bench(
     dask: str | None = None,
     report: bool = True,
     mp_context: str = "spawn",
+    restart: bool = False,
 ) -> dict[str, Any]:
     """Run (or resume) the benchmark into ``out``; return the summary.
 
@@ -426,6 +444,9 @@ def run_bench(
     mp_context : str
         Start method of the worker processes (``"spawn"`` by default: the task function
         is importable, so nothing depends on fork).
+    restart : bool
+        Start afresh: the folder's run files move to ``out/previous-K/`` first (nothing is
+        deleted), so any ``n``, seed, planners and config are accepted.
 
     Returns
     -------
@@ -435,13 +456,20 @@ def run_bench(
     Raises
     ------
     InputError
-        For bad arguments and for a folder that holds another run: a restart must use the
-        same ``seed`` and ``config``; ``n`` may grow and planners may be added (the stored
-        arguments are then extended), nothing else changes.
+        For bad arguments and for a folder that holds another run: a resumed run must use
+        the same ``seed`` and ``config``; planners may be added and ``n`` may change (a
+        smaller ``n`` keeps the records of the ids above it but summarises only ``0 .. n-1``),
+        nothing else changes.
+
+    Notes
+    -----
+    ``summary.json`` (and with ``report``, ``report.md``) is rewritten from the unique
+    records whenever the run ends: normally, and also when it ends by an error or Ctrl-C
+    after records were written (the original exception then propagates).
     """
-    for name, v, low in (("n", n, 1), ("seed", seed, 0), ("workers", workers, 1)):
-        if isinstance(v, bool) or not isinstance(v, int) or v < low:
-            raise InputError(f"{name}: expected an integer >= {low}, got {v!r}")
+    for name, v, low in (("n", n, 1), ("workers", workers, 1)):
+        integer(v, name, low=low)
+    valid_seed(seed)
     names = planner_list(planners)
     cfg = ScenarioConfig() if config is None else config
     directory = Path(out)
@@ -449,6 +477,8 @@ def run_bench(
     run_path, results = directory / RUN_JSON, directory / RESULTS
     with lock_folder(directory):
         wanted = run_args(n, seed, names, cfg)
+        if restart:
+            move_run_aside(directory)
         if run_path.exists():
             run = merge_run(read_run(run_path), wanted, run_path)
         elif results.exists() and results.stat().st_size > 0:
@@ -473,6 +503,7 @@ def run_bench(
         prog.update(total - len(tasks))
         writer = ResultsWriter(results, done, prog)
         plain = cfg.to_dict()
+        finished = False
         try:
             if not tasks:
                 pass
@@ -482,9 +513,12 @@ def run_bench(
                 _run_local(tasks, seed, plain, writer)
             else:
                 _run_pool(tasks, seed, plain, writer, workers, mp_context)
+            finished = True
         finally:
             writer.close()
             prog.close()
+            if not finished:
+                _outputs_after_a_failure(directory, report)
         summary = summarize(directory)
         if report:
             write_report(directory)

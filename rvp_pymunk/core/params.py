@@ -115,7 +115,7 @@ class Params:
     time_budget: float | None = _f(
         None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
     )
-    seed: int = _f(0, "seed of every random choice (perturbations), >= 0", ge=0)
+    seed: int = _f(0, "seed of every random choice (perturbations)", ge=0, le=2**63 - 1)
 
     def __post_init__(self) -> None:
         for f in fields(self):
