@@ -134,6 +134,10 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
     """Statistics per planner from ``directory/results.jsonl`` alone; ``summary.json``.
 
     Success is the paper's: the returned path is verified collision-free (``verified``).
+    Only unique records count (the first of each ``(id, planner)``) and, with a
+    ``run.json``, only the ids below its ``n``. The deviation ratios are ``msd`` over
+    ``lattice``'s ``msd`` per scenario whose global path collides and where both are
+    verified (``None`` without ``lattice`` in the run; see ``docs/benchmark.md``).
 
     Parameters
     ----------
@@ -146,8 +150,10 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
     -------
     dict
         ``{"planners": {name: {"n", "success_rate", "feasible_success_rate", "false_safe",
-        "median_time_s", "p99_time_s", "median_deviation", "errors", ...}}, "n_scenarios",
-        "feasible", "path_collides", "records"}`` (rates are ``None`` over no scenario).
+        "median_time_s", "p99_time_s", "median_deviation", "median_deviation_ratio",
+        "p90_deviation_ratio", "n_deviation_ratio", "median_max_curvature",
+        "p95_max_curvature", "errors", ...}}, "n_scenarios", "feasible", "path_collides",
+        "records", "seeds", "deviation_reference"}`` (rates are ``None`` over no scenario).
     """
     d = Path(directory)
     records = _records_in_run(d)
