@@ -8,7 +8,7 @@ import contextlib
 import json
 import logging
 import os
-from collections.abc import Iterator, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import IO, Any
 
@@ -28,10 +28,12 @@ __all__ = [
     "load_records",
     "lock_folder",
     "merge_run",
+    "move_run_aside",
     "planner_list",
     "read_results",
     "read_run",
     "run_args",
+    "unique_records",
 ]
 
 log = logging.getLogger(__name__)
@@ -46,7 +48,8 @@ REPORT = "report.md"
 RECORD_FIELDS = (
     "id", "seed", "planner", "status", "safe", "verified", "false_safe", "endpoints_ok", "in_grid",
     "clearance_dense", "clearance_exact", "safety_margin", "deviation", "mse_cross_track",
-    "length_ratio", "max_curvature", "n_points", "steps", "iterations", "rescued", "time_s",
+    "length_ratio", "max_curvature", "curvature_p95", "msd", "n_points", "steps", "iterations",
+    "rescued", "time_s",
     "feasible", "n_objects", "curvature", "collision_fraction", "path_collides", "family",
     "error",
 )  # fmt: skip
@@ -103,6 +106,26 @@ def load_records(directory: str | os.PathLike[str]) -> list[dict[str, Any]]:
     if not path.exists():
         raise InputError(f"{path}: no such file (run `rvp bench` first)")
     return read_results(path, repair=False)
+
+
+def unique_records(records: Iterable[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The first record of each ``(id, planner)``, in file order (a duplicated line, which
+    the runner never writes but a hand-merged file may hold, counts once).
+
+    Examples
+    --------
+    >>> recs = [{"id": 0, "planner": "a", "v": 1}, {"id": 0, "planner": "a", "v": 2}]
+    >>> [r["v"] for r in unique_records(recs)]
+    [1]
+    """
+    seen: set[tuple[int, str]] = set()
+    out: list[dict[str, Any]] = []
+    for r in records:
+        key = (int(r.get("id", -1)), str(r.get("planner")))
+        if key not in seen:
+            seen.add(key)
+            out.append(r)
+    return out
 
 
 class ResultsWriter:
@@ -173,7 +196,8 @@ def read_run(path: Path) -> dict[str, Any]:
 
 
 def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str, Any]:
-    """The resume rule: same seed and config; ``n`` may grow; planners may be added."""
+    """The resume rule: same seed and config; planners may be added; ``n`` may change (a
+    smaller ``n`` keeps every record but summarises only the ids below it)."""
     if old["seed"] != new["seed"]:
         raise InputError(f"{where}: this folder holds seed {old['seed']}, not {new['seed']}; "
                          "use another --out")
@@ -183,13 +207,37 @@ def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str
         raise InputError(f"{where}: this folder holds another scenario configuration "
                          f"(differs in {', '.join(diff)}); use another --out")
     if new["n"] < old["n"]:
-        raise InputError(f"{where}: this folder holds n={old['n']}; --n may only grow")
+        log.warning("%s: n lowered from %d to %d: the records of ids >= %d are kept but left "
+                    "out of the summary", where, old["n"], new["n"], new["n"])
     missing = [p for p in old["planners"] if p not in new["planners"]]
     if missing:
         raise InputError(f"{where}: --planners must include the folder's planners "
                          f"{','.join(old['planners'])} (missing {','.join(missing)})")
     planners = list(old["planners"]) + [p for p in new["planners"] if p not in old["planners"]]
     return {**old, "n": new["n"], "planners": planners, "rvp_version": new["rvp_version"]}
+
+
+RUN_FILES = (RUN_JSON, RESULTS, SUMMARY, REPORT, "success_by_difficulty.png", "deviation.png",
+             "time.png", "worst_rvp.png")
+"""The files of a run in its folder (what ``--restart`` moves aside)."""
+
+
+def move_run_aside(directory: Path) -> Path | None:
+    """Move the run files of ``directory`` (:data:`RUN_FILES`) into ``directory/previous-K``
+    (``K`` the first free integer from 1); return that folder, ``None`` if there was none.
+    Nothing is deleted."""
+    present = [name for name in RUN_FILES if (directory / name).exists()]
+    if not present:
+        return None
+    k = 1
+    while (directory / f"previous-{k}").exists():
+        k += 1
+    target = directory / f"previous-{k}"
+    target.mkdir()
+    for name in present:
+        os.replace(directory / name, target / name)
+    log.warning("%s: the previous run moved to %s", directory, target)
+    return target
 
 
 def planner_list(planners: Sequence[str] | str | None) -> list[str]:
