@@ -12,7 +12,6 @@ import pytest
 
 from rvp_pymunk import bench, cli
 from rvp_pymunk._shared.validate import SEED_MAX, seed
-from rvp_pymunk.bench.lattice import mean_squared_deviation
 from rvp_pymunk.bench.quality import curvature_p95, curvatures
 from rvp_pymunk.core.metrics import max_curvature
 from rvp_pymunk.dataset import Scenario, ScenarioConfig, scenario
@@ -173,7 +172,7 @@ def test_kinds_reach_run_json_and_are_kept_on_resume(tmp_path: Path) -> None:
     assert cli.main(argv) == 0
     run = json.loads((tmp_path / "run.json").read_text())
     assert run["config"]["kinds"] == ["tree", "bush"]
-    assert cli.main(argv[:-4] + ["--out", str(tmp_path)]) == 2  # default kinds: refused
+    assert cli.main([*argv[:-4], "--out", str(tmp_path)]) == 2  # default kinds: refused
     assert cli.main([*argv[:2], "3", *argv[3:]]) == 0  # same kinds, larger n: resumed
     assert json.loads((tmp_path / "run.json").read_text())["config"]["kinds"] == ["tree", "bush"]
 

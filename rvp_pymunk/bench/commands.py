@@ -15,10 +15,10 @@ from .._shared.validate import seed as valid_seed
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
-from .scenario import ALL_KINDS
 from .records import REPORT, SUMMARY
 from .report import summarize, summary_table, write_report
 from .runner import run_bench
+from .scenario import ALL_KINDS
 
 __all__ = ["register"]
 

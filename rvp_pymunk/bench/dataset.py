@@ -259,6 +259,7 @@ def _draw(rng: np.random.Generator, index: int, seed: int, cfg: ScenarioConfig) 
     n_obj = int(rng.integers(cfg.clutter[0], cfg.clutter[1] + 1))
     jobs: list[tuple[str, bool]] = []
     kinds = tuple(k for k in _KINDS if k in cfg.kinds)
+    probs: tuple[float, ...]
     if kinds == _KINDS:
         probs = _KIND_P
     else:  # a sub-family: the same odds among the kinds it keeps

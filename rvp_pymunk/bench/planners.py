@@ -65,6 +65,11 @@ def _baseline(fn: baselines.Planner) -> PlannerFn:
 
 _PARAM_FIELDS = {f.name for f in fields(Params)}
 
+def _lattice(s: Scenario) -> PlanLike:
+    """The Frenet lattice, the minimum-deviation yardstick (:mod:`.lattice`)."""
+    return lattice(s.global_path, s.grid, safety_margin=s.safety_margin, seed=s.seed)
+
+
 PLANNERS: dict[str, PlannerFn] = {"rvp": _rvp()}
 """Planner name -> ``planner(scenario) -> PlanLike``. Tests may add entries."""
 
@@ -83,7 +88,7 @@ PLANNERS.update(
         "global_path": _baseline(baselines.unchanged),
         "elastic_band": _baseline(baselines.elastic_band),
         "potential_field": _baseline(baselines.potential_field),
-        "lattice": _baseline(lattice),
+        "lattice": _lattice,
     }
 )
 

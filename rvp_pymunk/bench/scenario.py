@@ -98,7 +98,7 @@ class ScenarioConfig:
             if d <= 0:
                 raise InputError(f"{name}.safety_margin: must be > 0, got {self.safety_margin!r}")
             object.__setattr__(self, "safety_margin", d)
-        kinds = self.kinds
+        kinds: Any = self.kinds  # a str or list is accepted, then made a tuple
         if isinstance(kinds, str):
             kinds = tuple(k.strip() for k in kinds.split(","))
         if not isinstance(kinds, tuple | list) or not kinds or any(
