@@ -99,3 +99,29 @@ def test_spline_adds_no_kinks() -> None:
         assert discrete_curvature(r.path).max() <= KINK_FACTOR * k_masses + 1e-9, i
         checked += 1
     assert checked >= 4
+
+
+def test_going_on_after_the_hand_over_is_the_paper_alone_bit_for_bit() -> None:
+    """Where the paper's loop handed over to the rescue early, the planner goes on with it
+    from that point instead of planning again; the path it considers is exactly what
+    ``rescue=False`` returns."""
+    from rvp_pymunk.core import planner as P
+    from rvp_pymunk.core.problem import Problem
+
+    seen = 0
+    for i in range(12):
+        s = dataset.scenario(i, 2026)
+        p = rvp.Params(safety_margin=s.safety_margin, seed=s.seed)
+        prob = Problem(s.global_path, s.grid, p)
+        search = P._Search(prob, np.random.default_rng(prob.params.seed), None, "batch", None)
+        if search.iterate(prob.global_path, rescue=False, iters=prob.params.max_iters):
+            continue
+        if search.resume is None:
+            continue
+        seen += 1
+        go_on = P._paper_alone(prob, search, None, "batch", None, 0.0)
+        alone = rvp.plan(s.global_path, s.grid, p.replace(rescue=False))
+        assert go_on is not None
+        assert go_on.path.tobytes() == alone.path.tobytes()
+        assert go_on.status is alone.status
+    assert seen >= 3

@@ -13,7 +13,9 @@ import dataclasses
 import enum
 import logging
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -224,8 +226,10 @@ class _Search:
         self.timed_out = False
         self.anchor: FloatArray | None = None
         """Where the tightening ties a rescued string's anchors (the rescue's tight route)."""
-        self.handed_over = False
-        """Whether the paper's loop stopped early for the rescue (before ``max_iters``)."""
+        self.resume: tuple[int, FloatArray, FloatArray, Mapping[str, Any]] | None = None
+        """Where the paper's loop stopped early for the rescue (before ``max_iters``): the next
+        iteration, its start path and ``x_add``, the generator's state; :func:`_paper_alone`
+        goes on from there."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
         """Remember the pass if it is the best so far; True if it is safe (and no absurd
@@ -255,14 +259,17 @@ class _Search:
         self.best = self.safe[int(np.argmin(kmax))]
         return False
 
-    def iterate(self, start: FloatArray, *, rescue: bool, iters: int) -> bool:
-        """Algorithm 2's loop from ``start``; True when a pass gave a safe path."""
+    def iterate(self, start: FloatArray, *, rescue: bool, iters: int, first: int = 1,
+                extra: FloatArray | None = None, handover: bool = True) -> bool:
+        """Algorithm 2's loop from ``start`` (iterations ``first .. iters``, the first with
+        the masses ``extra`` inserted); True when a pass gave a safe path. With ``handover``
+        (and ``Params.rescue``) a hopeless loop stops early for the rescue."""
         prob, p = self.prob, self.prob.params
         res = prob.grid.resolution
+        early = p.rescue and handover
         x = start
-        extra: FloatArray | None = None
         prev: tuple[int, float] | None = None
-        for k in range(1, iters + 1):
+        for k in range(first, iters + 1):
             ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
                           rng=self.rng, observer=self.observer, injection=self.injection,
                           deadline=self.deadline)
@@ -280,24 +287,26 @@ class _Search:
                 return False
             bad_pts = c.clearance < p.safety_margin
             n_bad = int(bad_pts.sum())
-            if p.rescue and not rescue and c.min_clearance < p.rescue_clearance * res:
+            # insert the violating evaluation points into the next string (x_add); they lie
+            # on the path, in order, so their arc length is the path's
+            x_next, extra_next = ps.path, arc_length(c.points)[bad_pts]
+            stuck = early and not rescue and c.min_clearance < p.rescue_clearance * res
+            if stuck:
                 # the string still runs through an obstacle after a full pass: the field
                 # pushes it along itself there (a thin wall across it, say), and more passes
                 # only push the rest further out. Hand over to the rescue at once.
                 log.info("string still inside an obstacle after pass %d: go to the rescue", k)
-                self.handed_over = k < iters
-                return False
-            if p.rescue and prev is not None and n_bad >= prev[0] and (
+            elif early and prev is not None and n_bad >= prev[0] and (
                 c.min_clearance <= prev[1] + 0.05 * res
             ):
                 log.info("no progress at iteration %d: stop, go to the rescue", k)
-                self.handed_over = k < iters
+                stuck = True
+            if stuck:
+                if not rescue and k < iters:
+                    self.resume = (k + 1, x_next, extra_next, self.rng.bit_generator.state)
                 return False
             prev = (n_bad, c.min_clearance)
-            # insert the violating evaluation points into the next string (x_add); they lie
-            # on the path, in order, so their arc length is the path's
-            x = ps.path
-            extra = arc_length(c.points)[bad_pts]
+            x, extra = x_next, extra_next
         return False
 
     def tighten(self) -> None:
@@ -317,6 +326,31 @@ class _Search:
                                                 "tighten", best.rescued))
             if not s.check.collides:
                 self._keep(s.path, s.curvature, s.check, best.rescued)
+
+
+def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
+                 deadline: float | None, t0: float) -> Result | None:
+    """The paper's Algorithm 2 alone, from where ``search`` handed over to the rescue: the
+    same passes ``rescue=False`` would run next (same start, ``x_add`` and generator state),
+    then the tightening; its own passes only in ``history``. None when out of time."""
+    if deadline is not None and time.perf_counter() > deadline:
+        return None
+    assert search.resume is not None
+    k, x, extra, state = search.resume
+    rng = np.random.default_rng()
+    rng.bit_generator.state = state
+    p = prob.params
+    alone = _Search(prob, rng, observer, injection, deadline)
+    ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False)
+    if ok and p.tighten:
+        alone.tighten()
+    if alone.best is None:
+        return None
+    final = Status.TIMEOUT if alone.timed_out and not ok else None
+    if ok and not alone.within_curvature():
+        final = Status.CURVATURE
+    return _result(prob, alone.best.path, alone.best.curvature, final, len(alone.history),
+                   alone.steps, t0, history=tuple(alone.history))
 
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
@@ -435,18 +469,16 @@ def plan(
     best = search.best
     out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
                   rescued=best.rescued, history=history)
-    if out.rescued and out.safe and search.handed_over and not search.timed_out:
-        # the paper's loop stopped early for the rescue: run it to its end (exactly what
-        # rescue=False returns) and keep it if it is safe with less deviation
-        left = None if deadline is None else deadline - time.perf_counter()
-        if left is None or left > 0:
-            alone = plan(global_path, grid, p.replace(rescue=False, time_budget=left),
-                         observer=observer, injection=injection, initial=initial, model=model)
+    if out.rescued and out.safe and search.resume is not None and not search.timed_out:
+        # the paper's loop stopped early for the rescue: go on with it to its end (exactly
+        # what rescue=False returns) and keep it if it is safe with less deviation
+        alone = _paper_alone(prob, search, observer, injection, deadline, t0)
+        if alone is not None:
             better = alone.safe and alone.status is not Status.CURVATURE and (
                 out.status is Status.CURVATURE or alone.deviation <= out.deviation)
             # the answer is the better run's, the work is both runs' (an observer saw both)
             return dataclasses.replace(
-                alone if better else out, params=p, time_s=time.perf_counter() - t0,
+                alone if better else out, time_s=time.perf_counter() - t0,
                 iterations=out.iterations + alone.iterations, steps=out.steps + alone.steps,
                 history=out.history + alone.history)
     return out
