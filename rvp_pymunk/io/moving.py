@@ -1,0 +1,116 @@
+"""Moving obstacles of drive scenes: circles whose centre is a known function of time.
+
+A :class:`MovingCircle` moves either at a constant ``velocity`` from ``start``, or along
+``waypoints`` at a constant ``speed`` (stopping at the last one, or going round the closed
+polygon again and again with ``loop=True``). Time ``t`` is seconds since the drive started.
+
+Examples
+--------
+>>> m = MovingCircle(0.3, start=(0.0, 0.0), velocity=(1.0, 0.0))
+>>> m.position(2.5).tolist()
+[2.5, 0.0]
+>>> w = MovingCircle(0.3, waypoints=((0, 0), (2, 0)), speed=1.0, loop=True)
+>>> w.position(1.0).tolist(), w.position(3.0).tolist(), w.position(5.0).tolist()
+([1.0, 0.0], [1.0, 0.0], [1.0, 0.0])
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from .._shared.types import FloatArray
+from ..errors import InputError
+
+__all__ = ["MovingCircle"]
+
+
+class MovingCircle:
+    """A circle of ``radius`` [m] moving by ``velocity`` from ``start``, or along ``waypoints``.
+
+    Parameters
+    ----------
+    radius : float
+        Radius [m], > 0.
+    start, velocity : (2,) sequence, optional
+        Position at ``t = 0`` [m] and constant velocity [m/s].
+    waypoints : sequence of (2,) points, optional
+        At least 2; the centre starts at the first and moves at ``speed`` [m/s].
+    speed : float, optional
+        With ``waypoints``, > 0.
+    loop : bool
+        With ``waypoints``: after the last one go back to the first and round again.
+    name : str
+        For reports.
+
+    Raises
+    ------
+    InputError
+        Unless exactly one of ``velocity`` (with ``start``) and ``waypoints`` (with
+        ``speed``) is given, for a non-positive radius or speed, or non-finite numbers.
+    """
+
+    def __init__(self, radius: float, *, start: Sequence[float] | None = None,
+                 velocity: Sequence[float] | None = None,
+                 waypoints: Sequence[Sequence[float]] | None = None,
+                 speed: float | None = None, loop: bool = False, name: str = "") -> None:
+        if not (math.isfinite(radius) and radius > 0):
+            raise InputError(f"radius: must be > 0, got {radius!r}")
+        self.radius = float(radius)
+        self.name = name
+        self.loop = bool(loop)
+        if (velocity is None) == (waypoints is None):
+            raise InputError("give exactly one of velocity (with start) or waypoints (with speed)")
+        if velocity is not None:
+            if start is None:
+                raise InputError("velocity: needs start")
+            st = np.asarray(start, dtype=np.float64).reshape(-1)
+            v = np.asarray(velocity, dtype=np.float64).reshape(-1)
+            if st.shape != (2,) or v.shape != (2,) or not np.all(np.isfinite(np.r_[st, v])):
+                raise InputError("start, velocity: expected two finite numbers each")
+            self.start, self.velocity = st, v
+            self.waypoints: FloatArray | None = None
+            self.speed = float(np.hypot(*v))
+            return
+        if start is not None:
+            raise InputError("start: only with velocity (waypoints start at their first point)")
+        wp = np.asarray(waypoints, dtype=np.float64)
+        if wp.ndim != 2 or wp.shape[1] != 2 or len(wp) < 2 or not np.all(np.isfinite(wp)):
+            raise InputError("waypoints: expected at least 2 finite [x, y] points")
+        if speed is None or not (math.isfinite(speed) and speed > 0):
+            raise InputError(f"speed: must be > 0, got {speed!r}")
+        if self.loop:
+            wp = np.vstack((wp, wp[:1]))
+        seg = np.hypot(*np.diff(wp, axis=0).T)
+        if seg.sum() <= 0:
+            raise InputError("waypoints: all points are the same")
+        self.waypoints = wp
+        self.speed = float(speed)
+        self.start = wp[0].copy()
+        self.velocity = np.zeros(2)
+        self._s = np.concatenate(([0.0], np.cumsum(seg)))
+
+    def position(self, t: float) -> FloatArray:
+        """The centre at time ``t`` [s], ``(2,)``."""
+        if self.waypoints is None:
+            return np.asarray(self.start + self.velocity * float(t), dtype=np.float64)
+        s = self.speed * max(0.0, float(t))
+        total = float(self._s[-1])
+        s = s % total if self.loop else min(s, total)
+        return np.array([np.interp(s, self._s, self.waypoints[:, 0]),
+                         np.interp(s, self._s, self.waypoints[:, 1])])
+
+    def surface_distance(self, points: FloatArray, t: float) -> FloatArray:
+        """Signed distance of ``points`` ``(n, 2)`` to the circle's surface at ``t`` (< 0
+        inside)."""
+        c = self.position(t)
+        p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+        return np.asarray(np.hypot(*(p - c).T) - self.radius, dtype=np.float64)
+
+    def __repr__(self) -> str:
+        how = (f"waypoints={len(self.waypoints)}, speed={self.speed:g}, loop={self.loop}"
+               if self.waypoints is not None else
+               f"start={self.start.tolist()}, velocity={self.velocity.tolist()}")
+        return f"MovingCircle(radius={self.radius:g}, {how})"
