@@ -34,6 +34,25 @@ Format::
     [params]                         # any field of rvp_pymunk.Params
     safety_margin = 0.3
 
+    [drive]                          # drive scenes (``rvp drive``); instead of [path]:
+    start = [2.0, 8.0]               # the global path is planned on the stale map
+    goal = [28.0, 3.0]               #   (without the added shapes) from start to goal
+    speed = 1.0                      # optional [m/s], rate [Hz], sensor_range [m],
+    rate = 10.0                      #   lookahead [m], time_budget [s]: all > 0
+    # sensor = "lidar"               # optional: lidar | grid (see rvp_pymunk.online.drive)
+    # beams = 360                    # optional, lidar: integer >= 1
+    # fov = 360.0                    # optional, lidar: field of view in (0, 360] degrees
+
+    [[drive.moving]]                 # optional: moving obstacles, seen by the lidar only
+    shape = "circle"                 # the only shape
+    radius = 0.3                     # [m] > 0
+    start = [14.0, 4.0]              # either start [m] and velocity [m/s] ...
+    velocity = [0.0, 1.0]
+    # waypoints = [[14, 4], [14, 10]]  # ... or at least 2 waypoints [m] and speed [m/s] > 0
+    # speed = 1.0
+    # loop = true                    #   optional: round the waypoints again and again
+    # name = "person"                # optional, for reports
+
 A scene file is at most :data:`MAX_SCENE_BYTES` (16 MiB); a larger one (or an endless one
 such as ``/dev/zero``) is refused after reading that much.
 """
@@ -56,9 +75,10 @@ from ..core.geometry import as_path
 from ..core.params import Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
+from .moving import MovingCircle
 from .pointcloud import read_xy_csv
 
-__all__ = ["MAX_SCENE_BYTES", "Scene", "load_scene"]
+__all__ = ["MAX_SCENE_BYTES", "SENSORS", "Scene", "load_scene"]
 
 
 
@@ -82,7 +102,11 @@ _SHAPE_KEYS = {
     "blob": {"center", "radius", "lobes", "roughness", "seed"},
 }
 _PATH = {"points", "file"}
-_DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "time_budget"}
+_DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "time_budget", "moving",
+          "sensor", "beams", "fov"}
+_MOVING = {"shape", "radius", "start", "velocity", "waypoints", "speed", "loop", "name"}
+SENSORS = ("lidar", "grid")
+"""What ``rvp drive`` senses with; ``[drive].sensor`` and ``--sensor``."""
 
 
 @dataclass(frozen=True)
@@ -99,6 +123,8 @@ class Scene:
     stale_grid: OccupancyGrid | None = None
     """The map without the added shapes (what a global planner knew), if shapes were added."""
     drive: Mapping[str, Any] | None = None
+    moving: tuple[MovingCircle, ...] = ()
+    """The moving obstacles of ``[[drive.moving]]`` (not in :attr:`grid`)."""
 
 
 class _Ctx:
@@ -315,6 +341,63 @@ def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, par
     return global_plan(known, start, goal, clearance=1.5 * d_c)
 
 
+def _moving(ctx: _Ctx, raw: Any) -> tuple[MovingCircle, ...]:
+    """The ``[[drive.moving]]`` obstacles."""
+    if not isinstance(raw, list):
+        raise ctx.fail("[drive].moving", "expected an array of tables [[drive.moving]]")
+    out = []
+    for k, t in enumerate(raw):
+        w = f"[drive].moving[{k}]"
+        if not isinstance(t, dict):
+            raise ctx.fail(w, "expected a table")
+        ctx.keys(t, _MOVING, w)
+        kind = t.get("shape", "circle")
+        if kind != "circle":
+            raise ctx.fail(f"{w}.shape", f"expected 'circle', got {kind!r}")
+        r = ctx.number(t, "radius", w, positive=True)
+        name = t.get("name", f"moving[{k}]")
+        if not isinstance(name, str):
+            raise ctx.fail(f"{w}.name", f"expected a string, got {name!r}")
+        if ("velocity" in t) == ("waypoints" in t):
+            raise ctx.fail(w, "give exactly one of 'velocity' (with 'start') or 'waypoints' "
+                              "(with 'speed')")
+        if "velocity" in t:
+            for bad in ("speed", "loop"):
+                if bad in t:
+                    raise ctx.fail(f"{w}.{bad}", "only with 'waypoints'")
+            out.append(MovingCircle(r, start=ctx.vector(t, "start", w, 2),
+                                    velocity=ctx.vector(t, "velocity", w, 2), name=name))
+            continue
+        if "start" in t:
+            raise ctx.fail(f"{w}.start", "only with 'velocity' (waypoints start at the first)")
+        wps = t["waypoints"]
+        if not isinstance(wps, list) or len(wps) < 2:
+            raise ctx.fail(f"{w}.waypoints", "need at least 2 [x, y] points")
+        pts = [ctx.vector({"waypoints": v}, "waypoints", w, 2) for v in wps]
+        if all(p == pts[0] for p in pts):
+            raise ctx.fail(f"{w}.waypoints", "all points are the same")
+        out.append(MovingCircle(r, waypoints=pts, speed=ctx.number(t, "speed", w, positive=True),
+                                loop=_flag(ctx, t, "loop", w), name=name))
+    return tuple(out)
+
+
+def _drive_keys(ctx: _Ctx, drive: Mapping[str, Any]) -> None:
+    """Check the scalar keys of ``[drive]``."""
+    for k in ("speed", "rate", "sensor_range", "lookahead", "time_budget"):
+        if k in drive:
+            ctx.number(drive, k, "[drive]", positive=True)
+    if "sensor" in drive and drive["sensor"] not in SENSORS:
+        raise ctx.fail("[drive].sensor", f"expected one of {list(SENSORS)}, got "
+                       f"{drive['sensor']!r}{did_you_mean(str(drive['sensor']), SENSORS)}")
+    b = drive.get("beams", 1)
+    if isinstance(b, bool) or not isinstance(b, int) or b < 1:
+        raise ctx.fail("[drive].beams", f"expected an integer >= 1, got {b!r}")
+    if "fov" in drive:
+        f = ctx.number(drive, "fov", "[drive]", positive=True)
+        if f > 360:
+            raise ctx.fail("[drive].fov", f"must be in (0, 360] degrees, got {f!r}")
+
+
 def _params(ctx: _Ctx, t: Mapping[str, Any], seed: Any) -> Params:
     names = {f.name for f in fields(Params)}
     ctx.keys(t, names, "[params]")
@@ -376,9 +459,8 @@ def load_scene(path: str | Path) -> Scene:
         if not isinstance(drive, dict):
             raise ctx.fail("[drive]", "expected a table")
         ctx.keys(drive, _DRIVE, "[drive]")
-        for k in ("speed", "rate", "sensor_range", "lookahead", "time_budget"):
-            if k in drive:
-                ctx.number(drive, k, "[drive]", positive=True)
+        _drive_keys(ctx, drive)
+    moving = _moving(ctx, drive.get("moving", [])) if drive is not None else ()
     if "path" in doc or drive is None or "start" not in drive:
         gpath = _path(ctx, ctx.table(doc, "path", ""))
     else:
@@ -387,4 +469,4 @@ def load_scene(path: str | Path) -> Scene:
     desc = doc.get("description", "")
     if not isinstance(name, str) or not isinstance(desc, str):
         raise ctx.fail("name", "name and description must be strings")
-    return Scene(name, desc, src, grid, gpath, params, stale, drive)
+    return Scene(name, desc, src, grid, gpath, params, stale, drive, moving)

@@ -1,7 +1,22 @@
 """``rvp drive``: a vehicle follows its local path at constant speed and replans every cycle.
 
-The vehicle knows the stale map everywhere and sees the true map within sensor range, so
-obstacles that appeared since the global plan show up as it approaches. At every control
+The vehicle knows the stale map everywhere and senses the true world within sensor range, so
+obstacles that appeared since the global plan show up as it approaches. Two sensors:
+
+``"lidar"`` (the default)
+    A simulated laser (:class:`~rvp_pymunk.online.lidar.LaserModel`, ``beams`` over ``fov``,
+    range ``sensor_range``) cast from the vehicle's pose into the true map and the scene's
+    moving obstacles at the cycle's time: only what a beam reaches is seen (occlusion).
+    What the vehicle plans against at a cycle is its stale map plus the current scan's
+    points: :meth:`~rvp_pymunk.OccupancyGrid.from_points` of the stale map's occupied cell
+    centres and the scan's returns, over the stale map's extent, every point kept, so the
+    replanner's window and its safety verdict measure to the exact returns as ``rvp replay``
+    does. Nothing is remembered from earlier scans (a new obstacle out of sight is unknown).
+``"grid"``
+    The true map's cells within ``sensor_range`` of the pose, the stale map beyond (no
+    occlusion; moving obstacles are not supported).
+
+At every control
 sample (``rate`` Hz) the :class:`~rvp_pymunk.replan.Replanner` plans a local path from the
 current pose; the vehicle then moves ``speed / rate`` metres along it. If the local path
 is unsafe, the vehicle moves only along its safe prefix (and stops if there is none).
@@ -18,13 +33,13 @@ import argparse
 import logging
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from .._shared.files import staged_outputs, write_json
 from .._shared.validate import positive_option as _positive
@@ -32,10 +47,14 @@ from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
 from ..errors import InputError
-from ..io.scenes import Scene, load_scene
+from ..io.laser import Scan
+from ..io.moving import MovingCircle
+from ..io.scenes import SENSORS, Scene, load_scene
+from .lidar import LaserModel
 from .replanner import Replanner
 
-__all__ = ["MAX_CYCLES", "DriveReport", "drive", "register"]
+__all__ = ["MAX_CYCLES", "DriveReport", "closest_approach", "drive", "register", "sense",
+           "sense_lidar"]
 
 MAX_CYCLES = 10_000
 """Cap of the default number of cycles of :func:`drive` (``--max-cycles``)."""
@@ -48,7 +67,8 @@ FloatArray = NDArray[np.float64]
 class DriveReport:
     reached_goal: bool
     collision: bool
-    """The driven trajectory came closer than the safety margin to a true obstacle."""
+    """The driven trajectory came closer than the safety margin to a true static obstacle,
+    or the vehicle's position entered a moving one (see :attr:`moving`)."""
     min_clearance: float
     cycles: int
     plan_times: list[float]
@@ -59,6 +79,14 @@ class DriveReport:
     reroutes: int = 0
     outcome: str = ""
     """``"reached the goal"``, ``"stalled"`` or ``"did not reach the goal in N cycles"``."""
+    timed: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
+    """``(M, 3)``: ``t, x, y`` of the vehicle, every vertex it drove through with its time
+    (it covers each cycle's piece at constant speed in ``1 / rate`` s; standing still too)."""
+    moving: list[dict[str, Any]] = field(default_factory=list)
+    """Per moving obstacle: ``name``, ``radius``, ``closest_approach`` (the least distance of
+    the vehicle's position to its surface over the run, < 0 inside), ``time`` of it and
+    ``collision`` (closest approach < 0)."""
+    sensor: str = "grid"
 
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.plan_times) if self.plan_times else np.zeros(1)
@@ -77,6 +105,8 @@ class DriveReport:
             "statuses": {s: self.statuses.count(s) for s in sorted(set(self.statuses))},
             "reroutes": self.reroutes,
             "outcome": self.outcome,
+            "sensor": self.sensor,
+            "moving": self.moving,
             "driven_length": float(arc_length(self.trajectory)[-1]) if len(self.trajectory) > 1
             else 0.0,
         }
@@ -93,6 +123,57 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
     near = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 <= rng_m**2
     values = np.where(near, true_grid.values, prior.values)
     return OccupancyGrid(values, true_grid.resolution, true_grid.origin)
+
+
+def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
+                laser: LaserModel, moving: Sequence[MovingCircle] = (), t: float = 0.0,
+                index: int = 0) -> tuple[OccupancyGrid, Scan]:
+    """What the vehicle knows at ``pose`` (x, y, heading) with a laser: the stale map
+    ``prior`` plus the returns of a scan of ``true_grid`` and ``moving`` at time ``t``.
+
+    Returns
+    -------
+    (OccupancyGrid, Scan)
+        :meth:`~rvp_pymunk.OccupancyGrid.from_points` of the prior's occupied cell centres
+        (their weights) and the scan's returns (weight 1), on the prior's geometry: its
+        safety checks measure to exactly those points. And the scan.
+    """
+    scan = laser.scan(true_grid, pose, moving, t=t, index=index)
+    hits = scan.points()
+    pts = np.vstack((prior.cell_points, hits))
+    w = np.concatenate((prior.cell_weights, np.ones(len(hits))))
+    grid = OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
+                                     shape=prior.shape)
+    return grid, scan
+
+
+def _segment_origin_distance(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """Least ``|a + u (b - a)|`` over ``u`` in [0, 1] per row, and its ``u``."""
+    ab = b - a
+    den = np.einsum("ij,ij->i", ab, ab)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u = np.where(den > 0, -np.einsum("ij,ij->i", a, ab) / den, 0.0)
+    u = np.clip(u, 0.0, 1.0)
+    return np.hypot(*(a + u[:, None] * ab).T), u
+
+
+def closest_approach(timed: ArrayLike, obstacle: MovingCircle) -> tuple[float, float]:
+    """Least distance of the vehicle to ``obstacle``'s surface, and when.
+
+    ``timed`` is ``(M, 3)`` of ``t, x, y`` (:attr:`DriveReport.timed`). Between two rows the
+    vehicle and the obstacle's centre each move linearly (exact for an obstacle with a
+    velocity; waypoint corners inside a row's interval are cut), so the least distance of
+    each interval is that of the relative motion's segment to the origin.
+    """
+    tx = np.asarray(timed, dtype=np.float64).reshape(-1, 3)
+    c = np.array([obstacle.position(t) for t in tx[:, 0]])
+    rel = tx[:, 1:] - c
+    if len(rel) == 1:
+        return float(np.hypot(*rel[0]) - obstacle.radius), float(tx[0, 0])
+    d, u = _segment_origin_distance(rel[:-1], rel[1:])
+    k = int(np.argmin(d))
+    when = float(tx[k, 0] + u[k] * (tx[k + 1, 0] - tx[k, 0]))
+    return float(d[k] - obstacle.radius), when
 
 
 def _diagonal(grid: OccupancyGrid, pose: FloatArray | None = None) -> float:
@@ -139,6 +220,11 @@ def drive(
     time_budget: float | None = None,
     max_cycles: int | None = None,
     on_cycle: Callable[[int, FloatArray, Result, OccupancyGrid], None] | None = None,
+    sensor: str = "lidar",
+    beams: int = 360,
+    fov: float = 2.0 * math.pi,
+    moving: Sequence[MovingCircle] | None = None,
+    on_scan: Callable[[int, Scan, list[tuple[FloatArray, float]]], None] | None = None,
 ) -> DriveReport:
     """Simulate the vehicle on ``scene`` (see the module docstring).
 
@@ -157,12 +243,23 @@ def drive(
         :data:`MAX_CYCLES`.
     on_cycle : callable, optional
         Called after every plan with ``(cycle, pose, result, sensed_grid)``.
+    sensor : {"lidar", "grid"}
+        How it senses (see the module docstring).
+    beams, fov
+        The lidar's beam count and field of view [rad] around the heading (the direction
+        of the last move).
+    moving : sequence of MovingCircle, optional
+        Moving obstacles (by default the scene's); cycle ``k`` (from 1) happens at time
+        ``(k - 1) / rate``.
+    on_scan : callable, optional
+        With the lidar, called before every plan with ``(cycle, scan, [(centre, radius)
+        of each moving obstacle now])``.
 
     Raises
     ------
     InputError
-        For a non-positive or non-finite speed, rate, sensor range or lookahead, or a
-        ``max_cycles`` below 1.
+        For a non-positive or non-finite speed, rate, sensor range or lookahead, a
+        ``max_cycles`` below 1, an unknown sensor, or moving obstacles with the grid sensor.
     """
     for name, v in (("speed", speed), ("rate", rate), ("sensor_range", sensor_range),
                     ("lookahead", lookahead)):
@@ -171,7 +268,13 @@ def drive(
     if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(
             max_cycles, int) or max_cycles < 1):
         raise InputError(f"max_cycles: must be an integer >= 1, got {max_cycles!r}")
+    if sensor not in SENSORS:
+        raise InputError(f"sensor: expected one of {list(SENSORS)}, got {sensor!r}")
+    movers = tuple(scene.moving if moving is None else moving)
+    if movers and sensor != "lidar":
+        raise InputError("moving obstacles are sensed by the lidar only (sensor='lidar')")
     sensor_range = min(float(sensor_range), _diagonal(scene.grid))
+    laser = LaserModel(beams=beams, fov=fov, max_range=sensor_range) if sensor == "lidar" else None
     truth = scene.grid
     prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
     gpath = scene.global_path
@@ -183,6 +286,9 @@ def drive(
         max_cycles = int(min(need, float(MAX_CYCLES)))
     rp = Replanner(gpath, scene.params, lookahead=lookahead, time_budget=time_budget)
     pose = gpath[0].copy()
+    heading = math.atan2(*(gpath[1] - gpath[0])[::-1])
+    dt = 1.0 / rate
+    timed = [np.r_[0.0, pose][None]]
     traj = [pose[None]]
     times: list[float] = []
     statuses: list[str] = []
@@ -191,7 +297,14 @@ def drive(
     cycles = 0
     outcome = ""
     for cycles in range(1, max_cycles + 1):
-        seen = sense(truth, prior, pose, sensor_range)
+        now = (cycles - 1) * dt
+        if laser is not None:
+            seen, scan = sense_lidar(truth, prior, np.r_[pose, heading], laser, movers, now,
+                                     cycles - 1)
+            if on_scan is not None:
+                on_scan(cycles, scan, [(m.position(now), m.radius) for m in movers])
+        else:
+            seen = sense(truth, prior, pose, sensor_range)
         t0 = time.perf_counter()
         res = rp.update(pose, seen)
         times.append(time.perf_counter() - t0)
@@ -204,7 +317,14 @@ def drive(
         moved = _advance(np.asarray(res.path), allowed) if allowed > 0 else pose[None]
         if len(moved) > 1:
             traj.append(moved[1:])
+            s_m = arc_length(moved)
+            frac = s_m[1:] / s_m[-1] if s_m[-1] > 0 else np.ones(len(moved) - 1)
+            timed.append(np.column_stack((now + frac * dt, moved[1:])))
+        else:
+            timed.append(np.r_[now + dt, pose][None])
         new_pose = moved[-1].copy()
+        if np.hypot(*(new_pose - pose)) > 1e-9:
+            heading = math.atan2(new_pose[1] - pose[1], new_pose[0] - pose[0])
         stalled = stalled + 1 if np.hypot(*(new_pose - pose)) < 1e-6 else 0
         pose = new_pose
         if np.hypot(*(pose - goal)) < max(1e-6, 0.5 * step) or np.hypot(*(pose - goal)) < 1e-9:
@@ -224,8 +344,15 @@ def drive(
     trajectory = trajectory[keep]
     clr = truth.polyline_clearance(trajectory) if len(trajectory) > 1 else float(
         truth.clearance(trajectory)[0])
-    return DriveReport(reached, bool(clr < d_c), clr, cycles, times, trajectory, gpath,
-                       statuses, d_c, rp.reroutes, outcome)
+    tx = np.vstack(timed)
+    report_moving = []
+    for k, m in enumerate(movers):
+        d, when = closest_approach(tx, m)
+        report_moving.append({"name": m.name or f"moving[{k}]", "radius": m.radius,
+                              "closest_approach": d, "time": when, "collision": bool(d < 0)})
+    hit = bool(clr < d_c) or any(r["collision"] for r in report_moving)
+    return DriveReport(reached, hit, clr, cycles, times, trajectory, gpath,
+                       statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor)
 
 
 def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
@@ -250,6 +377,12 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     rng_m = args.sensor_range if args.sensor_range is not None else float(d.get("sensor_range", 8.0))
     rng_m = min(rng_m, _diagonal(scene.grid))  # more sees nothing more (and 1e300**2 overflows)
     look = float(d.get("lookahead", 12.0))
+    sensor = args.sensor if args.sensor is not None else str(d.get("sensor", "lidar"))
+    beams = args.beams if args.beams is not None else int(d.get("beams", 360))
+    fov = args.fov if args.fov is not None else float(d.get("fov", 360.0))
+    if scene.moving and sensor != "lidar":
+        raise InputError(f"{scene.source}: [[drive.moving]] obstacles are seen by the lidar only; "
+                         "drop --sensor grid")
     budget = d.get("time_budget")
     out = Path(args.out)
     # every output or none: a failure leaves the folder's older set as it was
@@ -261,15 +394,21 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m)
         rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
                     time_budget=float(budget) if budget is not None else None,
-                    max_cycles=args.max_cycles, on_cycle=recorder)
+                    max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,
+                    fov=math.radians(fov),
+                    on_scan=recorder.on_scan if recorder is not None else None)
         if recorder is not None:
             recorder.finish(rep.trajectory)
         write_json(stage / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
                                           "sensor_range": rng_m, "lookahead": look,
+                                          "beams": beams if sensor == "lidar" else None,
+                                          "fov_deg": fov if sensor == "lidar" else None,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
-    print(f"{scene.name}: reached_goal={rep.reached_goal} collision={rep.collision} "
+    near = "".join(f" {m['name']} closest {m['closest_approach']:.3f} m" for m in rep.moving)
+    print(f"{scene.name}: sensor={sensor} reached_goal={rep.reached_goal} "
+          f"collision={rep.collision}{near} "
           f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}) "
           f"plan median {np.median(t) * 1e3:.1f} ms p99 {np.percentile(t, 99) * 1e3:.1f} ms -> {out}")
     return 0 if rep.reached_goal and not rep.collision else 1
@@ -285,6 +424,16 @@ def _count(text: str) -> int:
     return v
 
 
+def _fov(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number of degrees, got {text!r}") from None
+    if not (0 < v <= 360):
+        raise argparse.ArgumentTypeError(f"must be in (0, 360] degrees, got {text!r}")
+    return v
+
+
 def register(sub: Any) -> None:
     d = sub.add_parser("drive", help="simulate a vehicle replanning along a scene")
     d.add_argument("scene", help="drive scene (TOML with a [drive] table)")
@@ -297,5 +446,13 @@ def register(sub: Any) -> None:
     d.add_argument("--max-cycles", type=_count, default=None,
                    help=f"stop after this many cycles (default 3 L / (speed / rate) + 50 for a "
                         f"global path of length L, at most {MAX_CYCLES})")
+    d.add_argument("--sensor", choices=SENSORS, default=None,
+                   help="lidar (default): a simulated laser cast into the true map and the "
+                        "moving obstacles, planned against as the stale map plus the scan's "
+                        "points; grid: the true map's cells within sensor range (no occlusion, "
+                        "no moving obstacles)")
+    d.add_argument("--beams", type=_count, default=None, help="lidar beams (default 360)")
+    d.add_argument("--fov", type=_fov, default=None,
+                   help="lidar field of view [degrees] around the heading (default 360)")
     d.add_argument("--frames", action="store_true", help="also dump frames of the run")
     d.set_defaults(func=_cmd_drive)

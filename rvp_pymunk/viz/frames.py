@@ -50,6 +50,7 @@ from ..core.geometry import as_path
 from ..core.params import Params
 from ..core.planner import Result, plan
 from ..core.reshape import Frame
+from ..io.laser import Scan
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -71,6 +72,10 @@ ANCHOR_SPRING: Colour = (255, 190, 110)
 START: Colour = (0, 160, 0)
 GOAL: Colour = (220, 0, 0)
 TEXT: Colour = (0, 0, 0)
+MOVING: Colour = (200, 30, 30)
+"""Moving obstacles of ``rvp drive``."""
+LASER: Colour = (0, 170, 170)
+"""The current scan's returns."""
 HEADER_PX = 30
 """Height of the text band at the top of a frame [px]."""
 
@@ -492,6 +497,14 @@ class DriveRecorder(FrameRecorder):
         self.sensor_range = float(sensor_range)
         self.fps = fps
         self._trail: list[FloatArray] = []
+        self._scan: FloatArray | None = None
+        self._movers: list[tuple[FloatArray, float]] = []
+
+    def on_scan(self, cycle: int, scan: Scan, moving: list[tuple[FloatArray, float]]) -> None:
+        """Keep the current scan's returns and the moving obstacles (centre, radius) for the
+        next frame (``drive(..., on_scan=recorder.on_scan)``)."""
+        self._scan = scan.points()
+        self._movers = [(np.asarray(c, dtype=np.float64), float(r)) for c, r in moving]
 
     def __call__(  # type: ignore[override]
         self, cycle: int, pose: FloatArray, result: Result, seen: OccupancyGrid
@@ -502,6 +515,12 @@ class DriveRecorder(FrameRecorder):
         surf = self._background.copy()
         c = self.to_pixels(np.asarray(pose)[None])[0]
         pygame.draw.circle(surf, ANCHOR_SPRING, _ipt(c), max(2, round(self.sensor_range * self._scale)), 1)
+        for centre, radius in self._movers:
+            pygame.draw.circle(surf, MOVING, _ipt(self.to_pixels(centre[None])[0]),
+                               max(2, round(radius * self._scale)))
+        if self._scan is not None and len(self._scan):
+            for q in self.to_pixels(self._scan):
+                pygame.draw.circle(surf, LASER, _ipt(q), 1)
         if len(self._trail) > 1:
             trail = self.to_pixels(np.array(self._trail))
             pygame.draw.lines(surf, SPRING, False, [_ipt(p) for p in trail], 2)
