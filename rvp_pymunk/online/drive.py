@@ -19,7 +19,10 @@ obstacles that appeared since the global plan show up as it approaches. Two sens
 At every control
 sample (``rate`` Hz) the :class:`~rvp_pymunk.replan.Replanner` plans a local path from the
 current pose; the vehicle then moves ``speed / rate`` metres along it. If the local path
-is unsafe, the vehicle moves only along its safe prefix (and stops if there is none).
+is unsafe, the vehicle moves only along its safe prefix (and stops if there is none). If it is
+closer than the margin to what it senses (``invalid_start``: something came up to it), it backs
+straight away from the nearest sensed point by up to one step, if that gains clearance. It does
+not predict motion: a moving obstacle is planned around where the current scan sees it.
 
 Every run is bounded: it ends at the goal, after 20 cycles without moving (stalled), or after
 ``max_cycles`` cycles, by default ``3 L / (speed / rate) + 50`` for a global path of length
@@ -197,6 +200,26 @@ def _advance(path: FloatArray, dist: float) -> FloatArray:
     return np.vstack((path[:k], end))
 
 
+def _retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
+    """Where a vehicle closer than the margin to a sensed point goes: up to ``step`` straight
+    away from the nearest point, if that gains clearance (something walked up to it), else
+    nowhere. ``(1, 2)`` or ``(2, 2)``: the pose and the new pose."""
+    pts = seen.points
+    if not len(pts):
+        return pose[None]
+    dist = np.hypot(*(pts - pose).T)
+    k = int(np.argmin(dist))
+    d = float(dist[k])
+    if not d > 0:
+        return pose[None]
+    away = (pose - pts[k]) / d
+    for frac in (1.0, 0.5, 0.25):
+        cand = pose + frac * step * away
+        if seen.clearance(cand[None])[0] > d + 1e-9:
+            return np.vstack((pose, cand))
+    return pose[None]
+
+
 def _safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
     """Arc length along ``result.path`` before the first point closer than ``d_c``."""
     if result.safe:
@@ -315,6 +338,8 @@ def drive(
         if res.status.value in ("invalid_start", "diverged"):
             allowed = 0.0
         moved = _advance(np.asarray(res.path), allowed) if allowed > 0 else pose[None]
+        if res.status.value == "invalid_start":
+            moved = _retreat(pose, seen, step)
         if len(moved) > 1:
             traj.append(moved[1:])
             s_m = arc_length(moved)
