@@ -1,0 +1,220 @@
+"""``rvp drive --sensor lidar``: scene keys for moving obstacles, a short drive, the safety of
+every cycle against the scan's exact points plus the prior, and the closest-approach report."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from rvp_pymunk.cli import main
+from rvp_pymunk.core.geometry import densify
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.io.moving import MovingCircle
+from rvp_pymunk.io.scenes import load_scene
+from rvp_pymunk.online.drive import closest_approach, drive
+
+BASE = """
+name = "small lidar drive"
+[environment]
+kind = "shapes"
+extent = [0.0, 14.0, 0.0, 6.0]
+resolution = 0.1
+[[environment.shapes]]
+type = "box"
+center = [7.0, 3.0]
+size = [1.0, 1.0]
+[drive]
+start = [1.0, 3.0]
+goal = [13.0, 3.0]
+speed = 2.0
+rate = 5.0
+sensor_range = 4.0
+lookahead = 6.0
+[params]
+safety_margin = 0.3
+"""
+
+PERSON = """
+[[drive.moving]]
+name = "walker"
+radius = 0.3
+start = [10.5, 0.5]
+velocity = [0.0, 0.4]
+"""
+
+
+def _scene(tmp_path: Path, extra: str = "", name: str = "s.toml") -> Path:
+    p = tmp_path / name
+    p.write_text(BASE + extra)
+    return p
+
+
+def test_moving_keys_are_read(tmp_path: Path) -> None:
+    s = load_scene(_scene(tmp_path, PERSON + """
+[[drive.moving]]
+shape = "circle"
+radius = 0.5
+waypoints = [[2.0, 1.0], [4.0, 1.0]]
+speed = 1.0
+loop = true
+"""))
+    a, b = s.moving
+    assert a.name == "walker" and a.radius == 0.3
+    np.testing.assert_allclose(a.position(2.5), [10.5, 1.5])
+    assert b.name == "moving[1]" and b.loop
+    np.testing.assert_allclose(b.position(1.0), [3.0, 1.0])
+    np.testing.assert_allclose(b.position(3.0), [3.0, 1.0])  # on the way back
+
+
+@pytest.mark.parametrize(("extra", "key"), [
+    ('[[drive.moving]]\nradius = 0.3\nstart = [1, 1]\n', "[drive].moving[0]: give exactly one"),
+    ('[[drive.moving]]\nradius = -1\nstart = [1, 1]\nvelocity = [0, 1]\n',
+     "[drive].moving[0].radius"),
+    ('[[drive.moving]]\nradius = 0.3\nvelocity = [0, 1]\n', "[drive].moving[0].start: missing"),
+    ('[[drive.moving]]\nradius = 0.3\nstart = [1, 1]\nvelocity = [0, 1]\nspeed = 1\n',
+     "[drive].moving[0].speed"),
+    ('[[drive.moving]]\nradius = 0.3\nwaypoints = [[1, 1]]\nspeed = 1\n',
+     "[drive].moving[0].waypoints"),
+    ('[[drive.moving]]\nradius = 0.3\nwaypoints = [[1, 1], [1, 1]]\nspeed = 1\n',
+     "[drive].moving[0].waypoints: all points"),
+    ('[[drive.moving]]\nradius = 0.3\nwaypoints = [[1, 1], [2, 1]]\n',
+     "[drive].moving[0].speed: missing"),
+    ('[[drive.moving]]\nradius = 0.3\nwaypoints = [[1, 1], [2, 1]]\nspeed = 1\nstart = [1, 1]\n',
+     "[drive].moving[0].start"),
+    ('[[drive.moving]]\nradius = 0.3\nwaypoints = [[1, 1], [2, 1]]\nspeed = 1\nloop = "yes"\n',
+     "[drive].moving[0].loop"),
+    ('[[drive.moving]]\nshape = "box"\nradius = 0.3\nstart = [1, 1]\nvelocity = [0, 1]\n',
+     "[drive].moving[0].shape"),
+    ('[[drive.moving]]\nradius = 0.3\nstart = [1, 1]\nvelocity = [0, 1]\nradious = 1\n',
+     "[drive].moving[0].radious: unknown key"),
+    ('[[drive.moving]]\nradius = 0.3\nstart = [1, 1]\nvelocity = [0, 1]\nname = 3\n',
+     "[drive].moving[0].name"),
+])
+def test_moving_key_errors_name_file_and_key(tmp_path: Path, extra: str, key: str) -> None:
+    p = _scene(tmp_path, extra)
+    with pytest.raises(InputError, match=None) as exc:
+        load_scene(p)
+    assert str(exc.value).startswith(f"{p}: {key}"), str(exc.value)
+
+
+@pytest.mark.parametrize(("line", "key"), [('sensor = "sonar"', "[drive].sensor"),
+                                           ("beams = 0", "[drive].beams"),
+                                           ("fov = 400", "[drive].fov")])
+def test_drive_sensor_key_errors(tmp_path: Path, line: str, key: str) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text(BASE.replace("lookahead = 6.0", f"lookahead = 6.0\n{line}"))
+    with pytest.raises(InputError) as exc:
+        load_scene(p)
+    assert str(exc.value).startswith(f"{p}: {key}")
+
+
+def test_grid_sensor_refuses_moving_obstacles(tmp_path: Path) -> None:
+    s = load_scene(_scene(tmp_path, PERSON))
+    with pytest.raises(InputError, match="lidar"):
+        drive(s, sensor="grid", max_cycles=2)
+    assert main(["drive", str(_scene(tmp_path, PERSON)), "--out", str(tmp_path / "o"),
+                 "--sensor", "grid"]) == 2
+
+
+def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Path) -> None:
+    scene = load_scene(_scene(tmp_path, PERSON))
+    prior = scene.stale_grid
+    assert prior is not None
+    checked: list[tuple[np.ndarray, np.ndarray, float]] = []
+    scans: dict[int, np.ndarray] = {}
+
+    def on_scan(cycle: int, scan, movers) -> None:  # type: ignore[no-untyped-def]
+        scans[cycle] = scan.points()
+        # the returns of the mover lie on its circle at the cycle's time
+        c, r = movers[0]
+        d = np.hypot(*(scans[cycle] - c).T) - r
+        near = np.abs(d) < 0.05
+        assert np.all(np.abs(d[near]) < 1e-9)
+
+    def on_cycle(cycle, pose, res, seen) -> None:  # type: ignore[no-untyped-def]
+        # the oracle: the prior's occupied cell centres and this cycle's returns, nothing else
+        pts = np.vstack((prior.cell_points, scans[cycle]))
+        assert len(seen.points) == len(pts)
+        if res.safe and len(pts):
+            fine = densify(np.asarray(res.path), 0.01)
+            a, b = fine[:-1], fine[1:]
+            # exact point-segment distances, brute force, of every point to every piece
+            ab = b - a
+            t = np.clip(np.einsum("ijk,jk->ij", pts[:, None, :] - a[None], ab)
+                        / np.maximum(np.einsum("jk,jk->j", ab, ab), 1e-300), 0.0, 1.0)
+            q = a[None] + t[..., None] * ab[None]
+            dmin = float(np.hypot(*(pts[:, None, :] - q).transpose(2, 0, 1)).min())
+            checked.append((pose, np.asarray(res.path), dmin))
+
+    rep = drive(scene, speed=2.0, rate=5.0, sensor_range=4.0, lookahead=6.0, sensor="lidar",
+                beams=180, on_cycle=on_cycle, on_scan=on_scan)
+    assert rep.reached_goal and rep.sensor == "lidar"
+    assert len(checked) > 10
+    d_c = scene.params.safety_margin
+    assert min(c[2] for c in checked) >= d_c - 1e-9
+    assert not rep.collision
+
+
+def test_lidar_does_not_see_through_the_box(tmp_path: Path) -> None:
+    from rvp_pymunk.online.drive import sense_lidar
+    from rvp_pymunk.online.lidar import LaserModel
+
+    scene = load_scene(_scene(tmp_path))
+    assert scene.stale_grid is not None
+    behind = MovingCircle(0.2, start=(9.0, 3.0), velocity=(0.0, 0.0))
+    seen, scan = sense_lidar(scene.grid, scene.stale_grid, (3.0, 3.0, 0.0),
+                             LaserModel(beams=720, max_range=10.0), [behind])
+    pts = scan.points()
+    assert np.all(np.hypot(*(pts - [9.0, 3.0]).T) > 0.25)  # hidden behind the box
+    assert np.any(np.abs(pts[:, 0] - 6.5) < 1e-9)           # the box's face x = 6.5 is seen
+
+
+def test_closest_approach_matches_brute_force(tmp_path: Path) -> None:
+    scene = load_scene(_scene(tmp_path, PERSON))
+    rep = drive(scene, speed=2.0, rate=5.0, sensor_range=4.0, lookahead=6.0, beams=180)
+    (m,) = scene.moving
+    rec = rep.moving[0]
+    got, when = closest_approach(rep.timed, m)
+    assert rec["closest_approach"] == pytest.approx(got) and rec["time"] == pytest.approx(when)
+    # brute force: the logged trajectory linearly interpolated in time, 20000 samples
+    t = np.linspace(rep.timed[0, 0], rep.timed[-1, 0], 20001)
+    x = np.interp(t, rep.timed[:, 0], rep.timed[:, 1])
+    y = np.interp(t, rep.timed[:, 0], rep.timed[:, 2])
+    c = np.array([m.position(ti) for ti in t])
+    brute = np.hypot(x - c[:, 0], y - c[:, 1]) - m.radius
+    k = int(np.argmin(brute))
+    assert got <= brute[k] + 1e-12
+    assert brute[k] - got < 2e-3
+    assert abs(t[k] - when) < 0.05 or brute[k] - got < 1e-6
+    assert rec["collision"] == (got < 0)
+    # the time column rises by 1 / rate over each cycle, stops included
+    assert rep.timed[-1, 0] == pytest.approx(rep.cycles / 5.0)
+    assert np.all(np.diff(rep.timed[:, 0]) >= 0)
+
+
+def test_closest_approach_of_a_crossing() -> None:
+    # vehicle along y = 0 at 1 m/s; circle down x = 5 at 1 m/s, centre at (5, 0) at t = 5
+    t = np.arange(0, 10.01, 0.5)
+    timed = np.column_stack((t, t, np.zeros_like(t)))
+    m = MovingCircle(0.3, start=(5.0, 5.0), velocity=(0.0, -1.0))
+    d, when = closest_approach(timed, m)
+    assert d == pytest.approx(-0.3) and when == pytest.approx(5.0)
+    m2 = MovingCircle(0.3, start=(5.0, 6.0), velocity=(0.0, -1.0))  # a second late
+    d2, when2 = closest_approach(timed, m2)
+    # relative motion (t - 5, 6 - t): least |.| at t = 5.5, sqrt(0.5)
+    assert d2 == pytest.approx(math.sqrt(0.5) - 0.3) and when2 == pytest.approx(5.5)
+
+
+def test_cli_drive_lidar_reports_moving(tmp_path: Path) -> None:
+    out = tmp_path / "o"
+    rc = main(["drive", str(_scene(tmp_path, PERSON)), "--out", str(out), "--beams", "120",
+               "--fov", "270"])
+    d = json.loads((out / "drive.json").read_text())
+    assert d["sensor"] == "lidar" and d["beams"] == 120 and d["fov_deg"] == 270
+    assert rc == (0 if d["reached_goal"] and not d["collision"] else 1)
+    (m,) = d["moving"]
+    assert m["name"] == "walker" and isinstance(m["closest_approach"], float)
