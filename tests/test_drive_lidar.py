@@ -218,3 +218,17 @@ def test_cli_drive_lidar_reports_moving(tmp_path: Path) -> None:
     assert rc == (0 if d["reached_goal"] and not d["collision"] else 1)
     (m,) = d["moving"]
     assert m["name"] == "walker" and isinstance(m["closest_approach"], float)
+
+
+def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
+    pygame = pytest.importorskip("pygame")
+    from rvp_pymunk.viz.frames import LASER, MOVING, DriveRecorder
+
+    scene = load_scene(_scene(tmp_path, PERSON))
+    rec = DriveRecorder(scene.grid, scene.global_path, tmp_path / "f", sensor_range=8.0, every=50)
+    drive(scene, speed=2.0, rate=5.0, sensor_range=8.0, lookahead=6.0, beams=90,
+          max_cycles=3, on_cycle=rec, on_scan=rec.on_scan)
+    frames = rec.finish()
+    img = pygame.surfarray.array3d(pygame.image.load(str(frames[0])))
+    colours = {tuple(int(x) for x in c) for c in np.unique(img.reshape(-1, 3), axis=0)}
+    assert LASER in colours and MOVING in colours
