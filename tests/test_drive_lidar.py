@@ -157,6 +157,9 @@ def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Pat
     d_c = scene.params.safety_margin
     assert min(c[2] for c in checked) >= d_c - 1e-9
     assert not rep.collision
+    # the scan's returns are on the squares' edges: the drive keeps the margin to them too
+    assert rep.min_clearance_squares <= rep.min_clearance
+    assert rep.min_clearance_squares >= d_c - 1e-9
 
 
 def test_lidar_does_not_see_through_the_box(tmp_path: Path) -> None:

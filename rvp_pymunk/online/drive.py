@@ -90,6 +90,9 @@ class DriveReport:
     the vehicle's position to its surface over the run, < 0 inside), ``time`` of it and
     ``collision`` (closest approach < 0)."""
     sensor: str = "grid"
+    min_clearance_squares: float = math.inf
+    """Least distance of the trajectory to the true map's occupied cells as whole squares
+    (:attr:`min_clearance` measures to their centres, as the grid sensor plans)."""
 
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.plan_times) if self.plan_times else np.zeros(1)
@@ -97,6 +100,8 @@ class DriveReport:
             "reached_goal": self.reached_goal,
             "collision": self.collision,
             "min_clearance": self.min_clearance if math.isfinite(self.min_clearance) else None,
+            "min_clearance_squares": self.min_clearance_squares
+            if math.isfinite(self.min_clearance_squares) else None,
             "safety_margin": self.safety_margin,
             "cycles": self.cycles,
             "plan_time_s": {
@@ -370,6 +375,9 @@ def drive(
     clr = truth.polyline_clearance(trajectory) if len(trajectory) > 1 else float(
         truth.clearance(trajectory)[0])
     tx = np.vstack(timed)
+    squares = OccupancyGrid(truth.values, truth.resolution, truth.origin, cells="squares")
+    clr_sq = squares.polyline_clearance(trajectory) if len(trajectory) > 1 else float(
+        squares.clearance(trajectory)[0])
     report_moving = []
     for k, m in enumerate(movers):
         d, when = closest_approach(tx, m)
@@ -377,7 +385,7 @@ def drive(
                               "closest_approach": d, "time": when, "collision": bool(d < 0)})
     hit = bool(clr < d_c) or any(r["collision"] for r in report_moving)
     return DriveReport(reached, hit, clr, cycles, times, trajectory, gpath,
-                       statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor)
+                       statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor, clr_sq)
 
 
 def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
