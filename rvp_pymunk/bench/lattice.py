@@ -24,6 +24,7 @@ from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from .._shared.types import BoolArray, FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, as_path, densify, point_segment_distance, resample
 from ..errors import InputError
@@ -33,8 +34,6 @@ __all__ = ["lattice", "mean_squared_deviation"]
 
 logger = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
-BoolArray = NDArray[np.bool_]
 IntArray = NDArray[np.intp]
 
 _TIGHT = 1e-9

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
+from .._shared.types import FloatArray
 from .._shared.validate import positive as _positive
 from ..errors import InputError
 from .geometry import densify, point_segment_distance, point_square_distance, segment_square_distance
@@ -54,7 +55,6 @@ _HALF_DIAG = 1.0 / math.sqrt(2.0)
 MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
-FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 

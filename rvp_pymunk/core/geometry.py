@@ -7,8 +7,9 @@ input is coerced and validated.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._shared.types import FloatArray
 from ..errors import InputError
 
 __all__ = [
@@ -23,7 +24,6 @@ __all__ = [
     "segment_square_distance",
 ]
 
-FloatArray = NDArray[np.float64]
 
 
 def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> FloatArray:

@@ -12,8 +12,9 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._shared.types import FloatArray
 from ..errors import InputError
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path, resample
@@ -21,7 +22,6 @@ from .route import clearance_route
 
 __all__ = ["global_plan", "shortcut"]
 
-FloatArray = NDArray[np.float64]
 
 
 def shortcut(route: FloatArray, grid: OccupancyGrid, clearance: float) -> FloatArray:

@@ -6,8 +6,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._shared.types import FloatArray
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path, densify, point_to_polyline_distance
 
@@ -20,7 +21,6 @@ __all__ = [
     "path_length",
 ]
 
-FloatArray = NDArray[np.float64]
 
 
 def cross_track_error(points: ArrayLike, global_path: ArrayLike) -> FloatArray:

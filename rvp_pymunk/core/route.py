@@ -14,16 +14,15 @@ cells of the grid; whether it is safe is for the caller to check.
 from __future__ import annotations
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy import ndimage
 from skimage.graph import MCP_Geometric
 
+from .._shared.types import FloatArray
 from .environment import OccupancyGrid
 from .geometry import densify
 
 __all__ = ["clearance_map", "clearance_route"]
 
-FloatArray = NDArray[np.float64]
 
 
 def clearance_map(grid: OccupancyGrid) -> FloatArray:

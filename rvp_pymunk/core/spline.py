@@ -7,14 +7,13 @@ import warnings
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 from scipy.interpolate import splev, splprep
 
+from .._shared.types import FloatArray
 from .geometry import arc_length, resample
 
 __all__ = ["SMOOTHING_POINTS_LIMIT", "fit_resample"]
 
-FloatArray = NDArray[np.float64]
 
 SMOOTHING_POINTS_LIMIT = 2000
 """Up to this many points the smoothing spline is FITPACK's own (``splprep`` with ``s``,

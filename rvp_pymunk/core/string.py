@@ -22,13 +22,12 @@ from collections.abc import Callable
 import numpy as np
 import pymunk
 import pymunk.batch as pb
-from numpy.typing import NDArray
 
+from .._shared.types import FloatArray
 from .params import Params
 
 __all__ = ["String", "link_forces"]
 
-FloatArray = NDArray[np.float64]
 ForceFn = Callable[[FloatArray], FloatArray]
 
 _PV = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY

@@ -61,6 +61,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw
@@ -70,7 +71,6 @@ __all__ = ["BagData", "read_bag", "read_laser_bag"]
 
 logger = logging.getLogger(__name__)
 
-FloatArray = NDArray[np.float64]
 PathArg = str | os.PathLike[str]
 
 SCAN = "sensor_msgs/msg/LaserScan"

@@ -42,9 +42,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._shared.files import staged_outputs, write_json
+from .._shared.types import FloatArray
 from .._shared.validate import positive_option as _positive
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
@@ -63,7 +64,6 @@ MAX_CYCLES = 10_000
 """Cap of the default number of cycles of :func:`drive` (``--max-cycles``)."""
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 
 
 @dataclass(frozen=True)

@@ -13,8 +13,9 @@ import logging
 import math
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, as_path, point_to_polyline_distance
 from ..core.metrics import collision
@@ -25,7 +26,6 @@ from ..errors import InputError
 __all__ = ["Replanner", "crop"]
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 
 
 def crop(grid: OccupancyGrid, lo: ArrayLike, hi: ArrayLike) -> OccupancyGrid:

@@ -42,10 +42,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
 from .._shared.files import atomic_bytes, atomic_path, write_json
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
 from ..core.params import Params
@@ -60,7 +61,6 @@ __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "register
            "write_replay"]
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 OUTCOMES = ("safe", "unsafe", "false_safe")

@@ -42,9 +42,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
+from numpy.typing import ArrayLike
 
 from .._shared.files import atomic_path
+from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import Params
@@ -59,7 +60,6 @@ import pygame  # after the environment: headless, no banner
 __all__ = ["FrameRecorder", "animate", "write_gif", "write_mp4"]
 
 log = logging.getLogger(__name__)
-FloatArray = NDArray[np.float64]
 Colour = tuple[int, int, int]
 
 BACKGROUND: Colour = (255, 255, 255)

@@ -389,8 +389,6 @@ def figure_force_profile(
         Grid resolution [m] used to resolve ``params``.
     """
     p = params.resolve(resolution)
-    assert p.obstacle_radius is not None and p.obstacle_decay is not None
-    assert p.field_cutoff is not None
     a1, a2, a3, n, rc = (p.obstacle_radius, p.obstacle_gain, p.obstacle_decay,
                          p.obstacle_exponent, p.field_cutoff)
     r = np.linspace(rc * 1e-3, rc, 1000)
