@@ -46,7 +46,7 @@ from .problem import Problem, StringModel
 from .spline import fit_resample
 
 __all__ = ["Frame", "Integration", "Observer", "Outcome", "Pass", "check_injection", "integrate", "one_pass",
-           "place_masses", "stable_dt"]
+           "place_masses", "spline_output", "stable_dt"]
 
 log = logging.getLogger(__name__)
 
@@ -318,14 +318,22 @@ def one_pass(
     if run.outcome is Outcome.DIVERGED:
         return Pass(start_path, np.zeros(len(start_path)), masses, steps, run.outcome,
                     prob.check(start_path, exact=False))
-    path, kappa = fit_resample(
-        run.positions, p.out_spacing, smoothing=p.smoothing, scale=prob.grid.resolution
-    )
-    chk = prob.check(path, exact=False)
+    path, kappa, chk = spline_output(prob, run.positions, exact=False)
+    return Pass(path, kappa, run.positions, steps, run.outcome, chk)
+
+
+def spline_output(prob: Problem, masses: FloatArray, *, exact: bool
+                  ) -> tuple[FloatArray, FloatArray, Collision]:
+    """The output of a settled string: the smoothing spline through the ``masses``, evenly
+    resampled, with its curvature and collision check (sampled or ``exact``). Smoothing may
+    cut a corner the masses kept: then the masses are interpolated instead."""
+    p = prob.params
+    path, kappa = fit_resample(masses, p.out_spacing, smoothing=p.smoothing,
+                               scale=prob.grid.resolution)
+    chk = prob.check(path, exact=exact)
     if p.smoothing > 0 and chk.collides:
-        # smoothing may cut a corner the masses kept: interpolate them instead
-        alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
-        alt_chk = prob.check(alt, exact=False)
+        alt, alt_k = fit_resample(masses, p.out_spacing, smoothing=0.0)
+        alt_chk = prob.check(alt, exact=exact)
         if not alt_chk.collides:
             path, kappa, chk = alt, alt_k, alt_chk
-    return Pass(path, kappa, run.positions, steps, run.outcome, chk)
+    return path, kappa, chk

@@ -23,8 +23,7 @@ from .._shared.types import FloatArray
 from .geometry import resample
 from .metrics import Collision
 from .problem import Problem
-from .reshape import Observer, Outcome, integrate, place_masses
-from .spline import fit_resample
+from .reshape import Observer, Outcome, integrate, place_masses, spline_output
 
 __all__ = ["MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR", "Settled", "settle_back", "tighten"]
 
@@ -78,14 +77,7 @@ def settle_back(
                     injection=injection, deadline=deadline)
     if run.outcome is Outcome.DIVERGED:
         return None
-    path, kappa = fit_resample(run.positions, p.out_spacing, smoothing=p.smoothing,
-                               scale=prob.grid.resolution)
-    chk = prob.check(path)
-    if p.smoothing > 0 and chk.collides:
-        alt, alt_k = fit_resample(run.positions, p.out_spacing, smoothing=0.0)
-        alt_chk = prob.check(alt)
-        if not alt_chk.collides:
-            path, kappa, chk = alt, alt_k, alt_chk
+    path, kappa, chk = spline_output(prob, run.positions, exact=True)
     return Settled(factor, path, kappa, run.positions, run.steps, run.outcome, chk)
 
 
