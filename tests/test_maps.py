@@ -315,8 +315,9 @@ def test_movingai_matches_text(name: str, caplog: pytest.LogCaptureFixture) -> N
     bottom = np.array([ch in "@OTW" for ch in rows[-1]])
     np.testing.assert_array_equal(g.values[h - 1] == 1.0, top)
     np.testing.assert_array_equal(g.values[0] == 1.0, bottom)
-    # this copy of lak503d.map has no "type octile" line: read, with a warning
-    assert any("type octile" in r.getMessage() for r in caplog.records) == ("type" not in header)
+    # this copy of lak503d.map has no "type octile" line: a known variant, read without a
+    # warning (issue 12: it warned on every read)
+    assert not [r for r in caplog.records if r.levelno >= logging.WARNING]
 
 
 def test_movingai_terrain_characters(tmp_path: Path) -> None:

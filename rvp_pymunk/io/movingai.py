@@ -91,7 +91,9 @@ def read_movingai(
             raise fail(p, f"header: duplicate '{key}' line (first on line {header[key][0]})", n)
         header[key] = (n, words[1])
     if "type" not in header:
-        log.warning("%s: no 'type octile' header line; reading it as octile", os.fspath(p))
+        # a known variant in circulation (copies of the benchmark maps without the first
+        # line, such as the shipped lak503d.map): octile is the only type there is
+        log.info("%s: no 'type octile' header line; reading it as octile", os.fspath(p))
     elif header["type"][1].lower() != "octile":
         raise fail(
             p,
