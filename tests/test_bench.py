@@ -288,6 +288,7 @@ def test_a_dying_worker_process_is_a_recorded_failure(
 
 
 @pytest.mark.skipif(sys.platform == "win32", reason="POSIX signals")
+@pytest.mark.slow  # 14 s: the report re-plans its gallery on the way out
 def test_ctrl_c_stops_a_pool_run_between_records(tmp_path: Path) -> None:
     script = tmp_path / "run_cli.py"
     script.write_text(  # SIGINT may be ignored when the tests run in the background

@@ -124,7 +124,10 @@ def test_a_huge_time_step_never_returns_a_non_finite_path(one_box) -> None:  # t
     assert any(h.outcome == "diverged" for h in r.history) or r.safe or (
         r.status is rvp.Status.DETOUR_TOO_LONG)
     long = float(np.hypot(*np.diff(r.path, axis=0).T).sum()) > 3.0 * (18.0 + 0.6)
-    assert r.safe == (dense_clearance(r.path, grid, 0.01) >= 0.3 and not long)
+    assert r.safe == (not long and dense_clearance(r.path, grid, 0.01) >= 0.3)
+    # no pass starts from an absurd detour (a string 20 km long took seconds to build and
+    # free): Algorithm 2 stops at the first one
+    assert not long or len(r.history) == 1
 
 
 def test_observer_sees_every_step_and_costs_nothing_when_absent(one_box) -> None:  # type: ignore[no-untyped-def]

@@ -285,6 +285,11 @@ class _Search:
             ):
                 self.timed_out = True
                 return False
+            if prob.too_long(ps.path):
+                # an absurd detour (a huge gain or time step flung the string away): the next
+                # pass would start from it, with a string of that length; stop here
+                log.info("pass %d gave a path longer than max_detour allows: stop", k)
+                return False
             bad_pts = c.clearance < p.safety_margin
             n_bad = int(bad_pts.sum())
             # insert the violating evaluation points into the next string (x_add); they lie
