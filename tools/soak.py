@@ -7,9 +7,10 @@ goal, again and again, until N replanning cycles have run. It reports
   ``--tracemalloc``, Python's traced allocations) after the first cycle, after every lap
   and at the end, and whether the end is within 10 % of the start (and of the first lap's
   end, once the caches are warm);
-* lies: results that said ``safe`` while an independent check (a KD-tree of the occupied
-  cell centres of the grid the planner was given, against the path densified to
-  ``res / 8``) finds a point closer than the margin; and, for information, safe results
+* lies: results that said ``safe`` while an independent check (a KD-tree of the sensed
+  points of the grid the planner was given: the laser's returns themselves, or the occupied
+  cell centres of a grid of cells; against the path densified to ``res / 8``) finds a point
+  closer than the margin; and, for information, safe results
   closer than the margin to the true map (obstacles beyond sensor range are unknown to the
   planner, so those are not lies);
 * cycle time: median, p99 and max of ``Replanner.update``.
@@ -51,17 +52,18 @@ def rss_bytes() -> int:
 
 
 def brute_clearance(path: np.ndarray, grid: OccupancyGrid) -> float:
-    """Distance from ``path`` (densified to res / 8) to the nearest occupied cell centre."""
-    i, j = np.nonzero(np.asarray(grid.values) > 0)
-    if len(i) == 0:
+    """Distance from ``path`` (densified to res / 8) to the nearest sensed obstacle point of
+    ``grid``: the points themselves for a grid built from points (the simulated laser's
+    returns), the occupied cell centres otherwise (what ``safe`` promises, see the README)."""
+    obstacles = np.asarray(grid.points, dtype=np.float64)
+    if len(obstacles) == 0:
         return math.inf
-    centres = np.asarray(grid.origin) + (np.column_stack((j, i)) + 0.5) * grid.resolution
     step = grid.resolution / 8.0
     pts = [path[:1]]
     for a, b in zip(path[:-1], path[1:], strict=True):
         k = max(1, int(math.ceil(float(np.hypot(*(b - a))) / step)))
         pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
-    d, _ = cKDTree(centres).query(np.concatenate(pts))
+    d, _ = cKDTree(obstacles).query(np.concatenate(pts))
     return float(d.min())
 
 
