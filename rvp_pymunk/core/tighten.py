@@ -21,9 +21,8 @@ import numpy as np
 
 from .._shared.types import FloatArray
 from .geometry import resample
-from .metrics import Collision
 from .problem import Problem
-from .reshape import Observer, Outcome, integrate, place_masses, spline_output
+from .reshape import Observer, Outcome, Pass, integrate, place_masses, spline_output
 
 __all__ = ["MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR", "Settled", "settle_back", "tighten"]
 
@@ -39,18 +38,12 @@ already keeps the margin, so a weak force is usually enough."""
 
 
 @dataclass(frozen=True)
-class Settled:
-    """One settling of the tightening phase."""
+class Settled(Pass):
+    """One settling of the tightening phase: a :class:`~rvp_pymunk.core.reshape.Pass` (its
+    ``check`` exact) and the gain fraction it ran under."""
 
-    factor: float
+    factor: float = 1.0
     """The fraction ``f`` of ``a2`` used."""
-    path: FloatArray
-    curvature: FloatArray
-    masses: FloatArray
-    steps: int
-    outcome: Outcome
-    check: Collision
-    """The exact collision check of ``path``."""
 
 
 def settle_back(
@@ -78,7 +71,7 @@ def settle_back(
     if run.outcome is Outcome.DIVERGED:
         return None
     path, kappa, chk = spline_output(prob, run.positions, exact=True)
-    return Settled(factor, path, kappa, run.positions, run.steps, run.outcome, chk)
+    return Settled(path, kappa, run.positions, run.steps, run.outcome, chk, factor=factor)
 
 
 def tighten(
