@@ -167,24 +167,26 @@ def integrate(
         else:
             string.step_callback(dt)
         x, v = string.state()
-        if not (np.all(np.isfinite(x)) and np.abs(x - centre).max() < limit):
+        # one reduction finds both a runaway and a non-finite position (NaN < limit is false)
+        if not float(np.abs(x - centre).max()) < limit:
             outcome = Outcome.DIVERGED
             break
         if observer is not None:
             observer(
                 Frame(iteration, step, np.vstack((string.start, x, string.goal)), string.anchors)
             )
-        acc = (v - v_prev) / dt
+        if step >= min_steps:  # the acceleration is only needed once a steady state may be
+            acc = (v - v_prev) / dt
+            if float(np.max(np.einsum("ij,ij->i", acc, acc))) < a_t * a_t:
+                # settled: stuck masses (too close, not moving) get perturbed, else done
+                if perturbations < max_perturb and _perturb(string, x, grid, d_c, rng):
+                    perturbations += 1
+                    x, v_prev = string.state()
+                    v = v_prev
+                    continue
+                outcome = Outcome.SETTLED
+                break
         v_prev = v
-        if step >= min_steps and float(np.max(np.einsum("ij,ij->i", acc, acc))) < a_t * a_t:
-            # settled: stuck masses (too close, not moving) get perturbed, else done
-            if perturbations < max_perturb and _perturb(string, x, grid, d_c, rng):
-                perturbations += 1
-                x, v_prev = string.state()
-                v = v_prev
-                continue
-            outcome = Outcome.SETTLED
-            break
         if deadline is not None and step % 50 == 0 and time.perf_counter() > deadline:
             outcome = Outcome.TIMEOUT
             break
