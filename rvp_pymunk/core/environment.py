@@ -399,7 +399,18 @@ class OccupancyGrid:
         mid = 0.5 * (a + b)
         half = 0.5 * np.hypot(*(b - a).T)
         dmid, _ = self._tree.query(mid)
-        if self.sensed == "squares":
+        dmid = np.asarray(dmid, dtype=np.float64)
+        squares = self.sensed == "squares"
+        reach = half + (_HALF_DIAG * self.resolution if squares else 0.0)
+        # The minimum is at most the least midpoint distance ``ub`` (a midpoint is on its
+        # segment, and within dmid of a point, so of that point's square), and a piece is
+        # no closer than ``dmid - reach`` to anything: only the pieces that can reach below
+        # ``ub`` are measured (a few near the closest approach, not the whole path). The
+        # slack keeps every piece whose computed distance could tie the minimum.
+        ub = float(dmid.min())
+        near = np.flatnonzero(dmid - reach <= ub + 1e-9 * max(1.0, ub))
+        a, b, mid, half, dmid = a[near], b[near], mid[near], half[near], dmid[near]
+        if squares:
             # a square within D of the segment has its centre within D + half + half
             # diagonal of the midpoint, and D <= dmid (the midpoint is on the segment)
             seg, idx = self._candidates(mid, dmid + half + _HALF_DIAG * self.resolution + 1e-12)
