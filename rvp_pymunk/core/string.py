@@ -32,6 +32,13 @@ ForceFn = Callable[[FloatArray], FloatArray]
 
 _PV = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
 
+# The setters of many bodies call Chipmunk's own setters directly, the very calls that
+# ``Body.position = ...`` (``velocity``, ``force``) makes, without a Python property and
+# attribute hook per body (or spring): a 1 km string has thousands of them. (``pymunk.batch``'s body
+# setter is no substitute: it does not give the same trajectories.)
+_lib = pymunk._chipmunk.lib
+_ZERO = (0.0, 0.0)
+
 
 def link_forces(x: FloatArray, rest: FloatArray, k_p: float) -> FloatArray:
     """Net force of the neighbour springs on every point of the chain ``x``, ``(N, 2)``.
@@ -114,6 +121,8 @@ class String:
         self._force = np.zeros(2 * (self.n - 2))
         self._force_buf = pb.Buffer()
         self._force_buf.set_float_buf(self._force)
+        self._cbodies = [b._body for b in self.movable]
+        self._eq = np.array(eq, dtype=np.float64)
         self._check_order()
 
     def reset(self, x0: FloatArray, *, anchor_path: FloatArray | None = None) -> None:
@@ -123,22 +132,27 @@ class String:
         if len(x0) != self.n:
             raise ValueError(f"String.reset: need {self.n} points, got {len(x0)}")
         p = self.params
-        eq = x0 if anchor_path is None else anchor_path
-        self.rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
-        self.anchors = eq[1:-1] - link_forces(eq, self.rest, p.k_p)[1:-1] / p.k_a
+        eq = np.asarray(x0 if anchor_path is None else anchor_path, dtype=np.float64)
+        if eq.shape != self._eq.shape or eq.tobytes() != self._eq.tobytes():
+            # new rest lengths and anchors (the same bits as before when the equilibrium is
+            # the same, as in every settling of the tightening phase: then they are kept)
+            self._eq = eq.copy()
+            self.rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
+            self.anchors = eq[1:-1] - link_forces(eq, self.rest, p.k_p)[1:-1] / p.k_a
+            for sp, L in zip(self._links, self.rest.tolist(), strict=True):
+                _lib.cpDampedSpringSetRestLength(sp._constraint, L)
+            if p.anchors:
+                for sp, xa in zip(self._tethers, self.anchors.tolist(), strict=True):
+                    _lib.cpDampedSpringSetAnchorB(sp._constraint, xa)
         self.start = np.array(x0[0], dtype=np.float64)
         self.goal = np.array(x0[-1], dtype=np.float64)
-        for sp, L in zip(self._links, self.rest, strict=True):
-            sp.rest_length = float(L)
         self._links[0].anchor_a = (float(x0[0][0]), float(x0[0][1]))
         self._links[-1].anchor_b = (float(x0[-1][0]), float(x0[-1][1]))
-        if p.anchors:
-            for sp, xa in zip(self._tethers, self.anchors, strict=True):
-                sp.anchor_b = (float(xa[0]), float(xa[1]))
-        for b, q in zip(self.movable, x0[1:-1], strict=True):
-            b.position = (float(q[0]), float(q[1]))
-            b.velocity = (0.0, 0.0)
-            b.force = (0.0, 0.0)
+        for b, q in zip(self._cbodies, np.asarray(x0[1:-1], dtype=np.float64).tolist(),
+                        strict=True):
+            _lib.cpBodySetPosition(b, q)
+            _lib.cpBodySetVelocity(b, _ZERO)
+            _lib.cpBodySetForce(b, _ZERO)
 
     def _check_order(self) -> None:
         ids = pb.Buffer()
@@ -163,8 +177,8 @@ class String:
 
     def set_positions(self, x: FloatArray) -> None:
         """Move the movable points (used by the stagnation perturbation)."""
-        for b, p in zip(self.movable, x, strict=True):
-            b.position = (float(p[0]), float(p[1]))
+        for b, p in zip(self._cbodies, np.asarray(x, dtype=np.float64).tolist(), strict=True):
+            _lib.cpBodySetPosition(b, p)
 
     # -- stepping -------------------------------------------------------------------
     def step_batch(
