@@ -13,8 +13,10 @@ from .._shared.types import FloatArray
 from ..errors import InputError
 
 __all__ = [
+    "PolylineIndex",
     "arc_length",
     "as_path",
+    "dense_count",
     "densify",
     "normals_of",
     "point_segment_distance",
@@ -216,7 +218,20 @@ def _all_pairs_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
 
 
 def _tree_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
-    """:func:`_all_pairs_distance` through candidate segments.
+    """:func:`_all_pairs_distance` through candidate segments (see :class:`PolylineIndex`)."""
+    return PolylineIndex(polyline, dense_count(len(points), polyline)).distance(points)
+
+
+def dense_count(n_points: int, polyline: FloatArray) -> int:
+    """How many points :func:`_tree_distance` densifies ``polyline`` to for ``n_points``
+    query points (the key of a reusable :class:`PolylineIndex`)."""
+    return min(max(n_points, len(polyline) - 1), 1_000_000)
+
+
+class PolylineIndex:
+    """A KD-tree over ``polyline`` densified to about ``n_dense`` points, for the exact
+    distance of many points to it (:meth:`distance`); built once, it serves every query
+    (the planner measures each candidate path's deviation from one global path).
 
     The polyline is densified to spacing ``delta``; every point of it is then within
     ``delta / 2`` of a dense point of its own segment. With ``d0`` the distance of a point
@@ -224,41 +239,49 @@ def _tree_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
     point of the nearest segment lies within ``d0 + delta / 2``: the segments of the dense
     points in that ball (a dense vertex stands for both of its segments) hold the nearest.
     """
-    from scipy.spatial import cKDTree
 
-    a, b = polyline[:-1], polyline[1:]
-    seglen = np.hypot(*(b - a).T)
-    total = float(seglen.sum())
-    n_dense = min(max(len(points), len(a)), 1_000_000)
-    delta = max(total / n_dense, 1e-12 * max(1.0, float(np.abs(polyline).max())))
-    k = np.maximum(1, np.ceil(seglen / delta)).astype(np.intp)
-    seg = np.repeat(np.arange(len(a)), k)
-    first = np.concatenate(([0], np.cumsum(k)[:-1]))
-    t = (np.arange(int(k.sum())) - first[seg]) / k[seg]
-    dense = np.vstack((a[seg] + t[:, None] * (b - a)[seg], polyline[-1:]))
-    seg = np.concatenate((seg, [len(a) - 1]))
-    vertex = np.concatenate((t == 0.0, [True]))
-    delta_max = float((seglen / k).max())
-    tree = cKDTree(dense)
-    d0, _ = tree.query(points)
-    radius = d0 + 0.5 * delta_max
-    radius = radius * (1.0 + 1e-12) + 1e-12 * max(1.0, float(np.abs(dense).max()))
-    best = np.full(len(points), np.inf)
-    chunk = 4096
-    for i in range(0, len(points), chunk):
-        lists = tree.query_ball_point(points[i : i + chunk], radius[i : i + chunk])
-        counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
-        idx = np.fromiter((j for x in lists for j in x), dtype=np.intp, count=int(counts.sum()))
-        owner = np.repeat(np.arange(len(lists)), counts)
-        # each dense point's own segment, and the previous one for a vertex
-        prev = vertex[idx] & (seg[idx] > 0)
-        cand = np.concatenate((seg[idx], seg[idx][prev] - 1))
-        own = np.concatenate((owner, owner[prev]))
-        d = point_segment_distance(points[i + own], a[cand], b[cand])
-        part = np.full(len(lists), np.inf)
-        np.minimum.at(part, own, d)
-        best[i : i + chunk] = part
-    return best
+    def __init__(self, polyline: FloatArray, n_dense: int) -> None:
+        from scipy.spatial import cKDTree
+
+        a, b = polyline[:-1], polyline[1:]
+        seglen = np.hypot(*(b - a).T)
+        total = float(seglen.sum())
+        delta = max(total / n_dense, 1e-12 * max(1.0, float(np.abs(polyline).max())))
+        k = np.maximum(1, np.ceil(seglen / delta)).astype(np.intp)
+        seg = np.repeat(np.arange(len(a)), k)
+        first = np.concatenate(([0], np.cumsum(k)[:-1]))
+        t = (np.arange(int(k.sum())) - first[seg]) / k[seg]
+        dense = np.vstack((a[seg] + t[:, None] * (b - a)[seg], polyline[-1:]))
+        self.a, self.b = a, b
+        self.seg = np.concatenate((seg, [len(a) - 1]))
+        self.vertex = np.concatenate((t == 0.0, [True]))
+        self.delta_max = float((seglen / k).max())
+        self.scale = 1e-12 * max(1.0, float(np.abs(dense).max()))
+        self.tree = cKDTree(dense)
+
+    def distance(self, points: FloatArray) -> FloatArray:
+        """Exact distance from each of ``points`` to the polyline."""
+        a, b, seg, vertex, tree = self.a, self.b, self.seg, self.vertex, self.tree
+        d0, _ = tree.query(points)
+        radius = d0 + 0.5 * self.delta_max
+        radius = radius * (1.0 + 1e-12) + self.scale
+        best = np.full(len(points), np.inf)
+        chunk = 4096
+        for i in range(0, len(points), chunk):
+            lists = tree.query_ball_point(points[i : i + chunk], radius[i : i + chunk])
+            counts = np.fromiter((len(x) for x in lists), dtype=np.intp, count=len(lists))
+            idx = np.fromiter((j for x in lists for j in x), dtype=np.intp,
+                              count=int(counts.sum()))
+            owner = np.repeat(np.arange(len(lists)), counts)
+            # each dense point's own segment, and the previous one for a vertex
+            prev = vertex[idx] & (seg[idx] > 0)
+            cand = np.concatenate((seg[idx], seg[idx][prev] - 1))
+            own = np.concatenate((owner, owner[prev]))
+            d = point_segment_distance(points[i + own], a[cand], b[cand])
+            part = np.full(len(lists), np.inf)
+            np.minimum.at(part, own, d)
+            best[i : i + chunk] = part
+        return best
 
 
 def normals_of(x: FloatArray) -> FloatArray:

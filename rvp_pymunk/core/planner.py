@@ -24,7 +24,7 @@ from .._shared.types import FloatArray
 from ..errors import InputError
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
-from .metrics import Collision, max_curvature, path_deviation
+from .metrics import Collision, max_curvature
 from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import rescue_guide
@@ -122,7 +122,10 @@ def _result(
     rescued: bool = False,
     history: tuple[IterationRecord, ...] = (),
     check: Collision | None = None,
+    deviation: float | None = None,
 ) -> Result:
+    """The :class:`Result` of ``path``: ``check`` its exact collision check and ``deviation``
+    its deviation when already known (computed otherwise)."""
     chk = check if check is not None else prob.check(path)
     safe = not chk.collides
     if safe and prob.too_long(path):
@@ -139,7 +142,7 @@ def _result(
         steps=steps,
         curvature=freeze(curvature),
         min_clearance=chk.min_clearance,
-        deviation=path_deviation(path, prob.global_path),
+        deviation=prob.deviation(path) if deviation is None else deviation,
         params=prob.params,
         time_s=time.perf_counter() - t0,
         rescued=rescued,
@@ -209,6 +212,13 @@ class _Best:
     path: FloatArray
     curvature: FloatArray
     rescued: bool
+    check: Collision | None = None
+    """The exact collision check of ``path`` when the pass made one (the tightening's)."""
+
+    def known(self) -> dict[str, Any]:
+        """What :func:`_result` need not compute again for this path."""
+        return {"check": self.check,
+                "deviation": self.rank[1] if self.rank[0] == 0.0 else None}
 
 
 class _Search:
@@ -231,13 +241,14 @@ class _Search:
         iteration, its start path and ``x_add``, the generator's state; :func:`_paper_alone`
         goes on from there."""
 
-    def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool) -> bool:
-        """Remember the pass if it is the best so far; True if it is safe (and no absurd
-        detour)."""
+    def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool,
+              *, exact: bool = False) -> bool:
+        """Remember the pass if it is the best so far (``exact``: ``c`` is its exact check);
+        True if it is safe (and no absurd detour)."""
         safe = not c.collides and not self.prob.too_long(ps_path)
         rank = (0.0 if safe else 1.0,
-                path_deviation(ps_path, self.prob.global_path) if safe else -c.min_clearance)
-        cand = _Best(rank, ps_path, kappa, rescue)
+                self.prob.deviation(ps_path) if safe else -c.min_clearance)
+        cand = _Best(rank, ps_path, kappa, rescue, c if exact else None)
         if safe:
             self.safe.append(cand)
         if self.best is None or rank < self.best.rank:
@@ -330,7 +341,7 @@ class _Search:
                                                 freeze(s.path), s.check, s.steps,
                                                 "tighten", best.rescued))
             if not s.check.collides:
-                self._keep(s.path, s.curvature, s.check, best.rescued)
+                self._keep(s.path, s.curvature, s.check, best.rescued, exact=True)
 
 
 def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
@@ -355,7 +366,7 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
     if ok and not alone.within_curvature():
         final = Status.CURVATURE
     return _result(prob, alone.best.path, alone.best.curvature, final, len(alone.history),
-                   alone.steps, t0, history=tuple(alone.history))
+                   alone.steps, t0, history=tuple(alone.history), **alone.best.known())
 
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
@@ -457,7 +468,7 @@ def plan(
         ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
         if not ok and not search.timed_out and guide.safe and not prob.too_long(guide.path):
             # the string could not improve on the route: the route itself is the answer
-            search.best = _Best((0.0, path_deviation(guide.path, prob.global_path)),
+            search.best = _Best((0.0, prob.deviation(guide.path)),
                                 guide.path, guide.curvature, True)
             search.safe.append(search.best)
             ok = True
@@ -473,7 +484,7 @@ def plan(
         final = Status.CURVATURE
     best = search.best
     out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
-                  rescued=best.rescued, history=history)
+                  rescued=best.rescued, history=history, **best.known())
     if out.rescued and out.safe and search.resume is not None and not search.timed_out:
         # the paper's loop stopped early for the rescue: go on with it to its end (exactly
         # what rescue=False returns) and keep it if it is safe with less deviation

@@ -21,8 +21,8 @@ from ..errors import InputError, ParamsError
 from .environment import OccupancyGrid
 from .field import ObstacleField
 from .forcelaw import LawFactory, PaperLaw
-from .geometry import arc_length, as_path, resample
-from .metrics import Collision, collision
+from .geometry import ALL_PAIRS_LIMIT, PolylineIndex, arc_length, as_path, dense_count, resample
+from .metrics import Collision, collision, path_deviation
 from .params import Params, Resolved
 from .string import String
 
@@ -131,6 +131,7 @@ class Problem:
                                 self.global_path.max(axis=0) + pad)
         self._fields: dict[float, ObstacleField] = {}
         self._strings: dict[tuple[int, float | None], StringModel] = {}
+        self._indexes: dict[int, PolylineIndex] = {}
 
     def string(self, masses: FloatArray, params: Params, *, pooled: bool = True) -> StringModel:
         """A string for ``masses``: a pooled one of the same size, reset, or a new one."""
@@ -164,6 +165,22 @@ class Problem:
     def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
         """Collision ``delta_c`` of ``path`` against the whole grid the caller passed."""
         return collision(path, self.grid, self.params.safety_margin, exact=exact)
+
+    def deviation(self, path: FloatArray) -> float:
+        """:func:`~rvp_pymunk.core.metrics.path_deviation` of ``path`` from the global path,
+        the same bits; a long path reuses one KD-tree over the global path for every
+        candidate (:class:`~rvp_pymunk.core.geometry.PolylineIndex`)."""
+        pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+        gp = self.global_path
+        if len(pts) * (len(gp) - 1) <= ALL_PAIRS_LIMIT:
+            return path_deviation(pts, gp)
+        key = dense_count(len(pts), gp)
+        index = self._indexes.get(key)
+        if index is None:
+            if len(self._indexes) >= 4:
+                self._indexes.clear()
+            index = self._indexes[key] = PolylineIndex(gp, key)
+        return float(np.sum(index.distance(pts) ** 2))
 
     def detour_limit(self) -> float:
         """The longest path that may be called safe [m]: ``max_detour (L + 2 d_c)``."""
