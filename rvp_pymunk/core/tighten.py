@@ -18,13 +18,16 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
-from .geometry import resample
+from .geometry import point_to_polyline_distance, resample
 from .problem import Problem
-from .reshape import Observer, Outcome, Pass, integrate, place_masses, spline_output
+from .reshape import Frame, Observer, Outcome, Pass, integrate, place_masses, spline_output
+from .string import link_forces
 
-__all__ = ["MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR", "Settled", "settle_back", "tighten"]
+__all__ = ["LOCAL_MASSES", "LOCAL_PAD", "MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR",
+           "Settled", "settle_back", "stretches", "tighten"]
 
 MAX_SETTLES = 4
 """Most settlings of one tightening phase."""
@@ -35,6 +38,16 @@ MIN_FACTOR = 0.01
 ROUTE_FACTOR = 1.0 / 64.0
 """First gain fraction for a string anchored to a tight route (the rescue's): the route
 already keeps the margin, so a weak force is usually enough."""
+LOCAL_MASSES = 2000
+"""Above this many masses a settling integrates only the stretches of the string that can
+move (:func:`stretches`): the masses near an obstacle's field or far from their anchors'
+equilibrium, with :data:`LOCAL_PAD` masses on each side; the rest stay at the equilibrium,
+where the whole string would settle them (to the steady-state tolerance). A 1 km string of
+4,000 masses with one obstacle integrates a few hundred. Up to this many, the whole string
+settles (ordinary plans are unchanged)."""
+LOCAL_PAD = 50
+"""Masses added on each side of a moving stretch: a displacement of the chain decays by a
+factor of about 4 per mass (anchors as stiff as the links), so 50 masses away it is nil."""
 
 
 @dataclass(frozen=True)
@@ -59,19 +72,112 @@ def settle_back(
     anchor_path: FloatArray | None = None,
 ) -> Settled | None:
     """The string laid along ``start_path``, anchored to ``anchor_path`` (the global path by
-    default), settled under ``factor * a2``; None if the integration diverged."""
+    default), settled under ``factor * a2``; None if the integration diverged. Above
+    :data:`LOCAL_MASSES` masses only its :func:`stretches` that can move are integrated."""
     p = prob.params
     anchor = place_masses(prob.global_path if anchor_path is None else anchor_path, p.spacing)
-    string = prob.string(anchor, p)
     x0 = resample(start_path, len(anchor))
+    field = prob.field(p.obstacle_radius)
+    scale = p.obstacle_gain * factor
+    if len(anchor) > LOCAL_MASSES and p.anchors:
+        parts = stretches(prob, anchor, x0)
+        if parts != [(0, len(anchor) - 1)]:
+            return _settle_stretches(prob, anchor, x0, parts, factor, rng=rng, label=label,
+                                     observer=observer, injection=injection,
+                                     deadline=deadline)
+    string = prob.string(anchor, p)
     string.set_positions(x0[1:-1])
-    run = integrate(string, prob.field(p.obstacle_radius), p.obstacle_gain * factor, p,
-                    prob.grid, rng=rng, iteration=label, observer=observer,
-                    injection=injection, deadline=deadline)
+    run = integrate(string, field, scale, p, prob.grid, rng=rng, iteration=label,
+                    observer=observer, injection=injection, deadline=deadline)
     if run.outcome is Outcome.DIVERGED:
         return None
     path, kappa, chk = spline_output(prob, run.positions, exact=True)
     return Settled(path, kappa, run.positions, run.steps, run.outcome, chk, factor=factor)
+
+
+def stretches(prob: Problem, anchor: FloatArray, x0: FloatArray) -> list[tuple[int, int]]:
+    """The stretches ``(i, j)`` (masses ``i`` and ``j`` their fixed ends) of a string of
+    equilibrium ``anchor`` laid along ``x0`` that a settling can move: around every mass
+    that starts, or rests, within reach of an obstacle cell's field (the cutoff plus the
+    margin and two spacings), or starts further than the margin off the equilibrium's line,
+    :data:`LOCAL_PAD` masses on each side; overlapping stretches are merged."""
+    p = prob.params
+    n = len(anchor)
+    cells = prob.window.cell_points  # the raster cells the field sums over
+    # off the equilibrium's line by more than the margin (sliding along it is no move: the
+    # start is resampled by arc length, so a smoothed start runs ahead of its anchors)
+    moved = point_to_polyline_distance(x0, anchor) > p.safety_margin
+    near = moved
+    if len(cells):
+        reach = p.field_cutoff + p.safety_margin + 2.0 * p.spacing
+        tree = cKDTree(cells)
+        d0, _ = tree.query(x0, distance_upper_bound=reach)
+        d1, _ = tree.query(anchor, distance_upper_bound=reach)
+        near = near | (np.minimum(d0, d1) <= reach)
+    near[[0, -1]] = False
+    out: list[tuple[int, int]] = []
+    for k in np.flatnonzero(near).tolist():
+        lo, hi = max(0, k - LOCAL_PAD - 1), min(n - 1, k + LOCAL_PAD + 1)
+        if out and lo <= out[-1][1]:
+            out[-1] = (out[-1][0], hi)
+        else:
+            out.append((lo, hi))
+    return out
+
+
+def _settle_stretches(
+    prob: Problem,
+    anchor: FloatArray,
+    x0: FloatArray,
+    parts: list[tuple[int, int]],
+    factor: float,
+    *,
+    rng: np.random.Generator,
+    label: int,
+    observer: Observer | None,
+    injection: str,
+    deadline: float | None,
+) -> Settled | None:
+    """:func:`settle_back` of the stretches ``parts`` alone, one string each (anchors solved
+    on the same equilibrium, so those of its masses are the whole string's); every other
+    mass stays at its equilibrium. The observer sees the whole string."""
+    p = prob.params
+    field = prob.field(p.obstacle_radius)
+    full = anchor.copy()
+    steps = 0
+    outcome = Outcome.SETTLED
+    for i, j in parts:
+        string = prob.string(anchor[i : j + 1], p)
+        string.set_positions(x0[i + 1 : j])
+        obs = observer if observer is None else _whole(observer, full, i, j, prob)
+        run = integrate(string, field, p.obstacle_gain * factor, p, prob.grid, rng=rng,
+                        iteration=label, observer=obs, injection=injection, deadline=deadline)
+        steps += run.steps
+        if run.outcome is Outcome.DIVERGED:
+            return None
+        full[i : j + 1] = run.positions
+        if run.outcome is Outcome.TIMEOUT:
+            outcome = Outcome.TIMEOUT
+            break
+        if run.outcome is Outcome.MAX_STEPS:
+            outcome = Outcome.MAX_STEPS
+    path, kappa, chk = spline_output(prob, full, exact=True)
+    return Settled(path, kappa, full, steps, outcome, chk, factor=factor)
+
+
+def _whole(observer: Observer, full: FloatArray, i: int, j: int, prob: Problem) -> Observer:
+    """``observer`` shown the whole string while the stretch ``i .. j`` settles."""
+    p = prob.params
+    eq = full.copy()
+    rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
+    anchors = eq[1:-1] - link_forces(eq, rest, p.k_p)[1:-1] / p.k_a
+
+    def show(fr: Frame) -> None:
+        pos = full.copy()
+        pos[i : j + 1] = fr.positions
+        observer(Frame(fr.iteration, fr.step, pos, anchors))
+
+    return show
 
 
 def tighten(
