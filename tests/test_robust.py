@@ -232,6 +232,47 @@ def test_spline_of_many_points_is_fast_and_honest() -> None:
     assert np.all(np.isfinite(kappa))
 
 
+def _long_scene(res: float) -> tuple[np.ndarray, rvp.OccupancyGrid]:
+    """The issue's 1 km of 10,000 noisy points, one 1 m obstacle on it halfway."""
+    gp = _noisy(10_000, 1000.0)
+    w, h = int(round(1010 / res)), int(round(20 / res))
+    xs, ys = -5.0 + (np.arange(w) + 0.5) * res, -5.0 + (np.arange(h) + 0.5) * res
+    cy = float(np.interp(500.0, gp[:, 0], gp[:, 1]))
+    v = np.zeros((h, w))
+    v[np.ix_(np.abs(ys - cy) <= 0.5, np.abs(xs - 500.0) <= 0.5)] = 1.0
+    return gp, rvp.OccupancyGrid(v, resolution=res, origin=(-5.0, -5.0))
+
+
+def test_a_long_noisy_path_is_planned_and_tightened_locally() -> None:
+    """A 1 km path of 10,000 noisy points with one obstacle on it (the issue's case; tools/
+    bench_speed.py --long times it): safe, exact ends, bounded length, and the tightening,
+    which settles only the stretch near the obstacle on a string this long, leaves no more
+    deviation than the first safe pass."""
+    from rvp_pymunk.core import tighten as tighten_mod
+    from rvp_pymunk.core.problem import Problem
+
+    gp, grid = _long_scene(0.1)
+    sizes: set[int] = set()
+    r = rvp.plan(gp, grid, rvp.Params(), observer=lambda f: sizes.add(len(f.positions)))
+    loose = rvp.plan(gp, grid, rvp.Params(tighten=False))
+    assert r.safe and r.status is rvp.Status.SAFE and loose.safe
+    assert r.min_clearance >= r.params.safety_margin
+    assert np.array_equal(r.path[0], gp[0]) and np.array_equal(r.path[-1], gp[-1])
+    assert rvp.path_length(r.path) < 1.05 * rvp.path_length(loose.path)
+    assert r.deviation <= loose.deviation
+    assert r.iterations > loose.iterations  # the tightening ran
+    masses = np.asarray(loose.history[0].masses)
+    assert len(masses) > tighten_mod.LOCAL_MASSES
+    # one stretch around the obstacle, a few hundred masses of the 4,000
+    prob = Problem(gp, grid, rvp.Params())
+    parts = tighten_mod.stretches(prob, masses, masses)
+    assert len(parts) == 1 and parts[0][1] - parts[0][0] < 400
+    i, j = parts[0]
+    assert masses[i, 0] < 495.0 and masses[j, 0] > 505.0  # the obstacle inside
+    # the observer sees the whole string while a stretch settles
+    assert sizes == {len(masses)}
+
+
 @pytest.mark.parametrize(("table", "key"), [("[environment]", "kind"),
                                             ("[[environment.shapes]]", "type")])
 def test_a_non_string_kind_is_an_input_error(tmp_path: Path, table: str, key: str) -> None:

@@ -1,6 +1,6 @@
 """Speed and memory of the planner, every figure beside the numpy yardstick of the same run.
 
-    python tools/bench_speed.py [--n 50] [--seed 7] [--out speed.json] [--quick]
+    python tools/bench_speed.py [--n 50] [--seed 7] [--out speed.json] [--quick] [--long]
 
 Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
 1. plan latency on the standard local problem (a 40 m path, a 0.2 m grid, about 100
@@ -10,7 +10,11 @@ Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
 2. time per step against the number of masses (50 to 1,000), pymunk and numpy;
 3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
    and against the number of obstacle cells;
-4. peak memory (tracemalloc) of one plan.
+4. peak memory (tracemalloc) of one plan;
+5. a long path (the issue's 1 km of 10,000 noisy points, one 1 m obstacle on it, a 0.1 m
+   grid, about 4,000 masses): best of 3 plans with the tightening phase, beside the same
+   plan with ``Params(tighten=False)`` in the same run (the yardstick: the ratio is what the
+   tightening costs; the issue asks for at most 2 s in all). ``--long`` runs this alone.
 """
 
 from __future__ import annotations
@@ -140,13 +144,65 @@ def memory(seed: int) -> dict[str, float]:
     return {"plan_peak_MiB": peak / 2**20, "grid_cells": float(sc.grid.values.size)}
 
 
+def long_scene(resolution: float = 0.1, n: int = 10_000, length: float = 1000.0,
+               seed: int = 0) -> tuple[np.ndarray, rvp.OccupancyGrid]:
+    """The issue's long path: ``n`` points over ``length`` metres along a slow sine with
+    5 cm noise, and one 1 m square obstacle on it halfway."""
+    rng = np.random.default_rng(seed)
+    x = np.linspace(0.0, length, n)
+    gp = np.column_stack((x, 5.0 + 3.0 * np.sin(x / 40.0) + rng.normal(0.0, 0.05, n)))
+    x0 = y0 = -5.0
+    w, h = int(round((length + 10.0) / resolution)), int(round(20.0 / resolution))
+    xs = x0 + (np.arange(w) + 0.5) * resolution
+    ys = y0 + (np.arange(h) + 0.5) * resolution
+    cx = 0.5 * length
+    cy = float(np.interp(cx, gp[:, 0], gp[:, 1]))
+    v = np.zeros((h, w))
+    v[np.ix_(np.abs(ys - cy) <= 0.5, np.abs(xs - cx) <= 0.5)] = 1.0
+    return gp, rvp.OccupancyGrid(v, resolution=resolution, origin=(x0, y0))
+
+
+def long_path(resolutions: tuple[float, ...] = (0.1, 0.2), repeat: int = 3
+              ) -> dict[str, object]:
+    out: dict[str, object] = {}
+    for res in resolutions:
+        gp, grid = long_scene(res)
+        best = {True: math.inf, False: math.inf}
+        last = {}
+        for _ in range(repeat):
+            for tight in (False, True):
+                t0 = time.perf_counter()
+                r = rvp.plan(gp, grid, rvp.Params(tighten=tight))
+                best[tight] = min(best[tight], time.perf_counter() - t0)
+                last[tight] = r
+        r = last[True]
+        out[str(res)] = {
+            "points": len(gp), "masses": len(r.history[0].masses) if r.history else 0,
+            "full_s": best[True], "yardstick_no_tighten_s": best[False],
+            "ratio_full_over_yardstick": best[True] / best[False],
+            "status": r.status.value, "steps": r.steps,
+            "yardstick_steps": last[False].steps,
+            "min_clearance": r.min_clearance,
+            "deviation": r.deviation, "yardstick_deviation": last[False].deviation,
+        }
+    return {"timing": f"best of {repeat} runs, alternating", "issue_target_s": 2.0,
+            "by_resolution": out}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=50)
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quick", action="store_true")
+    ap.add_argument("--long", action="store_true", help="only section 5, the long path")
     a = ap.parse_args()
+    if a.long:
+        text = json.dumps({"long_path": long_path()}, indent=2)
+        print(text)
+        if a.out:
+            a.out.write_text(text + "\n")
+        return
     sizes = [50, 100, 200, 500, 1000]
     sides = [100, 250, 500, 1000, 2000] if not a.quick else [100, 250, 500]
     report = {
@@ -154,6 +210,7 @@ def main() -> None:
         "per_step": per_step(sizes, 300 if not a.quick else 50),
         "field": field_cost(sides),
         "memory": memory(a.seed),
+        "long_path": long_path((0.1,) if a.quick else (0.1, 0.2)),
     }
     text = json.dumps(report, indent=2)
     print(text)
