@@ -21,7 +21,7 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
-from .geometry import point_to_polyline_distance, resample
+from .geometry import resample
 from .problem import Problem
 from .reshape import Frame, Observer, Outcome, Pass, integrate, place_masses, spline_output
 from .string import link_forces
@@ -99,14 +99,16 @@ def stretches(prob: Problem, anchor: FloatArray, x0: FloatArray) -> list[tuple[i
     """The stretches ``(i, j)`` (masses ``i`` and ``j`` their fixed ends) of a string of
     equilibrium ``anchor`` laid along ``x0`` that a settling can move: around every mass
     that starts, or rests, within reach of an obstacle cell's field (the cutoff plus the
-    margin and two spacings), or starts further than the margin off the equilibrium's line,
+    margin and two spacings), or starts further than the margin from the equilibrium's points,
     :data:`LOCAL_PAD` masses on each side; overlapping stretches are merged."""
     p = prob.params
     n = len(anchor)
     cells = prob.window.cell_points  # the raster cells the field sums over
     # off the equilibrium's line by more than the margin (sliding along it is no move: the
-    # start is resampled by arc length, so a smoothed start runs ahead of its anchors)
-    moved = point_to_polyline_distance(x0, anchor) > p.safety_margin
+    # start is resampled by arc length, so a smoothed start runs ahead of its anchors); the
+    # distance to the nearest equilibrium point bounds the distance to the line from above
+    off, _ = cKDTree(anchor).query(x0, distance_upper_bound=2.0 * p.safety_margin)
+    moved = off > p.safety_margin
     near = moved
     if len(cells):
         reach = p.field_cutoff + p.safety_margin + 2.0 * p.spacing
