@@ -15,11 +15,13 @@ from .geometry import arc_length, resample
 __all__ = ["SMOOTHING_POINTS_LIMIT", "fit_resample"]
 
 
-SMOOTHING_POINTS_LIMIT = 2000
+SMOOTHING_POINTS_LIMIT = 500
 """Up to this many points the smoothing spline is FITPACK's own (``splprep`` with ``s``,
-whose knot search costs ``O(N^2)``: 8 s for 3,000 points); beyond, it is a least-squares
-spline on fixed knots at every ``q``-th point, the largest ``q`` in 16, 8, 4, 2 that meets
-the same misfit bound ``s`` (``O(N)``; the densest, q = 2, if none does)."""
+whose knot search costs ``O(N^2)``: on noisy masses 25 ms for 500 points, 0.13 s for 1,000,
+0.6 s for 2,000, and a plan fits one per pass and per tightening settling); beyond, it is a
+least-squares spline on fixed knots at every ``q``-th point, the largest ``q`` in 16, 8, 4, 2
+that meets the same misfit bound ``s`` (``O(N)``: 10 ms for 2,000; the densest, q = 2, if
+none does). Was 2,000: a 1 km path on a 0.35 m grid (1,700 masses) took 4.7 s."""
 
 
 def fit_resample(
