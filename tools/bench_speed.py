@@ -11,8 +11,9 @@ Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
 3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
    and against the number of obstacle cells;
 4. peak memory (tracemalloc) of one plan;
-5. a long path (the issue's 1 km of 10,000 noisy points, one 1 m obstacle on it, a 0.1 m
-   grid, about 4,000 masses): best of 3 plans with the tightening phase, beside the same
+5. a long path (the issue's 1 km of 10,000 noisy points, one 1 m obstacle on it; grids of
+   0.1 m (about 4,000 masses), 0.2, 0.35 and 0.5 m (1,200 masses); 0.1 m alone with
+   ``--quick``): best of 3 plans with the tightening phase, beside the same
    plan with ``Params(tighten=False)`` in the same run (the yardstick: the ratio is what the
    tightening costs; the issue asks for at most 2 s in all). ``--long`` runs this alone.
 """
@@ -162,7 +163,7 @@ def long_scene(resolution: float = 0.1, n: int = 10_000, length: float = 1000.0,
     return gp, rvp.OccupancyGrid(v, resolution=resolution, origin=(x0, y0))
 
 
-def long_path(resolutions: tuple[float, ...] = (0.1, 0.2), repeat: int = 3
+def long_path(resolutions: tuple[float, ...] = (0.1, 0.2, 0.35, 0.5), repeat: int = 3
               ) -> dict[str, object]:
     out: dict[str, object] = {}
     for res in resolutions:
@@ -210,7 +211,7 @@ def main() -> None:
         "per_step": per_step(sizes, 300 if not a.quick else 50),
         "field": field_cost(sides),
         "memory": memory(a.seed),
-        "long_path": long_path((0.1,) if a.quick else (0.1, 0.2)),
+        "long_path": long_path((0.1,) if a.quick else (0.1, 0.2, 0.35, 0.5)),
     }
     text = json.dumps(report, indent=2)
     print(text)
