@@ -17,6 +17,7 @@ step, the exact solution of ``m v' = -b v`` over ``dt``.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Callable
 
 import numpy as np
@@ -38,6 +39,27 @@ _PV = pb.BodyFields.POSITION | pb.BodyFields.VELOCITY
 # setter is no substitute: it does not give the same trajectories.)
 _lib = pymunk._chipmunk.lib
 _ZERO = (0.0, 0.0)
+
+
+class _Buffers(threading.local):
+    """The ``pymunk.batch`` buffers of this thread, shared by all its strings.
+
+    A ``pymunk.batch.Buffer`` allocates two C arrays (``pmFloatArrayNew``,
+    ``pmIntArrayNew``) that nothing ever frees (pymunk 7.4: no finalizer, no free method),
+    and they grow to the largest batch read into them. Three buffers per string leaked
+    about 2 KB of C heap for every string built, which the soak saw as resident memory
+    growing lap after lap. A few buffers per thread, re-used, leak nothing per string.
+    """
+
+    def __init__(self) -> None:
+        self.read = pb.Buffer()
+        """Filled by ``get_space_bodies`` (cleared before every use)."""
+        self.force = pb.Buffer()
+        """Points at the ``_force`` array of the string that last stepped (``force_of``)."""
+        self.force_of: FloatArray | None = None
+
+
+_BUFFERS = _Buffers()
 
 
 def link_forces(x: FloatArray, rest: FloatArray, k_p: float) -> FloatArray:
@@ -117,10 +139,7 @@ class String:
         self.space = space
         self.start = np.array(x0[0], dtype=np.float64)
         self.goal = np.array(x0[-1], dtype=np.float64)
-        self._buf = pb.Buffer()
         self._force = np.zeros(2 * (self.n - 2))
-        self._force_buf = pb.Buffer()
-        self._force_buf.set_float_buf(self._force)
         self._cbodies = [b._body for b in self.movable]
         self._eq = np.array(eq, dtype=np.float64)
         self._check_order()
@@ -155,7 +174,8 @@ class String:
             _lib.cpBodySetForce(b, _ZERO)
 
     def _check_order(self) -> None:
-        ids = pb.Buffer()
+        ids = _BUFFERS.read
+        ids.clear()
         pb.get_space_bodies(self.space, pb.BodyFields.BODY_ID, ids)
         got = list(memoryview(ids.int_buf()).cast("P"))[: len(self.movable)]
         if got != [b.id for b in self.movable]:  # pragma: no cover - pymunk contract
@@ -164,9 +184,10 @@ class String:
     # -- state ----------------------------------------------------------------------
     def state(self) -> tuple[FloatArray, FloatArray]:
         """Positions and velocities of the movable points, each ``(N - 2, 2)`` (copies)."""
-        self._buf.clear()
-        pb.get_space_bodies(self.space, _PV, self._buf)
-        raw = np.frombuffer(self._buf.float_buf(), dtype=np.float64)
+        buf = _BUFFERS.read
+        buf.clear()
+        pb.get_space_bodies(self.space, _PV, buf)
+        raw = np.frombuffer(buf.float_buf(), dtype=np.float64)
         rec = raw[: 4 * len(self.movable)].reshape(-1, 4)
         return rec[:, 0:2].copy(), rec[:, 2:4].copy()
 
@@ -198,7 +219,11 @@ class String:
         x, v = self.state() if state is None else state
         pred = x + v * dt
         self._force[:] = force_fn(pred).reshape(-1)
-        pb.set_space_bodies(self.space, pb.BodyFields.FORCE, self._force_buf)
+        bufs = _BUFFERS
+        if bufs.force_of is not self._force:
+            bufs.force.set_float_buf(self._force)
+            bufs.force_of = self._force
+        pb.set_space_bodies(self.space, pb.BodyFields.FORCE, bufs.force)
         self.space.step(dt)
 
     def install_callback(self, force_fn: ForceFn) -> None:
