@@ -5,8 +5,15 @@ goal, again and again, until N replanning cycles have run. It reports
 
 * memory: the process's resident set size (``/proc/self/statm``; or, with
   ``--tracemalloc``, Python's traced allocations) after the first cycle, after every lap
-  and at the end, and whether the end is within 10 % of the start (and of the first lap's
-  end, once the caches are warm);
+  and at the end, and whether the end is within 10 % of the start and of the first lap's
+  end (the warm-up: the first lap imports and allocates what every later lap re-uses);
+* per lap (``laps_detail``): the cycles so far, the RSS, the C heap in use (glibc's
+  ``mallinfo2``: what is allocated and not freed, whatever pages it sits on), the live
+  pymunk objects (``Space``, ``Body``, ``Constraint``, ``Shape``, found by ``gc``) and the
+  number of objects ``gc`` tracks; with ``--trim``, also the RSS after ``malloc_trim(0)``,
+  which returns free heap pages to the system (a leak grows the heap in use and the
+  trimmed RSS; fragmentation grows only the untrimmed RSS; a trim also changes what the
+  later laps' untrimmed RSS would have been);
 * lies: results that said ``safe`` while an independent check (a KD-tree of the sensed
   points of the grid the planner was given: the laser's returns themselves, or the occupied
   cell centres of a grid of cells; against the path densified to ``res / 8``) finds a point
@@ -17,12 +24,15 @@ goal, again and again, until N replanning cycles have run. It reports
 
 Usage::
 
-    python tools/soak.py --cycles 10000 [--scene scenes/drive_depot.toml] [--json out.json]
+    python tools/soak.py --cycles 10000 [--scene scenes/drive_depot.toml] [--trim] [--json out.json]
 """
 
 from __future__ import annotations
 
 import argparse
+import ctypes
+import ctypes.util
+import gc
 import json
 import math
 import os
@@ -32,6 +42,7 @@ import tracemalloc
 from pathlib import Path
 
 import numpy as np
+import pymunk
 from scipy.spatial import cKDTree
 
 from rvp_pymunk.core.environment import OccupancyGrid
@@ -49,6 +60,55 @@ def rss_bytes() -> int:
             return int(fh.read().split()[1]) * os.sysconf("SC_PAGE_SIZE")
     except (OSError, ValueError, IndexError):
         return 0
+
+
+class _MallInfo2(ctypes.Structure):
+    _fields_ = [(name, ctypes.c_size_t) for name in (
+        "arena", "ordblks", "smblks", "hblks", "hblkhd", "usmblks", "fsmblks", "uordblks",
+        "fordblks", "keepcost")]
+
+
+def _libc() -> ctypes.CDLL | None:
+    name = ctypes.util.find_library("c")
+    try:
+        libc = ctypes.CDLL(name) if name else None
+    except OSError:
+        return None
+    if libc is None or not hasattr(libc, "mallinfo2") or not hasattr(libc, "malloc_trim"):
+        return None  # not glibc (or glibc < 2.33)
+    libc.mallinfo2.restype = _MallInfo2
+    return libc
+
+
+LIBC = _libc()
+
+
+def heap_in_use() -> int | None:
+    """Bytes of the C heap allocated and not freed (glibc's ``mallinfo2``; None elsewhere)."""
+    if LIBC is None:
+        return None
+    mi = LIBC.mallinfo2()
+    return int(mi.uordblks + mi.hblkhd)
+
+
+def trim() -> bool:
+    """Return the C heap's free pages to the system (glibc's ``malloc_trim(0)``)."""
+    if LIBC is None:
+        return False
+    LIBC.malloc_trim(0)
+    return True
+
+
+PYMUNK_TYPES = (pymunk.Space, pymunk.Body, pymunk.Constraint, pymunk.Shape)
+
+
+def live_objects() -> dict[str, int]:
+    """Live pymunk objects by base class, and all objects ``gc`` tracks (after a collection)."""
+    gc.collect()
+    objs = gc.get_objects()
+    out = {t.__name__: sum(isinstance(o, t) for o in objs) for t in PYMUNK_TYPES}
+    out["gc_tracked"] = len(objs)
+    return out
 
 
 def brute_clearance(path: np.ndarray, grid: OccupancyGrid) -> float:
@@ -74,6 +134,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=10.0, help="replanning rate [Hz] (10)")
     ap.add_argument("--tracemalloc", action="store_true",
                     help="measure Python allocations instead of RSS (slower)")
+    ap.add_argument("--trim", action="store_true",
+                    help="also report, per lap, the RSS after malloc_trim(0) (glibc)")
     ap.add_argument("--json", default=None, help="also write the report here")
     args = ap.parse_args(argv)
     if args.cycles < 1:
@@ -106,6 +168,7 @@ def main(argv: list[str] | None = None) -> int:
 
     laps = 0
     per_lap: list[int] = []
+    detail: list[dict[str, object]] = []
     t0 = time.perf_counter()
     while counts["cycles"] < args.cycles:
         rep = drive(scene, speed=float(d.get("speed", 1.0)), rate=args.rate,
@@ -114,13 +177,28 @@ def main(argv: list[str] | None = None) -> int:
                     max_cycles=args.cycles - counts["cycles"], on_cycle=check)
         times.extend(rep.plan_times)
         laps += 1
+        ran = rep.cycles
+        del rep  # measure without the lap's report alive
         per_lap.append(memory())
-        if rep.cycles == 0:
+        row: dict[str, object] = {"lap": laps, "cycles": counts["cycles"],
+                                  "rss_mib": round(rss_bytes() / 2**20, 2)}
+        heap = heap_in_use()
+        if heap is not None:
+            row["heap_in_use_mib"] = round(heap / 2**20, 3)
+        if args.tracemalloc:
+            row["traced_mib"] = round(tracemalloc.get_traced_memory()[0] / 2**20, 3)
+        if args.trim and trim():
+            row["rss_trimmed_mib"] = round(rss_bytes() / 2**20, 2)
+        row.update(live_objects())
+        detail.append(row)
+        print(json.dumps(row), file=sys.stderr, flush=True)
+        if ran == 0:
             break
     wall = time.perf_counter() - t0
-    mem_end = memory()
+    mem_end = per_lap[-1] if per_lap else memory()  # before any --trim of the last lap
     t = np.asarray(times)
     start = mem_start[0] if mem_start else 0
+    warm = per_lap[0] if len(per_lap) > 1 and per_lap[0] else None
     report = {
         "scene": scene.name,
         "cycles": counts["cycles"],
@@ -132,8 +210,10 @@ def main(argv: list[str] | None = None) -> int:
         "memory_growth": (mem_end - start) / start if start else None,
         "memory_flat_within_10pct": bool(start and mem_end <= 1.1 * start),
         "memory_after_each_lap_mib": [round(m / 2**20, 2) for m in per_lap],
-        "memory_growth_after_first_lap": (mem_end - per_lap[0]) / per_lap[0]
-        if len(per_lap) > 1 and per_lap[0] else None,
+        "memory_growth_after_first_lap": (mem_end - warm) / warm if warm else None,
+        "memory_flat_within_10pct_after_first_lap": bool(warm and mem_end <= 1.1 * warm)
+        if warm else None,
+        "laps_detail": detail,
         "safe_results": counts["safe"],
         "lies": counts["lies"],
         "safe_but_closer_than_margin_to_true_map": counts["unsafe_vs_truth"],
