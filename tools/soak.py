@@ -6,7 +6,9 @@ goal, again and again, until N replanning cycles have run. It reports
 * memory: the process's resident set size (``/proc/self/statm``; or, with
   ``--tracemalloc``, Python's traced allocations) after the first cycle, after every lap
   and at the end, and whether the end is within 10 % of the start and of the first lap's
-  end (the warm-up: the first lap imports and allocates what every later lap re-uses);
+  end (the warm-up: the first lap imports and allocates what every later lap re-uses, and
+  glibc raises its mmap threshold once a large array is freed, so later large arrays live
+  on the heap, whose freed pages stay resident until ``malloc_trim``);
 * per lap (``laps_detail``): the cycles so far, the RSS, the C heap in use (glibc's
   ``mallinfo2``: what is allocated and not freed, whatever pages it sits on), the live
   pymunk objects (``Space``, ``Body``, ``Constraint``, ``Shape``, found by ``gc``) and the
