@@ -20,7 +20,9 @@ The integration:
   minimum of the field (the pushes of the cells around them cancel); a contiguous group of
   them is moved sideways, toward the nearer side where the clearance is enough, and the
   integration goes on (paper: perturb_path). The side is chosen by probing; a tie is broken
-  by the seeded generator, so the same input gives the same bits.
+  by the seeded generator, so the same input gives the same bits. At most 8 perturbations
+  per pass, and none after one that left the string, settled again, no less stuck (as many
+  masses too close, the least clearance not better by ``res / 20``).
 """
 
 from __future__ import annotations
@@ -159,6 +161,7 @@ def integrate(
     v = v_prev
     perturbations = 0
     max_perturb = 8
+    last: tuple[int, float] | None = None
     outcome = Outcome.MAX_STEPS
     step = 0
     for step in range(1, params.max_steps + 1):
@@ -179,7 +182,15 @@ def integrate(
             acc = (v - v_prev) / dt
             if float(np.max(np.einsum("ij,ij->i", acc, acc))) < a_t * a_t:
                 # settled: stuck masses (too close, not moving) get perturbed, else done
-                if perturbations < max_perturb and _perturb(string, x, grid, d_c, rng):
+                # a perturbation after which the string settled back no less stuck is not
+                # repeated: from the same place it would be the same move, and each one
+                # costs a new settling (most of the steps of a stalled pass)
+                score = _stuck_score(x, grid, d_c)
+                futile = score is not None and last is not None and (
+                    score[0] >= last[0] and score[1] <= last[1] + 0.05 * grid.resolution)
+                if perturbations < max_perturb and not futile and _perturb(string, x, grid,
+                                                                           d_c, rng):
+                    last = score
                     perturbations += 1
                     x, v_prev = string.state()
                     v = v_prev
@@ -192,6 +203,16 @@ def integrate(
             break
     full = np.vstack((string.start, x, string.goal))
     return Integration(full, step, outcome, perturbations, dt)
+
+
+def _stuck_score(x: FloatArray, grid: OccupancyGrid, d_c: float) -> tuple[int, float] | None:
+    """How stuck the masses ``x`` are: (how many are closer than ``d_c``, the least
+    clearance); None when none is."""
+    if not len(grid.points):
+        return None
+    clr = grid.clearance(x)
+    n = int(np.count_nonzero(clr < d_c))
+    return (n, float(clr.min())) if n else None
 
 
 def _perturb(
