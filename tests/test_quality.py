@@ -4,6 +4,7 @@ algorithm, the curvature limit, and no kinks added by the spline."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -56,6 +57,42 @@ def test_curvature_limit_is_kept_or_reported() -> None:
     assert discrete_curvature(r.path).max() > 0.05
     with pytest.raises(rvp.ParamsError):
         rvp.Params(max_curvature=0.0)
+
+
+def _dense_clearance(path: np.ndarray, grid: rvp.OccupancyGrid) -> float:
+    """Oracle: the path sampled every res / 20, distances to every obstacle point."""
+    from scipy.spatial import cKDTree
+
+    pts = [path[:1]]
+    for a, b in zip(path[:-1], path[1:], strict=True):
+        k = max(1, int(np.ceil(np.hypot(*(b - a)) / (grid.resolution / 20))))
+        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
+    return float(cKDTree(grid.points).query(np.concatenate(pts))[0].min())
+
+
+@pytest.mark.parametrize("limit", [1.0, 0.5])
+def test_a_limit_the_search_misses_is_met_by_making_room_and_rounding(limit: float) -> None:
+    path, grid = box_scene()
+    free = rvp.plan(path, grid, rvp.Params(safety_margin=0.3))
+    assert discrete_curvature(free.path).max() > 2 * limit  # the string's own turns are sharper
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=limit))
+    assert r.status is Status.SAFE and r.safe
+    assert discrete_curvature(r.path).max() <= limit
+    assert _dense_clearance(r.path, grid) >= 0.3 - 1e-9
+    assert np.array_equal(r.path[0], path[0]) and np.array_equal(r.path[-1], path[-1])
+    assert r.deviation >= free.deviation  # a gentler detour is a wider one
+
+
+def test_the_car_scene_gets_a_drivable_path() -> None:
+    from rvp_pymunk.io.scenes import load_scene
+
+    sc = load_scene(Path(__file__).parent.parent / "scenes" / "car_depot.toml")
+    limit = sc.params.max_curvature
+    assert limit is not None
+    r = rvp.plan(sc.global_path, sc.grid, sc.params)
+    assert r.status is Status.SAFE
+    assert discrete_curvature(r.path).max() <= limit
+    assert _dense_clearance(r.path, sc.grid) >= sc.params.safety_margin - 1e-9
 
 
 def test_curvature_limit_on_bench_scenarios() -> None:

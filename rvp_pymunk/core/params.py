@@ -119,6 +119,7 @@ class Params:
     max_curvature: float | None = _f(
         None, "kappa_max [1/m]: largest discrete curvature allowed at every output point "
         "(metrics.max_curvature: turning angle over the mean of the two segments beside it); "
+        "when no pass keeps it, the plan makes room and rounds the path (core/curvature.py); "
         "None is no limit", gt=0
     )
     time_budget: float | None = _f(

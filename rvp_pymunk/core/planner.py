@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
 from ..errors import InputError
+from .curvature import round_off
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
 from .metrics import Collision, max_curvature
@@ -57,8 +58,9 @@ class Status(enum.Enum):
     """The path keeps the margin but is longer than ``Params.max_detour (L + 2 d_c)``
     (``L`` the global path's length): an absurd detour (off the map, say) is not safe."""
     CURVATURE = "curvature"
-    """Safe paths were found, but none within ``Params.max_curvature``: the safe one of
-    least maximum curvature is returned (``safe`` is true, the limit is exceeded)."""
+    """Safe paths were found, but none within ``Params.max_curvature``, even with more room
+    and rounding (:mod:`rvp_pymunk.core.curvature`): the safe one of least maximum curvature
+    is returned (``safe`` is true, the limit is exceeded)."""
 
     def __str__(self) -> str:
         return self.value
@@ -369,6 +371,35 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
                    alone.steps, t0, history=tuple(alone.history), **alone.best.known())
 
 
+def _round_off(prob: Problem, search: _Search, params: Params | None,
+               observer: Observer | None, injection: str, model: Model | None) -> bool:
+    """Make room and round (:mod:`rvp_pymunk.core.curvature`) when no safe pass is within
+    ``Params.max_curvature``; True (and ``search.best`` is the rounded path) on success.
+    The plans with a wider margin go into ``search``'s history and steps."""
+    user = params if params is not None else Params()
+
+    def replan(margin: float) -> tuple[FloatArray | None, int, bool]:
+        budget = None
+        if search.deadline is not None:
+            budget = search.deadline - time.perf_counter()
+            if budget <= 0:
+                return None, 0, False
+        r = plan(prob.global_path, prob.grid,
+                 user.replace(safety_margin=margin, max_curvature=None, time_budget=budget),
+                 observer=observer, injection=injection, model=model)
+        search.history.extend(r.history)
+        return (r.path if r.safe else None), r.steps, r.rescued
+
+    rounded, steps = round_off(prob, [(c.path, c.rescued) for c in search.safe], replan,
+                               deadline=search.deadline)
+    search.steps += steps
+    if rounded is None:
+        return False
+    search.best = _Best((0.0, rounded.deviation), rounded.path, rounded.curvature,
+                        rounded.rescued, rounded.check)
+    return True
+
+
 def _kink(p: Params, path: FloatArray) -> Status | None:
     """``Status.CURVATURE`` if ``path`` (returned as it is) exceeds ``p.max_curvature``."""
     if p.max_curvature is not None and max_curvature(path) > p.max_curvature:
@@ -481,7 +512,9 @@ def plan(
                        t0, history=history)
     final = Status.TIMEOUT if search.timed_out and not ok else None
     if ok and not search.within_curvature():
-        final = Status.CURVATURE
+        final = Status.CURVATURE if not _round_off(prob, search, params, observer, injection,
+                                                   model) else None
+    history = tuple(search.history)
     best = search.best
     out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
                   rescued=best.rescued, history=history, **best.known())

@@ -1,0 +1,101 @@
+"""Drivable paths: meeting ``Params.max_curvature`` when no pass of the search does.
+
+The string settles where the field balances the springs, and a detour begins with a turn as
+sharp as the masses make it (the depot's first detour turns at about 4 1/m). When no safe
+pass or settling is within the limit, :func:`round_off` makes room and rounds the path:
+
+1. *room*: the plan is run again with a wider margin, ``d_c (1 + w)`` for ``w`` in
+   :data:`ROOM` (``w = 0`` is the search's own safe paths), so that the string's detour
+   leaves space beside the obstacles;
+2. *rounding*: each safe path goes through the output's smoothing spline again
+   (:func:`~rvp_pymunk.core.spline.fit_resample`) with a larger RMS misfit allowance,
+   ``s h`` for ``s`` in :data:`SMOOTHING`, which trades a little of that space for
+   gentler turns.
+
+A candidate is kept only if the exact check finds the caller's margin ``d_c`` everywhere
+along it, it is no absurd detour (``Params.max_detour``) and its discrete curvature
+(:func:`~rvp_pymunk.core.metrics.max_curvature`) is within the limit; the candidate of
+least deviation wins. The work is bounded: at most ``len(ROOM) - 1`` more plans (without a
+curvature limit, so this never recurses) and ``len(SMOOTHING)`` spline fits per safe path.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+
+from .._shared.types import FloatArray
+from .metrics import Collision, max_curvature
+from .problem import Problem
+from .spline import fit_resample
+
+__all__ = ["ROOM", "SMOOTHING", "Rounded", "round_off"]
+
+log = logging.getLogger(__name__)
+
+ROOM = (0.0, 0.5, 1.0)
+"""Extra margin, as fractions of ``d_c``, that the string is given to round its turns in."""
+SMOOTHING = (0.25, 0.5, 1.0, 2.0)
+"""RMS misfit allowances of the rounding spline, as fractions of the mass spacing ``h``."""
+
+
+@dataclass(frozen=True)
+class Rounded:
+    """A path within the curvature limit, with what it took."""
+
+    path: FloatArray
+    curvature: FloatArray
+    check: Collision
+    deviation: float
+    room: float
+    """The extra margin ``w`` (fraction of ``d_c``) of the plan it came from."""
+    smoothing: float
+    """The misfit allowance ``s`` (fraction of ``h``) of its spline."""
+    rescued: bool
+    """Whether the path it was rounded from came from the rescue."""
+
+
+Replan = Callable[[float], "tuple[FloatArray | None, int, bool]"]
+"""``replan(margin)``: the path of a plan with that safety margin (None if not safe), the
+integration steps it took, and whether it was rescued."""
+
+
+def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], replan: Replan,
+              *, deadline: float | None = None) -> tuple[Rounded | None, int]:
+    """The safe path of least deviation within ``prob.params.max_curvature`` that making room
+    and rounding give (None if none), and the integration steps spent on it.
+    ``safe_paths`` are the search's safe paths, each with whether it was rescued."""
+    p = prob.params
+    limit = p.max_curvature
+    if limit is None:
+        return None, 0
+    best: Rounded | None = None
+    steps = 0
+    for w in ROOM:
+        if deadline is not None and time.perf_counter() > deadline:
+            break
+        if w == 0.0:
+            bases = list(safe_paths)
+        else:
+            path, n, rescued = replan(p.safety_margin * (1.0 + w))
+            steps += n
+            bases = [] if path is None else [(path, rescued)]
+        for base, from_rescue in bases:
+            for s in SMOOTHING:
+                cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
+                if max_curvature(cand) > limit:
+                    continue
+                chk = prob.check(cand)
+                if chk.collides or prob.too_long(cand):
+                    continue
+                dev = prob.deviation(cand)
+                if best is None or dev < best.deviation:
+                    best = Rounded(cand, kappa, chk, dev, w, s, from_rescue)
+        if best is not None:
+            break  # the least room that works: more room only deviates more
+    if best is not None:
+        log.info("curvature limit met with %.2g d_c more room and smoothing %.2g h",
+                 best.room, best.smoothing)
+    return best, steps
