@@ -83,6 +83,36 @@ def test_a_limit_the_search_misses_is_met_by_making_room_and_rounding(limit: flo
     assert r.deviation >= free.deviation  # a gentler detour is a wider one
 
 
+def test_a_safe_global_path_or_warm_start_over_the_limit_is_rounded_too() -> None:
+    v = np.zeros((50, 50))
+    v[45:47, 45:47] = 1  # far from the path: the global path is safe as it is
+    grid = rvp.OccupancyGrid(v, resolution=0.2)
+    corner = np.array([[1.0, 1.0], [5.0, 1.0], [5.0, 5.0]])  # a right-angle turn
+    r = rvp.plan(corner, grid, rvp.Params(safety_margin=0.3, max_curvature=1.0))
+    assert r.status is Status.SAFE and discrete_curvature(r.path).max() <= 1.0
+    assert np.array_equal(r.path[0], corner[0]) and np.array_equal(r.path[-1], corner[-1])
+    assert _dense_clearance(r.path, grid) >= 0.3 - 1e-9
+    v[4:7, 10:15] = 1
+    warm = [[1.0, 1.0], [2.0, 2.5], [4.0, 2.5], [5.0, 1.0]]  # safe, with kinks
+    r = rvp.plan([[1.0, 1.0], [5.0, 1.0]], rvp.OccupancyGrid(v, resolution=0.2),
+                 rvp.Params(safety_margin=0.3, max_curvature=1.0), initial=warm)
+    assert r.status is Status.SAFE and discrete_curvature(r.path).max() <= 1.0
+
+
+def test_a_wider_plan_its_own_parameters_refuse_gives_no_candidate_not_an_error(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """The wider plans' force kernel grows with the margin; where the caller's plan is just
+    within MAX_KERNEL_CELLS the wider ones are not: the limit is reported, nothing raised."""
+    from rvp_pymunk.core import problem
+
+    path, grid = box_scene()
+    p = rvp.Params(safety_margin=0.3, max_curvature=0.5)
+    cells = p.resolve(grid.resolution).field_cutoff / grid.resolution
+    monkeypatch.setattr(problem, "MAX_KERNEL_CELLS", math.ceil(cells))
+    r = rvp.plan(path, grid, p)
+    assert r.status is Status.CURVATURE and r.safe and r.min_clearance >= 0.3
+
+
 def test_the_car_scene_gets_a_drivable_path() -> None:
     from rvp_pymunk.io.scenes import load_scene
 

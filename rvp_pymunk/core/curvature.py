@@ -14,9 +14,18 @@ pass or settling is within the limit, :func:`round_off` makes room and rounds th
 
 A candidate is kept only if the exact check finds the caller's margin ``d_c`` everywhere
 along it, it is no absurd detour (``Params.max_detour``) and its discrete curvature
-(:func:`~rvp_pymunk.core.metrics.max_curvature`) is within the limit; the candidate of
-least deviation wins. The work is bounded: at most ``len(ROOM) - 1`` more plans (without a
-curvature limit, so this never recurses) and ``len(SMOOTHING)`` spline fits per safe path.
+(:func:`~rvp_pymunk.core.metrics.max_curvature`) is within the limit; the least room that
+gives one, and there the candidate of least deviation, wins. The work is bounded: at most
+``len(ROOM) - 1`` more plans (without a curvature limit, so this never recurses), and
+``len(SMOOTHING)`` spline fits per safe path; the deadline (``Params.time_budget``) is
+checked before every plan and every fit.
+
+The wider margin is capped at the start's and the goal's clearance (a robot beside a wall
+still gets room elsewhere). The wider plans resolve their own defaults (``h``, ``a1``,
+``a3``, the cutoff grow with the margin) from the parameters the caller gave; a fully
+resolved ``Params`` (``Result.params``) keeps its values, so it can round differently.
+A wider plan that its own parameters make invalid (a force kernel too large for the
+grid, say) gives no candidate.
 """
 
 from __future__ import annotations
@@ -31,7 +40,7 @@ from .metrics import Collision, max_curvature
 from .problem import Problem
 from .spline import fit_resample
 
-__all__ = ["ROOM", "SMOOTHING", "Rounded", "round_off"]
+__all__ = ["ROOM", "SMOOTHING", "Outcome", "Rounded", "room_margins", "round_off"]
 
 log = logging.getLogger(__name__)
 
@@ -62,28 +71,55 @@ Replan = Callable[[float], "tuple[FloatArray | None, int, bool]"]
 integration steps it took, and whether it was rescued."""
 
 
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`round_off` found: the rounded path (None if none), the integration steps
+    spent, and whether the deadline cut it short."""
+
+    rounded: Rounded | None
+    steps: int
+    cut_short: bool
+
+
+def room_margins(prob: Problem) -> list[float]:
+    """The wider margins of the plans that make room: ``d_c (1 + w)`` for ``w`` in
+    :data:`ROOM`, but no wider than the start's and the goal's clearance (a wider margin
+    would make them invalid and give no plan at all), each once, each wider than ``d_c``."""
+    d_c = prob.params.safety_margin
+    cap = float(prob.grid.clearance(prob.global_path[[0, -1]]).min())
+    out: list[float] = []
+    for w in ROOM[1:]:
+        m = min(d_c * (1.0 + w), cap)
+        if m > d_c * (1.0 + 1e-6) and (not out or m > out[-1] * (1.0 + 1e-6)):
+            out.append(m)
+    return out
+
+
 def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], replan: Replan,
-              *, deadline: float | None = None) -> tuple[Rounded | None, int]:
+              *, deadline: float | None = None) -> Outcome:
     """The safe path of least deviation within ``prob.params.max_curvature`` that making room
-    and rounding give (None if none), and the integration steps spent on it.
-    ``safe_paths`` are the search's safe paths, each with whether it was rescued."""
+    and rounding give. ``safe_paths`` are the search's safe paths, each with whether it was
+    rescued; ``replan(margin)`` plans with a wider margin (:func:`room_margins`)."""
     p = prob.params
     limit = p.max_curvature
     if limit is None:
-        return None, 0
+        return Outcome(None, 0, False)
     best: Rounded | None = None
     steps = 0
-    for w in ROOM:
-        if deadline is not None and time.perf_counter() > deadline:
-            break
-        if w == 0.0:
+    for margin in [p.safety_margin, *room_margins(prob)]:
+        if margin == p.safety_margin:
             bases = list(safe_paths)
         else:
-            path, n, rescued = replan(p.safety_margin * (1.0 + w))
+            if deadline is not None and time.perf_counter() > deadline:
+                return Outcome(None, steps, True)
+            path, n, rescued = replan(margin)
             steps += n
             bases = [] if path is None else [(path, rescued)]
+        w = margin / p.safety_margin - 1.0
         for base, from_rescue in bases:
             for s in SMOOTHING:
+                if deadline is not None and time.perf_counter() > deadline:
+                    return Outcome(best, steps, best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
                 if max_curvature(cand) > limit:
                     continue
@@ -98,4 +134,4 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
     if best is not None:
         log.info("curvature limit met with %.2g d_c more room and smoothing %.2g h",
                  best.room, best.smoothing)
-    return best, steps
+    return Outcome(best, steps, False)

@@ -21,7 +21,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
-from ..errors import InputError
+from ..errors import InputError, ParamsError
 from .curvature import round_off
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
@@ -384,20 +384,48 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
             budget = search.deadline - time.perf_counter()
             if budget <= 0:
                 return None, 0, False
-        r = plan(prob.global_path, prob.grid,
-                 user.replace(safety_margin=margin, max_curvature=None, time_budget=budget),
-                 observer=observer, injection=injection, model=model)
+        try:
+            r = plan(prob.global_path, prob.grid,
+                     user.replace(safety_margin=margin, max_curvature=None, time_budget=budget),
+                     observer=observer, injection=injection, model=model)
+        except (InputError, ParamsError) as exc:  # the wider plan's own parameters
+            log.info("no plan with margin %.3g m to round off: %s", margin, exc)
+            return None, 0, False
         search.history.extend(r.history)
         return (r.path if r.safe else None), r.steps, r.rescued
 
-    rounded, steps = round_off(prob, [(c.path, c.rescued) for c in search.safe], replan,
-                               deadline=search.deadline)
-    search.steps += steps
+    found = round_off(prob, [(c.path, c.rescued) for c in search.safe], replan,
+                      deadline=search.deadline)
+    search.steps += found.steps
+    search.timed_out = search.timed_out or found.cut_short
+    rounded = found.rounded
     if rounded is None:
         return False
     search.best = _Best((0.0, rounded.deviation), rounded.path, rounded.curvature,
                         rounded.rescued, rounded.check)
     return True
+
+
+def _safe_as_given(prob: Problem, path: FloatArray, check: Collision, params: Params | None,
+                   observer: Observer | None, injection: str, model: Model | None,
+                   deadline: float | None, t0: float) -> Result:
+    """The result of a path that is safe as it was given (the global path, a warm start):
+    itself, or, when it is over ``Params.max_curvature``, its round-off."""
+    p = prob.params
+    zeros = np.zeros(len(path))
+    if _kink(p, path) is None:
+        return _result(prob, path, zeros, None, 0, 0, t0, check=check)
+    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
+    search.best = _Best((0.0, prob.deviation(path)), path, zeros, False, check)
+    search.safe.append(search.best)
+    if _round_off(prob, search, params, observer, injection, model):
+        b = search.best
+        return _result(prob, b.path, b.curvature, None, len(search.history), search.steps, t0,
+                       history=tuple(search.history), **b.known())
+    status = Status.TIMEOUT if search.timed_out else Status.CURVATURE
+    history = tuple(search.history)
+    return _result(prob, path, zeros, status, len(history), search.steps, t0, check=check,
+                   history=history)
 
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
@@ -482,14 +510,14 @@ def plan(
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
         if not fchk.collides:
-            return _result(prob, first, np.zeros(len(first)), _kink(p, first), 0, 0, t0,
-                           check=fchk)
+            return _safe_as_given(prob, first, fchk, params, observer, injection, model,
+                                  deadline, t0)
     if initial is not None:
         warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
-            return _result(prob, warm, np.zeros(len(warm)), _kink(p, warm), 0, 0, t0,
-                           check=wchk)
+            return _safe_as_given(prob, warm, wchk, params, observer, injection, model,
+                                  deadline, t0)
     search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     if not ok and not search.timed_out and p.rescue:
@@ -511,9 +539,9 @@ def plan(
         return _result(prob, first, np.zeros(len(first)), status, len(history), search.steps,
                        t0, history=history)
     final = Status.TIMEOUT if search.timed_out and not ok else None
-    if ok and not search.within_curvature():
-        final = Status.CURVATURE if not _round_off(prob, search, params, observer, injection,
-                                                   model) else None
+    if ok and not search.within_curvature() and not _round_off(prob, search, params, observer,
+                                                               injection, model):
+        final = Status.TIMEOUT if search.timed_out else Status.CURVATURE
     history = tuple(search.history)
     best = search.best
     out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,

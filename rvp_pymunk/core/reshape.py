@@ -185,10 +185,11 @@ def integrate(
                 # a perturbation after which the string settled back no less stuck is not
                 # repeated: from the same place it would be the same move, and each one
                 # costs a new settling (most of the steps of a stalled pass)
-                score = _stuck_score(x, grid, d_c)
+                clr = grid.clearance(x) if len(grid.points) else None
+                score = _stuck_score(clr, d_c)
                 futile = score is not None and last is not None and (
                     score[0] >= last[0] and score[1] <= last[1] + 0.05 * grid.resolution)
-                if perturbations < max_perturb and not futile and _perturb(string, x, grid,
+                if perturbations < max_perturb and not futile and _perturb(string, x, clr, grid,
                                                                            d_c, rng):
                     last = score
                     perturbations += 1
@@ -205,23 +206,23 @@ def integrate(
     return Integration(full, step, outcome, perturbations, dt)
 
 
-def _stuck_score(x: FloatArray, grid: OccupancyGrid, d_c: float) -> tuple[int, float] | None:
-    """How stuck the masses ``x`` are: (how many are closer than ``d_c``, the least
-    clearance); None when none is."""
-    if not len(grid.points):
+def _stuck_score(clr: FloatArray | None, d_c: float) -> tuple[int, float] | None:
+    """How stuck masses of clearance ``clr`` are: (how many are closer than ``d_c``, the
+    least clearance); None when none is (or nothing was sensed)."""
+    if clr is None:
         return None
-    clr = grid.clearance(x)
     n = int(np.count_nonzero(clr < d_c))
     return (n, float(clr.min())) if n else None
 
 
 def _perturb(
-    string: StringModel, x: FloatArray, grid: OccupancyGrid, d_c: float, rng: np.random.Generator
+    string: StringModel, x: FloatArray, clr: FloatArray | None, grid: OccupancyGrid, d_c: float,
+    rng: np.random.Generator,
 ) -> bool:
-    """Move each settled group of too-close masses sideways; True if any moved."""
-    if not len(grid.points):
+    """Move each settled group of too-close masses (``clr``: their clearance, None when
+    nothing was sensed) sideways; True if any moved."""
+    if clr is None:
         return False
-    clr = grid.clearance(x)
     stuck = clr < d_c
     if not np.any(stuck):
         return False
