@@ -57,6 +57,7 @@ def _digest(paths: list[Path]) -> list[str]:
     return [hashlib.sha256(p.read_bytes()).hexdigest() for p in paths]
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 @pytest.mark.parametrize("every", [1, 7, 30])
 def test_frame_count_follows_every(scene, tmp_path, every) -> None:
     result, frames = _record(scene, tmp_path, every)
@@ -141,6 +142,7 @@ def test_gif_has_one_frame_per_png(scene, tmp_path) -> None:
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.gif", "frames"]
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_two_runs_give_identical_files(scene, tmp_path) -> None:
     _, a = _record(scene, tmp_path / "a", 10)
     _, b = _record(scene, tmp_path / "b", 10)
@@ -208,6 +210,7 @@ def test_write_gif_needs_frames(tmp_path) -> None:
         anim.write_gif([], tmp_path / "a.gif")
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_works_without_display(monkeypatch, tmp_path) -> None:
     """A fresh interpreter with no DISPLAY and no SDL_VIDEODRIVER: frames still render."""
     monkeypatch.delenv("DISPLAY", raising=False)

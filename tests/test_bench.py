@@ -320,6 +320,7 @@ def test_ctrl_c_stops_a_pool_run_between_records(tmp_path: Path) -> None:
 
 
 # -- parallel and distributed -------------------------------------------------------------
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_two_workers_give_the_same_records(base_run: Path, tmp_path: Path) -> None:
     bench.run_bench(tmp_path, n=6, seed=3, planners=FAST, config=SMALL, workers=2, report=False)
     recs = records(tmp_path)
@@ -348,6 +349,7 @@ def test_dask_missing_exits_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
 
 
 # -- the command line ---------------------------------------------------------------------
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_cli_bench_writes_summary_and_report(tmp_path: Path,
                                              capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["bench", "--n", "3", "--seed", "2", "--planners", "rvp,global_path",

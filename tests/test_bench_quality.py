@@ -191,6 +191,7 @@ def test_a_smaller_n_keeps_the_records_and_summarises_ids_below_it(run4: Path,
     assert again["records"] == 8 and (d / "results.jsonl").read_bytes() == before
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_restart_moves_the_old_run_aside(run4: Path, tmp_path: Path) -> None:
     d = copy_run(run4, tmp_path / "r")
     (d / "summary.json").write_text("{}")

@@ -96,6 +96,7 @@ def test_help_and_version_exit_0(capsys: pytest.CaptureFixture[str]) -> None:
         assert main(cmd) == 0
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_animate_writes_contiguous_frames_and_a_gif(tmp_path: Path) -> None:
     code = main(["animate", str(SCENES / "one_obstacle.toml"), "--out", str(tmp_path),
                  "--every", "10", "--fps", "10"])
@@ -107,6 +108,7 @@ def test_animate_writes_contiguous_frames_and_a_gif(tmp_path: Path) -> None:
     assert gif.n_frames == len(frames)
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_drive_on_a_small_scene(tmp_path: Path) -> None:
     scene = tmp_path / "d.toml"
     scene.write_text(
@@ -123,6 +125,7 @@ def test_drive_on_a_small_scene(tmp_path: Path) -> None:
     assert _nonblank(tmp_path / "o" / "drive.png")
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_animate_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                      monkeypatch: pytest.MonkeyPatch) -> None:
     from rvp_pymunk import animate

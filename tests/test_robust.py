@@ -243,6 +243,7 @@ def _long_scene(res: float) -> tuple[np.ndarray, rvp.OccupancyGrid]:
     return gp, rvp.OccupancyGrid(v, resolution=res, origin=(-5.0, -5.0))
 
 
+@pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_a_long_noisy_path_is_planned_and_tightened_locally() -> None:
     """A 1 km path of 10,000 noisy points with one obstacle on it (the issue's case; tools/
     bench_speed.py --long times it): safe, exact ends, bounded length, and the tightening,
