@@ -1,12 +1,13 @@
 """Path quality against the yardstick: RVP's deviation over the Frenet lattice's.
 
     python tools/bench_quality.py [--n 200] [--seed 2026] [--start 0] [--json FILE]
-        [--map-size M] [--path-length L] [--clutter LO,HI] [--kinds tree,bush]
+        [--map-size M] [--path-length L] [--clutter LO,HI] [--resolution R] [--kinds tree,bush]
         [--planners rvp,rvp_no_rescue,lattice]
 
 On scenarios ``start .. start + n - 1`` of ``rvp_pymunk.dataset.scenario(i, seed)`` (the
 bench's default family; ``--map-size``, ``--path-length``, ``--clutter`` change its
-``ScenarioConfig``; ``--kinds tree,bush`` is the paper-like family) it runs
+``ScenarioConfig``, ``--resolution`` its cell size; ``--kinds tree,bush`` is the paper-like
+family) it runs
 
 * ``rvp``: ``rvp.plan`` with ``Params(safety_margin=d_c, seed=s.seed)`` (with its rescue),
 * ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2),
@@ -138,6 +139,7 @@ def main() -> None:
     ap.add_argument("--map-size", type=float, help="square map side [m] (default the dataset's)")
     ap.add_argument("--path-length", type=float, help="global path length [m] (default the dataset's range)")
     ap.add_argument("--clutter", help="LO,HI number of objects (default the dataset's)")
+    ap.add_argument("--resolution", type=float, help="cell size [m] (default the dataset's, 0.2)")
     ap.add_argument("--kinds", help="comma-separated obstacle kinds, e.g. tree,bush (the paper-like family)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, of {', '.join(PLANNERS)}")
     a = ap.parse_args()
@@ -146,6 +148,8 @@ def main() -> None:
         kw["map_size"] = (a.map_size, a.map_size)
     if a.path_length is not None:
         kw["path_length"] = (a.path_length, a.path_length)
+    if a.resolution is not None:
+        kw["resolution"] = a.resolution
     if a.clutter is not None:
         lo, hi = (int(x) for x in a.clutter.split(","))
         kw["clutter"] = (lo, hi)
