@@ -17,7 +17,7 @@ import numpy as np
 
 from .._shared.types import FloatArray
 from .problem import Problem, evenly
-from .route import clearance_route
+from .route import RouteMaps, clearance_route
 from .spline import fit_resample
 
 __all__ = ["GUIDE_SMOOTHING", "TIGHT_DEVIATION_WEIGHT", "Guide", "rescue_guide", "tight_route"]
@@ -41,14 +41,14 @@ class Guide:
     (:func:`tight_route`): the tightening phase ties the rescued string's anchors to it."""
 
 
-def tight_route(prob: Problem) -> FloatArray:
+def tight_route(prob: Problem, maps: RouteMaps | None = None) -> FloatArray:
     """A grid route that keeps the margin at the cell centres but otherwise hugs the global
     path: ``d_need = d_c`` and deviation weight :data:`TIGHT_DEVIATION_WEIGHT`."""
     p = prob.params
     return clearance_route(
         prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
         reference=prob.global_path, deviation_weight=TIGHT_DEVIATION_WEIGHT,
-        clearance_wanted=p.safety_margin,
+        clearance_wanted=p.safety_margin, maps=maps,
     )
 
 
@@ -57,15 +57,16 @@ def rescue_guide(prob: Problem) -> Guide:
     spline at decreasing smoothing, then the route itself), or the smoothest one if none
     does."""
     p = prob.params
+    maps = RouteMaps(prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin)
     route = clearance_route(
         prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
-        reference=prob.global_path,
+        reference=prob.global_path, maps=maps,
     )
     guides = [fit_resample(route, p.out_spacing, smoothing=sm, scale=prob.grid.resolution)
               for sm in GUIDE_SMOOTHING]
     even = evenly(route, p.out_spacing)
     guides.append((even, np.zeros(len(even))))
-    anchor = tight_route(prob)
+    anchor = tight_route(prob, maps)
     for path, kappa in guides:
         if not prob.check(path, exact=False).collides:
             return Guide(path, kappa, True, anchor)

@@ -21,7 +21,7 @@ from .._shared.types import FloatArray
 from .environment import OccupancyGrid
 from .geometry import densify
 
-__all__ = ["clearance_map", "clearance_route"]
+__all__ = ["RouteMaps", "clearance_map", "clearance_route"]
 
 
 
@@ -56,6 +56,38 @@ def _cell(grid: OccupancyGrid, p: FloatArray) -> tuple[int, int]:
     return i, j
 
 
+class RouteMaps:
+    """What every route between one ``start`` and ``goal`` on one grid shares: the grid
+    grown to contain both endpoints (the outside is free), its clearance map, and the
+    distance map of a reference path (made on first use). The rescue routes twice with
+    other weights; the distance transforms are made once."""
+
+    def __init__(self, grid: OccupancyGrid, start: FloatArray, goal: FloatArray,
+                 safety_margin: float) -> None:
+        res = grid.resolution
+        # grow the grid so that start, goal and a margin around them are inside
+        lo = np.minimum(np.minimum(start, goal) - 2 * safety_margin, grid.origin)
+        hi = np.maximum(
+            np.maximum(start, goal) + 2 * safety_margin,
+            grid.origin + np.array(grid.shape[::-1]) * res,
+        )
+        pad_lo = np.ceil((grid.origin - lo) / res).astype(int)
+        pad_hi = np.ceil((hi - (grid.origin + np.array(grid.shape[::-1]) * res)) / res
+                         ).astype(int)
+        values = np.pad(grid.values, ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0])))
+        self.key = (grid, start.tobytes(), goal.tobytes(), safety_margin)
+        self.big = OccupancyGrid(values, res, grid.origin - pad_lo * res)
+        self.clr = clearance_map(self.big)
+        self._dist: tuple[bytes, FloatArray] | None = None
+
+    def distance_to(self, reference: FloatArray) -> FloatArray:
+        """:func:`_distance_to` of ``reference`` on the grown grid (kept for the next)."""
+        key = np.ascontiguousarray(reference, dtype=np.float64).tobytes()
+        if self._dist is None or self._dist[0] != key:
+            self._dist = (key, _distance_to(self.big, reference))
+        return self._dist[1]
+
+
 def clearance_route(
     grid: OccupancyGrid,
     start: FloatArray,
@@ -66,24 +98,19 @@ def clearance_route(
     deviation_weight: float = 0.5,
     clearance_weight: float = 1e3,
     clearance_wanted: float | None = None,
+    maps: RouteMaps | None = None,
 ) -> FloatArray:
     """Route from ``start`` to ``goal`` through cell centres, ``(N, 2)``, exact endpoints.
 
     ``clearance_wanted`` is ``d_need`` [m], ``safety_margin + res`` by default. The grid is
-    extended to contain both endpoints (the outside is free).
+    extended to contain both endpoints (the outside is free). ``maps``: the
+    :class:`RouteMaps` of these ``grid, start, goal, safety_margin``, shared between routes.
     """
     res = grid.resolution
-    # grow the grid so that start, goal and a margin around them are inside
-    lo = np.minimum(np.minimum(start, goal) - 2 * safety_margin, grid.origin)
-    hi = np.maximum(
-        np.maximum(start, goal) + 2 * safety_margin,
-        grid.origin + np.array(grid.shape[::-1]) * res,
-    )
-    pad_lo = np.ceil((grid.origin - lo) / res).astype(int)
-    pad_hi = np.ceil((hi - (grid.origin + np.array(grid.shape[::-1]) * res)) / res).astype(int)
-    values = np.pad(grid.values, ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0])))
-    big = OccupancyGrid(values, res, grid.origin - pad_lo * res)
-    clr = clearance_map(big)
+    if maps is None or maps.key[0] is not grid or maps.key[1:] != (
+            start.tobytes(), goal.tobytes(), safety_margin):
+        maps = RouteMaps(grid, start, goal, safety_margin)
+    big, clr = maps.big, maps.clr
     need = safety_margin + res if clearance_wanted is None else clearance_wanted
     short = np.maximum(0.0, (need - clr) / res)
     cost = 1.0 + clearance_weight * short**2
@@ -92,7 +119,7 @@ def clearance_route(
     # close to an obstacle, say), never to save a detour
     cost[clr < safety_margin] += 1e6
     if reference is not None and deviation_weight > 0:
-        e = _distance_to(big, reference)
+        e = maps.distance_to(reference)
         cost += deviation_weight * (e / safety_margin) ** 2
     mcp = MCP_Geometric(cost, fully_connected=True)
     s, g = _cell(big, start), _cell(big, goal)
