@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from conftest import dense_clearance
 
 import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
@@ -59,17 +60,6 @@ def test_curvature_limit_is_kept_or_reported() -> None:
         rvp.Params(max_curvature=0.0)
 
 
-def _dense_clearance(path: np.ndarray, grid: rvp.OccupancyGrid) -> float:
-    """Oracle: the path sampled every res / 20, distances to every obstacle point."""
-    from scipy.spatial import cKDTree
-
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, int(np.ceil(np.hypot(*(b - a)) / (grid.resolution / 20))))
-        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
-    return float(cKDTree(grid.points).query(np.concatenate(pts))[0].min())
-
-
 @pytest.mark.parametrize("limit", [1.0, 0.5])
 def test_a_limit_the_search_misses_is_met_by_making_room_and_rounding(limit: float) -> None:
     path, grid = box_scene()
@@ -78,7 +68,7 @@ def test_a_limit_the_search_misses_is_met_by_making_room_and_rounding(limit: flo
     r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=limit))
     assert r.status is Status.SAFE and r.safe
     assert discrete_curvature(r.path).max() <= limit
-    assert _dense_clearance(r.path, grid) >= 0.3 - 1e-9
+    assert dense_clearance(r.path, grid, grid.resolution / 20) >= 0.3 - 1e-9
     assert np.array_equal(r.path[0], path[0]) and np.array_equal(r.path[-1], path[-1])
     assert r.deviation >= free.deviation  # a gentler detour is a wider one
 
@@ -91,7 +81,7 @@ def test_a_safe_global_path_or_warm_start_over_the_limit_is_rounded_too() -> Non
     r = rvp.plan(corner, grid, rvp.Params(safety_margin=0.3, max_curvature=1.0))
     assert r.status is Status.SAFE and discrete_curvature(r.path).max() <= 1.0
     assert np.array_equal(r.path[0], corner[0]) and np.array_equal(r.path[-1], corner[-1])
-    assert _dense_clearance(r.path, grid) >= 0.3 - 1e-9
+    assert dense_clearance(r.path, grid, grid.resolution / 20) >= 0.3 - 1e-9
     v[4:7, 10:15] = 1
     warm = [[1.0, 1.0], [2.0, 2.5], [4.0, 2.5], [5.0, 1.0]]  # safe, with kinks
     r = rvp.plan([[1.0, 1.0], [5.0, 1.0]], rvp.OccupancyGrid(v, resolution=0.2),
@@ -122,7 +112,7 @@ def test_the_car_scene_gets_a_drivable_path() -> None:
     r = rvp.plan(sc.global_path, sc.grid, sc.params)
     assert r.status is Status.SAFE
     assert discrete_curvature(r.path).max() <= limit
-    assert _dense_clearance(r.path, sc.grid) >= sc.params.safety_margin - 1e-9
+    assert dense_clearance(r.path, sc.grid, sc.grid.resolution / 20) >= sc.params.safety_margin - 1e-9
 
 
 def test_curvature_limit_on_bench_scenarios() -> None:

@@ -16,27 +16,21 @@ sampled every res / 20, a KD-tree over the obstacle points) and its discrete cur
 from __future__ import annotations
 
 import argparse
+import sys
 import time
 from collections import Counter
+from pathlib import Path
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from bench_plan import verified_clearance
 
 import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
 from rvp_pymunk.core import planner
 from rvp_pymunk.core.metrics import max_curvature
-
-
-def dense_clearance(path: np.ndarray, grid: rvp.OccupancyGrid) -> float:
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, int(np.ceil(np.hypot(*(b - a)) / (grid.resolution / 20))))
-        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
-    if not len(grid.points):
-        return float("inf")
-    return float(cKDTree(grid.points).query(np.concatenate(pts))[0].min())
 
 
 def run(scs: list[Any], limit: float, free: list[float], round_off: bool) -> dict[str, Any]:
@@ -54,7 +48,7 @@ def run(scs: list[Any], limit: float, free: list[float], round_off: bool) -> dic
             path = np.asarray(r.path)
             k = max_curvature(path)
             ok = (r.status.value == "safe" and k <= limit
-                  and dense_clearance(path, sc.grid) >= sc.safety_margin - 1e-9)
+                  and verified_clearance(path, sc.grid) >= sc.safety_margin - 1e-9)
             key = "within" if ok else r.status.value
             outcome[key] += 1
             if ok:

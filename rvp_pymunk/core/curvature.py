@@ -40,7 +40,7 @@ from .metrics import Collision, max_curvature
 from .problem import Problem
 from .spline import fit_resample
 
-__all__ = ["ROOM", "SMOOTHING", "Outcome", "Rounded", "room_margins", "round_off"]
+__all__ = ["ROOM", "SMOOTHING", "Found", "Rounded", "room_margins", "round_off"]
 
 log = logging.getLogger(__name__)
 
@@ -72,7 +72,7 @@ integration steps it took, and whether it was rescued."""
 
 
 @dataclass(frozen=True)
-class Outcome:
+class Found:
     """What :func:`round_off` found: the rounded path (None if none), the integration steps
     spent, and whether the deadline cut it short."""
 
@@ -96,14 +96,14 @@ def room_margins(prob: Problem) -> list[float]:
 
 
 def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], replan: Replan,
-              *, deadline: float | None = None) -> Outcome:
+              *, deadline: float | None = None) -> Found:
     """The safe path of least deviation within ``prob.params.max_curvature`` that making room
     and rounding give. ``safe_paths`` are the search's safe paths, each with whether it was
     rescued; ``replan(margin)`` plans with a wider margin (:func:`room_margins`)."""
     p = prob.params
     limit = p.max_curvature
     if limit is None:
-        return Outcome(None, 0, False)
+        return Found(None, 0, False)
     best: Rounded | None = None
     steps = 0
     for margin in [p.safety_margin, *room_margins(prob)]:
@@ -111,7 +111,7 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
             bases = list(safe_paths)
         else:
             if deadline is not None and time.perf_counter() > deadline:
-                return Outcome(None, steps, True)
+                return Found(None, steps, True)
             path, n, rescued = replan(margin)
             steps += n
             bases = [] if path is None else [(path, rescued)]
@@ -119,7 +119,7 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
         for base, from_rescue in bases:
             for s in SMOOTHING:
                 if deadline is not None and time.perf_counter() > deadline:
-                    return Outcome(best, steps, best is None)
+                    return Found(best, steps, best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
                 if max_curvature(cand) > limit:
                     continue
@@ -134,4 +134,4 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
     if best is not None:
         log.info("curvature limit met with %.2g d_c more room and smoothing %.2g h",
                  best.room, best.smoothing)
-    return Outcome(best, steps, False)
+    return Found(best, steps, False)

@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import BoolArray, FloatArray, IntArray
+from .._shared.validate import finite
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 
@@ -84,15 +85,7 @@ def _point(value: object, owner: str, name: str) -> tuple[float, float]:
 
 
 def _number(value: object, owner: str, name: str) -> float:
-    if isinstance(value, bool):
-        raise InputError(f"{owner}.{name}: expected a number, got {value!r}")
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError(f"{owner}.{name}: expected a number, got {value!r}") from None
-    if not math.isfinite(v):
-        raise InputError(f"{owner}.{name}: NaN or infinite value {value!r}")
-    return v
+    return finite(value, f"{owner}.{name}")
 
 
 def _positive(value: object, owner: str, name: str) -> float:
