@@ -6,6 +6,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import rvp_pymunk as rvp
+from rvp_pymunk.core import field as field_mod
 from rvp_pymunk.field import ObstacleField, brute_force_field, force_profile, kernel
 
 KW = {"a1": 0.55, "a3": 0.3, "n": 1.0, "cutoff": 1.53}  # cutoff off the lattice distances
@@ -19,8 +20,12 @@ def _grid(seed: int, res: float) -> rvp.OccupancyGrid:
     return rvp.OccupancyGrid(v, resolution=res, origin=(-1.0, 2.0))
 
 
+@pytest.mark.parametrize("direct", [False, True], ids=["fft", "direct"])
 @pytest.mark.parametrize("res", [0.05, 0.1, 0.25])
-def test_fft_field_matches_brute_force_sum_at_cell_centres(res: float) -> None:
+def test_field_matches_brute_force_sum_at_cell_centres(res: float, direct: bool,
+                                                       monkeypatch: pytest.MonkeyPatch) -> None:
+    # both ways of convolving (FFT, one kernel per cell) give the oracle's field
+    monkeypatch.setattr(field_mod, "direct_is_cheaper", lambda *a: direct)
     grid = _grid(1, res)
     kw = {k: v * (res / 0.1) if k != "n" else v for k, v in KW.items()}
     f = ObstacleField.compute(grid, **kw)
@@ -91,3 +96,61 @@ def test_kernel_is_odd_and_clamped(dx: float, dy: float) -> None:
     np.testing.assert_allclose(k[0], -k[1], atol=1e-12)
     # the clamp at res/2 bounds the magnitude: a2 * res^2 / (res/2)^(n+1)
     assert np.hypot(*k[0]) <= 1.0 * 0.1**2 / 0.05**2 + 1e-9
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), cells=st.integers(1, 40), radius=st.integers(0, 12),
+       res=st.sampled_from([0.05, 0.1, 0.25]), clearance=st.floats(0.01, 1.0))
+def test_direct_sum_and_discs_agree_with_fft_and_distance_transform(
+        seed: int, cells: int, radius: int, res: float, clearance: float) -> None:
+    # the cheap path for sparse grids (a laser scan) is the same convolution to round-off,
+    # and the same set of nodes far from every obstacle, exactly
+    from scipy import ndimage
+    from scipy.signal import fftconvolve
+
+    rng = np.random.default_rng(seed)
+    h, w = (int(v) for v in rng.integers(3, 60, 2))
+    eps = np.zeros((h, w))
+    idx = rng.choice(h * w, min(cells, h * w), replace=False)
+    eps.flat[idx] = rng.uniform(0.05, 2.0, len(idx))
+    eps = np.pad(eps, radius + 1)
+    ker = rng.normal(size=(2 * radius + 1, 2 * radius + 1, 2))
+    fx, fy = field_mod._direct_sum(eps, ker)
+    for got, comp in ((fx, 0), (fy, 1)):
+        want = fftconvolve(eps, ker[..., comp], mode="same")
+        assert np.abs(got - want).max() <= 1e-12 * max(1.0, float(np.abs(want).max()))
+    far = field_mod._far_by_discs(eps, res, clearance)
+    edt = ndimage.distance_transform_edt(eps <= 0) * res >= clearance
+    assert np.array_equal(far, edt)
+
+
+def test_sparse_grid_is_summed_directly_and_dense_by_fft(monkeypatch: pytest.MonkeyPatch) -> None:
+    # which way is taken follows the cost model: a few hundred cells (a laser scan) never
+    # pay an FFT over the whole window, a full map does
+    calls: list[str] = []
+    real = field_mod.fftconvolve
+    monkeypatch.setattr(field_mod, "fftconvolve",
+                        lambda *a, **k: calls.append("fft") or real(*a, **k))
+    sparse = np.zeros((300, 300))
+    sparse[np.arange(0, 300, 2), 150] = 1.0  # 150 returns along a wall
+    ObstacleField.compute(rvp.OccupancyGrid(sparse, 0.05), a1=0.6, a3=0.18, n=1.0, cutoff=1.66)
+    assert calls == []
+    dense = np.zeros((300, 300))
+    dense[100:200, 100:200] = 1.0
+    ObstacleField.compute(rvp.OccupancyGrid(dense, 0.05), a1=0.6, a3=0.18, n=1.0, cutoff=1.66)
+    assert calls == ["fft", "fft"]
+
+
+@pytest.mark.parametrize("n", [1, 7, field_mod.STACKED_POINTS])
+def test_short_strings_sample_the_same_bits_in_one_call(n: int,
+                                                        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the one-call interpolation of the stacked field is an optimisation, not another field:
+    # inside, across the edge and outside the padded grid it gives what two calls give
+    f = ObstacleField.compute(_grid(4, 0.1), **KW)
+    rng = np.random.default_rng(n)
+    lo, hi = f.origin - 1.0, f.origin + np.array(f.fx.shape[::-1]) * f.res + 1.0
+    pts = rng.uniform(lo, hi, size=(n, 2))
+    one = f.sample(pts, 0.7)
+    monkeypatch.setattr(field_mod, "STACKED_POINTS", 0)
+    assert np.array_equal(one, f.sample(pts, 0.7))
+    assert np.abs(one).max() > 0 or n == 1

@@ -11,7 +11,10 @@ paper's by default:
 integrated over the sensed region in polar coordinates. On a grid the integral ``dr dtheta``
 becomes a sum over cells with weight ``res**2 / r`` (the polar Jacobian), and ``r`` is clamped
 below at ``res / 2``. The sum is linear in ``eps`` and in ``a2``: it is the convolution of the
-grid with one vector kernel, done by FFT, and sampled bilinearly at the masses. The field
+grid with one vector kernel, sampled bilinearly at the masses. The convolution is done by FFT,
+or, when the grid has few obstacle cells (a laser scan's returns), as the direct sum of one
+kernel per cell, whichever is cheaper (:func:`direct_is_cheaper`); the two agree to round-off
+(about ``1e-14`` of the largest value). The field
 uses ``min(eps, c_max)`` (:data:`~rvp_pymunk.core.environment.C_MAX`): the paper bounds the
 weights, and an unbounded weight (1e6, say) would fling the string off the map. Heavier cells
 are still obstacles for every safety check. The field sums over the raster's cells only
@@ -22,11 +25,12 @@ Sign convention: :func:`kernel` and every field value are the force *on the mass
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import ArrayLike, NDArray
 from scipy import ndimage
 from scipy.signal import fftconvolve
 
@@ -34,7 +38,8 @@ from .._shared.types import FloatArray
 from .environment import C_MAX, OccupancyGrid
 from .forcelaw import ForceLaw, PaperLaw, force_profile
 
-__all__ = ["ObstacleField", "brute_force_field", "force_profile", "kernel"]
+__all__ = ["STACKED_POINTS", "ObstacleField", "brute_force_field", "direct_is_cheaper", "force_profile",
+           "kernel"]
 
 
 def _law(law: ForceLaw | None, a1: float | None, a3: float | None, n: float | None) -> ForceLaw:
@@ -92,6 +97,71 @@ def brute_force_field(
     return out
 
 
+STACKED_POINTS = 48
+"""Up to this many points :meth:`ObstacleField.sample` interpolates both components in one
+call (faster for short strings, slower for long ones: eight corners instead of four)."""
+
+
+def direct_is_cheaper(cells: int, kernel_side: int, size: int) -> bool:
+    """Whether the direct sum of ``cells`` kernels of ``kernel_side``^2 values costs less
+    than an FFT convolution over ``size`` values (per component). Measured on this
+    project's machine (docs/performance.md): a cell costs about 5 us of Python plus 1.5 ns per
+    kernel value, an FFT about 80 ns per value of the padded grid."""
+    return cells * (4000 + kernel_side * kernel_side) < 50 * size
+
+
+def _convolve(eps: FloatArray, ker: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """``fftconvolve(eps, ker[..., c], mode="same")`` for both components ``c``, or
+    :func:`_direct_sum` when that is cheaper."""
+    if direct_is_cheaper(int(np.count_nonzero(eps)), ker.shape[0], eps.size):
+        return _direct_sum(eps, ker)
+    return (fftconvolve(eps, ker[..., 0], mode="same"),
+            fftconvolve(eps, ker[..., 1], mode="same"))
+
+
+def _direct_sum(eps: FloatArray, ker: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The "same" convolution of ``eps`` with both components of the odd square kernel
+    ``ker`` as a sum of one kernel per nonzero cell. ``eps`` is padded by more than the
+    kernel's radius, so every kernel placed on one of its nonzero cells lies inside it."""
+    ii, jj = np.nonzero(eps)
+    rad = ker.shape[0] // 2
+    kx, ky = np.ascontiguousarray(ker[..., 0]), np.ascontiguousarray(ker[..., 1])
+    fx, fy = np.zeros_like(eps), np.zeros_like(eps)
+    for a, b, w in zip(ii.tolist(), jj.tolist(), eps[ii, jj].tolist(), strict=True):
+        sl = (slice(a - rad, a + rad + 1), slice(b - rad, b + rad + 1))
+        fx[sl] += w * kx
+        fy[sl] += w * ky
+    return fx, fy
+
+
+def _far(eps: FloatArray, res: float, clearance: float) -> NDArray[np.bool_]:
+    """Nodes at least ``clearance`` [m] from every obstacle cell (``eps > 0``): the distance
+    transform's test, or :func:`_far_by_discs` when that is cheaper (the same answer)."""
+    rad = int(math.ceil(clearance / res))
+    if direct_is_cheaper(int(np.count_nonzero(eps > 0)), 2 * rad + 1, eps.size):
+        return _far_by_discs(eps, res, clearance)
+    far: NDArray[np.bool_] = ndimage.distance_transform_edt(eps <= 0) * res >= clearance
+    return far
+
+
+def _far_by_discs(eps: FloatArray, res: float, clearance: float) -> NDArray[np.bool_]:
+    """:func:`_far` as the complement of a disc around each obstacle cell: the distance
+    transform's own float expression (``sqrt(di^2 + dj^2) res``) on the cell offsets, so
+    the same nodes."""
+    ii, jj = np.nonzero(eps > 0)
+    rad = int(math.ceil(clearance / res))
+    k = np.arange(-rad, rad + 1, dtype=np.float64)
+    disc = np.sqrt(k[:, None] ** 2 + k[None, :] ** 2) * res < clearance
+    near = np.zeros(eps.shape, dtype=bool)
+    h, w = eps.shape
+    for a, b in zip(ii.tolist(), jj.tolist(), strict=True):
+        a0, b0 = max(0, a - rad), max(0, b - rad)
+        a1, b1 = min(h, a + rad + 1), min(w, b + rad + 1)
+        near[a0:a1, b0:b1] |= disc[a0 - a + rad : a1 - a + rad, b0 - b + rad : b1 - b + rad]
+    out: NDArray[np.bool_] = ~near
+    return out
+
+
 @dataclass(frozen=True)
 class ObstacleField:
     """The force field of one grid for one force law and cutoff ``r_c``, per unit ``a2``.
@@ -142,8 +212,7 @@ class ObstacleField:
         k = np.arange(-rad, rad + 1) * res
         off = np.stack(np.meshgrid(k, k, indexing="xy"), axis=-1)  # off[p, q] = (x_q, y_p)
         ker = kernel(off, res=res, law=_law(law, a1, a3, n), cutoff=cutoff)
-        fx = fftconvolve(eps, ker[..., 0], mode="same")
-        fy = fftconvolve(eps, ker[..., 1], mode="same")
+        fx, fy = _convolve(eps, ker)
         # FFT round-off leaves ~1e-16 noise where the field is exactly zero; remove it
         tol = 1e-12 * max(float(np.abs(fx).max()), float(np.abs(fy).max()), 1e-300)
         fx[np.abs(fx) < tol] = 0.0
@@ -155,28 +224,47 @@ class ObstacleField:
         cy = np.abs(np.diff(fy, axis=1))[:-1, :]
         grad = (np.maximum(gx, gy) + np.maximum(cx, cy)) / res
         if stiff_clearance > 0:
-            far = ndimage.distance_transform_edt(eps <= 0) * res >= stiff_clearance
+            far = _far(eps, res, stiff_clearance)
             # a difference spans two nodes: both must be far
             far = far[:-1, :-1] & far[1:, :-1] & far[:-1, 1:] & far[1:, 1:]
             grad = np.where(far, grad, 0.0)
         stiff = float(grad.max(initial=0.0))
         return cls(fx, fy, origin, res, stiff)
 
+    @functools.cached_property
+    def _stacked(self) -> FloatArray:
+        """``fx`` and ``fy`` as one ``(2, H, W)`` array, for :meth:`sample` of short strings."""
+        return np.ascontiguousarray(np.stack((self.fx, self.fy)))
+
     def sample(self, points: FloatArray, scale: float = 1.0) -> FloatArray:
         """Bilinear interpolation of ``scale`` times the field at ``points``, ``(N, 2)``.
 
         Outside the padded grid the force is zero (the padding is wider than the cutoff,
-        so the field is already zero at its edge).
+        so the field is already zero at its edge). Up to :data:`STACKED_POINTS` points, both
+        components come from one interpolation of the stacked field at the integer third
+        coordinates 0 and 1: the same bits as two interpolations, with one call's overhead
+        (most of the cost of a short string's step).
         """
         inv = 1.0 / self.res
-        c = np.empty((2, len(points)))
-        c[0] = (points[:, 1] - (self.origin[1] + 0.5 * self.res)) * inv  # row coordinate
-        c[1] = (points[:, 0] - (self.origin[0] + 0.5 * self.res)) * inv  # column coordinate
-        out = np.empty((len(points), 2))
-        out[:, 0] = ndimage.map_coordinates(self.fx, c, order=1, mode="constant", cval=0.0,
-                                            prefilter=False)
-        out[:, 1] = ndimage.map_coordinates(self.fy, c, order=1, mode="constant", cval=0.0,
-                                            prefilter=False)
+        n = len(points)
+        row = (points[:, 1] - (self.origin[1] + 0.5 * self.res)) * inv
+        col = (points[:, 0] - (self.origin[0] + 0.5 * self.res)) * inv
+        out = np.empty((n, 2))
+        if n <= STACKED_POINTS:
+            c3 = np.empty((3, 2 * n))
+            c3[0, :n], c3[0, n:] = 0.0, 1.0
+            c3[1, :n], c3[1, n:] = row, row
+            c3[2, :n], c3[2, n:] = col, col
+            both = ndimage.map_coordinates(self._stacked, c3, order=1, mode="constant",
+                                           cval=0.0, prefilter=False)
+            out[:, 0], out[:, 1] = both[:n], both[n:]
+        else:
+            c = np.empty((2, n))
+            c[0], c[1] = row, col
+            out[:, 0] = ndimage.map_coordinates(self.fx, c, order=1, mode="constant",
+                                                cval=0.0, prefilter=False)
+            out[:, 1] = ndimage.map_coordinates(self.fy, c, order=1, mode="constant",
+                                                cval=0.0, prefilter=False)
         out *= scale
         return out
 
