@@ -9,7 +9,9 @@ Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
    step separately;
 2. time per step against the number of masses (50 to 1,000), pymunk and numpy;
 3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
-   and against the number of obstacle cells;
+   and against the number of obstacle cells; and a laser scan's window (0.05 m cells, 100 to
+   3,000 returns) as computed (one kernel per cell below the cost model's threshold) beside
+   the FFT forced in the same run; ``--field`` runs this section alone;
 4. peak memory (tracemalloc) of one plan;
 5. a long path (the issue's 1 km of 10,000 noisy points, one 1 m obstacle on it; grids of
    0.1 m (about 4,000 masses), 0.2, 0.35 and 0.5 m (1,200 masses); 0.1 m alone with
@@ -132,7 +134,38 @@ def field_cost(sides: list[int]) -> dict[str, object]:
         t0 = time.perf_counter()
         ObstacleField.compute(g, a1=0.7, a3=0.21, n=1.0, cutoff=2.2)
         dens[str(int(v.sum()))] = 1e3 * (time.perf_counter() - t0)
-    return {"by_grid_side": out, "ms_by_obstacle_cells_500x500": dens}
+    return {"by_grid_side": out, "ms_by_obstacle_cells_500x500": dens, "laser_window": laser_window()}
+
+
+def laser_window(repeats: int = 5) -> dict[str, dict[str, float]]:
+    """A replay's window (0.05 m cells, 9 x 16 m, the default 0.3 m margin's law) with a
+    scan's returns along walls: the field as computed beside the FFT forced, best of
+    ``repeats`` each, alternated."""
+    from rvp_pymunk.core import field as field_mod
+
+    p = rvp.Params(safety_margin=0.3).resolve(0.05)
+    kw = {"a1": p.obstacle_radius, "a3": p.obstacle_decay, "n": p.obstacle_exponent,
+          "cutoff": p.field_cutoff, "stiff_clearance": 0.15}
+    rng = np.random.default_rng(1)
+    real = field_mod.direct_is_cheaper
+    out = {}
+    for returns in (100, 300, 1000, 3000):
+        v = np.zeros((182, 316))
+        v.flat[rng.choice(v.size, returns, replace=False)] = 1.0
+        g = rvp.OccupancyGrid(v, 0.05)
+        best = {"computed": math.inf, "fft": math.inf}
+        for _ in range(repeats):
+            for way in best:
+                field_mod.direct_is_cheaper = real if way == "computed" else (lambda *a: False)
+                t0 = time.perf_counter()
+                ObstacleField.compute(g, **kw)
+                best[way] = min(best[way], time.perf_counter() - t0)
+        field_mod.direct_is_cheaper = real
+        rad = int(math.ceil(p.field_cutoff / 0.05))
+        direct = real(returns, 2 * rad + 1, (182 + 2 * rad + 2) * (316 + 2 * rad + 2))
+        out[str(returns)] = {"ms": 1e3 * best["computed"], "fft_ms": 1e3 * best["fft"],
+                             "ratio": best["computed"] / best["fft"], "direct": float(direct)}
+    return out
 
 
 def memory(seed: int) -> dict[str, float]:
@@ -197,7 +230,14 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None)
     ap.add_argument("--quick", action="store_true")
     ap.add_argument("--long", action="store_true", help="only section 5, the long path")
+    ap.add_argument("--field", action="store_true", help="only section 3, the obstacle field")
     a = ap.parse_args()
+    if a.field:
+        text = json.dumps({"field": field_cost([100, 250, 500])}, indent=2)
+        print(text)
+        if a.out:
+            a.out.write_text(text + "\n")
+        return
     if a.long:
         text = json.dumps({"long_path": long_path()}, indent=2)
         print(text)
