@@ -235,3 +235,54 @@ def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
     img = pygame.surfarray.array3d(pygame.image.load(str(frames[0])))
     colours = {tuple(int(x) for x in c) for c in np.unique(img.reshape(-1, 3), axis=0)}
     assert LASER in colours and MOVING in colours
+
+
+GAP = """
+name = "a gap too narrow"
+[environment]
+kind = "shapes"
+extent = [0.0, 12.0, 0.0, 6.0]
+resolution = 0.1
+[[environment.shapes]]
+type = "box"
+center = [6.0, 0.1]
+size = [12.0, 0.2]
+[[environment.shapes]]
+type = "box"
+center = [6.0, 5.9]
+size = [12.0, 0.2]
+[[environment.shapes]]
+type = "box"
+center = [6.0, 1.4]
+size = [0.4, 2.8]
+[[environment.shapes]]
+type = "box"
+center = [6.0, 4.6]
+size = [0.4, 2.8]
+[drive]
+start = [3.0, 3.0]
+goal = [11.0, 3.0]
+speed = 2.0
+rate = 5.0
+sensor_range = 5.0
+lookahead = 6.0
+[params]
+safety_margin = 0.3
+"""
+
+
+def test_cli_drive_says_where_no_route_keeps_the_margin(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    # the wall's gap is 0.4 m wide, under 2 d_c: the vehicle must stop before it, touch
+    # nothing, and say where it is blocked: on the wall (every route crosses it, and
+    # nothing else comes near a route; the laser has seen only the wall's near face, so the
+    # narrowest place may be between two of its returns rather than in the gap)
+    p = tmp_path / "gap.toml"
+    p.write_text(GAP)
+    out = tmp_path / "o"
+    rc = main(["drive", str(p), "--out", str(out), "--beams", "180", "--max-cycles", "16"])
+    d = json.loads((out / "drive.json").read_text())
+    assert rc == 1 and not d["reached_goal"] and not d["collision"]
+    assert d["blocked"] is not None and d["blocked"]["clearance"] < 0.3
+    assert abs(d["blocked"]["point"][0] - 6.0) < 0.5
+    assert "no global route found keeps the 0.3 m margin" in capsys.readouterr().out

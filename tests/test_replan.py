@@ -57,7 +57,7 @@ def test_replanner_reroutes_when_the_corridor_is_blocked() -> None:
                    lookahead=12.0, reroute_after=2)
     for _ in range(3):
         rp.update((1.0, 5.0), grid)
-    assert rp.reroutes >= 1
+    assert rp.reroutes >= 1 and rp.blocked is None
     assert grid.polyline_clearance(rp.global_path) >= 0.3
 
 
@@ -67,3 +67,47 @@ def test_replanner_rejects_bad_input() -> None:
     rp = Replanner([[0, 0], [10, 0]])
     with pytest.raises(rvp.InputError, match="pose"):
         rp.update((np.nan, 0.0), rvp.OccupancyGrid(np.zeros((5, 5)), 0.2))
+
+
+def _gap_wall(gap: float) -> rvp.OccupancyGrid:
+    """A 10 x 20 m room at 0.1 m cells, closed above and below, and a wall across it at
+    x = 10 m with a gap of ``gap`` metres around y = 5 m."""
+    v = np.zeros((100, 200))
+    v[[0, -1], :] = 1.0
+    ys = (np.arange(100) + 0.5) * 0.1
+    v[np.abs(ys - 5.0) > gap / 2, 99:101] = 1.0
+    return rvp.OccupancyGrid(v, 0.1)
+
+
+def test_replanner_reports_a_blocked_route_and_takes_no_worse_one(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the only way through is a gap narrower than 2 d_c: no route keeps the margin. The
+    # replanner says where it is blocked, asks again only every reroute_after unsafe
+    # cycles, and never swaps its global path for one that passes closer to the obstacles
+    import rvp_pymunk.core.globalplan as gp_mod
+
+    grid = _gap_wall(0.4)
+    asked: list[float] = []
+    real = gp_mod.global_plan
+    monkeypatch.setattr(gp_mod, "global_plan",
+                        lambda *a, **k: asked.append(k["clearance"]) or real(*a, **k))
+    path = [[1.0, 5.0], [19.0, 5.0]]
+    rp = Replanner(path, rvp.Params(safety_margin=0.3), lookahead=12.0, reroute_after=2)
+    before = grid.polyline_clearance(rp.global_path)
+    for _ in range(4):
+        assert not rp.update((8.0, 5.0), grid).safe
+    assert asked == [1.5 * 0.3, 0.3] * 2  # cycles 2 and 4 only, each at 1.5 d_c then d_c
+    assert rp.blocked is not None
+    point, clearance = rp.blocked
+    assert clearance < 0.3
+    assert np.hypot(*(point - [10.0, 5.0])) < 0.5  # at the gap
+    assert grid.polyline_clearance(rp.global_path) >= before
+
+
+def test_replanner_clears_blocked_once_a_route_keeps_the_margin() -> None:
+    grid = _gap_wall(1.4)  # wide enough: 0.7 m to each side
+    rp = Replanner([[1.0, 5.0], [19.0, 5.0]], rvp.Params(safety_margin=0.3), lookahead=12.0)
+    rp.blocked = (np.array([0.0, 0.0]), 0.1)  # as a blocked reroute left it
+    rp._reroute(np.array([8.0, 5.0]), grid)
+    assert rp.blocked is None and rp.reroutes == 1
+    assert grid.polyline_clearance(rp.global_path) >= 0.3

@@ -21,7 +21,7 @@ from .._shared.types import FloatArray
 from .environment import OccupancyGrid
 from .geometry import densify
 
-__all__ = ["RouteMaps", "clearance_map", "clearance_route"]
+__all__ = ["RouteMaps", "clearance_map", "clearance_route", "widest_route"]
 
 
 
@@ -128,3 +128,63 @@ def clearance_route(
     pts = big.origin + (cells[:, ::-1] + 0.5) * res
     route = np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
     return route
+
+
+def widest_route(
+    grid: OccupancyGrid, start: FloatArray, goal: FloatArray, *, maps: RouteMaps | None = None
+) -> tuple[FloatArray, float]:
+    """The route from ``start`` to ``goal`` through cell centres whose least clearance at
+    them (``grid.clearance``: to the sensed points themselves, or squares, as every safety
+    check measures) is the largest any such route has, and that clearance [m]: the
+    bottleneck between them. Among those routes, the shortest (8-connected). The grid is
+    extended as :func:`clearance_route` does.
+
+    The bottleneck is found by bisection over the clearance values: the largest ``c`` for
+    which the cells of clearance ``>= c`` connect the start's cell to the goal's.
+
+    Examples
+    --------
+    >>> v = np.zeros((30, 60)); v[:, 29:31] = 1; v[14:16, 29:31] = 0   # a wall, a 0.4 m gap
+    >>> route, c = widest_route(OccupancyGrid(v, 0.2), np.array([1.0, 3.0]),
+    ...                         np.array([11.0, 3.0]))
+    >>> at_wall = route[np.abs(route[:, 0] - 6.0) < 0.2]
+    >>> round(c, 3), bool(len(at_wall) and np.all(np.abs(at_wall[:, 1] - 3.0) < 0.2))
+    (0.2, True)
+    """
+    if maps is None or maps.key[0] is not grid or maps.key[1:3] != (start.tobytes(),
+                                                                     goal.tobytes()):
+        maps = RouteMaps(grid, start, goal, 0.0)
+    big = maps.big
+    h, w = big.shape
+    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+    centres = big.origin + (np.column_stack((jj.ravel(), ii.ravel())) + 0.5) * big.resolution
+    clr = grid.clearance(centres).reshape(h, w)
+    s, g = _cell(big, start), _cell(big, goal)
+    if np.isinf(clr).all():
+        best = float("inf")
+        allowed = np.ones(clr.shape, dtype=bool)
+    else:
+        top = min(clr[s], clr[g])
+        values = np.unique(clr[clr <= top])
+        eight = np.ones((3, 3), dtype=bool)
+
+        def connected(c: float) -> bool:
+            labels, _ = ndimage.label(clr >= c, structure=eight)
+            return bool(labels[s] != 0 and labels[s] == labels[g])
+
+        lo, hi = 0, len(values) - 1  # values[lo] always connects (the least of them)
+        while lo < hi:
+            mid = (lo + hi + 1) // 2
+            if connected(float(values[mid])):
+                lo = mid
+            else:
+                hi = mid - 1
+        best = float(values[lo])
+        allowed = clr >= best
+    cost = np.where(allowed, 1.0, 1e9)
+    mcp = MCP_Geometric(cost, fully_connected=True)
+    mcp.find_costs([s], [g])
+    cells = np.array(mcp.traceback(g), dtype=np.float64)
+    pts = big.origin + (cells[:, ::-1] + 0.5) * big.resolution
+    route = np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
+    return route, best

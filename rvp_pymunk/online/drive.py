@@ -93,6 +93,11 @@ class DriveReport:
     min_clearance_squares: float = math.inf
     """Least distance of the trajectory to the true map's occupied cells as whole squares
     (:attr:`min_clearance` measures to their centres, as the grid sensor plans)."""
+    blocked: dict[str, Any] | None = None
+    """When the replanner's last reroute found no global route that keeps the margin on
+    what the vehicle knew (:attr:`~rvp_pymunk.online.replanner.Replanner.blocked`):
+    ``point`` ``[x, y]`` where the widest route passes closest to an obstacle and that
+    ``clearance`` [m]. It tells why a vehicle stalled."""
 
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.plan_times) if self.plan_times else np.zeros(1)
@@ -115,6 +120,7 @@ class DriveReport:
             "outcome": self.outcome,
             "sensor": self.sensor,
             "moving": self.moving,
+            "blocked": self.blocked,
             "driven_length": float(arc_length(self.trajectory)[-1]) if len(self.trajectory) > 1
             else 0.0,
         }
@@ -384,8 +390,11 @@ def drive(
         report_moving.append({"name": m.name or f"moving[{k}]", "radius": m.radius,
                               "closest_approach": d, "time": when, "collision": bool(d < 0)})
     hit = bool(clr < d_c) or any(r["collision"] for r in report_moving)
+    blocked = None if rp.blocked is None else {"point": [float(v) for v in rp.blocked[0]],
+                                               "clearance": rp.blocked[1]}
     return DriveReport(reached, hit, clr, cycles, times, trajectory, gpath,
-                       statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor, clr_sq)
+                       statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor, clr_sq,
+                       blocked)
 
 
 def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
@@ -440,9 +449,15 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
     near = "".join(f" {m['name']} closest {m['closest_approach']:.3f} m" for m in rep.moving)
+    why = ""
+    if rep.blocked is not None and not rep.reached_goal:
+        bx, by = rep.blocked["point"]
+        why = (f"; no global route found keeps the {rep.safety_margin:g} m margin on what was "
+               f"sensed: the widest passes {rep.blocked['clearance']:.3f} m from an obstacle at "
+               f"({bx:.2f}, {by:.2f})")
     print(f"{scene.name}: sensor={sensor} reached_goal={rep.reached_goal} "
           f"collision={rep.collision}{near} "
-          f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}) "
+          f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}{why}) "
           f"plan median {np.median(t) * 1e3:.1f} ms p99 {np.percentile(t, 99) * 1e3:.1f} ms -> {out}")
     return 0 if rep.reached_goal and not rep.collision else 1
 

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
-from ..core.geometry import arc_length, as_path, point_to_polyline_distance
+from ..core.geometry import arc_length, as_path, point_to_polyline_distance, resample
 from ..core.metrics import collision
 from ..core.params import Params
 from ..core.planner import Result, Status, plan
@@ -123,6 +123,10 @@ class Replanner:
         self.cycles = 0
         self.reroutes = 0
         self._unsafe = 0
+        self.blocked: tuple[FloatArray, float] | None = None
+        """Set when the last reroute found no global route that keeps the margin on what is
+        known: the point where the widest route passes closest to an obstacle, and that
+        exact clearance [m]; None otherwise (or before any reroute)."""
 
     @property
     def goal(self) -> FloatArray:
@@ -178,21 +182,56 @@ class Replanner:
 
     def _reroute(self, pose: FloatArray, known: OccupancyGrid) -> None:
         """Replace the global path by a new one planned on ``known`` (the local planner is
-        stuck: the stale plan's corridor is blocked beyond the look-ahead)."""
-        from ..core.globalplan import global_plan
+        stuck: the stale plan's corridor is blocked beyond the look-ahead).
+
+        The new route is checked exactly against ``known``. One that keeps the margin (the
+        global planner's at ``1.5 d_c``, else at ``d_c``) replaces the global path and clears
+        :attr:`blocked`. When neither does, the widest route
+        (:func:`~rvp_pymunk.core.route.widest_route`: the one whose narrowest point is the
+        widest) is the candidate, :attr:`blocked` says where it passes closest to an
+        obstacle, and it replaces the global path only if it passes farther from the
+        obstacles than what is left of the current one. Either way the count of unsafe
+        cycles starts again, so a blocked vehicle asks again after ``reroute_after`` more
+        cycles (something may have moved), not at every cycle."""
+        from ..core.globalplan import global_plan, shortcut
+        from ..core.route import widest_route
 
         goal = self.goal
-        try:
-            new = global_plan(known, pose, goal, clearance=1.5 * self.params.safety_margin)
-        except InputError:
-            return
-        log.info("local planner stuck for %d cycles: new global path from %s", self._unsafe, pose)
+        d_c = self.params.safety_margin
+        self._unsafe = 0
+        new: FloatArray | None = None
+        for clearance in (1.5 * d_c, d_c):
+            try:
+                cand = global_plan(known, pose, goal, clearance=clearance)
+            except InputError:
+                return
+            if not collision(cand, known, d_c).collides:
+                new = cand
+                break
+        if new is None:
+            route, _ = widest_route(known, pose, goal)
+            chk = collision(route, known, d_c)
+            k = int(np.argmin(chk.clearance))
+            self.blocked = (chk.points[k].copy(), float(chk.clearance[k]))
+            log.info("local planner stuck for %d cycles and no global route found keeps the "
+                     "margin: the widest passes %.3f m from an obstacle at (%.2f, %.2f)",
+                     self.reroute_after, self.blocked[1], *self.blocked[0])
+            rest = np.vstack((pose, self.global_path[self._s > self.progress]))
+            now = known.polyline_clearance(rest) if len(rest) > 1 else math.inf
+            if not chk.min_clearance > now:
+                return
+            short = shortcut(route, known, chk.min_clearance)
+            n = max(2, int(math.ceil(arc_length(short)[-1] / known.resolution)) + 1)
+            new = resample(short, n)
+        else:
+            self.blocked = None
+        log.info("local planner stuck for %d cycles: new global path from %s",
+                 self.reroute_after, pose)
         self.global_path = new
         self._s = arc_length(new)
         self.progress = 0.0
         self.last = None
         self._last_goal_s = 0.0
-        self._unsafe = 0
         self.reroutes += 1
 
     def _warm(self, p: FloatArray, goal: FloatArray, s_goal: float) -> FloatArray | None:
