@@ -6,8 +6,10 @@ further out and a detour ends far wider than the margin needs. Once a path is sa
 free-space equilibrium is ``x_dGP`` again), and lets it settle under a weaker obstacle
 force ``f a2``: the anchors pull the string back toward the global path until the force
 balances them. :func:`tighten` searches ``f`` for the weakest force that leaves the string
-safe (a weaker force lets the string come closer). Each settled string is spline-resampled
-and checked exactly; the safe one of least deviation is kept. It is RVP's own physics
+safe (a weaker force lets the string come closer), then settles it once more with the force
+weak everywhere but where the weaker force broke the margin (:func:`tighten`: one obstacle
+seldom needs the gain another does). Each settled string is spline-resampled and checked
+exactly; the safe one of least deviation is kept. It is RVP's own physics
 doing the work; no path leaves it unless it keeps the margin.
 """
 
@@ -21,23 +23,29 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
+from .field import ObstacleField
 from .geometry import resample
 from .problem import Problem
 from .reshape import Frame, Observer, Outcome, Pass, integrate, place_masses, spline_output
 from .string import link_forces
 
 __all__ = ["LOCAL_MASSES", "LOCAL_PAD", "MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR",
-           "Settled", "settle_back", "stretches", "tighten"]
+           "Boost", "Settled", "settle_back", "stretches", "tighten"]
 
 MAX_SETTLES = 4
-"""Most settlings of one tightening phase."""
+"""Most settlings of the gain search of one tightening phase (the local settling of
+:func:`tighten` comes on top)."""
 MAX_FACTOR = 4.0
 """Strongest gain fraction tried when the string does not stay safe at ``a2`` itself."""
 MIN_FACTOR = 0.01
 """Weakest gain fraction tried."""
-ROUTE_FACTOR = 1.0 / 64.0
+ROUTE_FACTOR = 1.0 / 1024.0
 """First gain fraction for a string anchored to a tight route (the rescue's): the route
-already keeps the margin, so a weak force is usually enough."""
+already keeps the margin, so the string barely needs the force (on the benchmark's paper-like
+scenes every rescued string stayed safe down to ``1/4096``). Below :data:`MIN_FACTOR`, so a
+safe first settling is the only one; ``1/64`` left the string wider than the route needs
+(``rvp bench --n 200 --seed 2026 --kinds tree,bush``: median deviation ratio 1.23 -> 1.19,
+same steps)."""
 LOCAL_MASSES = 2000
 """Above this many masses a settling integrates only the stretches of the string that can
 move (:func:`stretches`): the masses near an obstacle's field or far from their anchors'
@@ -59,6 +67,43 @@ class Settled(Pass):
     """The fraction ``f`` of ``a2`` used."""
 
 
+@dataclass(frozen=True)
+class Boost:
+    """A stronger gain around some points: within ``radius`` of ``points`` the string feels
+    ``factor * a2`` instead of the settling's own fraction."""
+
+    points: FloatArray
+    """``(K, 2)``: where the weaker force broke the margin."""
+    radius: float
+    """[m]"""
+    factor: float
+
+
+@dataclass(frozen=True)
+class _Boosted(ObstacleField):
+    """``field`` times ``low / boost.factor`` except within ``boost.radius`` of
+    ``boost.points``, where it is ``field`` itself (sampled at scale ``boost.factor a2``, the
+    weaker gain elsewhere is ``low a2``). The weight depends on the position alone, so the
+    batched and the callback injection agree."""
+
+    tree: cKDTree | None = None
+    radius: float = 0.0
+    low: float = 1.0
+    """The weight away from the points, ``low / boost.factor``."""
+
+    @classmethod
+    def of(cls, field: ObstacleField, boost: Boost, low: float) -> _Boosted:
+        return cls(field.fx, field.fy, field.origin, field.res, field.stiffness,
+                   tree=cKDTree(boost.points), radius=boost.radius, low=low / boost.factor)
+
+    def sample(self, points: FloatArray, scale: float = 1.0) -> FloatArray:
+        out = super().sample(points, scale)
+        assert self.tree is not None
+        d, _ = self.tree.query(points, distance_upper_bound=self.radius)
+        out[np.isinf(d)] *= self.low
+        return out
+
+
 def settle_back(
     prob: Problem,
     start_path: FloatArray,
@@ -70,20 +115,25 @@ def settle_back(
     injection: str = "batch",
     deadline: float | None = None,
     anchor_path: FloatArray | None = None,
+    boost: Boost | None = None,
 ) -> Settled | None:
     """The string laid along ``start_path``, anchored to ``anchor_path`` (the global path by
-    default), settled under ``factor * a2``; None if the integration diverged. Above
-    :data:`LOCAL_MASSES` masses only its :func:`stretches` that can move are integrated."""
+    default), settled under ``factor * a2`` (``boost.factor * a2`` near the ``boost``'s
+    points); None if the integration diverged. Above :data:`LOCAL_MASSES` masses only its
+    :func:`stretches` that can move are integrated."""
     p = prob.params
     anchor = place_masses(prob.global_path if anchor_path is None else anchor_path, p.spacing)
     x0 = resample(start_path, len(anchor))
     field = prob.field(p.obstacle_radius)
+    if boost is not None:
+        field = _Boosted.of(field, boost, factor)
+        factor = boost.factor
     scale = p.obstacle_gain * factor
     if len(anchor) > LOCAL_MASSES and p.anchors:
         parts = stretches(prob, anchor, x0)
         if parts != [(0, len(anchor) - 1)]:
-            return _settle_stretches(prob, anchor, x0, parts, factor, rng=rng, label=label,
-                                     observer=observer, injection=injection,
+            return _settle_stretches(prob, anchor, x0, parts, field, factor, rng=rng,
+                                     label=label, observer=observer, injection=injection,
                                      deadline=deadline)
     string = prob.string(anchor, p)
     string.set_positions(x0[1:-1])
@@ -132,6 +182,7 @@ def _settle_stretches(
     anchor: FloatArray,
     x0: FloatArray,
     parts: list[tuple[int, int]],
+    field: ObstacleField,
     factor: float,
     *,
     rng: np.random.Generator,
@@ -144,7 +195,6 @@ def _settle_stretches(
     on the same equilibrium, so those of its masses are the whole string's); every other
     mass stays at its equilibrium. The observer sees the whole string."""
     p = prob.params
-    field = prob.field(p.obstacle_radius)
     full = anchor.copy()
     steps = 0
     outcome = Outcome.SETTLED
@@ -199,9 +249,14 @@ def tighten(
     safe: ``f = first`` first, then quartered while the settling is safe or doubled (up to
     :data:`MAX_FACTOR`) while it is not, then bisected (geometrically) between the weakest
     safe and the strongest unsafe fraction; each settling starts from the last safe path.
-    At most ``settles`` settlings; stops at the ``deadline``. Returns the settlings run, in
-    order (the caller keeps the safe one of least deviation). ``anchor_path`` as in
-    :func:`settle_back`."""
+    At most ``settles`` settlings; stops at the ``deadline``. Then, when the search ended
+    between a weakest safe fraction ``f_s`` and a weaker unsafe one ``f_u``, one settling
+    more from the last safe path under ``f_u`` everywhere but within ``a1`` (the field's
+    radius) of the points where the ``f_u`` settling broke the margin, where it is ``f_s``
+    (:class:`Boost`): a single gain must be the one the most demanding obstacle needs, and
+    lets the string bulge wider than the margin needs past every other. Returns the
+    settlings run, in order (the caller keeps the safe one of least deviation).
+    ``anchor_path`` as in :func:`settle_back`."""
     out: list[Settled] = []
     x = safe_path
     safe_f: float | None = None
@@ -230,4 +285,25 @@ def tighten(
                 break
         else:
             f = math.sqrt(safe_f * unsafe_f)
+    weaker = _weaker(out, safe_f)
+    if safe_f is not None and weaker is not None and not (
+        deadline is not None and time.perf_counter() > deadline
+    ):
+        p = prob.params
+        chk = weaker.check
+        boost = Boost(chk.points[chk.clearance < p.safety_margin], p.obstacle_radius, safe_f)
+        s = settle_back(prob, x, weaker.factor, rng=rng, label=first_label + len(out),
+                        observer=observer, injection=injection, deadline=deadline,
+                        anchor_path=anchor_path, boost=boost)
+        if s is not None and s.outcome is not Outcome.TIMEOUT:
+            out.append(s)
     return out
+
+
+def _weaker(out: list[Settled], safe_f: float | None) -> Settled | None:
+    """The unsafe settling of ``out`` of the strongest fraction below ``safe_f`` (None when
+    there is none, or no safe one)."""
+    if safe_f is None:
+        return None
+    below = [s for s in out if s.check.collides and s.factor < safe_f]
+    return max(below, key=lambda s: s.factor) if below else None
