@@ -182,3 +182,47 @@ def test_going_on_after_the_hand_over_is_the_paper_alone_bit_for_bit() -> None:
         assert go_on.path.tobytes() == alone.path.tobytes()
         assert go_on.status is alone.status
     assert seen >= 3
+
+
+def test_boosted_field_is_the_field_near_the_points_and_weaker_elsewhere() -> None:
+    # the tightening's last settling: a2 f_s within a1 of where the weaker settling broke
+    # the margin, a2 f_u elsewhere; a weight by position only (the same for every injection)
+    from rvp_pymunk.core.field import ObstacleField
+    from rvp_pymunk.core.tighten import Boost, _Boosted
+
+    v = np.zeros((40, 60))
+    v[18:22, 28:32] = 1.0
+    grid = rvp.OccupancyGrid(v, 0.1)
+    field = ObstacleField.compute(grid, a1=0.6, a3=0.18, n=1.0, cutoff=1.5)
+    boost = Boost(np.array([[2.5, 2.0]]), 0.6, 0.5)
+    boosted = _Boosted.of(field, boost, 0.125)
+    rng = np.random.default_rng(0)
+    pts = rng.uniform((1.0, 0.5), (5.0, 3.5), size=(300, 2))
+    near = np.hypot(*(pts - boost.points[0]).T) <= boost.radius
+    assert 0 < near.sum() < len(pts)
+    got = boosted.sample(pts, 2.0 * boost.factor)
+    want = field.sample(pts, 2.0 * boost.factor)
+    np.testing.assert_array_equal(got[near], want[near])
+    np.testing.assert_allclose(got[~near], field.sample(pts, 2.0 * 0.125)[~near], rtol=1e-12)
+
+
+def test_tightening_with_the_boost_plans_the_same_with_either_injection(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # paper-like scenario 2 runs the boosted settling; the callback sees one body at a time
+    import rvp_pymunk.core.tighten as tighten_mod
+    from rvp_pymunk.bench.scenario import ScenarioConfig
+
+    sc = dataset.scenario(2, 2026, ScenarioConfig(kinds=("tree", "bush")))
+    p = rvp.Params(safety_margin=sc.safety_margin, seed=sc.seed)
+    boosted: list[bool] = []
+    real = tighten_mod.settle_back
+
+    def spy(*a, **k):  # type: ignore[no-untyped-def]
+        boosted.append(k.get("boost") is not None)
+        return real(*a, **k)
+
+    monkeypatch.setattr(tighten_mod, "settle_back", spy)
+    a = rvp.plan(sc.global_path, sc.grid, p)
+    b = rvp.plan(sc.global_path, sc.grid, p, injection="callback")
+    assert any(boosted)
+    assert a.safe and np.array_equal(a.path, b.path) and a.steps == b.steps
