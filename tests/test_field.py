@@ -1,5 +1,7 @@
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -154,3 +156,10 @@ def test_short_strings_sample_the_same_bits_in_one_call(n: int,
     monkeypatch.setattr(field_mod, "STACKED_POINTS", 0)
     assert np.array_equal(one, f.sample(pts, 0.7))
     assert np.abs(one).max() > 0 or n == 1
+
+
+def test_infinite_stiffness_clearance_leaves_no_node_in_the_bound() -> None:
+    # no node is infinitely far from an obstacle cell: the bound is over no node (0), as the
+    # distance transform's test gave; the disc test must not try to build an infinite disc
+    f = ObstacleField.compute(_grid(5, 0.1), **KW, stiff_clearance=math.inf)
+    assert f.stiffness == 0.0

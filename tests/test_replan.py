@@ -111,3 +111,52 @@ def test_replanner_clears_blocked_once_a_route_keeps_the_margin() -> None:
     rp._reroute(np.array([8.0, 5.0]), grid)
     assert rp.blocked is None and rp.reroutes == 1
     assert grid.polyline_clearance(rp.global_path) >= 0.3
+
+
+def test_reroute_never_takes_a_narrower_path_than_the_one_it_measured() -> None:
+    # a one-cell gap in a wall: the widest route's resampling once cut a corner and the
+    # installed path passed closer than the route that was compared (a review's case)
+    v = np.zeros((45, 20))
+    v[:, 10] = 1
+    v[18, 10] = 0
+    g = rvp.OccupancyGrid(v, 0.2)
+    start, goal = np.array([0.5, 6.5]), np.array([3.5, 7.3])
+    old = np.array([start, [1.8, 3.765], [2.4, 3.765], goal])
+    rp = Replanner(old, rvp.Params(safety_margin=0.3), reroute_after=1)
+    rp._reroute(start, g)
+    assert rp.blocked is not None
+    assert g.polyline_clearance(rp.global_path) >= g.polyline_clearance(old)
+    assert rp.blocked[1] == g.polyline_clearance(rp.global_path)  # the exact least clearance
+
+
+def test_reroute_is_not_blocked_when_the_widest_route_keeps_the_margin() -> None:
+    # a wall of laser returns with a 0.7 m gap: the global planner, measuring to cell
+    # centres, passes 0.28 m from a return; the widest route keeps 0.34 m: not blocked
+    ys = np.arange(0.0, 6.0, 0.03)
+    ys = ys[(ys < 2.68) | (ys > 3.38)]
+    g = rvp.OccupancyGrid.from_points(np.column_stack((np.full(len(ys), 1.63), ys)), 0.1,
+                                      origin=(0, 0), shape=(60, 40))
+    start, goal = np.array([0.93, 2.76]), np.array([3.05, 1.04])
+    rp = Replanner(np.array([start, [1.63, 2.0], goal]), rvp.Params(safety_margin=0.3),
+                   reroute_after=1)
+    rp._reroute(start, g)
+    assert rp.blocked is None and rp.reroutes == 1
+    assert g.polyline_clearance(rp.global_path) >= 0.3
+
+
+def test_reroute_takes_the_best_candidate_by_its_polyline() -> None:
+    # a slanted wall of returns, as squares, with a 0.55 m gap: the widest route by cell
+    # centres steps diagonally past a square's corner (0 m); the global planner's route
+    # passes 0.1 m. The best polyline is taken, and blocked reports its exact clearance
+    ys = np.arange(0.0, 6.0, 0.03)
+    ys = ys[(ys < 2.234) | (ys > 2.787)]
+    a = 0.3018
+    rot = np.array([[np.cos(a), -np.sin(a)], [np.sin(a), np.cos(a)]])
+    wall = (np.column_stack((np.full(len(ys), 1.566), ys)) - [1.566, 3.0]) @ rot + [1.566, 3.0]
+    cells = rvp.OccupancyGrid.from_points(wall, 0.2, origin=(0, 0), shape=(30, 20))
+    g = rvp.OccupancyGrid(cells.values, 0.2, cells="squares")
+    start, goal = np.array([0.667, 4.712]), np.array([3.190, 2.744])
+    rp = Replanner(np.array([start, goal]), rvp.Params(safety_margin=0.3), reroute_after=1)
+    rp._reroute(start, g)
+    assert rp.blocked is not None
+    assert rp.blocked[1] == g.polyline_clearance(rp.global_path) > 0.05

@@ -137,6 +137,8 @@ def _direct_sum(eps: FloatArray, ker: FloatArray) -> tuple[FloatArray, FloatArra
 def _far(eps: FloatArray, res: float, clearance: float) -> NDArray[np.bool_]:
     """Nodes at least ``clearance`` [m] from every obstacle cell (``eps > 0``): the distance
     transform's test, or :func:`_far_by_discs` when that is cheaper (the same answer)."""
+    if not math.isfinite(clearance):
+        return np.zeros(eps.shape, dtype=bool)  # every node is a finite way from a cell
     rad = int(math.ceil(clearance / res))
     if direct_is_cheaper(int(np.count_nonzero(eps > 0)), 2 * rad + 1, eps.size):
         return _far_by_discs(eps, res, clearance)

@@ -137,7 +137,9 @@ def widest_route(
     them (``grid.clearance``: to the sensed points themselves, or squares, as every safety
     check measures) is the largest any such route has, and that clearance [m]: the
     bottleneck between them. Among those routes, the shortest (8-connected). The grid is
-    extended as :func:`clearance_route` does.
+    extended as :func:`clearance_route` does. The clearance is the cells': the segments
+    between them can pass closer (a diagonal step past a square's corner, between two
+    returns), so a caller measures the polyline itself.
 
     The bottleneck is found by bisection over the clearance values: the largest ``c`` for
     which the cells of clearance ``>= c`` connect the start's cell to the goal's.
@@ -155,10 +157,13 @@ def widest_route(
                                                                      goal.tobytes()):
         maps = RouteMaps(grid, start, goal, 0.0)
     big = maps.big
-    h, w = big.shape
-    jj, ii = np.meshgrid(np.arange(w), np.arange(h))
-    centres = big.origin + (np.column_stack((jj.ravel(), ii.ravel())) + 0.5) * big.resolution
-    clr = grid.clearance(centres).reshape(h, w)
+    if grid.sensed == "centres":
+        clr = maps.clr  # the distances between cell centres already
+    else:
+        h, w = big.shape
+        jj, ii = np.meshgrid(np.arange(w), np.arange(h))
+        centres = big.origin + (np.column_stack((jj.ravel(), ii.ravel())) + 0.5) * big.resolution
+        clr = grid.clearance(centres).reshape(h, w)
     s, g = _cell(big, start), _cell(big, goal)
     if np.isinf(clr).all():
         best = float("inf")

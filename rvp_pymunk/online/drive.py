@@ -96,8 +96,8 @@ class DriveReport:
     blocked: dict[str, Any] | None = None
     """When the replanner's last reroute found no global route that keeps the margin on
     what the vehicle knew (:attr:`~rvp_pymunk.online.replanner.Replanner.blocked`):
-    ``point`` ``[x, y]`` where the widest route passes closest to an obstacle and that
-    ``clearance`` [m]. It tells why a vehicle stalled."""
+    the exact least ``clearance`` [m] of the best route found, and a ``point`` ``[x, y]``
+    near where it is least. It tells why a vehicle stalled."""
 
     def as_dict(self) -> dict[str, Any]:
         t = np.asarray(self.plan_times) if self.plan_times else np.zeros(1)
@@ -453,7 +453,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     if rep.blocked is not None and not rep.reached_goal:
         bx, by = rep.blocked["point"]
         why = (f"; no global route found keeps the {rep.safety_margin:g} m margin on what was "
-               f"sensed: the widest passes {rep.blocked['clearance']:.3f} m from an obstacle at "
+               f"sensed: the best passes {rep.blocked['clearance']:.3f} m from an obstacle near "
                f"({bx:.2f}, {by:.2f})")
     print(f"{scene.name}: sensor={sensor} reached_goal={rep.reached_goal} "
           f"collision={rep.collision}{near} "

@@ -17,7 +17,7 @@ from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
-from ..core.geometry import arc_length, as_path, point_to_polyline_distance, resample
+from ..core.geometry import arc_length, as_path, densify, point_to_polyline_distance
 from ..core.metrics import collision
 from ..core.params import Params
 from ..core.planner import Result, Status, plan
@@ -125,8 +125,9 @@ class Replanner:
         self._unsafe = 0
         self.blocked: tuple[FloatArray, float] | None = None
         """Set when the last reroute found no global route that keeps the margin on what is
-        known: the point where the widest route passes closest to an obstacle, and that
-        exact clearance [m]; None otherwise (or before any reroute)."""
+        known: the exact least clearance [m] of the best route it found, and a point of that
+        route near where it is least (to within the collision check's spacing); None
+        otherwise (or before any reroute)."""
 
     @property
     def goal(self) -> FloatArray:
@@ -184,13 +185,13 @@ class Replanner:
         """Replace the global path by a new one planned on ``known`` (the local planner is
         stuck: the stale plan's corridor is blocked beyond the look-ahead).
 
-        The new route is checked exactly against ``known``. One that keeps the margin (the
-        global planner's at ``1.5 d_c``, else at ``d_c``) replaces the global path and clears
-        :attr:`blocked`. When neither does, the widest route
-        (:func:`~rvp_pymunk.core.route.widest_route`: the one whose narrowest point is the
-        widest) is the candidate, :attr:`blocked` says where it passes closest to an
-        obstacle, and it replaces the global path only if it passes farther from the
-        obstacles than what is left of the current one. Either way the count of unsafe
+        Candidates, each measured by the exact clearance of its polyline to ``known``: the
+        global planner's route at ``1.5 d_c``, then at ``d_c``, then (when neither keeps the
+        margin) the widest route (:func:`~rvp_pymunk.core.route.widest_route`, shortcut
+        without coming closer). The first that keeps the margin replaces the global path
+        and clears :attr:`blocked`. When none does, :attr:`blocked` is the best one's least
+        clearance and where, and it replaces the global path only if it passes farther from
+        the obstacles than what is left of the current one. Either way the count of unsafe
         cycles starts again, so a blocked vehicle asks again after ``reroute_after`` more
         cycles (something may have moved), not at every cycle."""
         from ..core.globalplan import global_plan, shortcut
@@ -199,32 +200,34 @@ class Replanner:
         goal = self.goal
         d_c = self.params.safety_margin
         self._unsafe = 0
-        new: FloatArray | None = None
+        found: list[tuple[float, FloatArray]] = []
         for clearance in (1.5 * d_c, d_c):
             try:
                 cand = global_plan(known, pose, goal, clearance=clearance)
             except InputError:
                 return
-            if not collision(cand, known, d_c).collides:
-                new = cand
+            found.append((known.polyline_clearance(cand), cand))
+            if found[-1][0] >= d_c:
                 break
-        if new is None:
+        else:
             route, _ = widest_route(known, pose, goal)
-            chk = collision(route, known, d_c)
-            k = int(np.argmin(chk.clearance))
-            self.blocked = (chk.points[k].copy(), float(chk.clearance[k]))
+            # the shortcut's jumps keep at least the route's own clearance
+            short = shortcut(route, known, known.polyline_clearance(route))
+            cand = densify(short, known.resolution)  # the same polyline, its vertices kept
+            found.append((known.polyline_clearance(cand), cand))
+        clearance, new = max(found, key=lambda f: f[0])
+        if clearance >= d_c:
+            self.blocked = None
+        else:
+            chk = collision(new, known, d_c)
+            self.blocked = (chk.points[int(np.argmin(chk.clearance))].copy(), clearance)
             log.info("local planner stuck for %d cycles and no global route found keeps the "
-                     "margin: the widest passes %.3f m from an obstacle at (%.2f, %.2f)",
-                     self.reroute_after, self.blocked[1], *self.blocked[0])
+                     "margin: the best passes %.3f m from an obstacle near (%.2f, %.2f)",
+                     self.reroute_after, clearance, *self.blocked[0])
             rest = np.vstack((pose, self.global_path[self._s > self.progress]))
             now = known.polyline_clearance(rest) if len(rest) > 1 else math.inf
-            if not chk.min_clearance > now:
+            if not clearance > now:
                 return
-            short = shortcut(route, known, chk.min_clearance)
-            n = max(2, int(math.ceil(arc_length(short)[-1] / known.resolution)) + 1)
-            new = resample(short, n)
-        else:
-            self.blocked = None
         log.info("local planner stuck for %d cycles: new global path from %s",
                  self.reroute_after, pose)
         self.global_path = new
