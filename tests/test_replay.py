@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from rvp_pymunk import cli
+from rvp_pymunk import Params, cli
 from rvp_pymunk.io.carmen import read_carmen
 from rvp_pymunk.io.laser import LaserLog, Scan
 from rvp_pymunk.online.replay import exact_clearance, load_log, replay, write_replay
@@ -241,7 +241,10 @@ def test_accumulate_senses_the_last_scans() -> None:
 @pytest.mark.parametrize(("kw", "what"), [({"every": 0}, "every"), ({"accumulate": 0}, "accumulate"),
                                           ({"lookahead": -1.0}, "lookahead"),
                                           ({"resolution": float("nan")}, "resolution"),
-                                          ({"margin": -0.1}, "safety_margin")])
+                                          ({"margin": -0.1}, "safety_margin"),
+                                          ({"time_budget": 0.0}, "time_budget"),
+                                          ({"time_budget": 0.1, "params": Params()},
+                                           "time_budget")])
 def test_bad_options(kw: dict, what: str) -> None:
     from rvp_pymunk.errors import RVPError
 
@@ -385,3 +388,19 @@ def test_replay_bag_carries_the_plans(tmp_path: Path) -> None:
     assert len(bag.paths) == len(recs) > 0
     for (_, xy), r in zip(bag.paths, recs, strict=True):
         np.testing.assert_array_equal(xy, np.asarray(r["path"]))
+
+
+def test_time_budget_bounds_each_plan_and_never_lies() -> None:
+    # a box in the corridor makes every chord plan; a budget that cannot be met gives
+    # timeouts whose safe flag is still exact, and a generous one changes nothing, bit for bit
+    lg = corridor_log(n=30, extra=[(9.0, -0.25, 9.0, 0.25), (9.0, 0.25, 9.3, 0.25),
+                                   (9.3, 0.25, 9.3, -0.25), (9.3, -0.25, 9.0, -0.25)])
+    kw = {"every": 6, "lookahead": 5.0, "margin": 0.3, "resolution": 0.1}
+    free = replay(lg, **kw)
+    tight = replay(lg, **kw, time_budget=1e-6)
+    loose = replay(lg, **kw, time_budget=1e3)
+    assert tight.summary["options"]["time_budget"] == 1e-6
+    assert "timeout" in tight.summary["statuses"]
+    assert tight.summary["false_safe"] == 0
+    _check_false_safe(lg, tight.records, 0.3, 0.1)
+    assert [r["path"] for r in loose.records] == [r["path"] for r in free.records]

@@ -227,7 +227,7 @@ def _sha256(source: str) -> str | None:
 def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: float = 0.3,
            resolution: float = 0.05, max_range: float = 40.0, accumulate: int = 1,
            params: Params | None = None, progress: Callable[[int, int], None] | None = None,
-           min_chord: float = 0.5) -> ReplayReport:
+           min_chord: float = 0.5, time_budget: float | None = None) -> ReplayReport:
     """Replay a laser log through the planner, every ``every``-th scan.
 
     Parameters
@@ -253,6 +253,10 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         ``progress(done, total)`` after every considered scan.
     min_chord : float, optional
         Skip scans whose chord is shorter [m] (the robot turned back).
+    time_budget : float, optional
+        Wall-clock bound of each plan [s] (``Params.time_budget``): a real-time planner's
+        deadline. A plan cut short returns the best path so far, ``safe`` still exact.
+        Not with ``params`` (set it there).
 
     Returns
     -------
@@ -289,6 +293,10 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     min_chord = _check_pos(min_chord, "min_chord")
     if params is not None and not isinstance(params, Params):
         raise InputError(f"params: expected a Params, got {type(params).__name__}")
+    if time_budget is not None:
+        if params is not None:
+            raise InputError("time_budget: give it in params (Params.time_budget) instead")
+        time_budget = _check_pos(time_budget, "time_budget")
     if params is None:
         margin = float(Params(safety_margin=margin).safety_margin)   # validates it
     else:
@@ -316,24 +324,28 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                 records.append(_plan_scan(i, scans[i].pose, start, end,
                                           np.vstack([xy[i:j], end[None]]),
                                           np.vstack(returns[max(0, i - accumulate + 1): i + 1]),
-                                          margin, resolution, spacing, pad, params))
+                                          margin, resolution, spacing, pad, params,
+                                          time_budget))
         if progress is not None:
             progress(done, len(todo))
     summary = _summary(records, skipped, log_, margin, {
         "every": every, "lookahead": lookahead, "margin": margin, "resolution": resolution,
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
         "window_pad": pad, "params": params.as_dict() if params is not None else None,
+        "time_budget": time_budget,
     })
     return ReplayReport(records=records, summary=summary, log=log_)
 
 
 def _plan_scan(i: int, pose: FloatArray, start: FloatArray, end: FloatArray,
                driven: FloatArray, pts: FloatArray, margin: float, res: float, spacing: float,
-               pad: float, params: Params | None) -> dict[str, Any]:
+               pad: float, params: Params | None, time_budget: float | None = None
+               ) -> dict[str, Any]:
     """Plan and check one scan; the record of ``replay.jsonl``."""
     org, shape = _window(start, end, pad, res)
     grid = OccupancyGrid.from_points(pts, res, origin=org, shape=shape)
-    p = params if params is not None else Params(safety_margin=margin, seed=i)
+    p = params if params is not None else Params(safety_margin=margin, seed=i,
+                                                   time_budget=time_budget)
     chord = np.array([start, end])
     t0 = time.perf_counter()
     result = plan(chord, grid, p)
@@ -590,12 +602,15 @@ def _cmd_replay(args: argparse.Namespace) -> int:
     _check_int(args.accumulate, "--accumulate")
     for name in ("lookahead", "margin", "resolution", "max_range"):
         _check_pos(getattr(args, name), "--" + name.replace("_", "-"))
+    if args.time_budget is not None:
+        _check_pos(args.time_budget, "--time-budget")
     lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range)
     update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
     try:
         rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
                      resolution=args.resolution, max_range=args.max_range,
-                     accumulate=args.accumulate, progress=update)
+                     accumulate=args.accumulate, progress=update,
+                     time_budget=args.time_budget)
     finally:
         close()
     fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
@@ -627,6 +642,9 @@ def register(sub: Any) -> None:
                    help="ranges at or beyond are no return [m] (default 40)")
     r.add_argument("--accumulate", type=int, default=1,
                    help="sense the union of the last N scans (default 1)")
+    r.add_argument("--time-budget", type=float, default=None, metavar="S",
+                   help="bound each plan's wall time [s]: the best path found by then is "
+                        "returned, safe or not (default: none)")
     r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
     r.add_argument("--bag", action="store_true",
                    help="also write replay_bag/: a ROS 2 bag of the scans, poses, stale plans "
