@@ -24,7 +24,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from rvp_pymunk import Model, Params
-from rvp_pymunk.core.string import link_forces
+from rvp_pymunk.core.string import equilibrium, link_forces
 
 FloatArray = NDArray[np.float64]
 
@@ -38,8 +38,7 @@ class NumpyString:
         self.params = params
         eq = x0 if anchor_path is None else anchor_path
         self.n = len(x0)
-        self.rest = (1.0 - params.pretension) * np.hypot(*np.diff(eq, axis=0).T)
-        self.anchors = eq[1:-1] - link_forces(eq, self.rest, params.k_p)[1:-1] / params.k_a
+        self.rest, self.anchors = equilibrium(eq, params)
         self.start = np.array(x0[0], dtype=np.float64)
         self.goal = np.array(x0[-1], dtype=np.float64)
         self._x = np.array(x0, dtype=np.float64)  # all points, ends fixed

@@ -27,7 +27,7 @@ import pymunk.batch as pb
 from .._shared.types import FloatArray
 from .params import Params
 
-__all__ = ["String", "link_forces"]
+__all__ = ["String", "equilibrium", "link_forces"]
 
 ForceFn = Callable[[FloatArray], FloatArray]
 
@@ -78,6 +78,15 @@ def link_forces(x: FloatArray, rest: FloatArray, k_p: float) -> FloatArray:
     return out
 
 
+def equilibrium(eq: FloatArray, params: Params) -> tuple[FloatArray, FloatArray]:
+    """Rest lengths of the links and anchors of the interior points that make the chain
+    ``eq`` an exact equilibrium (paper eq. anchor_calc): ``L_i = (1 - tau) |eq_{i+1} - eq_i|``
+    and ``x_a,i = eq_i - F_links,i(eq) / k_a``."""
+    rest = (1.0 - params.pretension) * np.hypot(*np.diff(eq, axis=0).T)
+    anchors = eq[1:-1] - link_forces(eq, rest, params.k_p)[1:-1] / params.k_a
+    return rest, anchors
+
+
 class String:
     """The string of masses for one pass of Algorithm 1.
 
@@ -101,9 +110,7 @@ class String:
         m, k_p, k_a = params.mass, params.k_p, params.k_a
         b_link = params.link_damping if params.link_damping is not None else params.damping
         self.n = len(x0)
-        self.rest = (1.0 - params.pretension) * np.hypot(*np.diff(eq, axis=0).T)
-        f_links = link_forces(eq, self.rest, k_p)
-        self.anchors = eq[1:-1] - f_links[1:-1] / k_a
+        self.rest, self.anchors = equilibrium(eq, params)
 
         space = pymunk.Space()
         space.iterations = 2
@@ -156,8 +163,7 @@ class String:
             # new rest lengths and anchors (the same bits as before when the equilibrium is
             # the same, as in every settling of the tightening phase: then they are kept)
             self._eq = eq.copy()
-            self.rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
-            self.anchors = eq[1:-1] - link_forces(eq, self.rest, p.k_p)[1:-1] / p.k_a
+            self.rest, self.anchors = equilibrium(eq, p)
             for sp, L in zip(self._links, self.rest.tolist(), strict=True):
                 _lib.cpDampedSpringSetRestLength(sp._constraint, L)
             if p.anchors:

@@ -27,7 +27,7 @@ from .field import ObstacleField
 from .geometry import resample
 from .problem import Problem
 from .reshape import Frame, Observer, Outcome, Pass, integrate, place_masses, spline_output
-from .string import link_forces
+from .string import equilibrium
 
 __all__ = ["LOCAL_MASSES", "LOCAL_PAD", "MAX_FACTOR", "MAX_SETTLES", "MIN_FACTOR", "ROUTE_FACTOR",
            "Boost", "Settled", "settle_back", "stretches", "tighten"]
@@ -219,10 +219,7 @@ def _settle_stretches(
 
 def _whole(observer: Observer, full: FloatArray, i: int, j: int, prob: Problem) -> Observer:
     """``observer`` shown the whole string while the stretch ``i .. j`` settles."""
-    p = prob.params
-    eq = full.copy()
-    rest = (1.0 - p.pretension) * np.hypot(*np.diff(eq, axis=0).T)
-    anchors = eq[1:-1] - link_forces(eq, rest, p.k_p)[1:-1] / p.k_a
+    _, anchors = equilibrium(full.copy(), prob.params)
 
     def show(fr: Frame) -> None:
         pos = full.copy()
