@@ -121,18 +121,23 @@ def clearance_route(
     if reference is not None and deviation_weight > 0:
         e = maps.distance_to(reference)
         cost += deviation_weight * (e / safety_margin) ** 2
+    return _cheapest(cost, big, start, goal)
+
+
+def _cheapest(cost: FloatArray, big: OccupancyGrid, start: FloatArray, goal: FloatArray
+              ) -> FloatArray:
+    """The minimum-cost 8-connected route over ``cost`` (on the cells of ``big``) from the
+    cell of ``start`` to that of ``goal``, through cell centres, with the exact endpoints."""
     mcp = MCP_Geometric(cost, fully_connected=True)
     s, g = _cell(big, start), _cell(big, goal)
     mcp.find_costs([s], [g])
     cells = np.array(mcp.traceback(g), dtype=np.float64)
-    pts = big.origin + (cells[:, ::-1] + 0.5) * res
-    route = np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
-    return route
+    pts = big.origin + (cells[:, ::-1] + 0.5) * big.resolution
+    return np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
 
 
-def widest_route(
-    grid: OccupancyGrid, start: FloatArray, goal: FloatArray, *, maps: RouteMaps | None = None
-) -> tuple[FloatArray, float]:
+def widest_route(grid: OccupancyGrid, start: FloatArray, goal: FloatArray
+                 ) -> tuple[FloatArray, float]:
     """The route from ``start`` to ``goal`` through cell centres whose least clearance at
     them (``grid.clearance``: to the sensed points themselves, or squares, as every safety
     check measures) is the largest any such route has, and that clearance [m]: the
@@ -153,9 +158,7 @@ def widest_route(
     >>> round(c, 3), bool(len(at_wall) and np.all(np.abs(at_wall[:, 1] - 3.0) < 0.2))
     (0.2, True)
     """
-    if maps is None or maps.key[0] is not grid or maps.key[1:3] != (start.tobytes(),
-                                                                     goal.tobytes()):
-        maps = RouteMaps(grid, start, goal, 0.0)
+    maps = RouteMaps(grid, start, goal, 0.0)
     big = maps.big
     if grid.sensed == "centres":
         clr = maps.clr  # the distances between cell centres already
@@ -186,10 +189,4 @@ def widest_route(
                 hi = mid - 1
         best = float(values[lo])
         allowed = clr >= best
-    cost = np.where(allowed, 1.0, 1e9)
-    mcp = MCP_Geometric(cost, fully_connected=True)
-    mcp.find_costs([s], [g])
-    cells = np.array(mcp.traceback(g), dtype=np.float64)
-    pts = big.origin + (cells[:, ::-1] + 0.5) * big.resolution
-    route = np.vstack((start, pts[1:-1], goal)) if len(pts) > 2 else np.vstack((start, goal))
-    return route, best
+    return _cheapest(np.where(allowed, 1.0, 1e9), big, start, goal), best
