@@ -17,26 +17,40 @@ from rvp_pymunk.io.moving import MovingCircle
 from rvp_pymunk.io.scenes import load_scene
 from rvp_pymunk.online.drive import closest_approach, drive
 
-BASE = """
-name = "small lidar drive"
+_SCENE = """
+name = "{name}"
 [environment]
 kind = "shapes"
-extent = [0.0, 14.0, 0.0, 6.0]
+extent = [0.0, {width}, 0.0, 6.0]
 resolution = 0.1
-[[environment.shapes]]
-type = "box"
-center = [7.0, 3.0]
-size = [1.0, 1.0]
-[drive]
-start = [1.0, 3.0]
-goal = [13.0, 3.0]
+{boxes}[drive]
+start = [{start[0]}, {start[1]}]
+goal = [{goal[0]}, {goal[1]}]
 speed = 2.0
 rate = 5.0
-sensor_range = 4.0
+sensor_range = {sensor_range}
 lookahead = 6.0
 [params]
 safety_margin = 0.3
 """
+_BOX = """[[environment.shapes]]
+type = "box"
+center = [{}, {}]
+size = [{}, {}]
+"""
+
+
+def _drive_scene(name: str, width: float, boxes: list[tuple[float, float, float, float]],
+                 start: tuple[float, float], goal: tuple[float, float],
+                 sensor_range: float) -> str:
+    """A drive scene on a ``width`` x 6 m shapes map at 0.1 m with boxes ``(cx, cy, w, h)``:
+    2 m/s at 5 Hz, a 6 m look-ahead, a 0.3 m margin."""
+    return _SCENE.format(name=name, width=width, boxes="".join(_BOX.format(*b) for b in boxes),
+                         start=start, goal=goal, sensor_range=sensor_range)
+
+
+BASE = _drive_scene("small lidar drive", 14.0, [(7.0, 3.0, 1.0, 1.0)], (1.0, 3.0), (13.0, 3.0),
+                    4.0)
 
 PERSON = """
 [[drive.moving]]
@@ -237,38 +251,10 @@ def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
     assert LASER in colours and MOVING in colours
 
 
-GAP = """
-name = "a gap too narrow"
-[environment]
-kind = "shapes"
-extent = [0.0, 12.0, 0.0, 6.0]
-resolution = 0.1
-[[environment.shapes]]
-type = "box"
-center = [6.0, 0.1]
-size = [12.0, 0.2]
-[[environment.shapes]]
-type = "box"
-center = [6.0, 5.9]
-size = [12.0, 0.2]
-[[environment.shapes]]
-type = "box"
-center = [6.0, 1.4]
-size = [0.4, 2.8]
-[[environment.shapes]]
-type = "box"
-center = [6.0, 4.6]
-size = [0.4, 2.8]
-[drive]
-start = [3.0, 3.0]
-goal = [11.0, 3.0]
-speed = 2.0
-rate = 5.0
-sensor_range = 5.0
-lookahead = 6.0
-[params]
-safety_margin = 0.3
-"""
+GAP = _drive_scene("a gap too narrow", 12.0,
+                   [(6.0, 0.1, 12.0, 0.2), (6.0, 5.9, 12.0, 0.2),   # closed above and below
+                    (6.0, 1.4, 0.4, 2.8), (6.0, 4.6, 0.4, 2.8)],    # a wall, a 0.4 m gap
+                   (3.0, 3.0), (11.0, 3.0), 5.0)
 
 
 def test_cli_drive_says_where_no_route_keeps_the_margin(
