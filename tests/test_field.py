@@ -114,7 +114,8 @@ def test_direct_sum_and_discs_agree_with_fft_and_distance_transform(
     h, w = (int(v) for v in rng.integers(3, 60, 2))
     eps = np.zeros((h, w))
     idx = rng.choice(h * w, min(cells, h * w), replace=False)
-    eps.flat[idx] = rng.uniform(0.05, 2.0, len(idx))
+    # weights of exactly 1 (a laser return's) and others take two branches of the sum
+    eps.flat[idx] = np.where(rng.random(len(idx)) < 0.5, 1.0, rng.uniform(0.05, 2.0, len(idx)))
     eps = np.pad(eps, radius + 1)
     ker = rng.normal(size=(2 * radius + 1, 2 * radius + 1, 2))
     fx, fy = field_mod._direct_sum(eps, ker)

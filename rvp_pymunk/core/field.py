@@ -125,13 +125,18 @@ def _direct_sum(eps: FloatArray, ker: FloatArray) -> tuple[FloatArray, FloatArra
     kernel's radius, so every kernel placed on one of its nonzero cells lies inside it."""
     ii, jj = np.nonzero(eps)
     rad = ker.shape[0] // 2
-    kx, ky = np.ascontiguousarray(ker[..., 0]), np.ascontiguousarray(ker[..., 1])
-    fx, fy = np.zeros_like(eps), np.zeros_like(eps)
+    # both components at once: one slice addition per cell into a (2, H, W) array, whose
+    # two planes are the contiguous fx and fy; a weight of 1 (every laser return) adds the
+    # kernel itself (1.0 * k is k: the same bits)
+    kk = np.ascontiguousarray(np.moveaxis(ker, -1, 0))
+    f = np.zeros((2, *eps.shape))
     for a, b, w in zip(ii.tolist(), jj.tolist(), eps[ii, jj].tolist(), strict=True):
-        sl = (slice(a - rad, a + rad + 1), slice(b - rad, b + rad + 1))
-        fx[sl] += w * kx
-        fy[sl] += w * ky
-    return fx, fy
+        block = f[:, a - rad : a + rad + 1, b - rad : b + rad + 1]
+        if w == 1.0:
+            block += kk
+        else:
+            block += w * kk
+    return f[0], f[1]
 
 
 def _far(eps: FloatArray, res: float, clearance: float) -> NDArray[np.bool_]:
@@ -216,9 +221,10 @@ class ObstacleField:
         ker = kernel(off, res=res, law=_law(law, a1, a3, n), cutoff=cutoff)
         fx, fy = _convolve(eps, ker)
         # FFT round-off leaves ~1e-16 noise where the field is exactly zero; remove it
-        tol = 1e-12 * max(float(np.abs(fx).max()), float(np.abs(fy).max()), 1e-300)
-        fx[np.abs(fx) < tol] = 0.0
-        fy[np.abs(fy) < tol] = 0.0
+        ax, ay = np.abs(fx), np.abs(fy)
+        tol = 1e-12 * max(float(ax.max()), float(ay.max()), 1e-300)
+        fx[ax < tol] = 0.0
+        fy[ay < tol] = 0.0
         # |dF/dx| per node from one-sided differences (x along axis 1, y along axis 0)
         gx = np.abs(np.diff(fx, axis=1))[:-1, :]
         gy = np.abs(np.diff(fy, axis=0))[:, :-1]
