@@ -28,13 +28,20 @@ from .geometry import arc_length, as_path
 from .metrics import Collision, max_curvature
 from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
-from .rescue import rescue_guide
+from .rescue import Guide, rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
 from .tighten import ROUTE_FACTOR, tighten
 
 __all__ = ["MAX_MASSES", "IterationRecord", "Model", "Result", "Status", "plan", "reshape"]
 
 log = logging.getLogger(__name__)
+
+HANDOVER = 0.4
+"""Under ``Params.time_budget`` (with the rescue on), the share of the budget the paper's
+loop may spend before it hands over to the rescue, its pass cut short there. A real-time
+plan needs a safe path by its deadline first, and the rescue needs time of its own: its
+grid route takes about 20 ms on a laser scan's window of 0.05 m cells (docs/performance.md).
+Without a budget, or when the loop ends sooner, nothing changes."""
 
 
 class Status(enum.Enum):
@@ -236,8 +243,12 @@ class _Search:
         self.safe: list[_Best] = []
         """Every safe pass, for the curvature limit to choose among."""
         self.timed_out = False
-        self.anchor: FloatArray | None = None
-        """Where the tightening ties a rescued string's anchors (the rescue's tight route)."""
+        self.guide: Guide | None = None
+        """The rescue's guide: the tightening ties a rescued string's anchors to its tight
+        route (``guide.anchor``)."""
+        self.handover: float | None = None
+        """When a time budget is set: the time after which the paper's loop hands over to
+        the rescue (:data:`HANDOVER`), its pass cut short there."""
         self.resume: tuple[int, FloatArray, FloatArray, Mapping[str, Any]] | None = None
         """Where the paper's loop stopped early for the rescue (before ``max_iters``): the next
         iteration, its start path and ``x_add``, the generator's state; :func:`_paper_alone`
@@ -282,10 +293,11 @@ class _Search:
         early = p.rescue and handover
         x = start
         prev: tuple[int, float] | None = None
+        hand = self.handover if early and not rescue else None
         for k in range(first, iters + 1):
             ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
                           rng=self.rng, observer=self.observer, injection=self.injection,
-                          deadline=self.deadline)
+                          deadline=self.deadline if hand is None else hand)
             c = ps.check
             self.steps += ps.steps
             self.history.append(IterationRecord(len(self.history) + 1, freeze(ps.masses),
@@ -293,10 +305,15 @@ class _Search:
                                                 ps.outcome.value, rescue))
             if ps.outcome is not Outcome.DIVERGED and self._keep(ps.path, ps.curvature, c, rescue):
                 return True
-            if ps.outcome is Outcome.TIMEOUT or (
-                self.deadline is not None and time.perf_counter() > self.deadline
-            ):
+            now = time.perf_counter()
+            if self.deadline is not None and now > self.deadline:
                 self.timed_out = True
+                return False
+            if hand is not None and (ps.outcome is Outcome.TIMEOUT or now > hand):
+                # the share of the budget the paper's loop may spend is spent: the rest is
+                # the rescue's (no resume: a pass cut short is no state rescue=False reaches)
+                log.info("pass %d: %.0f %% of the time budget spent: go to the rescue", k,
+                         100 * HANDOVER)
                 return False
             if prob.too_long(ps.path):
                 # an absurd detour (a huge gain or time step flung the string away): the next
@@ -333,10 +350,13 @@ class _Search:
         best = self.best
         if best is None or best.rank[0] != 0.0:
             return
+        if self.deadline is not None and time.perf_counter() > self.deadline:
+            return  # no time left (nor, for a rescued string, for its tight route)
         for s in tighten(self.prob, best.path, rng=self.rng, first_label=len(self.history) + 1,
                          observer=self.observer, injection=self.injection,
                          deadline=self.deadline,
-                         anchor_path=self.anchor if best.rescued else None,
+                         anchor_path=(self.guide.anchor if best.rescued and self.guide
+                                      else None),
                          first=ROUTE_FACTOR if best.rescued else 1.0):
             self.steps += s.steps
             self.history.append(IterationRecord(len(self.history) + 1, freeze(s.masses),
@@ -519,14 +539,20 @@ def plan(
             return _safe_as_given(prob, warm, wchk, params, observer, injection, model,
                                   deadline, t0)
     search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
+    if p.time_budget is not None:
+        search.handover = t0 + HANDOVER * p.time_budget
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     if not ok and not search.timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         guide = rescue_guide(prob)
-        search.anchor = guide.anchor
-        ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
-        if not ok and not search.timed_out and guide.safe and not prob.too_long(guide.path):
-            # the string could not improve on the route: the route itself is the answer
+        search.guide = guide
+        if deadline is not None and time.perf_counter() > deadline:
+            search.timed_out = True  # no time left for the string: only the route
+        else:
+            ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
+        if not ok and guide.safe and not prob.too_long(guide.path):
+            # the string could not improve on the route (or had no time to): the route
+            # itself is the answer
             search.best = _Best((0.0, prob.deviation(guide.path)),
                                 guide.path, guide.curvature, True)
             search.safe.append(search.best)

@@ -11,7 +11,8 @@ the answer when the string cannot improve it.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -36,9 +37,18 @@ class Guide:
     curvature: FloatArray
     safe: bool
     """Whether ``path`` itself keeps the margin (sampled check): then it is an answer."""
-    anchor: FloatArray
-    """A route on the same side of the obstacles that hugs the global path
-    (:func:`tight_route`): the tightening phase ties the rescued string's anchors to it."""
+    make_anchor: Callable[[], FloatArray] = field(repr=False, compare=False)
+    _anchor: list[FloatArray] = field(default_factory=list, repr=False, compare=False)
+
+    @property
+    def anchor(self) -> FloatArray:
+        """A route on the same side of the obstacles that hugs the global path
+        (:func:`tight_route`): the tightening phase ties the rescued string's anchors to it.
+        Routed on first use (a plan whose deadline leaves no time to tighten never needs
+        it: a third of the rescue's time), then kept."""
+        if not self._anchor:
+            self._anchor.append(self.make_anchor())
+        return self._anchor[0]
 
 
 def tight_route(prob: Problem, maps: RouteMaps | None = None) -> FloatArray:
@@ -62,12 +72,21 @@ def rescue_guide(prob: Problem) -> Guide:
         prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
         reference=prob.global_path, maps=maps,
     )
-    guides = [fit_resample(route, p.out_spacing, smoothing=sm, scale=prob.grid.resolution)
-              for sm in GUIDE_SMOOTHING]
-    even = evenly(route, p.out_spacing)
-    guides.append((even, np.zeros(len(even))))
-    anchor = tight_route(prob, maps)
-    for path, kappa in guides:
+
+    def anchor() -> FloatArray:
+        return tight_route(prob, maps)
+
+    def guides() -> Iterator[tuple[FloatArray, FloatArray]]:
+        # made one by one: most plans take the first (a spline fit and a check each)
+        for sm in GUIDE_SMOOTHING:
+            yield fit_resample(route, p.out_spacing, smoothing=sm, scale=prob.grid.resolution)
+        even = evenly(route, p.out_spacing)
+        yield even, np.zeros(len(even))
+
+    smoothest: tuple[FloatArray, FloatArray] | None = None
+    for path, kappa in guides():
+        smoothest = (path, kappa) if smoothest is None else smoothest
         if not prob.check(path, exact=False).collides:
             return Guide(path, kappa, True, anchor)
-    return Guide(guides[0][0], guides[0][1], False, anchor)
+    assert smoothest is not None
+    return Guide(smoothest[0], smoothest[1], False, anchor)

@@ -199,7 +199,7 @@ def integrate(
                 outcome = Outcome.SETTLED
                 break
         v_prev = v
-        if deadline is not None and step % 50 == 0 and time.perf_counter() > deadline:
+        if deadline is not None and step % DEADLINE_EVERY == 0 and time.perf_counter() > deadline:
             outcome = Outcome.TIMEOUT
             break
     full = np.vstack((string.start, x, string.goal))
@@ -297,6 +297,9 @@ class Pass:
     """The sampled collision check of ``path``."""
 
 
+DEADLINE_EVERY = 10
+"""Steps between two looks at the clock of ``Params.time_budget`` (a step costs 20-100 us,
+a look well under 1 us)."""
 MAX_RETRIES = 3
 """A pass that diverges is retried with a quarter of the step, at most this many times."""
 
