@@ -32,8 +32,9 @@ def test_the_paper_loop_hands_over_to_the_rescue_after_its_share(monkeypatch, wa
     r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, time_budget=1e3))
     first = r.history[0]
     assert not first.rescue and first.outcome == "timeout" and first.steps <= DEADLINE_EVERY
-    # the next pass is the rescue's: the paper's loop ran one (cut) pass only
-    assert r.history[1].rescue
+    # the next pass is the rescue's, and it is not cut at the hand-over (only the paper's
+    # loop is): the paper's loop ran one (cut) pass only
+    assert r.history[1].rescue and r.history[1].outcome != "timeout"
     assert r.rescued and r.safe and r.status is rvp.Status.SAFE
     assert dense_clearance(r.path, grid, 0.01) >= 0.3 - 1e-9
     # no run-on of the paper's loop after the rescue: a pass cut short is no state that
@@ -61,6 +62,21 @@ def test_a_safe_route_is_the_answer_when_no_time_is_left(monkeypatch, wall) -> N
     assert dense_clearance(r.path, grid, 0.01) >= 0.3 - 1e-9
     assert not any(h.rescue for h in r.history)
     assert not any(h.outcome == "tighten" for h in r.history)
+
+
+def test_a_first_pass_past_the_deadline_still_goes_to_the_rescue(monkeypatch, wall) -> None:  # type: ignore[no-untyped-def]
+    # the paper's first pass overruns the whole budget (a slow field, say): its unsafe path
+    # is no answer while the rescue's route keeps the margin, so the route is made and taken
+    path, grid = wall
+    budget = 0.02
+
+    def slow(frame) -> None:  # type: ignore[no-untyped-def]
+        time.sleep(budget / 4)  # every step of the first pass: past the deadline at step 10
+
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, time_budget=budget), observer=slow)
+    assert not r.history[0].rescue and r.history[0].outcome == "timeout"
+    assert r.rescued and r.safe and r.status is rvp.Status.SAFE
+    assert dense_clearance(r.path, grid, 0.01) >= 0.3 - 1e-9
 
 
 def test_no_budget_and_a_generous_budget_plan_alike(wall) -> None:  # type: ignore[no-untyped-def]

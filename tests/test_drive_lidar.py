@@ -272,3 +272,36 @@ def test_cli_drive_says_where_no_route_keeps_the_margin(
     assert d["blocked"] is not None and d["blocked"]["clearance"] < 0.3
     assert abs(d["blocked"]["point"][0] - 6.0) < 0.5
     assert "no global route found keeps the 0.3 m margin" in capsys.readouterr().out
+
+
+def test_cli_drive_time_budget_overrides_the_scene_and_is_recorded(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # the scene's [drive] time_budget, else its [params] one, is the default; --time-budget
+    # overrides it, reaches the replanner and is recorded; a budget that cannot be met
+    # leaves every cycle's flag exact (no collision); a bad one exits 2
+    from rvp_pymunk.online import drive as drive_mod
+
+    seen: list[float | None] = []
+    real = drive_mod.Replanner
+
+    def spy(*a: object, **k: object) -> object:
+        seen.append(k.get("time_budget") or a[1].time_budget)  # type: ignore[attr-defined]
+        return real(*a, **k)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(drive_mod, "Replanner", spy)
+    p = tmp_path / "b.toml"
+    p.write_text(BASE.replace("lookahead = 6.0", "lookahead = 6.0\ntime_budget = 0.5"))
+    out = tmp_path / "o"
+    assert main(["drive", str(p), "--out", str(out), "--max-cycles", "3"]) in (0, 1)
+    assert json.loads((out / "drive.json").read_text())["time_budget"] == 0.5 == seen[-1]
+    q = tmp_path / "q.toml"
+    q.write_text(BASE.replace("safety_margin = 0.3", "safety_margin = 0.3\ntime_budget = 0.25"))
+    assert main(["drive", str(q), "--out", str(tmp_path / "q"), "--max-cycles", "3"]) in (0, 1)
+    assert json.loads((tmp_path / "q" / "drive.json").read_text())["time_budget"] == 0.25
+    assert seen[-1] == 0.25
+    rc = main(["drive", str(p), "--out", str(out), "--max-cycles", "12",
+               "--time-budget", "1e-6"])
+    d = json.loads((out / "drive.json").read_text())
+    assert d["time_budget"] == 1e-6 == seen[-1] and not d["collision"] and rc in (0, 1)
+    assert main(["drive", str(p), "--out", str(tmp_path / "x"), "--time-budget", "0"]) == 2
+    assert not (tmp_path / "x").exists()

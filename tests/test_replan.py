@@ -42,12 +42,18 @@ def test_replanner_warm_starts_and_keeps_progress() -> None:
 
 
 def test_replanner_time_budget_reports_timeout() -> None:
+    # the paper's loop alone under a budget that cannot be met: a timeout, its flag exact;
+    # with the rescue, the loop hands over at once and the rescue's route is the answer
     grid = box_grid((50, 150), 0.2, [(8.0, 9.0, 3.0, 7.0), (14.0, 15.2, 4.4, 5.6)])
-    rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=0.3),
-                   lookahead=25.0, time_budget=1e-6)
-    r = rp.update((1.0, 5.0), grid)
-    assert r.status is rvp.Status.TIMEOUT
-    assert r.safe == (grid.polyline_clearance(r.path) >= 0.3)
+    for rescue in (False, True):
+        rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=0.3, rescue=rescue),
+                       lookahead=25.0, time_budget=1e-6)
+        r = rp.update((1.0, 5.0), grid)
+        assert r.safe == (grid.polyline_clearance(r.path) >= 0.3)
+        if rescue:
+            assert r.status is rvp.Status.SAFE and r.rescued and r.iterations == 1
+        else:
+            assert r.status is rvp.Status.TIMEOUT and not r.safe
 
 
 def test_replanner_reroutes_when_the_corridor_is_blocked() -> None:

@@ -391,8 +391,9 @@ def test_replay_bag_carries_the_plans(tmp_path: Path) -> None:
 
 
 def test_time_budget_bounds_each_plan_and_never_lies() -> None:
-    # a box in the corridor makes every chord plan; a budget that cannot be met gives
-    # timeouts whose safe flag is still exact, and a generous one changes nothing, bit for bit
+    # a box in the corridor makes a chord plan; a budget that cannot be met cuts the paper's
+    # loop short (its first pass, then the rescue's route) with the safe flag still exact,
+    # and a generous one changes nothing, bit for bit
     lg = corridor_log(n=30, extra=[(9.0, -0.25, 9.0, 0.25), (9.0, 0.25, 9.3, 0.25),
                                    (9.3, 0.25, 9.3, -0.25), (9.3, -0.25, 9.0, -0.25)])
     kw = {"every": 6, "lookahead": 5.0, "margin": 0.3, "resolution": 0.1}
@@ -400,7 +401,9 @@ def test_time_budget_bounds_each_plan_and_never_lies() -> None:
     tight = replay(lg, **kw, time_budget=1e-6)
     loose = replay(lg, **kw, time_budget=1e3)
     assert tight.summary["options"]["time_budget"] == 1e-6
-    assert "timeout" in tight.summary["statuses"]
+    planned = [(f, t) for f, t in zip(free.records, tight.records, strict=True)
+               if f["iterations"] > 0]
+    assert planned and all(t["iterations"] < f["iterations"] for f, t in planned)
     assert tight.summary["false_safe"] == 0
     _check_false_safe(lg, tight.records, 0.3, 0.1)
     assert [r["path"] for r in loose.records] == [r["path"] for r in free.records]

@@ -306,14 +306,16 @@ class _Search:
             if ps.outcome is not Outcome.DIVERGED and self._keep(ps.path, ps.curvature, c, rescue):
                 return True
             now = time.perf_counter()
-            if self.deadline is not None and now > self.deadline:
-                self.timed_out = True
-                return False
             if hand is not None and (ps.outcome is Outcome.TIMEOUT or now > hand):
                 # the share of the budget the paper's loop may spend is spent: the rest is
-                # the rescue's (no resume: a pass cut short is no state rescue=False reaches)
+                # the rescue's (no resume: a pass cut short is no state rescue=False reaches).
+                # Even past the deadline (a first pass whose field alone took longer): the
+                # rescue's route is a safe answer where the unsafe pass is none
                 log.info("pass %d: %.0f %% of the time budget spent: go to the rescue", k,
                          100 * HANDOVER)
+                return False
+            if self.deadline is not None and now > self.deadline:
+                self.timed_out = True
                 return False
             if prob.too_long(ps.path):
                 # an absurd detour (a huge gain or time step flung the string away): the next

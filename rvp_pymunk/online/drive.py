@@ -425,7 +425,9 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     if scene.moving and sensor != "lidar":
         raise InputError(f"{scene.source}: [[drive.moving]] obstacles are seen by the lidar only; "
                          "drop --sensor grid")
-    budget = d.get("time_budget")
+    budget = args.time_budget if args.time_budget is not None else d.get("time_budget")
+    # the budget the plans run under: the option, else the scene's [drive] or [params] one
+    budget = float(budget) if budget is not None else scene.params.time_budget
     out = Path(args.out)
     # every output or none: a failure leaves the folder's older set as it was
     with staged_outputs(out) as stage:
@@ -435,7 +437,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
 
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m)
         rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
-                    time_budget=float(budget) if budget is not None else None,
+                    time_budget=budget,
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,
                     fov=math.radians(fov),
                     on_scan=recorder.on_scan if recorder is not None else None)
@@ -445,6 +447,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                                           "sensor_range": rng_m, "lookahead": look,
                                           "beams": beams if sensor == "lidar" else None,
                                           "fov_deg": fov if sensor == "lidar" else None,
+                                          "time_budget": budget,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
@@ -502,5 +505,8 @@ def register(sub: Any) -> None:
     d.add_argument("--beams", type=_count, default=None, help="lidar beams (default 360)")
     d.add_argument("--fov", type=_fov, default=None,
                    help="lidar field of view [degrees] around the heading (default 360)")
+    d.add_argument("--time-budget", type=_positive, default=None, metavar="S",
+                   help="bound each plan's wall time [s], a real-time deadline (default: the "
+                        "scene's [drive] time_budget, else its [params] one, else none)")
     d.add_argument("--frames", action="store_true", help="also dump frames of the run")
     d.set_defaults(func=_cmd_drive)
