@@ -4,6 +4,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from rvp_pymunk import Params
 from rvp_pymunk.string import String, link_forces
@@ -96,3 +98,92 @@ def test_a_reset_string_is_exactly_a_new_one(anchors: bool) -> None:
         reused.step_batch(field, 0.07)
     assert np.array_equal(fresh.state()[0], reused.state()[0])
     assert np.array_equal(fresh.state()[1], reused.state()[1])
+
+
+def _field(q: np.ndarray) -> np.ndarray:
+    return np.column_stack((np.sin(q[:, 1]), np.cos(3 * q[:, 0]) * 0.5))
+
+
+def _path(n: int, shift: float) -> np.ndarray:
+    return _wavy(n) + np.array([shift, -0.5 * shift])
+
+
+@settings(max_examples=25, deadline=None)
+@given(sizes=st.lists(st.integers(3, 60), min_size=1, max_size=6), anchors=st.booleans())
+def test_a_resized_string_is_exactly_a_new_one(sizes: list[int], anchors: bool) -> None:
+    # one string reset to every size in turn (growing, shrinking, back) moves, step by step,
+    # exactly as a string built new for that size
+    p = Params(anchors=anchors).resolve(0.2)
+    reused = String(_path(20, 0.0), p)
+    for _ in range(10):
+        reused.step_batch(_field, 0.07)  # some history to forget
+    for k, n in enumerate(sizes):
+        x = _path(n, 0.1 * k)
+        reused.reset(x)
+        fresh = String(x, p)
+        assert reused.n == fresh.n == n and len(reused.movable) == n - 2
+        assert np.array_equal(reused.anchors, fresh.anchors)
+        for _ in range(40):
+            fresh.step_batch(_field, 0.07)
+            reused.step_batch(_field, 0.07)
+        assert np.array_equal(fresh.state()[0], reused.state()[0])
+        assert np.array_equal(fresh.state()[1], reused.state()[1])
+        assert len(reused.space.bodies) == n - 2
+        assert len(reused.space.constraints) == (n - 1) + (n - 2 if anchors else 0)
+
+
+def test_the_order_of_the_springs_in_the_space_does_not_change_the_physics() -> None:
+    # the oracle: the same string built with pymunk directly, every link first, every tether
+    # after them (the layout before the strings were resizable)
+    import pymunk
+
+    p = Params().resolve(0.2)
+    x0 = _wavy(30)
+    s = String(x0, p)
+    space = pymunk.Space()
+    space.iterations = 2
+    space.damping = math.exp(-p.damping / p.mass)
+    bodies = []
+    for q in x0[1:-1]:
+        b = pymunk.Body(p.mass, math.inf)
+        b.position = (float(q[0]), float(q[1]))
+        bodies.append(b)
+    space.add(*bodies)
+    fixed = space.static_body
+    chain = [fixed, *bodies, fixed]
+    ends = [tuple(map(float, x0[0]))] + [(0.0, 0.0)] * len(bodies) + [tuple(map(float, x0[-1]))]
+    b_link = p.link_damping if p.link_damping is not None else p.damping
+    links = [pymunk.DampedSpring(chain[i], chain[i + 1], ends[i], ends[i + 1], float(s.rest[i]),
+                                 p.k_p, b_link) for i in range(len(x0) - 1)]
+    tethers = [pymunk.DampedSpring(b, fixed, (0.0, 0.0), (float(a[0]), float(a[1])), 0.0,
+                                   p.k_a, 0.0) for b, a in zip(bodies, s.anchors, strict=True)]
+    space.add(*links, *tethers)
+    for _ in range(300):
+        f = _field(s.state()[0] + s.state()[1] * 0.07)
+        s.step_batch(_field, 0.07)
+        for b, fi in zip(bodies, f, strict=True):
+            b.force = (float(fi[0]), float(fi[1]))
+        space.step(0.07)
+    x = np.array([tuple(b.position) for b in bodies])
+    v = np.array([tuple(b.velocity) for b in bodies])
+    assert np.array_equal(s.state()[0], x) and np.array_equal(s.state()[1], v)
+
+
+def test_the_problem_pools_one_resizable_string_per_time_step() -> None:
+    from rvp_pymunk import OccupancyGrid
+    from rvp_pymunk.core.problem import SHRINK_WORK, Problem
+
+    prob = Problem(np.array([[0.0, 0.0], [10.0, 0.0]]), OccupancyGrid(np.zeros((10, 60)), 0.2),
+                   Params())
+    pp = prob.params
+    a = prob.string(_path(40, 0.0), pp)
+    b = prob.string(_path(25, 0.0), pp)
+    c = prob.string(_path(60, 0.0), pp)
+    assert a is b is c and c.n == 60
+    assert prob.string(_path(30, 0.0), pp, pooled=False) is not c
+    # a shrink beyond SHRINK_WORK builds a new string (the same bits, less work)
+    big = int(SHRINK_WORK ** 0.5) + 10
+    d = prob.string(_path(big, 0.0), pp)
+    assert d is c and d.n == big
+    e = prob.string(_path(3, 0.0), pp)
+    assert e is not d and e.n == 3

@@ -28,6 +28,9 @@ from .string import String
 
 __all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel"]
 
+SHRINK_WORK = 2_000_000
+"""Largest ``(points removed) x (points before)`` of a pooled string's resize; beyond it a
+new string is built (:meth:`Problem.string`)."""
 MAX_MASSES = 100_000
 """Most masses a string may have (and ten times as many output points)."""
 MAX_KERNEL_CELLS = 2_000
@@ -40,12 +43,15 @@ class StringModel(Protocol):
     """What Algorithm 1 needs of a string (:class:`rvp_pymunk.core.string.String` is one)."""
 
     params: Any
+    n: int
+    """Number of points, start and goal included."""
     start: FloatArray
     goal: FloatArray
     anchors: FloatArray
 
     def reset(self, x0: FloatArray) -> None:
-        """Start a new pass from ``x0`` (same number of points), anchors re-solved."""
+        """Start a new pass from ``x0`` (the same number of points, or any number if the
+        class has ``resizable = True``), anchors re-solved."""
 
     def state(self) -> tuple[FloatArray, FloatArray]:
         """Positions and velocities of the movable points, each ``(N - 2, 2)``."""
@@ -130,17 +136,23 @@ class Problem:
         self.window = grid.crop(self.global_path.min(axis=0) - pad,
                                 self.global_path.max(axis=0) + pad)
         self._fields: dict[float, ObstacleField] = {}
-        self._strings: dict[tuple[int, float | None], StringModel] = {}
+        self._strings: dict[tuple[int | None, float | None], StringModel] = {}
         self._indexes: dict[int, PolylineIndex] = {}
 
     def string(self, masses: FloatArray, params: Params, *, pooled: bool = True) -> StringModel:
-        """A string for ``masses``: a pooled one of the same size, reset, or a new one."""
+        """A string for ``masses``: a pooled one, reset, or a new one. A string whose
+        ``reset`` takes any size (``resizable``, as :class:`String`) is pooled per time
+        step, others per size too. A resizable string that would shrink by much is built
+        new instead (Chipmunk finds each object it removes by a scan of the space:
+        :data:`SHRINK_WORK` bounds the work); both give the same bits."""
         make = self.model.string
         if not pooled:
             return make(masses, params)
-        key = (len(masses), params.dt)
+        resizable = bool(getattr(make, "resizable", False))
+        key = (None if resizable else len(masses), params.dt)
         s = self._strings.get(key)
-        if s is None or s.params is not params or type(s) is not make:
+        if s is None or s.params is not params or type(s) is not make or (
+                resizable and (s.n - len(masses)) * s.n > SHRINK_WORK):
             s = make(masses, params)
             self._strings[key] = s
         else:

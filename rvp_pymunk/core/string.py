@@ -98,7 +98,25 @@ class String:
         Resolved parameters (see :meth:`Params.resolve`).
     anchor_path : (N, 2) float64, optional
         The configuration that is made the free-space equilibrium (default ``x0``).
+
+    Notes
+    -----
+    A string keeps every body and spring it has built: :meth:`reset` to another number of
+    points adds or removes them at the end of the chain (and builds only what it never
+    had). In pymunk's space the springs are in chain order, each interior point's tether
+    right after the link on its right::
+
+        start-link, link 1, tether 1, link 2, tether 2, ..., goal-link, tether N-2
+
+    a layout that adding and removing at the end keeps. Chipmunk applies a step's spring
+    impulses in that order, and every body sees its own ones in the same order as when all
+    the links came before all the tethers (left link, right link, tether; a tether has no
+    damper, so its damping impulse is zero): the same trajectories, bit for bit, whether a
+    string was built new or resized, and as before this layout (``tests/test_string.py``).
     """
+
+    resizable = True
+    """:meth:`reset` takes any number of points (``Problem`` keeps one string per time step)."""
 
     def __init__(
         self, x0: FloatArray, params: Params, *, anchor_path: FloatArray | None = None
@@ -106,60 +124,97 @@ class String:
         if len(x0) < 3:
             raise ValueError("String: need at least 3 points (one movable)")
         self.params = params
-        eq = x0 if anchor_path is None else anchor_path
-        m, k_p, k_a = params.mass, params.k_p, params.k_a
-        b_link = params.link_damping if params.link_damping is not None else params.damping
-        self.n = len(x0)
-        self.rest, self.anchors = equilibrium(eq, params)
-
+        self._b_link = params.link_damping if params.link_damping is not None else params.damping
         space = pymunk.Space()
         space.iterations = 2
-        space.damping = math.exp(-params.damping / m)
+        space.damping = math.exp(-params.damping / params.mass)
+        self.space = space
         # Start, goal and the anchors are points fixed in the world: attachment points on
         # the space's own static body (at the origin, unrotated, so a local anchor point is
         # its world position). Physically the same as one static body each, and far fewer
         # pymunk objects to build per pass.
-        fixed = space.static_body
-        self.movable: list[pymunk.Body] = []
-        for p in x0[1:-1]:
-            b = pymunk.Body(m, math.inf)
-            b.position = (float(p[0]), float(p[1]))
-            self.movable.append(b)
-        space.add(*self.movable)  # dynamic bodies only: batch order = chain order
-        ends = [(float(x0[0][0]), float(x0[0][1])), (float(x0[-1][0]), float(x0[-1][1]))]
-        bodies = [fixed, *self.movable, fixed]
-        points = [ends[0]] + [(0.0, 0.0)] * len(self.movable) + [ends[1]]
-        springs = [
-            pymunk.DampedSpring(bodies[i], bodies[i + 1], points[i], points[i + 1],
-                                float(self.rest[i]), k_p, b_link)
-            for i in range(self.n - 1)
-        ]
-        if params.anchors:  # the ablation without anchors leaves the string untethered
-            springs += [
-                pymunk.DampedSpring(b, fixed, (0.0, 0.0), (float(xa[0]), float(xa[1])), 0.0,
-                                    k_a, 0.0)
-                for b, xa in zip(self.movable, self.anchors, strict=True)
-            ]
-        space.add(*springs)
-        self._links = springs[: self.n - 1]
-        self._tethers = springs[self.n - 1 :]
-        self.space = space
-        self.start = np.array(x0[0], dtype=np.float64)
-        self.goal = np.array(x0[-1], dtype=np.float64)
-        self._force = np.zeros(2 * (self.n - 2))
+        self._fixed = space.static_body
+        self._pool: list[pymunk.Body] = []
+        """Every movable body built, in chain order; the first ``n - 2`` are in the space."""
+        self._inner: list[pymunk.DampedSpring] = []
+        """``_inner[i]`` links ``_pool[i]`` and ``_pool[i + 1]``."""
+        self._tied: list[pymunk.DampedSpring] = []
+        """``_tied[i]`` ties ``_pool[i]`` to its anchor."""
+        self._last: dict[int, pymunk.DampedSpring] = {}
+        """The goal's link when ``_pool[i]`` is the last movable body."""
+        self._first: pymunk.DampedSpring | None = None
+        self._m = 0  # movable bodies in the space
+        self._eq: FloatArray | None = None
+        self.reset(x0, anchor_path=anchor_path)
+
+    def _layout(self, k: int) -> None:
+        """Put exactly ``k`` movable bodies and their springs in the space (see the class
+        notes), removing and adding at the end only: Chipmunk removes an object by moving
+        the last one into its place, so the last one is all that ever goes."""
+        m, sp = self._m, self.space
+        ties = self.params.anchors  # the ablation without anchors leaves the string untethered
+        if m:
+            out = [self._tied[m - 1]] if ties else []
+            out.append(self._last[m - 1])
+            for j in range(m - 2, k - 2, -1):  # shrinking: the pairs beyond the new end
+                if ties:
+                    out.append(self._tied[j])
+                out.append(self._inner[j])
+            sp.remove(*out)
+            if k < m:
+                sp.remove(*self._pool[k:m][::-1])
+        p, fixed, zero = self.params, self._fixed, _ZERO
+        while len(self._pool) < k:
+            self._pool.append(pymunk.Body(p.mass, math.inf))
+        pool = self._pool
+        while len(self._inner) < k - 1:
+            i = len(self._inner)
+            self._inner.append(pymunk.DampedSpring(pool[i], pool[i + 1], zero, zero, 0.0,
+                                                   p.k_p, self._b_link))
+        while ties and len(self._tied) < k:
+            self._tied.append(pymunk.DampedSpring(pool[len(self._tied)], fixed, zero, zero,
+                                                  0.0, p.k_a, 0.0))
+        if self._first is None:
+            self._first = pymunk.DampedSpring(fixed, pool[0], zero, zero, 0.0, p.k_p,
+                                              self._b_link)
+        last = self._last.get(k - 1)
+        if last is None:
+            last = self._last[k - 1] = pymunk.DampedSpring(pool[k - 1], fixed, zero, zero, 0.0,
+                                                           p.k_p, self._b_link)
+        if k > m:
+            sp.add(*pool[m:k])  # dynamic bodies only: batch order = chain order
+        new: list[pymunk.DampedSpring] = [self._first] if m == 0 else []
+        for j in range(max(m - 1, 0), k - 1):
+            new.append(self._inner[j])
+            if ties:
+                new.append(self._tied[j])
+        new.append(last)
+        if ties:
+            new.append(self._tied[k - 1])
+        sp.add(*new)
+        self._m = k
+        self.n = k + 2
+        self.movable = pool[:k]
         self._cbodies = [b._body for b in self.movable]
-        self._eq = np.array(eq, dtype=np.float64)
+        self._links = [self._first, *self._inner[: k - 1], last]
+        self._tethers = self._tied[:k] if ties else []
+        self._force = np.zeros(2 * k)
         self._check_order()
 
     def reset(self, x0: FloatArray, *, anchor_path: FloatArray | None = None) -> None:
-        """Re-use this string for a new pass with the same number of points: exactly the
-        state a new ``String(x0, params, anchor_path=...)`` starts in (positions, zero
-        velocities, rest lengths, anchors), without building pymunk objects again."""
-        if len(x0) != self.n:
-            raise ValueError(f"String.reset: need {self.n} points, got {len(x0)}")
+        """Start a new pass from ``x0``: exactly the state a new ``String(x0, params,
+        anchor_path=...)`` starts in (positions, zero velocities, rest lengths, anchors),
+        building only the pymunk objects this string never had (``x0`` may have another
+        number of points)."""
+        if len(x0) < 3:
+            raise ValueError("String: need at least 3 points (one movable)")
         p = self.params
+        if len(x0) - 2 != self._m:
+            self._layout(len(x0) - 2)
         eq = np.asarray(x0 if anchor_path is None else anchor_path, dtype=np.float64)
-        if eq.shape != self._eq.shape or eq.tobytes() != self._eq.tobytes():
+        if len(eq) != self.n:
+            raise ValueError(f"String: anchor_path has {len(eq)} points, x0 {self.n}")
+        if self._eq is None or eq.shape != self._eq.shape or eq.tobytes() != self._eq.tobytes():
             # new rest lengths and anchors (the same bits as before when the equilibrium is
             # the same, as in every settling of the tightening phase: then they are kept)
             self._eq = eq.copy()
