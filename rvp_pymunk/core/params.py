@@ -123,7 +123,8 @@ class Params:
         "None is no limit", gt=0
     )
     time_budget: float | None = _f(
-        None, "[s]: wall-clock budget of plan(); the best safe path so far is returned", gt=0
+        None, "[s]: wall-clock budget of plan(), a real-time deadline: the paper's loop hands over "
+        "to the rescue at 40 % of it; the best safe path so far is returned", gt=0
     )
     seed: int = _f(0, "seed of every random choice (perturbations)", ge=0, le=2**63 - 1)
 
