@@ -164,3 +164,53 @@ def test_infinite_stiffness_clearance_leaves_no_node_in_the_bound() -> None:
     # distance transform's test gave; the disc test must not try to build an infinite disc
     f = ObstacleField.compute(_grid(5, 0.1), **KW, stiff_clearance=math.inf)
     assert f.stiffness == 0.0
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 120), h=st.integers(2, 40),
+       w=st.integers(2, 40), stacked=st.booleans())
+def test_the_fast_interpolation_is_map_coordinates_bit_for_bit(
+        seed: int, n: int, h: int, w: int, stacked: bool) -> None:
+    # the private fast path is taken (on this scipy) and gives map_coordinates' bits, inside,
+    # on the edge and outside the grid, for both ranks the field samples
+    from scipy import ndimage
+
+    assert field_mod._BILINEAR is not field_mod._public_bilinear
+    rng = np.random.default_rng(seed)
+    shape = (2, h, w) if stacked else (h, w)
+    values = rng.normal(size=shape)
+    coords = rng.uniform(-3.0, max(h, w) + 2.0, size=(len(shape), n))
+    if stacked:
+        coords[0] = rng.integers(0, 2, n)
+    want = ndimage.map_coordinates(values, coords, order=1, mode="constant", cval=0.0,
+                                   prefilter=False)
+    assert np.array_equal(field_mod._BILINEAR(values, coords), want)
+
+
+@pytest.mark.parametrize("n", [5, 48, 49, 300])
+def test_sample_is_the_same_with_the_public_interpolation(
+        n: int, monkeypatch: pytest.MonkeyPatch) -> None:
+    # both ways of sampling (one stacked call up to STACKED_POINTS, two above) give the same
+    # bits through the fast path and through map_coordinates itself (the fallback)
+    f = ObstacleField.compute(_grid(3, 0.1), **KW)
+    pts = np.random.default_rng(n).uniform([-2.0, 1.0], [3.0, 6.0], size=(n, 2))
+    fast = f.sample(pts, 1.7)
+    monkeypatch.setattr(field_mod, "_BILINEAR", field_mod._public_bilinear)
+    assert np.array_equal(fast, f.sample(pts, 1.7))
+
+
+def test_the_public_interpolation_is_used_when_the_private_one_differs(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    from scipy.ndimage import _nd_image
+
+    def broken(*a: object) -> None:
+        raise TypeError("changed signature")
+
+    monkeypatch.setattr(_nd_image, "geometric_transform", broken)
+    assert field_mod._fast_bilinear() is None
+
+    monkeypatch.undo()
+    assert field_mod._fast_bilinear() is not None
+    # a routine that runs but does not give map_coordinates' bits is not used either
+    monkeypatch.setattr(field_mod, "_public_bilinear", lambda v, c: np.zeros(c.shape[1:]) + 1.0)
+    assert field_mod._fast_bilinear() is None

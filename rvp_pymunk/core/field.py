@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import functools
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -100,6 +101,47 @@ def brute_force_field(
 STACKED_POINTS = 48
 """Up to this many points :meth:`ObstacleField.sample` interpolates both components in one
 call (faster for short strings, slower for long ones: eight corners instead of four)."""
+
+
+def _public_bilinear(values: FloatArray, coords: FloatArray) -> FloatArray:
+    """Bilinear interpolation of ``values`` at ``coords`` (one row per axis), zero outside:
+    ``scipy.ndimage.map_coordinates`` with ``order=1, mode="constant", cval=0``."""
+    out: FloatArray = ndimage.map_coordinates(values, coords, order=1, mode="constant",
+                                              cval=0.0, prefilter=False)
+    return out
+
+
+def _fast_bilinear() -> Callable[[FloatArray, FloatArray], FloatArray] | None:
+    """:func:`_public_bilinear` without ``map_coordinates``' per-call checks and dispatch
+    (half of its 10 us at a short string's size): the very C routine it calls, with the
+    arguments it passes for these options (scipy 1.11-1.17). None, and the public function
+    is used, if that routine is not there or does not give the public function's bits on a
+    probe of both ranks and points inside, on the edge and outside."""
+    try:
+        from scipy.ndimage import _nd_image, _ni_support
+
+        code = _ni_support._extend_mode_to_code("constant")
+        transform = _nd_image.geometric_transform
+
+        def fast(values: FloatArray, coords: FloatArray) -> FloatArray:
+            out = np.empty(coords.shape[1:])
+            transform(values, None, coords, None, None, out, 1, code, 0.0, 0, None, None)
+            return out
+
+        rng = np.random.default_rng(0)
+        for shape in ((7, 9), (2, 7, 9)):
+            values = rng.normal(size=shape)
+            coords = rng.uniform(-2.0, 10.0, size=(len(shape), 64))
+            coords[:, :4] = np.array(shape)[:, None] - 1.0  # the last node, exactly
+            if not np.array_equal(fast(values, coords), _public_bilinear(values, coords)):
+                return None
+        return fast
+    except Exception:  # any failure of a private routine: the public one
+        return None
+
+
+_BILINEAR = _fast_bilinear() or _public_bilinear
+"""How :meth:`ObstacleField.sample` interpolates (``tests/test_field.py`` checks both)."""
 
 
 def direct_is_cheaper(cells: int, kernel_side: int, size: int) -> bool:
@@ -263,16 +305,13 @@ class ObstacleField:
             c3[0, :n], c3[0, n:] = 0.0, 1.0
             c3[1, :n], c3[1, n:] = row, row
             c3[2, :n], c3[2, n:] = col, col
-            both = ndimage.map_coordinates(self._stacked, c3, order=1, mode="constant",
-                                           cval=0.0, prefilter=False)
+            both = _BILINEAR(self._stacked, c3)
             out[:, 0], out[:, 1] = both[:n], both[n:]
         else:
             c = np.empty((2, n))
             c[0], c[1] = row, col
-            out[:, 0] = ndimage.map_coordinates(self.fx, c, order=1, mode="constant",
-                                                cval=0.0, prefilter=False)
-            out[:, 1] = ndimage.map_coordinates(self.fy, c, order=1, mode="constant",
-                                                cval=0.0, prefilter=False)
+            out[:, 0] = _BILINEAR(self.fx, c)
+            out[:, 1] = _BILINEAR(self.fy, c)
         out *= scale
         return out
 
