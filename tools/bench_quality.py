@@ -2,7 +2,7 @@
 
     python tools/bench_quality.py [--n 200] [--seed 2026] [--start 0] [--json FILE]
         [--map-size M] [--path-length L] [--clutter LO,HI] [--resolution R] [--kinds tree,bush]
-        [--planners rvp,rvp_no_rescue,lattice]
+        [--planners rvp,rvp_no_rescue,lattice] [--params JSON]
 
 On scenarios ``start .. start + n - 1`` of ``rvp_pymunk.dataset.scenario(i, seed)`` (the
 bench's default family; ``--map-size``, ``--path-length``, ``--clutter`` change its
@@ -12,6 +12,8 @@ family) it runs
 * ``rvp``: ``rvp.plan`` with ``Params(safety_margin=d_c, seed=s.seed)`` (with its rescue),
 * ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2),
 * ``lattice``: the Frenet-lattice minimum-deviation planner (defaults),
+
+(``--params '{"decay": 1.5}'`` adds ``Params`` fields to both RVP planners),
 
 and verifies every path with an independent dense check written here (the path sampled
 every res / 10, the distance to the obstacle cell centres by a KD-tree, success iff
@@ -45,10 +47,15 @@ from rvp_pymunk.core.metrics import max_curvature
 
 Planner = Callable[[dataset.Scenario], Any]
 
+EXTRA: dict[str, Any] = {}
+"""More ``Params`` fields for the two RVP planners (``--params``)."""
+
 PLANNERS: dict[str, Planner] = {
-    "rvp": lambda s: rvp.plan(s.global_path, s.grid, rvp.Params(safety_margin=s.safety_margin, seed=s.seed)),
+    "rvp": lambda s: rvp.plan(s.global_path, s.grid,
+                              rvp.Params(safety_margin=s.safety_margin, seed=s.seed, **EXTRA)),
     "rvp_no_rescue": lambda s: rvp.plan(
-        s.global_path, s.grid, rvp.Params(safety_margin=s.safety_margin, seed=s.seed, rescue=False)
+        s.global_path, s.grid,
+        rvp.Params(safety_margin=s.safety_margin, seed=s.seed, **{**EXTRA, "rescue": False}),
     ),
     "lattice": lambda s: lattice(s.global_path, s.grid, safety_margin=s.safety_margin, seed=s.seed),
 }
@@ -142,7 +149,18 @@ def main() -> None:
     ap.add_argument("--resolution", type=float, help="cell size [m] (default the dataset's, 0.2)")
     ap.add_argument("--kinds", help="comma-separated obstacle kinds, e.g. tree,bush (the paper-like family)")
     ap.add_argument("--planners", default=",".join(PLANNERS), help=f"comma-separated, of {', '.join(PLANNERS)}")
+    ap.add_argument("--params", help='more Params fields for rvp and rvp_no_rescue, as JSON, e.g. '
+                    '\'{"decay": 1.5}\' (the margin and seed stay the scenario\'s)')
     a = ap.parse_args()
+    if a.params is not None:
+        try:
+            extra = json.loads(a.params)
+            if not isinstance(extra, dict) or {"safety_margin", "seed"} & set(extra):
+                raise ValueError("a JSON object without safety_margin and seed")
+            rvp.Params(**extra)  # validates names and values
+        except (ValueError, TypeError, rvp.ParamsError) as exc:
+            ap.error(f"--params: {exc}")
+        EXTRA.update(extra)
     kw: dict[str, Any] = {}
     if a.map_size is not None:
         kw["map_size"] = (a.map_size, a.map_size)
