@@ -214,3 +214,17 @@ def test_the_public_interpolation_is_used_when_the_private_one_differs(
     # a routine that runs but does not give map_coordinates' bits is not used either
     monkeypatch.setattr(field_mod, "_public_bilinear", lambda v, c: np.zeros(c.shape[1:]) + 1.0)
     assert field_mod._fast_bilinear() is None
+
+
+def test_the_fast_interpolation_leaves_other_inputs_to_map_coordinates() -> None:
+    # a field of another dtype keeps map_coordinates' output, a rank mismatch its error
+    from scipy import ndimage
+
+    values = np.random.default_rng(3).normal(size=(6, 7)).astype(np.float32)
+    coords = np.array([[0.5, 2.25, 5.0], [1.5, 3.0, 6.5]])
+    want = ndimage.map_coordinates(values, coords, order=1, mode="constant", cval=0.0,
+                                   prefilter=False)
+    got = field_mod._BILINEAR(values, coords)
+    assert got.dtype == want.dtype and np.array_equal(got, want)
+    with pytest.raises(RuntimeError):
+        field_mod._BILINEAR(np.zeros((2, 6, 7)), coords)

@@ -171,7 +171,7 @@ def test_the_order_of_the_springs_in_the_space_does_not_change_the_physics() -> 
 
 def test_the_problem_pools_one_resizable_string_per_time_step() -> None:
     from rvp_pymunk import OccupancyGrid
-    from rvp_pymunk.core.problem import SHRINK_WORK, Problem
+    from rvp_pymunk.core.problem import Problem
 
     prob = Problem(np.array([[0.0, 0.0], [10.0, 0.0]]), OccupancyGrid(np.zeros((10, 60)), 0.2),
                    Params())
@@ -181,9 +181,36 @@ def test_the_problem_pools_one_resizable_string_per_time_step() -> None:
     c = prob.string(_path(60, 0.0), pp)
     assert a is b is c and c.n == 60
     assert prob.string(_path(30, 0.0), pp, pooled=False) is not c
-    # a shrink beyond SHRINK_WORK builds a new string (the same bits, less work)
-    big = int(SHRINK_WORK ** 0.5) + 10
-    d = prob.string(_path(big, 0.0), pp)
-    assert d is c and d.n == big
-    e = prob.string(_path(3, 0.0), pp)
-    assert e is not d and e.n == 3
+    # even a big shrink resizes (cheaper than freeing a space, whose springs come off the
+    # static body oldest first), and growing back builds nothing new
+    d = prob.string(_path(3, 0.0), pp)
+    bodies = len(d._pool)
+    e = prob.string(_path(60, 0.0), pp)
+    assert d is e is c and e.n == 60 and len(e._pool) == bodies
+
+
+def test_a_reset_string_forgets_a_velocity_callback() -> None:
+    # a callback pass, then a reset: the next batch pass moves as a new string's
+    p = Params().resolve(0.2)
+    x = _path(30, 0.0)
+    s = String(x, p)
+    s.install_callback(lambda q: 5.0 * _field(q))
+    for _ in range(20):
+        s.step_callback(0.07)
+    s.reset(x)
+    fresh = String(x, p)
+    for _ in range(50):
+        s.step_batch(_field, 0.07)
+        fresh.step_batch(_field, 0.07)
+    assert np.array_equal(s.state()[0], fresh.state()[0])
+    assert np.array_equal(s.state()[1], fresh.state()[1])
+
+
+def test_a_refused_reset_changes_nothing() -> None:
+    p = Params().resolve(0.2)
+    s = String(_path(30, 0.0), p)
+    before = (s.n, s.state()[0].copy(), s.anchors.copy())
+    with pytest.raises(ValueError, match="anchor_path"):
+        s.reset(_path(40, 0.0), anchor_path=_path(39, 0.0))
+    assert s.n == before[0] and np.array_equal(s.state()[0], before[1])
+    assert np.array_equal(s.anchors, before[2])

@@ -124,6 +124,8 @@ def _fast_bilinear() -> Callable[[FloatArray, FloatArray], FloatArray] | None:
         transform = _nd_image.geometric_transform
 
         def fast(values: FloatArray, coords: FloatArray) -> FloatArray:
+            if values.dtype != np.float64 or values.ndim != len(coords):
+                return _public_bilinear(values, coords)  # its checks and its output dtype
             out = np.empty(coords.shape[1:])
             transform(values, None, coords, None, None, out, 1, code, 0.0, 0, None, None)
             return out

@@ -28,9 +28,6 @@ from .string import String
 
 __all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel"]
 
-SHRINK_WORK = 2_000_000
-"""Largest ``(points removed) x (points before)`` of a pooled string's resize; beyond it a
-new string is built (:meth:`Problem.string`)."""
 MAX_MASSES = 100_000
 """Most masses a string may have (and ten times as many output points)."""
 MAX_KERNEL_CELLS = 2_000
@@ -142,17 +139,16 @@ class Problem:
     def string(self, masses: FloatArray, params: Params, *, pooled: bool = True) -> StringModel:
         """A string for ``masses``: a pooled one, reset, or a new one. A string whose
         ``reset`` takes any size (``resizable``, as :class:`String`) is pooled per time
-        step, others per size too. A resizable string that would shrink by much is built
-        new instead (Chipmunk finds each object it removes by a scan of the space:
-        :data:`SHRINK_WORK` bounds the work); both give the same bits."""
+        step, others per size too. (A resize is cheaper than a new string even for a big
+        shrink: freeing a string's space unlinks its springs from the static body oldest
+        first, a walk past every newer one, where a resize removes the newest first.)"""
         make = self.model.string
         if not pooled:
             return make(masses, params)
-        resizable = bool(getattr(make, "resizable", False))
+        resizable = getattr(make, "resizable", False) is True
         key = (None if resizable else len(masses), params.dt)
         s = self._strings.get(key)
-        if s is None or s.params is not params or type(s) is not make or (
-                resizable and (s.n - len(masses)) * s.n > SHRINK_WORK):
+        if s is None or s.params is not params or type(s) is not make:
             s = make(masses, params)
             self._strings[key] = s
         else:

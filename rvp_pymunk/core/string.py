@@ -116,7 +116,9 @@ class String:
     """
 
     resizable = True
-    """:meth:`reset` takes any number of points (``Problem`` keeps one string per time step)."""
+    """:meth:`reset` takes any number of points (``Problem`` keeps one string per time step).
+    A subclass whose ``__init__`` or ``reset`` does more per body (a shape, say) sets it to
+    False unless its ``reset`` does that for the bodies a resize adds."""
 
     def __init__(
         self, x0: FloatArray, params: Params, *, anchor_path: FloatArray | None = None
@@ -145,6 +147,7 @@ class String:
         self._first: pymunk.DampedSpring | None = None
         self._m = 0  # movable bodies in the space
         self._eq: FloatArray | None = None
+        self._callback = False  # a velocity callback is installed on the pool's bodies
         self.reset(x0, anchor_path=anchor_path)
 
     def _layout(self, k: int) -> None:
@@ -209,11 +212,16 @@ class String:
         if len(x0) < 3:
             raise ValueError("String: need at least 3 points (one movable)")
         p = self.params
+        eq = np.asarray(x0 if anchor_path is None else anchor_path, dtype=np.float64)
+        if len(eq) != len(x0):  # checked before anything changes
+            raise ValueError(f"String: anchor_path has {len(eq)} points, x0 {len(x0)}")
         if len(x0) - 2 != self._m:
             self._layout(len(x0) - 2)
-        eq = np.asarray(x0 if anchor_path is None else anchor_path, dtype=np.float64)
-        if len(eq) != self.n:
-            raise ValueError(f"String: anchor_path has {len(eq)} points, x0 {self.n}")
+        if self._callback:
+            # a new string steps with Chipmunk's own velocity update (the batch injection)
+            for b in self._pool:
+                b.velocity_func = pymunk.Body.update_velocity
+            self._callback = False
         if self._eq is None or eq.shape != self._eq.shape or eq.tobytes() != self._eq.tobytes():
             # new rest lengths and anchors (the same bits as before when the equilibrium is
             # the same, as in every settling of the tightening phase: then they are kept)
@@ -300,6 +308,7 @@ class String:
 
         for b in self.movable:
             b.velocity_func = velocity_func
+        self._callback = True
 
     def step_callback(self, dt: float) -> None:
         """One step; forces come from the installed velocity callback."""
