@@ -106,3 +106,21 @@ def test_the_guides_tight_route_is_made_once_on_demand(monkeypatch, wall) -> Non
     a = g.anchor
     assert g.anchor is a and calls == [1]
     np.testing.assert_array_equal(a, tight_route(prob))
+
+
+@pytest.mark.parametrize("budget", [1e-4, 3e-3, 0.02])
+def test_a_budgeted_plan_never_claims_more_than_its_path_gives(budget: float) -> None:
+    # wherever the clock cuts a plan (it differs from run to run), the flag and the status
+    # hold for the path returned: safe only if the dense check keeps the margin, and then
+    # the status is safe
+    from rvp_pymunk.bench import dataset
+
+    for i in range(6):
+        s = dataset.scenario(i, 11)
+        r = rvp.plan(s.global_path, s.grid,
+                     rvp.Params(safety_margin=s.safety_margin, seed=s.seed, time_budget=budget))
+        clear = dense_clearance(r.path, s.grid, 0.01) >= s.safety_margin - 1e-9
+        assert not r.safe or clear
+        assert r.safe == (r.status is rvp.Status.SAFE)
+        if not r.safe:
+            assert r.status is not rvp.Status.CURVATURE  # no limit was set
