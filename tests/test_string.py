@@ -79,33 +79,35 @@ def test_batch_and_callback_injection_give_identical_trajectories() -> None:
         assert np.array_equal(xa, xb) and np.array_equal(va, vb)
 
 
-@pytest.mark.parametrize("anchors", [True, False])
-def test_a_reset_string_is_exactly_a_new_one(anchors: bool) -> None:
-    p = Params(anchors=anchors).resolve(0.2)
-    x0, x1 = _wavy(25), _wavy(25)[::-1] + np.array([0.3, -0.2])
-
-    def field(q: np.ndarray) -> np.ndarray:
-        return np.column_stack((np.sin(q[:, 1]), np.cos(3 * q[:, 0]) * 0.5))
-
-    fresh = String(x1, p)
-    reused = String(x0, p)
-    for _ in range(30):
-        reused.step_batch(field, 0.07)  # some history to forget
-    reused.reset(x1)
-    assert np.array_equal(reused.anchors, fresh.anchors)
-    for _ in range(100):
-        fresh.step_batch(field, 0.07)
-        reused.step_batch(field, 0.07)
-    assert np.array_equal(fresh.state()[0], reused.state()[0])
-    assert np.array_equal(fresh.state()[1], reused.state()[1])
-
-
 def _field(q: np.ndarray) -> np.ndarray:
     return np.column_stack((np.sin(q[:, 1]), np.cos(3 * q[:, 0]) * 0.5))
 
 
 def _path(n: int, shift: float) -> np.ndarray:
     return _wavy(n) + np.array([shift, -0.5 * shift])
+
+
+def _assert_move_alike(a: String, b: String, steps: int) -> None:
+    """Step both strings under :func:`_field`; their positions and velocities agree, bit
+    for bit."""
+    for _ in range(steps):
+        a.step_batch(_field, 0.07)
+        b.step_batch(_field, 0.07)
+    assert np.array_equal(a.state()[0], b.state()[0])
+    assert np.array_equal(a.state()[1], b.state()[1])
+
+
+@pytest.mark.parametrize("anchors", [True, False])
+def test_a_reset_string_is_exactly_a_new_one(anchors: bool) -> None:
+    p = Params(anchors=anchors).resolve(0.2)
+    x0, x1 = _wavy(25), _wavy(25)[::-1] + np.array([0.3, -0.2])
+    fresh = String(x1, p)
+    reused = String(x0, p)
+    for _ in range(30):
+        reused.step_batch(_field, 0.07)  # some history to forget
+    reused.reset(x1)
+    assert np.array_equal(reused.anchors, fresh.anchors)
+    _assert_move_alike(fresh, reused, 100)
 
 
 @settings(max_examples=25, deadline=None)
@@ -123,11 +125,7 @@ def test_a_resized_string_is_exactly_a_new_one(sizes: list[int], anchors: bool) 
         fresh = String(x, p)
         assert reused.n == fresh.n == n and len(reused.movable) == n - 2
         assert np.array_equal(reused.anchors, fresh.anchors)
-        for _ in range(40):
-            fresh.step_batch(_field, 0.07)
-            reused.step_batch(_field, 0.07)
-        assert np.array_equal(fresh.state()[0], reused.state()[0])
-        assert np.array_equal(fresh.state()[1], reused.state()[1])
+        _assert_move_alike(fresh, reused, 40)
         assert len(reused.space.bodies) == n - 2
         assert len(reused.space.constraints) == (n - 1) + (n - 2 if anchors else 0)
 
@@ -198,12 +196,7 @@ def test_a_reset_string_forgets_a_velocity_callback() -> None:
     for _ in range(20):
         s.step_callback(0.07)
     s.reset(x)
-    fresh = String(x, p)
-    for _ in range(50):
-        s.step_batch(_field, 0.07)
-        fresh.step_batch(_field, 0.07)
-    assert np.array_equal(s.state()[0], fresh.state()[0])
-    assert np.array_equal(s.state()[1], fresh.state()[1])
+    _assert_move_alike(s, String(x, p), 50)
 
 
 def test_a_refused_reset_changes_nothing() -> None:
