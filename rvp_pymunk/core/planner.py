@@ -306,7 +306,7 @@ class _Search:
             if ps.outcome is not Outcome.DIVERGED and self._keep(ps.path, ps.curvature, c, rescue):
                 return True
             now = time.perf_counter()
-            if hand is not None and (ps.outcome is Outcome.TIMEOUT or now > hand):
+            if hand is not None and now > hand:  # (a pass cut at the hand-over is past it)
                 # the share of the budget the paper's loop may spend is spent: the rest is
                 # the rescue's (no resume: a pass cut short is no state rescue=False reaches).
                 # Even past the deadline (a first pass whose field alone took longer): the

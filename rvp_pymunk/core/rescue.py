@@ -11,6 +11,8 @@ the answer when the string cannot improve it.
 
 from __future__ import annotations
 
+import functools
+import itertools
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
@@ -38,17 +40,14 @@ class Guide:
     safe: bool
     """Whether ``path`` itself keeps the margin (sampled check): then it is an answer."""
     make_anchor: Callable[[], FloatArray] = field(repr=False, compare=False)
-    _anchor: list[FloatArray] = field(default_factory=list, repr=False, compare=False)
 
-    @property
+    @functools.cached_property
     def anchor(self) -> FloatArray:
         """A route on the same side of the obstacles that hugs the global path
         (:func:`tight_route`): the tightening phase ties the rescued string's anchors to it.
         Routed on first use (a plan whose deadline leaves no time to tighten never needs
         it: a third of the rescue's time), then kept."""
-        if not self._anchor:
-            self._anchor.append(self.make_anchor())
-        return self._anchor[0]
+        return self.make_anchor()
 
 
 def tight_route(prob: Problem, maps: RouteMaps | None = None) -> FloatArray:
@@ -83,10 +82,9 @@ def rescue_guide(prob: Problem) -> Guide:
         even = evenly(route, p.out_spacing)
         yield even, np.zeros(len(even))
 
-    smoothest: tuple[FloatArray, FloatArray] | None = None
-    for path, kappa in guides():
-        smoothest = (path, kappa) if smoothest is None else smoothest
+    rest = guides()
+    smoothest = next(rest)
+    for path, kappa in itertools.chain([smoothest], rest):
         if not prob.check(path, exact=False).collides:
             return Guide(path, kappa, True, anchor)
-    assert smoothest is not None
-    return Guide(smoothest[0], smoothest[1], False, anchor)
+    return Guide(*smoothest, False, anchor)

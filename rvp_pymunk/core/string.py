@@ -123,8 +123,6 @@ class String:
     def __init__(
         self, x0: FloatArray, params: Params, *, anchor_path: FloatArray | None = None
     ) -> None:
-        if len(x0) < 3:
-            raise ValueError("String: need at least 3 points (one movable)")
         self.params = params
         self._b_link = params.link_damping if params.link_damping is not None else params.damping
         space = pymunk.Space()
