@@ -3,7 +3,9 @@
 :func:`plan` follows the paper's Algorithm 2 (``x_lP <- x_dGP``; while ``delta_c(x_lP)``:
 run Algorithm 1 (:func:`rvp_pymunk.core.reshape.one_pass`) with ``a1, a2`` scaled by
 ``lambda^(k-1)``, insert the violating evaluation points ``x_add``, stop at ``max_iters``),
-then, if that ends unsafe, the rescue (:mod:`rvp_pymunk.core.rescue`). :func:`reshape` is one
+restarting once from ``x_dGP`` under the sided field (:mod:`rvp_pymunk.core.sided`) when a
+pass leaves the string through an obstacle or stalls; then, if that ends unsafe, the rescue
+(:mod:`rvp_pymunk.core.rescue`). :func:`reshape` is one
 pass of Algorithm 1 alone. Both return an immutable :class:`Result`.
 """
 
@@ -249,10 +251,10 @@ class _Search:
         self.handover: float | None = None
         """When a time budget is set: the time after which the paper's loop hands over to
         the rescue (:data:`HANDOVER`), its pass cut short there."""
-        self.resume: tuple[int, FloatArray, FloatArray, Mapping[str, Any]] | None = None
+        self.resume: tuple[int, FloatArray, FloatArray | None, Mapping[str, Any]] | None = None
         """Where the paper's loop stopped early for the rescue (before ``max_iters``): the next
-        iteration, its start path and ``x_add``, the generator's state; :func:`_paper_alone`
-        goes on from there."""
+        iteration, its start path (the global path, under the sided field) and ``x_add``, the
+        generator's state; :func:`_paper_alone` goes on from there."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool,
               *, exact: bool = False) -> bool:
@@ -284,10 +286,15 @@ class _Search:
         return False
 
     def iterate(self, start: FloatArray, *, rescue: bool, iters: int, first: int = 1,
-                extra: FloatArray | None = None, handover: bool = True) -> bool:
+                extra: FloatArray | None = None, handover: bool = True,
+                sided: bool = False) -> bool:
         """Algorithm 2's loop from ``start`` (iterations ``first .. iters``, the first with
-        the masses ``extra`` inserted); True when a pass gave a safe path. With ``handover``
-        (and ``Params.rescue``) a hopeless loop stops early for the rescue."""
+        the masses ``extra`` inserted); True when a pass gave a safe path. A pass of the
+        paper's field that leaves the string through an obstacle, or makes no progress, is
+        followed by a restart from the global path under the sided field (:mod:`.sided`;
+        ``sided``: from the start). With ``handover`` (and ``Params.rescue``) the loop stops
+        there instead, for the rescue, and :attr:`resume` says where the restart would
+        begin."""
         prob, p = self.prob, self.prob.params
         res = prob.grid.resolution
         early = p.rescue and handover
@@ -297,7 +304,7 @@ class _Search:
         for k in range(first, iters + 1):
             ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
                           rng=self.rng, observer=self.observer, injection=self.injection,
-                          deadline=self.deadline if hand is None else hand)
+                          deadline=self.deadline if hand is None else hand, sided=sided)
             c = ps.check
             self.steps += ps.steps
             self.history.append(IterationRecord(len(self.history) + 1, freeze(ps.masses),
@@ -327,20 +334,26 @@ class _Search:
             # insert the violating evaluation points into the next string (x_add); they lie
             # on the path, in order, so their arc length is the path's
             x_next, extra_next = ps.path, arc_length(c.points)[bad_pts]
-            stuck = early and not rescue and c.min_clearance < p.rescue_clearance * res
-            if stuck:
-                # the string still runs through an obstacle after a full pass: the field
-                # pushes it along itself there (a thin wall across it, say), and more passes
-                # only push the rest further out. Hand over to the rescue at once.
-                log.info("string still inside an obstacle after pass %d: go to the rescue", k)
-            elif early and prev is not None and n_bad >= prev[0] and (
-                c.min_clearance <= prev[1] + 0.05 * res
-            ):
-                log.info("no progress at iteration %d: stop, go to the rescue", k)
-                stuck = True
-            if stuck:
-                if not rescue and k < iters:
-                    self.resume = (k + 1, x_next, extra_next, self.rng.bit_generator.state)
+            stalled = prev is not None and n_bad >= prev[0] and (
+                c.min_clearance <= prev[1] + 0.05 * res)
+            if not rescue and not sided and (
+                    stalled or c.min_clearance < p.rescue_clearance * res):
+                # the string still runs through an obstacle after a full pass (the field
+                # pushes it along itself there, or the two ends of an obstacle pushed it to
+                # two sides), or it stalled: more passes from here only push the rest further
+                # out. Restart from the global path under the sided field (or, with the
+                # rescue on, hand over to it first)
+                log.info("pass %d left the string through an obstacle or stalled: %s", k,
+                         "go to the rescue" if early else "restart under the sided field")
+                if early:
+                    if k < iters:
+                        self.resume = (k + 1, prob.global_path, None,
+                                       self.rng.bit_generator.state)
+                    return False
+                x, extra, prev, sided = prob.global_path, None, None, True
+                continue
+            if early and rescue and stalled:
+                log.info("no progress at iteration %d: stop", k)
                 return False
             prev = (n_bad, c.min_clearance)
             x, extra = x_next, extra_next
@@ -381,7 +394,8 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
     rng.bit_generator.state = state
     p = prob.params
     alone = _Search(prob, rng, observer, injection, deadline)
-    ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False)
+    ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False,
+                       sided=True)
     if ok and p.tighten:
         alone.tighten()
     if alone.best is None:

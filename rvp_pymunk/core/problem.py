@@ -24,6 +24,7 @@ from .forcelaw import LawFactory, PaperLaw
 from .geometry import ALL_PAIRS_LIMIT, PolylineIndex, arc_length, as_path, dense_count, resample
 from .metrics import Collision, collision, path_deviation
 from .params import Params, Resolved
+from .sided import SidedField
 from .string import String
 
 __all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel"]
@@ -133,6 +134,7 @@ class Problem:
         self.window = grid.crop(self.global_path.min(axis=0) - pad,
                                 self.global_path.max(axis=0) + pad)
         self._fields: dict[float, ObstacleField] = {}
+        self._sided: dict[float, SidedField] = {}
         self._strings: dict[tuple[int | None, float | None], StringModel] = {}
         self._indexes: dict[int, PolylineIndex] = {}
 
@@ -154,6 +156,12 @@ class Problem:
         else:
             s.reset(masses)
         return s
+
+    def sided(self, a1: float) -> SidedField:
+        """:meth:`field` with its zones (:mod:`.sided`), made on first use."""
+        if a1 not in self._sided:
+            self._sided[a1] = SidedField.of(self.field(a1), self.window)
+        return self._sided[a1]
 
     def field(self, a1: float) -> ObstacleField:
         """The field of the window for radius ``a1`` (Algorithm 2 scales ``a1`` by

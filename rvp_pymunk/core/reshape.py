@@ -44,7 +44,8 @@ from .field import ObstacleField
 from .geometry import arc_length, normals_of
 from .metrics import Collision
 from .params import MIN_STEPS_CAP, Params
-from .problem import Problem, StringModel
+from .problem import ForceFn, Problem, StringModel
+from .sided import SidedField, SidedForce
 from .spline import fit_resample
 
 __all__ = ["Frame", "Integration", "Observer", "Outcome", "Pass", "check_injection", "integrate", "one_pass",
@@ -143,14 +144,22 @@ def integrate(
     observer: Observer | None = None,
     injection: str = "batch",
     deadline: float | None = None,
+    sided: SidedField | None = None,
 ) -> Integration:
-    """Run one pass of Algorithm 1 on ``string`` under ``scale`` times ``field``."""
+    """Run one pass of Algorithm 1 on ``string`` under ``scale`` times ``field``; or, given
+    ``sided`` (``field`` with its zones), under the sided field (:mod:`.sided`)."""
     check_injection(injection)
     dt = stable_dt(params, field.stiffness * scale)
     a_t = params.accel_tol if params.accel_tol is not None else 0.0
     d_c = params.safety_margin
     min_steps = min(int(math.ceil(params.min_steps_fraction * params.max_steps)), MIN_STEPS_CAP)
-    force_fn = (lambda p: field.sample(p, scale)) if scale > 0 else (lambda p: np.zeros_like(p))
+    force_fn: ForceFn
+    if scale <= 0:
+        force_fn = np.zeros_like
+    elif sided is not None:
+        force_fn = SidedForce(sided, scale, string.positions())
+    else:
+        force_fn = lambda p: field.sample(p, scale)  # noqa: E731
     if injection == "callback":
         string.install_callback(force_fn)
     x0 = string.positions()
@@ -315,11 +324,13 @@ def one_pass(
     observer: Observer | None = None,
     injection: str = "batch",
     deadline: float | None = None,
+    sided: bool = False,
 ) -> Pass:
     """Algorithm 1 from ``start_path``, with ``a1, a2`` scaled by ``lambda^(iteration-1)``.
 
     ``label`` is the iteration number the observer's frames carry (Algorithm 2 counts the
-    rescue's passes on), ``iteration`` by default.
+    rescue's passes on), ``iteration`` by default. ``sided``: under the sided field
+    (:mod:`.sided`) instead of the paper's.
     """
     p = prob.params
     lam = p.decay ** (iteration - 1)
@@ -336,6 +347,7 @@ def one_pass(
             string, fld, scale, pp, prob.grid, rng=rng,
             iteration=label if label is not None else iteration,
             observer=observer, injection=injection, deadline=deadline,
+            sided=prob.sided(a1) if sided else None,
         )
         steps += run.steps
         if run.outcome is not Outcome.DIVERGED:

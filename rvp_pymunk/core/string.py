@@ -146,6 +146,7 @@ class String:
         self._m = 0  # movable bodies in the space
         self._eq: FloatArray | None = None
         self._callback = False  # a velocity callback is installed on the pool's bodies
+        self._steps = 0  # steps taken by step_callback (a whole-string force's clock)
         self.reset(x0, anchor_path=anchor_path)
 
     def _layout(self, k: int) -> None:
@@ -294,7 +295,32 @@ class String:
         self.space.step(dt)
 
     def install_callback(self, force_fn: ForceFn) -> None:
-        """Inject the field with a custom ``velocity_func`` on every movable body."""
+        """Inject the field with a custom ``velocity_func`` on every movable body.
+
+        A ``force_fn`` with a true ``whole_string`` attribute (the sided field of
+        :mod:`.sided`, whose push depends on the masses together) is called once a step,
+        in the step's first callback, with every movable body's new position; each body's
+        callback then takes its own row. Chipmunk moves every body before it calls the
+        first velocity callback, so those are the positions :meth:`step_batch` predicts.
+        """
+        if getattr(force_fn, "whole_string", False):
+            rows = {b: i for i, b in enumerate(self.movable)}
+            seen, forces = -1, np.zeros((0, 2))
+
+            def whole_func(
+                body: pymunk.Body, gravity: tuple[float, float], damping: float, dt: float
+            ) -> None:
+                nonlocal seen, forces
+                if seen != self._steps:
+                    seen, forces = self._steps, force_fn(self.state()[0])
+                f = forces[rows[body]]
+                body.force = (float(f[0]), float(f[1]))
+                pymunk.Body.update_velocity(body, gravity, damping, dt)
+
+            for b in self.movable:
+                b.velocity_func = whole_func
+            self._callback = True
+            return
 
         def velocity_func(
             body: pymunk.Body, gravity: tuple[float, float], damping: float, dt: float
@@ -310,4 +336,5 @@ class String:
 
     def step_callback(self, dt: float) -> None:
         """One step; forces come from the installed velocity callback."""
+        self._steps += 1
         self.space.step(dt)

@@ -1,0 +1,188 @@
+"""The sided field, our departure from the paper: one obstacle, one side of the string.
+
+Inside an obstacle the paper's field points to the obstacle's nearest edge, so it splits a
+string that runs along an obstacle: the masses near one end leave on one side, those near
+the other end on the other, and the settled string threads the obstacle between its two
+bulges. No later pass of Algorithm 2 undoes that, since each starts from the last: on the
+bench's first 200 scenarios (``tools/alone_failures.py``), 69 of the 79 failures of
+``rescue=False`` ran through an occupied cell.
+
+:class:`SidedForce` is the field with one side per obstacle. Each node of the field carries
+a depth weight ``w = max(0, 1 - d / OUTER_CELLS)``, ``d`` its distance in cells to the
+nearest occupied cell centre, and a *zone*: the connected group of nodes within
+:data:`LABEL_CELLS` of occupied centres it belongs to (:class:`SidedField`). When the string
+first touches a zone in a pass, the zone's side ``s`` is the sign of the sum, over the
+masses then in it, of the paper's push along each mass's normal: the side the paper's field
+favours. From then on a mass of weight ``w`` feels
+
+    ``(1 - w) F(x) + w s |F(x)| n_i``
+
+with ``F`` the paper's field and ``n_i`` the string's normal at mass ``i`` where the pass
+started. The push keeps the paper's magnitude, and only its direction is chosen: all the
+masses of one obstacle go to one side. ``n_i`` is fixed for the pass, so the force is a
+continuous field of each mass's position; a normal taken from the moving string folded it,
+and a weight that jumps (a hard edge) left passes that never settled. Where ``w = 0`` it is
+the paper's field, bit for bit.
+
+Algorithm 2 (:mod:`rvp_pymunk.core.planner`) uses it only where the paper's passes fail.
+When a pass leaves the string through an obstacle, or makes no progress, the next pass
+restarts from the global path under the sided field. The depth band was chosen on the
+bench's first 200 scenarios (``rescue=False``): from 0 to 3 cells gave 97.4 % on the default
+family and 100 % on the paper-like one; from 1 to 3 cells 98.4 and 98.4 % with more passes
+that never settled; from 1 to 2 cells 95.8 %, from 0 to 1 cell 75 % (default family).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from .._shared.types import FloatArray, IntArray
+from .environment import OccupancyGrid
+from .field import _BILINEAR, STACKED_POINTS, ObstacleField
+
+__all__ = ["LABEL_CELLS", "OUTER_CELLS", "SidedField", "SidedForce"]
+
+OUTER_CELLS = 3.0
+"""Distance [cells] from an occupied cell centre beyond which the paper's field is unchanged
+(the depth weight falls linearly from 1 at the centre to 0 here)."""
+LABEL_CELLS = OUTER_CELLS + 1.5
+"""Nodes within this many cells of an occupied centre are grouped into zones: a point of
+nonzero depth weight has one of its four bilinear nodes within :data:`OUTER_CELLS`, so its
+nearest node lies within ``OUTER_CELLS + sqrt(2)``, inside a zone."""
+
+
+@dataclass(frozen=True)
+class SidedField:
+    """An obstacle field with the depth weight and zone of each of its nodes.
+
+    The weight rides as a third channel beside the field's two, so one interpolation gives
+    a mass its push and its weight (:meth:`sample`)."""
+
+    field: ObstacleField
+    stack: FloatArray
+    """``(3, H, W)`` on the field's nodes: its ``fx``, ``fy`` and the depth weight ``w``, 1 at
+    an occupied cell centre, ``1 - d / OUTER_CELLS`` at ``d`` cells from the nearest, 0
+    beyond :data:`OUTER_CELLS`."""
+    label: IntArray
+    """Zone of each node, ``(H, W)``; 0 outside every zone."""
+
+    @classmethod
+    def of(cls, field: ObstacleField, grid: OccupancyGrid) -> SidedField:
+        """The sided field of ``field``, computed on ``grid`` (its occupied cells)."""
+        pad = int(round((grid.origin[0] - field.origin[0]) / field.res))
+        occupied = np.pad(grid.values > 0, pad)
+        if occupied.shape != field.fx.shape:
+            raise ValueError("field: not computed on this grid")
+        if np.any(occupied):
+            dist = ndimage.distance_transform_edt(~occupied)
+        else:
+            dist = np.full(occupied.shape, math.inf)
+        weight = np.clip(1.0 - dist / OUTER_CELLS, 0.0, 1.0)
+        label, _ = ndimage.label(dist < LABEL_CELLS, structure=np.ones((3, 3), dtype=bool))
+        stack = np.ascontiguousarray(np.stack((field.fx, field.fy, weight)), dtype=np.float64)
+        return cls(field, stack, np.asarray(label, dtype=np.intp))
+
+    @property
+    def weight(self) -> FloatArray:
+        """The depth weight at each node, ``(H, W)``."""
+        out: FloatArray = self.stack[2]
+        return out
+
+    def sample(self, points: FloatArray, scale: float
+               ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """``scale`` times the field at ``points`` (the same bits as
+        :meth:`ObstacleField.sample`), the depth weight there (0 outside the grid), and the
+        points' coordinates in nodes, ``(2, N)``, for :meth:`zone_of`."""
+        fld = self.field
+        inv = 1.0 / fld.res
+        n = len(points)
+        coords = np.empty((2, n))
+        coords[0] = (points[:, 1] - (fld.origin[1] + 0.5 * fld.res)) * inv
+        coords[1] = (points[:, 0] - (fld.origin[0] + 0.5 * fld.res)) * inv
+        f = np.empty((n, 2))
+        if n <= STACKED_POINTS:
+            c3 = np.empty((3, 3 * n))
+            c3[0, :n], c3[0, n:2 * n], c3[0, 2 * n:] = 0.0, 1.0, 2.0
+            c3[1].reshape(3, n)[:] = coords[0]
+            c3[2].reshape(3, n)[:] = coords[1]
+            out = _BILINEAR(self.stack, c3)
+            f[:, 0], f[:, 1], w = out[:n], out[n:2 * n], out[2 * n:]
+        else:
+            f[:, 0] = _BILINEAR(fld.fx, coords)
+            f[:, 1] = _BILINEAR(fld.fy, coords)
+            w = _BILINEAR(self.weight, coords)
+        f *= scale
+        return f, w, coords
+
+    def zone_of(self, coords: FloatArray) -> IntArray:
+        """Zone of the node nearest to each of ``coords`` (from :meth:`sample`)."""
+        h, w = self.label.shape
+        i = np.clip(np.rint(coords[0]), 0, h - 1).astype(np.intp)
+        j = np.clip(np.rint(coords[1]), 0, w - 1).astype(np.intp)
+        out: IntArray = self.label[i, j]
+        return out
+
+    def at(self, points: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Depth weight and zone at ``points``, ``(N, 2)``."""
+        _, w, coords = self.sample(points, 1.0)
+        return w, self.zone_of(coords)
+
+
+class SidedForce:
+    """The sided field of one pass: ``scale`` times the field, its direction chosen per
+    zone (see the module). Call it with the positions of the string's movable masses, in
+    order, ``(N - 2, 2)``; the zones' sides are remembered from the first touch on, so one
+    instance serves one pass."""
+
+    whole_string = True
+    """The push of one mass depends on the others (a zone's side is chosen by all the masses
+    that first touch it): a velocity callback evaluates it for the whole string once a
+    step (:meth:`String.install_callback <rvp_pymunk.core.string.String.install_callback>`)."""
+
+    def __init__(self, sided: SidedField, scale: float, start: FloatArray):
+        """``start``: all the string's points where the pass starts, ``(N, 2)`` (their
+        normals are the masses' ``n_i``)."""
+        self.sided, self.scale = sided, scale
+        full = np.asarray(start, dtype=np.float64)
+        t = full[2:] - full[:-2]
+        t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
+        self.normals: FloatArray = np.column_stack((-t[:, 1], t[:, 0]))
+        self._side = np.zeros(int(sided.label.max()) + 1)
+        """Side of each zone (+1 along the masses' normals, -1 against), 0 until touched."""
+        self._inside: IntArray = np.zeros(0, dtype=np.intp)
+        """The masses of nonzero weight at the last call, and their push directions
+        ``s n_i``: a mass stays in one zone while its weight stays above 0."""
+        self._towards: FloatArray = np.zeros((0, 2))
+
+    @property
+    def sides(self) -> dict[int, float]:
+        """The zones touched so far and their sides."""
+        return {int(z): float(self._side[z]) for z in np.flatnonzero(self._side)}
+
+    def __call__(self, points: FloatArray) -> FloatArray:
+        f, w, coords = self.sided.sample(points, self.scale)
+        inside = np.flatnonzero(w)
+        if not len(inside):
+            return f
+        if not np.array_equal(inside, self._inside):
+            # masses came or left (else each stayed in its zone, whose side is set)
+            zi = self.sided.zone_of(coords[:, inside])
+            n = self.normals[inside]
+            side = self._side[zi]
+            if not side.all():  # a zone touched for the first time: the masses in it choose
+                fi = f[inside]
+                for z in np.unique(zi[side == 0]).tolist():
+                    here = zi == z
+                    push = float(np.einsum("ij,ij->", fi[here], n[here]))
+                    self._side[z] = 1.0 if push >= 0.0 else -1.0
+                side = self._side[zi]
+            self._inside, self._towards = inside, side[:, None] * n
+        fi = f[inside]
+        wi = w[inside, None]
+        mag = np.hypot(fi[:, 0], fi[:, 1])[:, None]
+        f[inside] = fi + wi * (mag * self._towards - fi)
+        return f

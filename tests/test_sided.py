@@ -1,0 +1,200 @@
+"""The sided field (rvp_pymunk.core.sided): one obstacle, one side of the string."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+import rvp_pymunk as rvp
+from rvp_pymunk.core.field import ObstacleField
+from rvp_pymunk.core.planner import reshape
+from rvp_pymunk.core.sided import OUTER_CELLS, SidedField, SidedForce
+from rvp_pymunk.core.string import String
+
+KW = {"a1": 0.55, "a3": 0.3, "n": 1.0, "cutoff": 1.5}
+
+
+def _random_grid(seed: int, res: float) -> rvp.OccupancyGrid:
+    rng = np.random.default_rng(seed)
+    v = np.zeros((30, 40))
+    for _ in range(int(rng.integers(1, 6))):
+        i, j = int(rng.integers(0, 30)), int(rng.integers(0, 40))
+        v[i:i + int(rng.integers(1, 6)), j:j + int(rng.integers(1, 8))] = 1.0
+    return rvp.OccupancyGrid(v, resolution=res, origin=(-1.0, 2.0))
+
+
+def _bar(angle_deg: float = 15.0) -> rvp.OccupancyGrid:
+    """A 4 m x 0.6 m bar lying across the line y = 5 at ``angle_deg``: the global path
+    from (2, 5) to (18, 5) runs along it."""
+    res = 0.1
+    ys, xs = (np.mgrid[0:100, 0:200] + 0.5) * res
+    a = math.radians(angle_deg)
+    u = (xs - 10) * math.cos(a) + (ys - 5) * math.sin(a)
+    v = -(xs - 10) * math.sin(a) + (ys - 5) * math.cos(a)
+    return rvp.OccupancyGrid(((np.abs(u) < 2.0) & (np.abs(v) < 0.3)).astype(float), res)
+
+
+def _across_bar(points: np.ndarray, angle_deg: float = 15.0) -> np.ndarray:
+    """Signed distance of ``points`` from the bar's long axis, for those beside the bar."""
+    a = math.radians(angle_deg)
+    d = points - (10.0, 5.0)
+    u = d[:, 0] * math.cos(a) + d[:, 1] * math.sin(a)
+    v = -d[:, 0] * math.sin(a) + d[:, 1] * math.cos(a)
+    return np.asarray(v[np.abs(u) < 2.0])
+
+
+GLOBAL = [[2.0, 5.0], [18.0, 5.0]]
+
+
+@settings(max_examples=40, deadline=None)
+@given(seed=st.integers(0, 10_000), res=st.sampled_from([0.05, 0.1, 0.25]),
+       n=st.sampled_from([5, 48, 49, 300]))
+def test_sided_field_weight_label_and_push(seed: int, res: float, n: int) -> None:
+    # the weight is 1 - d / OUTER_CELLS at every node (d its distance to the nearest occupied
+    # centre, in cells); any point of nonzero weight, inside the grid or not, has a zone;
+    # the push is the field's own, bit for bit, however many points
+    grid = _random_grid(seed, res)
+    kw = {k: v * (res / 0.1) if k != "n" else v for k, v in KW.items()}
+    fld = ObstacleField.compute(grid, **kw)
+    sf = SidedField.of(fld, grid)
+    pad = int(round((grid.origin[0] - fld.origin[0]) / res))
+    d = ndimage.distance_transform_edt(np.pad(grid.values, pad) <= 0)
+    np.testing.assert_allclose(sf.weight, np.clip(1.0 - d / OUTER_CELLS, 0.0, 1.0), atol=1e-12)
+    assert np.all(sf.weight[np.pad(grid.values, pad) > 0] == 1.0)
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = grid.extent
+    pts = rng.uniform((x0 - 1.0, y0 - 1.0), (x1 + 1.0, y1 + 1.0), size=(n, 2))
+    f, w, coords = sf.sample(pts, 1.3)
+    assert np.array_equal(f, fld.sample(pts, 1.3))
+    assert np.all((w >= 0.0) & (w <= 1.0))
+    assert np.all(sf.zone_of(coords)[w > 0] > 0)
+    many = rng.uniform((x0 - 1.0, y0 - 1.0), (x1 + 1.0, y1 + 1.0), size=(4000, 2))
+    w, zone = sf.at(many)
+    assert np.all(zone[w > 0] > 0)
+    # nothing beyond OUTER_CELLS of an occupied centre, plus the reach of a bilinear node
+    # (a cell's diagonal), in or out of the grid; 1 at each centre
+    centres = grid.cell_points
+    d_many = cKDTree(centres).query(many)[0]
+    assert np.all(w[d_many >= (OUTER_CELLS + math.sqrt(2.0)) * res] == 0.0)
+    np.testing.assert_allclose(sf.at(centres)[0], 1.0, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), res=st.sampled_from([0.05, 0.1, 0.25]))
+def test_sided_force_is_the_papers_field_beyond_the_zones_and_sided_within(
+        seed: int, res: float) -> None:
+    grid = _random_grid(seed, res)
+    kw = {k: v * (res / 0.1) if k != "n" else v for k, v in KW.items()}
+    fld = ObstacleField.compute(grid, **kw)
+    sf = SidedField.of(fld, grid)
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = grid.extent
+    # a wavy string across the grid
+    t = np.linspace(0.0, 1.0, 60)
+    start = np.column_stack((x0 + (x1 - x0) * t,
+                             0.5 * (y0 + y1) + 0.3 * (y1 - y0) * np.sin(6.0 * t + seed)))
+    force = SidedForce(sf, 1.7, start)
+    pts = start[1:-1] + rng.normal(scale=2 * res, size=(58, 2))
+    f = force(pts)
+    paper = fld.sample(pts, 1.7)
+    w, zone = sf.at(pts)
+    far = w == 0.0
+    assert np.array_equal(f[far], paper[far])  # the same bits beyond the zones
+    n = force.normals
+    assert np.allclose(np.hypot(n[:, 0], n[:, 1]), 1.0)
+    for k in np.flatnonzero(w > 0.0):
+        s = force.sides[int(zone[k])]
+        expect = (1.0 - w[k]) * paper[k] + w[k] * s * math.hypot(*paper[k]) * n[k]
+        np.testing.assert_allclose(f[k], expect, rtol=1e-12, atol=1e-12)
+    # the push keeps the paper's magnitude where the weight is 1
+    full = w == 1.0
+    np.testing.assert_allclose(np.hypot(*f[full].T), np.hypot(*paper[full].T), rtol=1e-12,
+                               atol=1e-300)
+
+
+def test_a_zone_keeps_the_side_it_was_first_given() -> None:
+    grid = _bar()
+    fld = ObstacleField.compute(grid, **KW)
+    z = SidedField.of(fld, grid)
+    start = np.column_stack((np.linspace(2.0, 18.0, 161), np.full(161, 5.0)))
+    force = SidedForce(z, 1.0, start)
+    inner = start[1:-1]
+    f1 = force(inner)
+    w, zone = z.at(inner)
+    inside = w > 0.5  # where the sided push outweighs the paper's
+    assert inside.sum() > 20 and len(set(zone[inside].tolist())) == 1
+    side = force.sides[int(zone[inside][0])]
+    # every mass deep in the bar is pushed to the same side, though the paper's field
+    # pushes the bar's two ends to opposite sides
+    paper = fld.sample(inner, 1.0)
+    assert len(set(np.sign(paper[inside, 1][np.abs(paper[inside, 1]) > 1e-9]).tolist())) == 2
+    assert np.all(np.sign(f1[inside, 1]) == side)
+    # the masses move to where the paper's field pushes the other way on balance (a
+    # force new to them would choose the other side): the side stays
+    for shift in np.arange(0.05, 0.6, 0.05):
+        moved = inner.copy()
+        moved[inside] -= side * np.array([0.0, shift])
+        fresh = SidedForce(z, 1.0, start)
+        fresh(moved)
+        if fresh.sides[int(zone[inside][0])] != side:
+            break
+    else:
+        raise AssertionError("no shift turns the paper's balance")
+    f2 = force(moved)
+    w2, _ = z.at(moved)
+    assert force.sides == {int(zone[inside][0]): side}
+    assert np.all(np.sign(f2[w2 > 0.5, 1]) == side)
+
+
+def test_papers_field_splits_the_string_across_a_bar_and_the_sided_restart_does_not() -> None:
+    grid = _bar()
+    p = rvp.Params(safety_margin=0.3, rescue=False)
+    one = reshape(GLOBAL, grid, p)
+    assert not one.safe and one.min_clearance < grid.resolution
+    split = _across_bar(one.history[0].masses)
+    assert split.min() < -0.3 and split.max() > 0.3  # bulges on both sides of the bar
+    r = rvp.plan(GLOBAL, grid, p)
+    assert r.safe and r.min_clearance >= 0.3 and not r.rescued
+    beside = _across_bar(r.path)
+    assert np.all(beside > 0.3) or np.all(beside < -0.3)  # one side of the bar
+    # the restart: the pass after the paper's first began from the global path
+    second = r.history[1].masses
+    assert np.allclose(second[[0, -1]], GLOBAL)
+
+
+@pytest.mark.parametrize("angle", [10.0, 20.0])
+def test_callback_injection_gives_the_same_sided_plan(angle: float) -> None:
+    grid = _bar(angle)
+    p = rvp.Params(safety_margin=0.3, rescue=False)
+    a = rvp.plan(GLOBAL, grid, p)
+    b = rvp.plan(GLOBAL, grid, p, injection="callback")
+    assert a.iterations >= 2 and a.safe
+    assert np.array_equal(a.path, b.path) and a.steps == b.steps
+
+
+def test_a_whole_string_force_sees_every_mass_once_a_step() -> None:
+    x0 = np.column_stack((np.linspace(0.0, 4.0, 9), np.zeros(9)))
+    seen: list[np.ndarray] = []
+
+    def pull(q: np.ndarray) -> np.ndarray:
+        seen.append(q.copy())
+        return np.column_stack((np.zeros(len(q)), 0.1 * np.arange(len(q))))
+
+    pull.whole_string = True  # type: ignore[attr-defined]
+    a = String(x0, rvp.Params().resolve(0.1))
+    b = String(x0, rvp.Params().resolve(0.1))
+    a.install_callback(pull)
+    for _ in range(5):
+        a.step_callback(0.05)
+    assert len(seen) == 5 and all(s.shape == (7, 2) for s in seen)
+    for _ in range(5):
+        b.step_batch(pull, 0.05)
+    # the batch step predicts the positions the callbacks saw, and moves the same
+    assert all(np.array_equal(s, t) for s, t in zip(seen[:5], seen[5:], strict=True))
+    assert np.array_equal(a.positions(), b.positions())
