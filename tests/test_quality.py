@@ -158,17 +158,20 @@ def test_spline_adds_no_kinks() -> None:
     assert checked >= 4
 
 
-def test_going_on_after_the_hand_over_is_the_paper_alone_bit_for_bit() -> None:
+@pytest.mark.parametrize("extra", [{}, {"max_iters": 2}, {"decay": 1.25, "max_iters": 4}],
+                         ids=["defaults", "two-iterations", "growing"])
+def test_going_on_after_the_hand_over_is_the_paper_alone_bit_for_bit(
+        extra: dict[str, float]) -> None:
     """Where the paper's loop handed over to the rescue early, the planner goes on with it
     from that point instead of planning again; the path it considers is exactly what
-    ``rescue=False`` returns."""
+    ``rescue=False`` returns, safe or not (its best pass before the hand-over included)."""
     from rvp_pymunk.core import planner as P
     from rvp_pymunk.core.problem import Problem
 
-    seen = 0
-    for i in range(12):
+    seen = unsafe = 0
+    for i in range(30 if extra else 12):
         s = dataset.scenario(i, 2026)
-        p = rvp.Params(safety_margin=s.safety_margin, seed=s.seed)
+        p = rvp.Params(safety_margin=s.safety_margin, seed=s.seed, **extra)
         prob = Problem(s.global_path, s.grid, p)
         search = P._Search(prob, np.random.default_rng(prob.params.seed), None, "batch", None)
         if search.iterate(prob.global_path, rescue=False, iters=prob.params.max_iters):
@@ -179,9 +182,12 @@ def test_going_on_after_the_hand_over_is_the_paper_alone_bit_for_bit() -> None:
         go_on = P._paper_alone(prob, search, None, "batch", None, 0.0)
         alone = rvp.plan(s.global_path, s.grid, p.replace(rescue=False))
         assert go_on is not None
-        assert go_on.path.tobytes() == alone.path.tobytes()
+        assert go_on.path.tobytes() == alone.path.tobytes(), i
         assert go_on.status is alone.status
+        unsafe += not alone.safe
     assert seen >= 3
+    if extra.get("max_iters") == 2:
+        assert unsafe >= 1  # the case where the best pass before the hand-over is the answer
 
 
 def test_boosted_field_is_the_field_near_the_points_and_weaker_elsewhere() -> None:

@@ -198,3 +198,41 @@ def test_a_whole_string_force_sees_every_mass_once_a_step() -> None:
     # the batch step predicts the positions the callbacks saw, and moves the same
     assert all(np.array_equal(s, t) for s, t in zip(seen[:5], seen[5:], strict=True))
     assert np.array_equal(a.positions(), b.positions())
+
+
+def test_a_mass_that_leaves_one_zone_and_enters_another_gets_the_new_zones_side() -> None:
+    # two boxes, two zones: a mass pushed up out of one, then down into the other, gets the
+    # second zone's own side (its push chose it), not the first zone's remembered one
+    v = np.zeros((40, 80))
+    v[18:22, 10:20] = 1.0
+    v[18:22, 50:60] = 1.0
+    g = rvp.OccupancyGrid(v, resolution=0.1)
+    fld = ObstacleField.compute(g, **KW)
+    sf = SidedField.of(fld, g)
+    start = np.column_stack((np.linspace(0.0, 8.0, 81), np.full(81, 2.0)))
+    force = SidedForce(sf, 1.0, start)
+    q = start[1:-1].copy()
+    q[:, 1] = 3.5  # every mass clear of both zones
+    a = q.copy()
+    a[14] = (1.5, 2.02)  # above the first box's centre line: pushed up
+    force(a)
+    assert list(force.sides.values()) == [1.0]
+    assert not np.any(sf.at(q)[0])  # no mass in a zone
+    assert np.array_equal(force(q), fld.sample(q, 1.0))
+    b = q.copy()
+    b[14] = (5.5, 1.98)  # below the second box's centre line: pushed down
+    fb = force(b)
+    assert sorted(force.sides.values()) == [-1.0, 1.0]
+    assert fb[14, 1] < 0.0
+    # the same as a force that never saw the first zone
+    fresh = SidedForce(sf, 1.0, start)
+    assert np.array_equal(fresh(b), fb)
+
+
+def test_a_sided_force_must_see_the_whole_string() -> None:
+    grid = _bar()
+    fld = ObstacleField.compute(grid, **KW)
+    start = np.column_stack((np.linspace(2.0, 18.0, 41), np.full(41, 5.0)))
+    force = SidedForce(SidedField.of(fld, grid), 1.0, start)
+    with pytest.raises(ValueError, match="39 movable masses"):
+        force(start[1:2])

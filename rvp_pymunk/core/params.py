@@ -105,7 +105,8 @@ class Params:
     )
     rescue_clearance: float = _f(
         0.5, "[res]: a pass that leaves the path closer than this (in cells) to an obstacle "
-        "goes to the rescue at once", ge=0
+        "goes to the rescue at once (without the rescue: restarts under the sided field)",
+        ge=0
     )
     max_detour: float | None = _f(
         3.0, "[-]: a path longer than max_detour (L + 2 d_c), L the global path's length, is "

@@ -251,10 +251,12 @@ class _Search:
         self.handover: float | None = None
         """When a time budget is set: the time after which the paper's loop hands over to
         the rescue (:data:`HANDOVER`), its pass cut short there."""
-        self.resume: tuple[int, FloatArray, FloatArray | None, Mapping[str, Any]] | None = None
+        self.resume: tuple[int, FloatArray, FloatArray | None, Mapping[str, Any],
+                           _Best | None] | None = None
         """Where the paper's loop stopped early for the rescue (before ``max_iters``): the next
         iteration, its start path (the global path, under the sided field) and ``x_add``, the
-        generator's state; :func:`_paper_alone` goes on from there."""
+        generator's state, the best (unsafe) pass so far; :func:`_paper_alone` goes on from
+        there."""
 
     def _keep(self, ps_path: FloatArray, kappa: FloatArray, c: Collision, rescue: bool,
               *, exact: bool = False) -> bool:
@@ -348,7 +350,7 @@ class _Search:
                 if early:
                     if k < iters:
                         self.resume = (k + 1, prob.global_path, None,
-                                       self.rng.bit_generator.state)
+                                       self.rng.bit_generator.state, self.best)
                     return False
                 x, extra, prev, sided = prob.global_path, None, None, True
                 continue
@@ -383,17 +385,19 @@ class _Search:
 
 def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
                  deadline: float | None, t0: float) -> Result | None:
-    """The paper's Algorithm 2 alone, from where ``search`` handed over to the rescue: the
-    same passes ``rescue=False`` would run next (same start, ``x_add`` and generator state),
-    then the tightening; its own passes only in ``history``. None when out of time."""
+    """Algorithm 2 without the rescue, from where ``search`` handed over to it: the same
+    passes ``rescue=False`` would run next (the sided restart: same start, generator state and
+    best pass so far), then the tightening; the same path and status as ``rescue=False``,
+    its own passes only in ``history``. None when out of time."""
     if deadline is not None and time.perf_counter() > deadline:
         return None
     assert search.resume is not None
-    k, x, extra, state = search.resume
+    k, x, extra, state, best = search.resume
     rng = np.random.default_rng()
     rng.bit_generator.state = state
     p = prob.params
     alone = _Search(prob, rng, observer, injection, deadline)
+    alone.best = best
     ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False,
                        sided=True)
     if ok and p.tighten:

@@ -66,7 +66,9 @@ class StringModel(Protocol):
         """One step with the obstacle forces of ``force_fn`` at the predicted positions."""
 
     def install_callback(self, force_fn: ForceFn) -> None:
-        """Inject ``force_fn`` through a per-body velocity callback."""
+        """Inject ``force_fn`` through a per-body velocity callback. A ``force_fn`` with a
+        true ``whole_string`` attribute (the sided field, :mod:`.sided`) must be called with
+        all the movable points together, once a step."""
 
     def step_callback(self, dt: float) -> None:
         """One step with the installed callback."""

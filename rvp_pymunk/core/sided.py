@@ -18,18 +18,22 @@ favours. From then on a mass of weight ``w`` feels
     ``(1 - w) F(x) + w s |F(x)| n_i``
 
 with ``F`` the paper's field and ``n_i`` the string's normal at mass ``i`` where the pass
-started. The push keeps the paper's magnitude, and only its direction is chosen: all the
-masses of one obstacle go to one side. ``n_i`` is fixed for the pass, so the force is a
-continuous field of each mass's position; a normal taken from the moving string folded it,
-and a weight that jumps (a hard edge) left passes that never settled. Where ``w = 0`` it is
-the paper's field, bit for bit.
+started: at an occupied centre (``w = 1``) the paper's magnitude turned to the zone's side,
+all the masses of one obstacle to one side, blending into the paper's push across the band
+(where the two point opposite ways, ``|1 - 2w| |F|``). ``n_i`` is fixed for the pass, so the
+force is a continuous field of each mass's position; a normal taken from the moving string
+folded it, and a weight that jumps (a hard edge) left passes that never settled. Where
+``w = 0`` it is the paper's field, bit for bit: beyond ``OUTER_CELLS + sqrt(2)`` cells of every
+occupied centre (the weight is interpolated between nodes).
 
 Algorithm 2 (:mod:`rvp_pymunk.core.planner`) uses it only where the paper's passes fail.
 When a pass leaves the string through an obstacle, or makes no progress, the next pass
 restarts from the global path under the sided field. The depth band was chosen on the
-bench's first 200 scenarios (``rescue=False``): from 0 to 3 cells gave 97.4 % on the default
-family and 100 % on the paper-like one; from 1 to 3 cells 98.4 and 98.4 % with more passes
-that never settled; from 1 to 2 cells 95.8 %, from 0 to 1 cell 75 % (default family).
+bench's first 200 scenarios (``rescue=False``, colliding ones), with a first version of this
+module whose zones lay on the grid's cells rather than the field's nodes: from 0 to 3 cells
+97.4 % on the default family and 100 % on the paper-like one; from 1 to 3 cells 98.4 % on both
+with more passes that never settled; from 1 to 2 cells 95.8 %; from 0 to 1 cell 75 % (default
+family). This module, 0 to 3 cells: 96.9 % and 100 %.
 """
 
 from __future__ import annotations
@@ -47,8 +51,8 @@ from .field import _BILINEAR, STACKED_POINTS, ObstacleField
 __all__ = ["LABEL_CELLS", "OUTER_CELLS", "SidedField", "SidedForce"]
 
 OUTER_CELLS = 3.0
-"""Distance [cells] from an occupied cell centre beyond which the paper's field is unchanged
-(the depth weight falls linearly from 1 at the centre to 0 here)."""
+"""Distance [cells] from an occupied cell centre at which a node's depth weight reaches 0
+(linearly from 1 at the centre); between nodes the weight is interpolated."""
 LABEL_CELLS = OUTER_CELLS + 1.5
 """Nodes within this many cells of an occupied centre are grouped into zones: a point of
 nonzero depth weight has one of its four bilinear nodes within :data:`OUTER_CELLS`, so its
@@ -154,8 +158,9 @@ class SidedForce:
         self._side = np.zeros(int(sided.label.max()) + 1)
         """Side of each zone (+1 along the masses' normals, -1 against), 0 until touched."""
         self._inside: IntArray = np.zeros(0, dtype=np.intp)
-        """The masses of nonzero weight at the last call, and their push directions
-        ``s n_i``: a mass stays in one zone while its weight stays above 0."""
+        """The masses of nonzero weight at the last call that had any, their zones and their
+        push directions ``s n_i`` (reused while the masses and their zones are the same)."""
+        self._zones: IntArray = np.zeros(0, dtype=np.intp)
         self._towards: FloatArray = np.zeros((0, 2))
 
     @property
@@ -164,13 +169,15 @@ class SidedForce:
         return {int(z): float(self._side[z]) for z in np.flatnonzero(self._side)}
 
     def __call__(self, points: FloatArray) -> FloatArray:
+        if len(points) != len(self.normals):
+            raise ValueError(f"SidedForce: {len(points)} points for a string of "
+                             f"{len(self.normals)} movable masses (call it with all of them)")
         f, w, coords = self.sided.sample(points, self.scale)
         inside = np.flatnonzero(w)
         if not len(inside):
             return f
-        if not np.array_equal(inside, self._inside):
-            # masses came or left (else each stayed in its zone, whose side is set)
-            zi = self.sided.zone_of(coords[:, inside])
+        zi = self.sided.zone_of(coords[:, inside])
+        if not (np.array_equal(inside, self._inside) and np.array_equal(zi, self._zones)):
             n = self.normals[inside]
             side = self._side[zi]
             if not side.all():  # a zone touched for the first time: the masses in it choose
@@ -180,7 +187,7 @@ class SidedForce:
                     push = float(np.einsum("ij,ij->", fi[here], n[here]))
                     self._side[z] = 1.0 if push >= 0.0 else -1.0
                 side = self._side[zi]
-            self._inside, self._towards = inside, side[:, None] * n
+            self._inside, self._zones, self._towards = inside, zi, side[:, None] * n
         fi = f[inside]
         wi = w[inside, None]
         mag = np.hypot(fi[:, 0], fi[:, 1])[:, None]
