@@ -1,4 +1,4 @@
-"""Why the paper's algorithm alone fails: every failure of ``rescue=False``, classified and drawn.
+"""Why RVP alone fails: every failure of ``rescue=False``, classified and drawn.
 
     python tools/alone_failures.py [--n 200] [--seed 2026] [--kinds tree,bush] [--out DIR]
 

@@ -65,7 +65,7 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=100)
     ap.add_argument("--seed", type=int, default=123)
     ap.add_argument("--resolutions", default="0.1,0.2,0.25")
-    ap.add_argument("--no-rescue", action="store_true", help="the paper's algorithm alone")
+    ap.add_argument("--no-rescue", action="store_true", help="RVP alone: the paper's algorithm with the sided restart, no rescue")
     a = ap.parse_args()
     for res in (float(x) for x in a.resolutions.split(",")):
         print(json.dumps(run(a.n, a.seed, res, not a.no_rescue)), flush=True)

@@ -10,7 +10,8 @@ bench's default family; ``--map-size``, ``--path-length``, ``--clutter`` change 
 family) it runs
 
 * ``rvp``: ``rvp.plan`` with ``Params(safety_margin=d_c, seed=s.seed)`` (with its rescue),
-* ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2),
+* ``rvp_no_rescue``: the same with ``rescue=False`` (the paper's Algorithms 1-2 with the
+  sided restart of ``rvp_pymunk.core.sided``, RVP alone),
 * ``lattice``: the Frenet-lattice minimum-deviation planner (defaults),
 
 (``--params '{"decay": 1.5}'`` adds ``Params`` fields to both RVP planners),
