@@ -15,6 +15,7 @@ from __future__ import annotations
 import contextlib
 import io
 import math
+import os
 import random
 import tempfile
 import time
@@ -42,7 +43,11 @@ HANG_LIMIT_S = 120.0
 FAST = settings(max_examples=30, deadline=None, derandomize=True,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 LONG = settings(max_examples=400, deadline=None,
+                derandomize=not os.environ.get("RVP_FUZZ_EXPLORE"),
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+"""The slow runs' settings: the same 400 examples every run (CI must not turn red on a draw);
+``RVP_FUZZ_EXPLORE=1 python -m pytest -m slow tests/test_fuzz.py`` draws new ones (that is
+how the overflow of a scene's 1e308 m circle was found)."""
 
 
 # --- the independent oracle ---------------------------------------------------------------

@@ -216,3 +216,16 @@ def test_rasterize_rejects_a_non_shape() -> None:
 def test_rasterize_rejects_a_bad_resolution() -> None:
     with pytest.raises(InputError, match="resolution"):
         rasterize([], shape=(5, 5), resolution=0.0)
+
+
+@pytest.mark.parametrize("radius", [1e308, 1.7e308])
+def test_a_shape_far_larger_than_the_grid_paints_all_of_it(radius: float) -> None:
+    # its bounds divided by the cell size overflow to an infinite index: no error, no
+    # overflow warning, every cell painted (the fuzzer's seed 3133 found the traceback)
+    import warnings
+
+    grid = OccupancyGrid(np.zeros((50, 100)), 0.2)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        out = add_shapes(grid, [Circle(center=(10.0, 5.2), radius=radius, weight=1.0)])
+    assert np.all(out.values == 1.0)

@@ -415,11 +415,18 @@ def _window(
     """Rows and columns whose centres may lie inside ``s``, and the mask over them."""
     xmin, xmax, ymin, ymax = s.bounds()
     h, w = shape
-    # cell j has its centre at org + (j + 0.5) res: j in [ (xmin - org)/res - 0.5, ... ]
-    j0 = max(0, math.ceil((xmin - org[0]) / res - 0.5 - 1e-9))
-    j1 = min(w, math.floor((xmax - org[0]) / res - 0.5 + 1e-9) + 1)
-    i0 = max(0, math.ceil((ymin - org[1]) / res - 0.5 - 1e-9))
-    i1 = min(h, math.floor((ymax - org[1]) / res - 0.5 + 1e-9) + 1)
+
+    def index(v: float, o: float, n: int) -> float:
+        # cell j has its centre at o + (j + 0.5) res; a shape far larger than the grid (a
+        # radius of 1e308, say) overflows to an infinite index: clamp it to just outside
+        with np.errstate(over="ignore", invalid="ignore"):
+            t = float((np.float64(v) - o) / res - 0.5)
+        return min(max(t, -2.0), n + 2.0)
+
+    j0 = max(0, math.ceil(index(xmin, org[0], w) - 1e-9))
+    j1 = min(w, math.floor(index(xmax, org[0], w) + 1e-9) + 1)
+    i0 = max(0, math.ceil(index(ymin, org[1], h) - 1e-9))
+    i1 = min(h, math.floor(index(ymax, org[1], h) + 1e-9) + 1)
     if j0 >= j1 or i0 >= i1:
         return None
     xs = org[0] + (np.arange(j0, j1) + 0.5) * res
