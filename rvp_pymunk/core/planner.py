@@ -387,8 +387,9 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
                  deadline: float | None, t0: float) -> Result | None:
     """Algorithm 2 without the rescue, from where ``search`` handed over to it: the same
     passes ``rescue=False`` would run next (the sided restart: same start, generator state and
-    best pass so far), then the tightening; the same path and status as ``rescue=False``,
-    its own passes only in ``history``. None when out of time."""
+    best pass so far), then the tightening; the same path and status as ``rescue=False``
+    (short of the curvature round-off, which it does not run), its own passes only in
+    ``history``. None when out of time."""
     if deadline is not None and time.perf_counter() > deadline:
         return None
     assert search.resume is not None

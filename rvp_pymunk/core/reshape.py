@@ -7,7 +7,8 @@
 2. build the string: neighbour springs and dampers, anchors solved so that the start is an
    exact equilibrium (paper eq. anchor_calc; :mod:`.string`);
 3. integrate ``m x'' + b x' = F_p + F_o`` (paper eq. 1) under the obstacle field
-   (eq. obj_force; :mod:`.field`) until steady state (:func:`integrate`);
+   (eq. obj_force; :mod:`.field`; or, when Algorithm 2 restarts after a failed pass, the
+   sided field of :mod:`.sided`) until steady state (:func:`integrate`);
 4. fit the smoothing spline through the settled masses and resample it (:mod:`.spline`).
 
 The integration:

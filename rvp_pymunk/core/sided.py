@@ -27,8 +27,10 @@ folded it, and a weight that jumps (a hard edge) left passes that never settled.
 occupied centre (the weight is interpolated between nodes).
 
 Algorithm 2 (:mod:`rvp_pymunk.core.planner`) uses it only where the paper's passes fail.
-When a pass leaves the string through an obstacle, or makes no progress, the next pass
-restarts from the global path under the sided field. The depth band was chosen on the
+Without the rescue, when a pass leaves the string through an obstacle, or makes no progress,
+the next pass restarts from the global path under the sided field; with the rescue on, the
+planner hands over to the rescue there and runs this restart afterwards, when the rescue's
+path is safe, keeping whichever deviates less. The depth band was chosen on the
 bench's first 200 scenarios (``rescue=False``, colliding ones), with a first version of this
 module whose zones lay on the grid's cells rather than the field's nodes: from 0 to 3 cells
 97.4 % on the default family and 100 % on the paper-like one; from 1 to 3 cells 98.4 % on both
