@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import importlib.util
 import math
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -29,27 +31,14 @@ def _random_grid(seed: int, res: float) -> rvp.OccupancyGrid:
     return rvp.OccupancyGrid(v, resolution=res, origin=(-1.0, 2.0))
 
 
-def _bar(angle_deg: float = 15.0) -> rvp.OccupancyGrid:
-    """A 4 m x 0.6 m bar lying across the line y = 5 at ``angle_deg``: the global path
-    from (2, 5) to (18, 5) runs along it."""
-    res = 0.1
-    ys, xs = (np.mgrid[0:100, 0:200] + 0.5) * res
-    a = math.radians(angle_deg)
-    u = (xs - 10) * math.cos(a) + (ys - 5) * math.sin(a)
-    v = -(xs - 10) * math.sin(a) + (ys - 5) * math.cos(a)
-    return rvp.OccupancyGrid(((np.abs(u) < 2.0) & (np.abs(v) < 0.3)).astype(float), res)
-
-
-def _across_bar(points: np.ndarray, angle_deg: float = 15.0) -> np.ndarray:
-    """Signed distance of ``points`` from the bar's long axis, for those beside the bar."""
-    a = math.radians(angle_deg)
-    d = points - (10.0, 5.0)
-    u = d[:, 0] * math.cos(a) + d[:, 1] * math.sin(a)
-    v = -d[:, 0] * math.sin(a) + d[:, 1] * math.cos(a)
-    return np.asarray(v[np.abs(u) < 2.0])
-
-
-GLOBAL = [[2.0, 5.0], [18.0, 5.0]]
+# the bar scene of tools/figure_sided.py: a 4 m x 0.6 m bar that the global path runs along
+_SPEC = importlib.util.spec_from_file_location(
+    "figure_sided", Path(__file__).resolve().parents[1] / "tools" / "figure_sided.py")
+assert _SPEC is not None and _SPEC.loader is not None
+_figure = importlib.util.module_from_spec(_SPEC)
+_SPEC.loader.exec_module(_figure)
+_bar, _across_bar = _figure.bar, _figure.across_bar
+GLOBAL = _figure.GLOBAL.tolist()
 
 
 @settings(max_examples=40, deadline=None)

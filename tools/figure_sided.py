@@ -29,15 +29,29 @@ from rvp_pymunk.core.reshape import place_masses
 from rvp_pymunk.core.sided import SidedForce
 
 GLOBAL = np.array([[2.0, 5.0], [18.0, 5.0]])
+"""The global path: it runs along the bar (``tests/test_sided.py`` uses the same scene)."""
+
+
+def bar_frame(x: np.ndarray, y: np.ndarray, angle_deg: float) -> tuple[np.ndarray, np.ndarray]:
+    """Coordinates along and across the bar's long axis (its centre at (10, 5))."""
+    a = math.radians(angle_deg)
+    u = (x - 10.0) * math.cos(a) + (y - 5.0) * math.sin(a)
+    v = -(x - 10.0) * math.sin(a) + (y - 5.0) * math.cos(a)
+    return u, v
 
 
 def bar(angle_deg: float = 15.0) -> rvp.OccupancyGrid:
+    """A 4 m x 0.6 m bar lying across the line y = 5 at ``angle_deg``, on 0.1 m cells."""
     res = 0.1
     ys, xs = (np.mgrid[0:100, 0:200] + 0.5) * res
-    a = math.radians(angle_deg)
-    u = (xs - 10) * math.cos(a) + (ys - 5) * math.sin(a)
-    v = -(xs - 10) * math.sin(a) + (ys - 5) * math.cos(a)
+    u, v = bar_frame(xs, ys, angle_deg)
     return rvp.OccupancyGrid(((np.abs(u) < 2.0) & (np.abs(v) < 0.3)).astype(float), res)
+
+
+def across_bar(points: np.ndarray, angle_deg: float = 15.0) -> np.ndarray:
+    """Signed distance of ``points`` from the bar's long axis, for those beside the bar."""
+    u, v = bar_frame(points[:, 0], points[:, 1], angle_deg)
+    return np.asarray(v[np.abs(u) < 2.0])
 
 
 def main() -> None:

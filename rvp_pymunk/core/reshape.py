@@ -154,16 +154,16 @@ def integrate(
     a_t = params.accel_tol if params.accel_tol is not None else 0.0
     d_c = params.safety_margin
     min_steps = min(int(math.ceil(params.min_steps_fraction * params.max_steps)), MIN_STEPS_CAP)
+    x0 = string.positions()
     force_fn: ForceFn
     if scale <= 0:
         force_fn = np.zeros_like
     elif sided is not None:
-        force_fn = SidedForce(sided, scale, string.positions())
+        force_fn = SidedForce(sided, scale, x0)
     else:
         force_fn = lambda p: field.sample(p, scale)  # noqa: E731
     if injection == "callback":
         string.install_callback(force_fn)
-    x0 = string.positions()
     span = float(np.ptp(x0, axis=0).max()) + 1.0
     limit = 1e3 * span
     centre = x0.mean(axis=0)

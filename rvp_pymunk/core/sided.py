@@ -49,6 +49,7 @@ from scipy import ndimage
 from .._shared.types import FloatArray, IntArray
 from .environment import OccupancyGrid
 from .field import _BILINEAR, STACKED_POINTS, ObstacleField
+from .geometry import normals_of
 
 __all__ = ["LABEL_CELLS", "OUTER_CELLS", "SidedField", "SidedForce"]
 
@@ -153,10 +154,7 @@ class SidedForce:
         """``start``: all the string's points where the pass starts, ``(N, 2)`` (their
         normals are the masses' ``n_i``)."""
         self.sided, self.scale = sided, scale
-        full = np.asarray(start, dtype=np.float64)
-        t = full[2:] - full[:-2]
-        t /= np.maximum(np.hypot(t[:, 0], t[:, 1]), 1e-300)[:, None]
-        self.normals: FloatArray = np.column_stack((-t[:, 1], t[:, 0]))
+        self.normals: FloatArray = normals_of(np.asarray(start, dtype=np.float64))[1:-1]
         self._side = np.zeros(int(sided.label.max()) + 1)
         """Side of each zone (+1 along the masses' normals, -1 against), 0 until touched."""
         self._inside: IntArray = np.zeros(0, dtype=np.intp)
