@@ -185,8 +185,9 @@ def _noisy(n: int, length: float, seed: int = 0) -> np.ndarray:
     return np.column_stack((x, 5.0 + 3.0 * np.sin(x / 40.0) + rng.normal(0.0, 0.05, n)))
 
 
-@pytest.mark.parametrize("seed", range(8))
+@pytest.mark.parametrize("seed", range(24))
 def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
+    # the same bits: Problem.deviation and cross_track_error switch between the two by size
     from rvp_pymunk.core import geometry
 
     rng = np.random.default_rng(seed)
@@ -195,9 +196,12 @@ def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
     scale = rng.choice([0.01, 1.0, 10.0], size=(m, 1))
     poly = np.cumsum(rng.normal(0.0, 1.0, (m, 2)) * scale, axis=0)
     pts = poly[rng.integers(0, m, n)] + rng.normal(0.0, float(rng.choice([0.01, 1, 30])), (n, 2))
+    if seed % 3 == 1:  # on a lattice: many exact ties between segments
+        poly = np.round(poly, 1)
+        pts = np.round(pts, 1)
     fast = geometry._tree_distance(pts, poly)
     oracle = geometry._all_pairs_distance(pts, poly)
-    np.testing.assert_allclose(fast, oracle, rtol=0, atol=1e-9)
+    np.testing.assert_array_equal(fast, oracle)
 
 
 def test_path_deviation_scales_and_keeps_small_inputs_bit_identical() -> None:

@@ -178,9 +178,12 @@ def segment_square_distance(a: FloatArray, b: FloatArray, c: FloatArray, half: f
     return out
 
 
-ALL_PAIRS_LIMIT = 4_000_000
+ALL_PAIRS_LIMIT = 10_000
 """Above this many point-segment pairs :func:`point_to_polyline_distance` finds candidate
-segments with a KD-tree instead of trying every segment (same distances to ~1e-15)."""
+segments with a KD-tree instead of trying every segment: the same distances, bit for bit (the
+candidates hold the nearest segment, and each pair's distance is the same expression), and
+cheaper from about 10,000 pairs on (0.65 against 0.83 ms at 20,000 pairs, 2.9 against 25 ms
+at 400,000 on this project's machine; it was 4,000,000)."""
 
 
 def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
