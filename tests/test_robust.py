@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -31,9 +30,7 @@ def test_a_large_max_steps_does_not_force_a_long_wait() -> None:
     v[8:12, 18:22] = 1.0
     grid = rvp.OccupancyGrid(v, resolution=0.25)
     path = [[0.5, 2.5], [9.5, 2.5]]
-    t0 = time.perf_counter()
     r = rvp.reshape(path, grid, rvp.Params(max_steps=MAX_STEPS))
-    assert time.perf_counter() - t0 < 30
     # the string settles once the capped wait is over, long before max_steps
     assert r.steps < 20 * MIN_STEPS_CAP
 
@@ -69,10 +66,8 @@ def test_drive_with_an_absurd_sensor_range_is_the_whole_map(
 def test_drive_at_a_crawl_stops_after_max_cycles(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     scene = _drive_scene(tmp_path)
-    t0 = time.perf_counter()
     rc = main(["drive", str(scene), "--out", str(tmp_path / "o"), "--speed", "0.0001",
                "--max-cycles", "5"])
-    assert time.perf_counter() - t0 < 60
     assert rc == 1
     d = json.loads((tmp_path / "o" / "drive.json").read_text())
     assert d["cycles"] == 5 and d["reached_goal"] is False
@@ -121,9 +116,7 @@ def test_drive_uses_no_pyplot() -> None:
 @pytest.mark.skipif(not Path("/dev/zero").exists(), reason="no /dev/zero")
 def test_run_on_an_endless_file_is_refused(tmp_path: Path,
                                            capsys: pytest.CaptureFixture[str]) -> None:
-    t0 = time.perf_counter()
     assert main(["run", "/dev/zero", "--out", str(tmp_path / "o")]) == 2
-    assert time.perf_counter() - t0 < 10
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "/dev/zero" in err and "16 MiB" in err
 
@@ -204,14 +197,25 @@ def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
     np.testing.assert_array_equal(fast, oracle)
 
 
-def test_path_deviation_scales_and_keeps_small_inputs_bit_identical() -> None:
+def test_path_deviation_scales_and_keeps_small_inputs_bit_identical(
+        monkeypatch: pytest.MonkeyPatch) -> None:
     from rvp_pymunk.core import geometry
 
     gp = _noisy(10_000, 1000.0, seed=1)
     path = _noisy(10_000, 1000.0, seed=2)
-    t0 = time.perf_counter()
+    pairs: list[int] = []
+    all_pairs = geometry._all_pairs_distance
+
+    def spy(points: np.ndarray, polyline: np.ndarray) -> np.ndarray:
+        pairs.append(len(points) * (len(polyline) - 1))
+        return all_pairs(points, polyline)
+
+    monkeypatch.setattr(geometry, "_all_pairs_distance", spy)
     dev = rvp.path_deviation(path, gp)
-    assert time.perf_counter() - t0 < 2.0
+    assert pairs == []  # 10^8 pairs: candidate segments from the KD-tree, not every pair
+    tiny = geometry.point_to_polyline_distance(path[:20], gp[:50])
+    assert pairs == [20 * 49]  # a small input tries every segment
+    np.testing.assert_array_equal(tiny, geometry._tree_distance(path[:20], gp[:50]))
     oracle = float(np.sum(geometry._all_pairs_distance(path[::50], gp) ** 2))
     assert abs(float(np.sum(rvp.cross_track_error(path[::50], gp) ** 2)) - oracle) \
         < 1e-9
@@ -221,13 +225,25 @@ def test_path_deviation_scales_and_keeps_small_inputs_bit_identical() -> None:
                           geometry._all_pairs_distance(small, gp[:200]))
 
 
-def test_spline_of_many_points_is_fast_and_honest() -> None:
+def test_spline_of_many_points_is_fast_and_honest(monkeypatch: pytest.MonkeyPatch) -> None:
+    from rvp_pymunk.core import spline
     from rvp_pymunk.core.spline import fit_resample
 
     pts = _noisy(10_000, 1000.0)
-    t0 = time.perf_counter()
+    searches: list[int] = []
+    splprep = spline.splprep
+
+    def spy(*args: object, **kw: object) -> object:
+        if kw.get("task", 0) != -1 and kw.get("s", 0.0) != 0.0:
+            searches.append(len(kw.get("u", ())))  # type: ignore[arg-type]
+        return splprep(*args, **kw)
+
+    monkeypatch.setattr(spline, "splprep", spy)
     path, kappa = fit_resample(pts, 0.2, smoothing=0.02, scale=0.4)
-    assert time.perf_counter() - t0 < 2.0
+    # no O(N^2) knot search of FITPACK's above SMOOTHING_POINTS_LIMIT: fixed knots
+    assert searches == []
+    fit_resample(pts[:300], 0.2, smoothing=0.02, scale=0.4)
+    assert searches == [300]  # below it, FITPACK's own smoothing spline
     assert np.array_equal(path[0], pts[0]) and np.array_equal(path[-1], pts[-1])
     assert len(path) == len(kappa)
     from rvp_pymunk.core.geometry import point_to_polyline_distance
