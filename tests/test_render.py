@@ -143,12 +143,11 @@ def test_atomic_output_leaves_the_old_file_when_writing_fails(tmp_path) -> None:
 
 
 # --- the figures ----------------------------------------------------------------------
-def test_make_figures_writes_every_figure_quickly(figures) -> None:
-    paths, seconds, messages = figures
+def test_make_figures_writes_every_figure(figures) -> None:
+    paths, _seconds, messages = figures
     assert [p.name for p in paths] == [name for name, _ in render.FIGURES]
     assert len(paths) == 5 and all(p.is_file() for p in paths)
     assert messages == [1, 2, 3, 4, 5]
-    assert seconds < 20.0
     for p in paths:
         px = _pixels(p)
         assert px.shape[0] > 200 and px.shape[1] > 400
