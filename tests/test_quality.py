@@ -89,6 +89,52 @@ def test_a_safe_global_path_or_warm_start_over_the_limit_is_rounded_too() -> Non
     assert r.status is Status.SAFE and discrete_curvature(r.path).max() <= 1.0
 
 
+def test_a_limit_no_path_meets_returns_the_gentlest_safe_path_found() -> None:
+    """Status.CURVATURE returns the safe path of least maximum curvature among all tried (a
+    user review found the unlimited plan's sharpest one returned instead): so a tighter
+    unmet limit never gives a sharper path than a looser one that was met."""
+    path, grid = box_scene()
+    free = rvp.plan(path, grid, rvp.Params(safety_margin=0.3))
+    met = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=1.0))
+    assert met.status is Status.SAFE
+    for limit in (0.2, 0.05):
+        r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, max_curvature=limit))
+        assert r.status is Status.CURVATURE and r.safe
+        k = discrete_curvature(r.path).max()
+        assert limit < k <= discrete_curvature(met.path).max() + 1e-12
+        assert k < 0.2 * discrete_curvature(free.path).max()
+        assert dense_clearance(r.path, grid, grid.resolution / 20) >= 0.3 - 1e-9
+    # a safe global path with kinks: its roundings count too, not only the path as given
+    zig = np.array([[1.0, 5.0], [5.0, 8.0], [9.0, 2.0], [19.0, 5.0]])
+    empty = rvp.OccupancyGrid(np.zeros((60, 110)), resolution=0.2)
+    r = rvp.plan(zig, empty, rvp.Params(safety_margin=0.3, max_curvature=0.05))
+    assert r.status is Status.CURVATURE and r.safe
+    as_given = rvp.plan(zig, empty, rvp.Params(safety_margin=0.3))
+    assert as_given.iterations == 0 and discrete_curvature(as_given.path).max() > 5.0
+    assert discrete_curvature(r.path).max() < 0.2 * discrete_curvature(as_given.path).max()
+
+
+def test_result_curvature_is_the_paths_own_when_returned_as_a_polyline() -> None:
+    """``Result.curvature`` was all zeros when the global path came back as it is."""
+    from rvp_pymunk.core.metrics import signed_curvature
+
+    empty = rvp.OccupancyGrid(np.zeros((60, 60)), resolution=0.2)
+    r = rvp.plan([[2.0, 2.0], [10.0, 2.0], [10.0, 10.0]], empty)  # safe as given: a left turn
+    assert r.status is Status.SAFE and r.iterations == 0
+    assert len(r.curvature) == len(r.path)
+    np.testing.assert_allclose(np.abs(r.curvature)[1:-1], discrete_curvature(r.path),
+                               rtol=1e-12, atol=1e-12)
+    assert r.curvature.max() > 1.0 and r.curvature.min() >= 0.0  # the turn is to the left
+    right = signed_curvature(np.array([[0.0, 0.0], [1.0, 0.0], [1.0, -1.0]]))
+    assert right[1] == pytest.approx(-math.pi / 2) and right[0] == right[2] == 0.0
+    # an invalid goal returns the global path too, with its curvature
+    v = np.zeros((60, 60))
+    v[49:52, 49:52] = 1  # on the goal (10, 10)
+    bad = rvp.plan([[2.0, 2.0], [10.0, 2.0], [10.0, 10.0]], rvp.OccupancyGrid(v, 0.2))
+    assert bad.status is Status.INVALID_GOAL and len(bad.curvature) == len(bad.path)
+    assert np.abs(bad.curvature).max() > 1.0
+
+
 def test_a_wider_plan_its_own_parameters_refuse_gives_no_candidate_not_an_error(
         monkeypatch: pytest.MonkeyPatch) -> None:
     """The wider plans' force kernel grows with the margin; where the caller's plan is just

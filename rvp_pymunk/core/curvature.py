@@ -36,7 +36,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 from .._shared.types import FloatArray
-from .metrics import Collision, max_curvature
+from .metrics import Collision, max_curvature, signed_curvature
 from .problem import Problem
 from .spline import fit_resample
 
@@ -79,6 +79,9 @@ class Found:
     rounded: Rounded | None
     steps: int
     cut_short: bool
+    gentlest: Rounded | None = None
+    """When no candidate is within the limit: the safe one (the caller's margin, no absurd
+    detour) of least maximum curvature among all tried, rounded or not; ties by deviation."""
 
 
 def room_margins(prob: Problem) -> list[float]:
@@ -105,33 +108,53 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
     if limit is None:
         return Found(None, 0, False)
     best: Rounded | None = None
+    gentlest: tuple[float, float, Rounded] | None = None  # (max curvature, deviation, it)
     steps = 0
+
+    def consider(cand: FloatArray, kappa: FloatArray, w: float, s: float, rescued: bool,
+                 chk: Collision | None = None) -> Rounded | None:
+        """``cand`` as a :class:`Rounded` if it is safe (``chk``: its exact check, when
+        known); remembered as the gentlest when it is."""
+        nonlocal gentlest
+        chk = prob.check(cand) if chk is None else chk
+        if chk.collides or prob.too_long(cand):
+            return None
+        out = Rounded(cand, kappa, chk, prob.deviation(cand), w, s, rescued)
+        key = (max_curvature(cand), out.deviation)
+        if gentlest is None or key < gentlest[:2]:
+            gentlest = (*key, out)
+        return out
+
+    def found(cut_short: bool) -> Found:
+        return Found(best, steps, cut_short,
+                     None if best is not None or gentlest is None else gentlest[2])
+
     for margin in [p.safety_margin, *room_margins(prob)]:
         if margin == p.safety_margin:
             bases = list(safe_paths)
         else:
             if deadline is not None and time.perf_counter() > deadline:
-                return Found(None, steps, True)
+                return found(True)
             path, n, rescued = replan(margin)
             steps += n
             bases = [] if path is None else [(path, rescued)]
         w = margin / p.safety_margin - 1.0
         for base, from_rescue in bases:
+            if margin != p.safety_margin:  # a wider plan's own path (the search's are known)
+                consider(base, signed_curvature(base), w, 0.0, from_rescue)
             for s in SMOOTHING:
                 if deadline is not None and time.perf_counter() > deadline:
-                    return Found(best, steps, best is None)
+                    return found(best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
-                if max_curvature(cand) > limit:
-                    continue
-                chk = prob.check(cand)
-                if chk.collides or prob.too_long(cand):
-                    continue
-                dev = prob.deviation(cand)
-                if best is None or dev < best.deviation:
-                    best = Rounded(cand, kappa, chk, dev, w, s, from_rescue)
+                within = max_curvature(cand) <= limit
+                if not within and gentlest is not None and max_curvature(cand) >= gentlest[0]:
+                    continue  # neither within the limit nor gentler than one already found
+                r = consider(cand, kappa, w, s, from_rescue)
+                if r is not None and within and (best is None or r.deviation < best.deviation):
+                    best = r
         if best is not None:
             break  # the least room that works: more room only deviates more
     if best is not None:
         log.info("curvature limit met with %.2g d_c more room and smoothing %.2g h",
                  best.room, best.smoothing)
-    return Found(best, steps, False)
+    return found(False)

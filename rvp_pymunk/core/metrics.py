@@ -19,6 +19,7 @@ __all__ = [
     "max_curvature",
     "path_deviation",
     "path_length",
+    "signed_curvature",
 ]
 
 
@@ -56,6 +57,29 @@ def max_curvature(path: ArrayLike) -> float:
     turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
     seg = np.hypot(*d.T)
     return float(np.max(turn / (0.5 * (seg[:-1] + seg[1:]))))
+
+
+def signed_curvature(path: ArrayLike) -> FloatArray:
+    """Discrete signed curvature at each vertex of the polyline [1/m]: the turning angle
+    (left positive) over the mean of the two segments beside it, 0 at the ends; its largest
+    magnitude is :func:`max_curvature`. The curvature of a path returned as a polyline (the
+    global path when it is already safe), where there is no spline to differentiate.
+
+    Examples
+    --------
+    >>> signed_curvature([[0, 0], [1, 0], [1, 1]]).tolist()   # a left turn of 90 degrees
+    [0.0, 1.5707963267948966, 0.0]
+    """
+    p = as_path(path)
+    out = np.zeros(len(p))
+    if len(p) < 3:
+        return out
+    d = np.diff(p, axis=0)
+    ang = np.arctan2(d[:, 1], d[:, 0])
+    turn = (np.diff(ang) + np.pi) % (2 * np.pi) - np.pi
+    seg = np.hypot(*d.T)
+    out[1:-1] = turn / (0.5 * (seg[:-1] + seg[1:]))
+    return out
 
 
 class Collision(NamedTuple):

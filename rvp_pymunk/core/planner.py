@@ -27,7 +27,7 @@ from ..errors import InputError, ParamsError
 from .curvature import round_off
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
-from .metrics import Collision, max_curvature
+from .metrics import Collision, max_curvature, signed_curvature
 from .params import Params
 from .problem import MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import Guide, rescue_guide
@@ -198,8 +198,8 @@ def reshape(
     prob = Problem(global_path, grid, params, model)
     bad = _endpoint_status(prob)
     if bad is not None:
-        return _result(prob, evenly(prob.global_path, prob.params.out_spacing), np.zeros(0),
-                       bad, 0, 0, t0)
+        first = evenly(prob.global_path, prob.params.out_spacing)
+        return _result(prob, first, signed_curvature(first), bad, 0, 0, t0)
     rng = np.random.default_rng(prob.params.seed)
     ps = one_pass(prob, prob.global_path, iteration=1, extra_s=None, rng=rng,
                   observer=observer, injection=injection)
@@ -207,7 +207,7 @@ def reshape(
     path, kappa = ps.path, ps.curvature
     if status is Status.DIVERGED:
         path = evenly(prob.global_path, prob.params.out_spacing)
-        kappa = np.zeros(len(path))
+        kappa = signed_curvature(path)
     chk = prob.check(path)
     rec = IterationRecord(1, freeze(ps.masses), freeze(path), chk, ps.steps, ps.outcome.value,
                           False)
@@ -441,6 +441,11 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
     search.timed_out = search.timed_out or found.cut_short
     rounded = found.rounded
     if rounded is None:
+        g = found.gentlest
+        b = search.best
+        if g is not None and (b is None or max_curvature(g.path) < max_curvature(b.path)):
+            # no path within the limit: the gentlest safe one of all tried (Status.CURVATURE)
+            search.best = _Best((0.0, g.deviation), g.path, g.curvature, g.rescued, g.check)
         return False
     search.best = _Best((0.0, rounded.deviation), rounded.path, rounded.curvature,
                         rounded.rescued, rounded.check)
@@ -453,20 +458,17 @@ def _safe_as_given(prob: Problem, path: FloatArray, check: Collision, params: Pa
     """The result of a path that is safe as it was given (the global path, a warm start):
     itself, or, when it is over ``Params.max_curvature``, its round-off."""
     p = prob.params
-    zeros = np.zeros(len(path))
+    kappa = signed_curvature(path)  # a polyline: its discrete curvature
     if _kink(p, path) is None:
-        return _result(prob, path, zeros, None, 0, 0, t0, check=check)
+        return _result(prob, path, kappa, None, 0, 0, t0, check=check)
     search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
-    search.best = _Best((0.0, prob.deviation(path)), path, zeros, False, check)
+    search.best = _Best((0.0, prob.deviation(path)), path, kappa, False, check)
     search.safe.append(search.best)
-    if _round_off(prob, search, params, observer, injection, model):
-        b = search.best
-        return _result(prob, b.path, b.curvature, None, len(search.history), search.steps, t0,
-                       history=tuple(search.history), **b.known())
-    status = Status.TIMEOUT if search.timed_out else Status.CURVATURE
-    history = tuple(search.history)
-    return _result(prob, path, zeros, status, len(history), search.steps, t0, check=check,
-                   history=history)
+    ok = _round_off(prob, search, params, observer, injection, model)
+    status = None if ok else Status.TIMEOUT if search.timed_out else Status.CURVATURE
+    b = search.best  # the rounded path; else the gentlest safe one (maybe the path itself)
+    return _result(prob, b.path, b.curvature, status, len(search.history), search.steps, t0,
+                   rescued=b.rescued, history=tuple(search.history), **b.known())
 
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
@@ -546,7 +548,7 @@ def plan(
     first = evenly(prob.global_path, p.out_spacing)
     start_path = _start_path(prob, initial, first)
     if bad is not None:
-        return _result(prob, first, np.zeros(len(first)), bad, 0, 0, t0)
+        return _result(prob, first, signed_curvature(first), bad, 0, 0, t0)
     if not prob.check(prob.global_path, exact=False).collides:
         # the global path is safe: it is the answer (paper Algorithm 2, line 2)
         fchk = prob.check(first)
@@ -583,7 +585,7 @@ def plan(
     history = tuple(search.history)
     if search.best is None:
         status = Status.TIMEOUT if search.timed_out else Status.DIVERGED
-        return _result(prob, first, np.zeros(len(first)), status, len(history), search.steps,
+        return _result(prob, first, signed_curvature(first), status, len(history), search.steps,
                        t0, history=history)
     final = Status.TIMEOUT if search.timed_out and not ok else None
     if ok and not search.within_curvature() and not _round_off(prob, search, params, observer,
