@@ -19,8 +19,8 @@ import numpy as np
 from . import __version__
 from ._shared.files import staged_outputs, write_csv, write_json
 from ._shared.progress import Progress
-from .core.metrics import path_length
-from .core.planner import Result, plan
+from .core.metrics import max_curvature, path_length
+from .core.planner import Result, Status, plan
 from .errors import RVPError
 from .io.scenes import Scene, load_scene
 
@@ -45,6 +45,7 @@ def _result_json(scene: Scene, result: Result, seconds: float) -> dict[str, Any]
         "path_points": len(result.path),
         "path_length": path_length(result.path),
         "global_path_length": path_length(scene.global_path),
+        "max_curvature": max_curvature(result.path),
         "max_abs_curvature": float(np.abs(result.curvature).max()) if len(result.curvature) else 0.0,
         "params": result.params.as_dict(),
     }
@@ -68,7 +69,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         f"{result.steps} steps, {seconds * 1e3:.0f} ms, min clearance "
         f"{result.min_clearance:.3f} m, deviation {result.deviation:.3f} m^2 -> {out}"
     )
-    return 0 if result.safe else 1
+    return _exit_code(result)
+
+
+def _exit_code(result: Result) -> int:
+    """0 when the status is ``safe`` (the path keeps the margin and any curvature limit),
+    else 1: unsafe, or safe but over ``max_curvature`` (``curvature``), or cut short."""
+    return 0 if result.status is Status.SAFE else 1
 
 
 def _cmd_animate(args: argparse.Namespace) -> int:
@@ -94,7 +101,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         )
     prog.close()
     print(f"{scene.name}: {result.status.value}, {len(frames)} frames -> {out / gif.name}")
-    return 0 if result.safe else 1
+    return _exit_code(result)
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
@@ -119,8 +126,9 @@ def build_parser() -> argparse.ArgumentParser:
         "run", help="plan one scene; write result.json, path.csv, plot.png",
         description="Plan one scene; write result.json, path.csv and plot.png to the output "
                     "folder, all three or none.",
-        epilog="exit codes: 0 the path is safe, 1 the planner finished but the path is "
-               "unsafe, 2 bad input (one line on stderr)",
+        epilog="exit codes: 0 status safe, 1 the planner finished but the path is unsafe, "
+               "or safe but over the scene's max_curvature (status curvature), 2 bad input "
+               "(one line on stderr)",
     )
     r.add_argument("scene", help="scene file (TOML)")
     r.add_argument("--out", default="out", help="output folder (default: out)")

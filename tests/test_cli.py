@@ -49,6 +49,25 @@ def test_run_unsafe_scene_exits_1(tmp_path: Path) -> None:
     assert r["safe"] is False and r["status"] == "unsafe"
 
 
+def test_run_reports_the_limits_curvature_and_exits_1_over_it(tmp_path: Path) -> None:
+    from rvp_pymunk.core.metrics import max_curvature
+
+    scene = tmp_path / "corner.toml"
+    # a safe right-angle corner, with a limit no safe path through it can keep
+    scene.write_text(
+        '[environment]\nkind = "shapes"\nextent = [0, 6, 0, 6]\nresolution = 0.2\n'
+        '[[environment.shapes]]\ntype = "box"\ncenter = [5.5, 0.5]\nsize = [0.4, 0.4]\n'
+        "[path]\npoints = [[1, 1], [5, 1.2], [5, 5]]\n[params]\nmax_curvature = 0.01\n"
+    )
+    out = tmp_path / "out"
+    assert main(["run", str(scene), "--out", str(out)]) == 1
+    r = json.loads((out / "result.json").read_text())
+    assert r["status"] == "curvature" and r["safe"] is True
+    path = np.loadtxt(out / "path.csv", delimiter=",", skiprows=1)
+    assert r["max_curvature"] == pytest.approx(max_curvature(path), rel=1e-9)
+    assert r["max_curvature"] > 0.01
+
+
 BROKEN = {
     "garbage.toml": ("this is = = not toml", "not valid TOML"),
     "misspelt.toml": ('[environment]\nkind = "shapes"\nextent = [0, 10, 0, 10]\nresolution = 0.2\n'
