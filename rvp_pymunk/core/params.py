@@ -115,7 +115,8 @@ class Params:
     )
     tighten: bool = _f(
         True, "after the first safe path, let the string settle back toward the global path "
-        "(anchors on it) under a weaker obstacle gain, keeping the last safe path"
+        "(anchors on it) under a weaker obstacle gain, keeping the safe settling of least "
+        "deviation"
     )
     max_curvature: float | None = _f(
         None, "kappa_max [1/m]: largest discrete curvature allowed at every output point "

@@ -112,7 +112,8 @@ class Result:
     deviation: float
     """Path deviation ``dP = sum_i e(x_i)^2`` from the global path [m^2]."""
     params: Params
-    """The parameters used, every derived field resolved."""
+    """The parameters used, every derived field resolved but ``dt``: ``None`` there means the
+    time step was chosen per pass from the stiffest mode (it changes with the gain)."""
     time_s: float = 0.0
     """Wall-clock planning time [s]."""
     rescued: bool = False
