@@ -1,9 +1,12 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 
+import numpy as np
 import pytest
 
+import rvp_pymunk as rvp
 from rvp_pymunk import Params, ParamsError
 
 
@@ -55,3 +58,24 @@ def test_resolve_fills_every_derived_field(res: float) -> None:
 def test_every_field_documents_unit_or_symbol() -> None:
     for name, doc in Params.describe():
         assert doc, name
+
+
+def test_a_derived_field_out_of_range_names_the_fields_it_comes_from() -> None:
+    """A user review: Params(mass=1e308) failed on link_damping, a field never set."""
+    with pytest.raises(rvp.ParamsError, match=r"link_damping.*derived from mass, zeta and omega"):
+        rvp.Params(mass=1e308).resolve(0.2)
+    with pytest.raises(rvp.ParamsError, match=r"accel_tol.*derived from anchor_ratio, omega"):
+        rvp.Params(omega=1e-300).resolve(0.2)
+    # a field the caller set is named as it is, with nothing added
+    with pytest.raises(rvp.ParamsError) as err:
+        rvp.Params(link_damping=math.inf).resolve(0.2)
+    assert "derived" not in str(err.value)
+
+
+def test_complex_grid_values_are_refused() -> None:
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no ComplexWarning on the way
+        with pytest.raises(rvp.InputError, match="complex"):
+            rvp.OccupancyGrid(np.zeros((3, 3)) + 1j, resolution=0.2)

@@ -126,6 +126,8 @@ class OccupancyGrid:
         points: ArrayLike | None = None,
         point_weights: ArrayLike | None = None,
     ) -> None:
+        if np.iscomplexobj(values):
+            raise InputError("grid values: complex numbers (cell weights are real, >= 0)")
         try:
             arr = np.array(values, dtype=np.float64)
         except (TypeError, ValueError) as exc:

@@ -191,7 +191,17 @@ class Params:
             accel_tol=a_t,
             out_spacing=self.out_spacing if self.out_spacing is not None else 0.5 * h,
         )
-        return Resolved(**values)
+        try:
+            return Resolved(**values)
+        except ParamsError as exc:
+            # a derived field out of its domain names fields the caller never set: say
+            # which of theirs it comes from (Params(mass=1e308) made link_damping infinite)
+            for name, inputs in _DERIVED_FROM.items():
+                if str(exc).startswith(f"Params.{name}:") and getattr(self, name) is None:
+                    raise ParamsError(
+                        f"{exc} (derived from {inputs}; one of those is out of range)"
+                    ) from None
+            raise
 
     @property
     def k_p(self) -> float:
@@ -216,6 +226,18 @@ class Params:
     def describe(cls) -> list[tuple[str, str]]:
         """``(name, doc)`` of every field, for docs and ``--help``."""
         return [(f.name, f.metadata["doc"]) for f in fields(cls)]
+
+
+_DERIVED_FROM = {
+    "spacing": "safety_margin and the grid resolution",
+    "obstacle_radius": "safety_margin and spacing",
+    "obstacle_decay": "obstacle_radius",
+    "field_cutoff": "obstacle_radius, obstacle_decay and obstacle_exponent",
+    "link_damping": "mass, zeta and omega (b = 2 m zeta omega)",
+    "accel_tol": "anchor_ratio, omega and the grid resolution",
+    "out_spacing": "spacing",
+}
+"""The fields each derived one is computed from when left ``None``, for error messages."""
 
 
 @dataclass(frozen=True, kw_only=True)
