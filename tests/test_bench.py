@@ -412,3 +412,31 @@ def test_cli_dataset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None
     line = capsys.readouterr().out
     assert line.startswith("4 scenarios") and f"feasible {feas:.1f} %" in line
     assert f"global path collides {coll:.1f} %" in line
+
+
+def test_ctrl_c_while_the_report_draws_still_writes_report_md(
+        base_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A user review: Ctrl-C after the records were done (in the plots) left no report.md."""
+    import shutil
+
+    from rvp_pymunk.bench import report as report_mod
+
+    d = tmp_path / "run"
+    shutil.copytree(base_run, d)
+    (d / "report.md").unlink(missing_ok=True)
+    calls: list[Path] = []
+    real = report_mod._plot_ecdf
+
+    def interrupted(*args: object, **kw: object) -> Path:
+        if calls:
+            raise KeyboardInterrupt
+        calls.append(real(*args, **kw))  # type: ignore[arg-type]
+        return calls[-1]
+
+    monkeypatch.setattr(report_mod, "_plot_ecdf", interrupted)
+    with pytest.raises(KeyboardInterrupt):
+        report_mod.write_report(d)
+    text = (d / "report.md").read_text()
+    assert "(success_by_difficulty.png)" in text and "(deviation.png)" in text
+    assert "(time.png)" not in text  # the plot it was drawing is not linked
+    assert text.startswith("# RVP benchmark report") and "records, 6 scenarios" in text

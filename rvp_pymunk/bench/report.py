@@ -7,7 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -333,31 +333,52 @@ def _plot_gallery(worst: list[dict[str, Any]], config: ScenarioConfig, target: P
     return _save(fig, target)
 
 
-def write_report(directory: str | os.PathLike[str]) -> Path:
+def write_report(directory: str | os.PathLike[str], *, plots: bool = True) -> Path:
     """``report.md`` and its plots from ``results.jsonl`` (and ``run.json`` for the gallery).
 
     Plots: ``success_by_difficulty.png``, ``deviation.png`` and ``time.png`` (distributions
     per planner), ``worst_rvp.png`` (at most 6 worst cases of ``rvp``, each rerun from its
     scenario seed). Every file is written atomically. Returns the path of ``report.md``.
+    An interrupt (Ctrl-C) while the plots are drawn still writes ``report.md``, without the
+    plots not drawn yet, and is raised again; ``plots=False`` writes only ``report.md``.
     """
     d = Path(directory)
     summary = summarize(d, write=False)
     records = _records_in_run(d)
     planners = list(summary["planners"])
     run = read_run(d / RUN_JSON) if (d / RUN_JSON).exists() else None
-    plots = [
-        ("Success by difficulty", _plot_difficulty(records, planners, d / "success_by_difficulty.png")),
-        ("Mean squared cross-track error (distribution)",
-         _plot_ecdf(records, planners, "mse_cross_track", "mean squared cross-track error [m²]",
-                    d / "deviation.png", 1e-4)),
-        ("Planning time (distribution)",
-         _plot_ecdf(records, planners, "time_s", "planning time [s]", d / "time.png", 1e-3)),
-    ]
     rvp_recs = [r for r in records if r["planner"] == "rvp"]
+    todo: list[tuple[str, Callable[[], Path]]] = [
+        ("Success by difficulty",
+         lambda: _plot_difficulty(records, planners, d / "success_by_difficulty.png")),
+        ("Mean squared cross-track error (distribution)",
+         lambda: _plot_ecdf(records, planners, "mse_cross_track",
+                            "mean squared cross-track error [m²]", d / "deviation.png", 1e-4)),
+        ("Planning time (distribution)",
+         lambda: _plot_ecdf(records, planners, "time_s", "planning time [s]", d / "time.png",
+                            1e-3)),
+    ]
     if rvp_recs and run is not None:
         cfg = ScenarioConfig.from_dict(run["config"])
-        plots.append(("rvp: worst cases", _plot_gallery(_worst(rvp_recs, 6), cfg,
-                                                        d / "worst_rvp.png")))
+        todo.append(("rvp: worst cases",
+                     lambda: _plot_gallery(_worst(rvp_recs, 6), cfg, d / "worst_rvp.png")))
+    drawn: list[tuple[str, Path]] = []
+    interrupted: KeyboardInterrupt | None = None
+    for title, draw in todo if plots else []:
+        try:
+            drawn.append((title, draw()))
+        except KeyboardInterrupt as exc:
+            interrupted = exc
+            break
+    path = _write_report_text(d, summary, run, drawn)
+    if interrupted is not None:
+        raise interrupted
+    return path
+
+
+def _write_report_text(d: Path, summary: dict[str, Any], run: dict[str, Any] | None,
+                       plots: list[tuple[str, Path]]) -> Path:
+    """``report.md`` itself, linking the ``plots`` drawn."""
     lines = [
         "# RVP benchmark report",
         "",
