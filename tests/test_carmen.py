@@ -6,13 +6,14 @@ import gzip
 import hashlib
 import math
 import re
+import warnings
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io.carmen import read_carmen
+from rvp_pymunk.io.carmen import MAX_COORD, read_carmen
 
 LIDAR = Path(__file__).resolve().parent.parent / "scenes" / "lidar"
 
@@ -158,6 +159,24 @@ BAD_LINES = {
                              "truncated"),
     "robotlaser_wrong_count": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 0 "
                                f"1 2 0 1 2 0 0 0 0 0 0 {TAIL}", "wrong beam count"),
+    # absurd values: 1e400 parses as inf; 1e308 is finite but no place on a map
+    "inf_timestamp": (GOOD.replace(TAIL, "1e400 host 1.0"), "NaN or infinite timestamp '1e400'"),
+    "nan_timestamp": (GOOD.replace(TAIL, "nan host 1.0"), "NaN or infinite timestamp"),
+    "huge_x": (_flaser([1.0, 2.0, 3.0, 4.0], (1e308, 0.0, 0.0)), r"above 1e\+07 m"),
+    "huge_y": (_flaser([1.0, 2.0, 3.0, 4.0], (0.0, -1.5e7, 0.0)), r"pose x y theta .*above 1e\+07 m"),
+    "huge_odometry": (GOOD.replace("0.0 0.0 0.0 1.0 host", "0.0 2e7 0.0 1.0 host"),
+                      r"odometry pose .*above 1e\+07 m"),
+    "nan_range": (GOOD.replace(" 2.0 ", " nan ", 1), r"NaN range 'nan' at beam 1 \(field 3\)"),
+    "odom_inf_timestamp": ("ODOM 0 0 0 0 0 0 1e400 host 1.0", "NaN or infinite timestamp"),
+    "odom_huge": ("ODOM 0 1e308 0 0 0 0 1.0 host 1.0", r"above 1e\+07 m"),
+    "robotlaser_inf_timestamp": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 3.0 0 "
+                                 "1 2 0 1 2 0 0 0 0 0 0 1e400 host 1.0", "NaN or infinite timestamp"),
+    "robotlaser_huge_pose": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 3.0 0 "
+                             f"1e308 2 0 1 2 0 0 0 0 0 0 {TAIL}", r"laser pose .*above 1e\+07 m"),
+    "robotlaser_huge_robot": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 3.0 0 "
+                              f"1 2 0 1 -3e7 0 0 0 0 0 0 {TAIL}", r"robot pose .*above 1e\+07 m"),
+    "robotlaser_nan_range": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 NaN 3.0 0 "
+                             f"1 2 0 1 2 0 0 0 0 0 0 {TAIL}", r"NaN range 'NaN' at beam 1 \(field 10\)"),
 }
 
 
@@ -167,6 +186,23 @@ def test_bad_line_names_file_and_line(tmp_path: Path, case: str) -> None:
     f = _write(tmp_path / f"{case}.log", ["# header", GOOD, bad, GOOD])
     with pytest.raises(InputError, match=rf"{re.escape(str(f))}:3: .*({what})"):
         read_carmen(f)
+
+
+def test_bounds_and_huge_ranges_are_accepted(tmp_path: Path) -> None:
+    # |x|, |y| at the bound are fine; a range too large for float32 (or 1e400, inf) is no return
+    # without a numpy overflow warning
+    lines = [_flaser([1.0, 1e39, 2.0, 3.0], (1e7, -1e7, 0.0)),
+             GOOD.replace(" 2.0 ", " 1e400 ", 1).replace(" 3.0 ", " -inf ", 1)]
+    f = _write(tmp_path / "edge.log", lines)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        lg = read_carmen(f)
+    assert MAX_COORD == 1e7
+    assert lg.scans[0].pose.tolist() == [1e7, -1e7, 0.0]
+    assert lg.scans[0].ranges.tolist() == [1.0, math.inf, 2.0, 3.0]
+    assert lg.scans[0].valid().tolist() == [True, False, True, True]
+    assert lg.scans[1].ranges.tolist() == [1.0, math.inf, -math.inf, 4.0]
+    assert lg.scans[1].valid().tolist() == [True, False, False, True]
 
 
 def _gz_corrupt(tmp_path: Path) -> Path:

@@ -27,16 +27,20 @@ Every other message (``RAWLASER1..4``, which have no pose, ``TRUEPOS``, ``SYNC``
 of the scan matcher, ...) is skipped and counted in
 :attr:`~rvp_pymunk.io.laser.LaserLog.skipped`.
 
-No return: a range ``>= max_range`` (40 m by default, the convention of the shipped logs, whose
-lasers report 81.83 m for no echo; a keyword) or ``<= 0.05`` m. ``range_min`` is stored as the
-smallest float32 above 0.05, so that :meth:`~rvp_pymunk.io.laser.Scan.valid`'s ``r >=
-range_min`` keeps exactly the ranges ``> 0.05``. Ranges, angles and range limits are at
+No return: a range ``>= max_range`` (40 m by default, a keyword; the shipped logs' lasers write
+a fixed value when nothing echoes, 50 m to 81.91 m, and 32.76 m in the Örebro log, see
+``scenes/lidar/README.md``) or ``<= 0.05`` m. An infinite range, or one too large for float32,
+is no return too (it is ``>= max_range``). ``range_min`` is stored as the smallest float32
+above 0.05, so that :meth:`~rvp_pymunk.io.laser.Scan.valid`'s ``r >= range_min`` keeps exactly
+the ranges ``> 0.05``. Ranges, angles and range limits are at
 float32 precision and headings pass through :func:`~rvp_pymunk.io.laser.canonical_yaw`, as
 :mod:`rvp_pymunk.io.laser` requires of every reader.
 
 Bad input raises :class:`~rvp_pymunk.errors.InputError` naming the file and the 1-based line:
 a truncated line, a beam count that does not match the ranges on the line, a non-numeric
-field, a NaN or infinite pose, a corrupt or truncated gzip stream, a file larger than
+field, a NaN range, a NaN or infinite timestamp (``1e400`` parses as infinite), a NaN or
+infinite pose (laser, robot or odometry) or one with ``|x|`` or ``|y|`` above
+:data:`MAX_COORD` (1e7 m), a corrupt or truncated gzip stream, a file larger than
 ``max_bytes`` uncompressed, or a log with no laser message at all.
 """
 
@@ -55,18 +59,22 @@ import numpy as np
 from ..errors import InputError
 from .laser import LaserLog, Scan, canonical_yaw
 
-__all__ = ["DEFAULT_MAX_RANGE", "MAX_BYTES", "MIN_RANGE", "read_carmen"]
+__all__ = ["DEFAULT_MAX_RANGE", "MAX_BYTES", "MAX_COORD", "MIN_RANGE", "read_carmen"]
 
 log = logging.getLogger(__name__)
 
 DEFAULT_MAX_RANGE = 40.0
-"""Ranges at or beyond are no return [m] (the shipped logs' lasers report 81.83 m then)."""
+"""Ranges at or beyond are no return [m] (below the no-echo value of four of the five shipped
+logs, 50 m to 81.91 m; the Örebro log's is 32.76 m, see ``scenes/lidar/README.md``)."""
 MIN_RANGE = 0.05
 """Ranges at or below are no return [m]."""
 MAX_BYTES = 1 << 30
 """Largest log read, uncompressed [bytes] (1 GiB)."""
 MAX_BEAMS = 100_000
 """Largest beam count accepted on one line."""
+MAX_COORD = 1e7
+"""Largest ``|x|`` or ``|y|`` of a pose accepted [m] (10,000 km: any real map fits, and squares
+and sums of coordinates stay far from float overflow)."""
 
 _POSE_LASERS = ("FLASER", "RLASER")
 _ROBOT_LASERS = ("ROBOTLASER1", "ROBOTLASER2")
@@ -127,7 +135,26 @@ class _Line:
         p = self.numbers(start, 3, name)
         if not np.all(np.isfinite(p)):
             raise self.fail(f"NaN or infinite {name} {self.tokens[start:start + 3]}")
+        if np.any(np.abs(p[:2]) > MAX_COORD):
+            raise self.fail(f"{name} {self.tokens[start:start + 3]}: |x| or |y| above "
+                            f"{MAX_COORD:g} m, not a position on a map")
         return p
+
+    def stamp(self, i: int) -> float:
+        t = self.number(i, "timestamp")
+        if not math.isfinite(t):
+            raise self.fail(f"NaN or infinite timestamp {self.tokens[i]!r} (field {i})")
+        return t
+
+    def ranges(self, raw: np.ndarray, start: int) -> np.ndarray:
+        """``raw`` at float32 precision as float64; NaN is refused, anything too large for
+        float32 becomes inf (no return)."""
+        nan = np.flatnonzero(np.isnan(raw))
+        if len(nan):
+            k = int(nan[0])
+            raise self.fail(f"NaN range {self.tokens[start + k]!r} at beam {k} (field {start + k})")
+        with np.errstate(over="ignore"):
+            return np.asarray(raw.astype(np.float32), dtype=np.float64)
 
 
 def _flaser(line: _Line, index: int, max_range: float) -> Scan:
@@ -146,10 +173,10 @@ def _flaser(line: _Line, index: int, max_range: float) -> Scan:
     if host != n + 7:
         raise line.fail(f"wrong beam count: n={n} but the line has {host - 7} ranges "
                         f"before the 6 pose values and the timestamp")
-    ranges = np.asarray(np.array(rest[:n], dtype=np.float64).astype(np.float32), dtype=np.float64)
+    ranges = line.ranges(np.array(rest[:n], dtype=np.float64), 2)
     pose = line.pose(2 + n, "pose x y theta")
     line.pose(2 + n + 3, "odometry pose")
-    stamp = line.number(2 + n + 6, "timestamp")
+    stamp = line.stamp(2 + n + 6)
     inc = math.pi / n if n % 2 == 0 else math.pi / (n - 1)
     return Scan(index=index, stamp=stamp,
                 pose=np.array([pose[0], pose[1], canonical_yaw(pose[2])]),
@@ -184,12 +211,12 @@ def _robotlaser(line: _Line, index: int, max_range: float) -> Scan:
     pose = line.pose(after, "laser pose")
     line.pose(after + 3, "robot pose")
     line.numbers(after + 6, 5, "velocities and safety distances")
-    stamp = line.number(after + 11, "timestamp")
+    stamp = line.stamp(after + 11)
     if len(line.tokens) > after + 14:
         raise line.fail(f"wrong beam count or extra fields: {len(line.tokens)} fields, expected "
                         f"{after + 14} for {n} readings and {m} remissions")
     hi = max_range if not (math.isfinite(laser_max) and laser_max > 0) else min(max_range, laser_max)
-    ranges = np.asarray(raw.astype(np.float32), dtype=np.float64)
+    ranges = line.ranges(raw, 9)
     return Scan(index=index, stamp=stamp,
                 pose=np.array([pose[0], pose[1], canonical_yaw(pose[2])]),
                 angle_min=_f32(start), angle_increment=_f32(res), ranges=ranges,
@@ -198,10 +225,9 @@ def _robotlaser(line: _Line, index: int, max_range: float) -> Scan:
 
 def _odom(line: _Line) -> tuple[float, float, float, float]:
     """``ODOM x y theta tv rv accel timestamp host logger_timestamp`` -> ``stamp, x, y, theta``."""
-    v = line.numbers(1, 7, "x y theta tv rv accel timestamp")
-    if not np.all(np.isfinite(v[:3])):
-        raise line.fail(f"NaN or infinite pose {line.tokens[1:4]}")
-    return float(v[6]), float(v[0]), float(v[1]), float(v[2])
+    line.numbers(1, 7, "x y theta tv rv accel timestamp")
+    x, y, theta = line.pose(1, "pose")
+    return line.stamp(7), float(x), float(y), float(theta)
 
 
 def _open(path: str) -> io.BufferedIOBase:
@@ -243,9 +269,9 @@ def read_carmen(path: str | os.PathLike[str], *, max_range: float = DEFAULT_MAX_
     path : str or os.PathLike
         The log. Gzip is recognised by its magic bytes, whatever the name.
     max_range : float, optional
-        Ranges at or beyond are no return [m]; default 40 m (the shipped logs report 81.83 m
-        for no echo). For ``ROBOTLASER`` messages the laser's own ``max_range`` applies if
-        smaller.
+        Ranges at or beyond are no return [m]; default 40 m (below the value four of the five
+        shipped logs write for no echo, 50 m to 81.91 m; see ``scenes/lidar/README.md``). For
+        ``ROBOTLASER`` messages the laser's own ``max_range`` applies if smaller.
     max_bytes : int, optional
         Refuse a log larger than this uncompressed (default 1 GiB).
 
@@ -259,8 +285,9 @@ def read_carmen(path: str | os.PathLike[str], *, max_range: float = DEFAULT_MAX_
     Raises
     ------
     InputError
-        A malformed line (``file:line: message``), a corrupt gzip stream, a file over
-        ``max_bytes``, or no laser message in the file.
+        A malformed line (``file:line: message``: truncated, non-numeric, a NaN range, a NaN
+        or infinite timestamp, a pose not finite or beyond :data:`MAX_COORD`), a corrupt gzip
+        stream, a file over ``max_bytes``, or no laser message in the file.
     OSError
         The file cannot be opened.
 
