@@ -7,6 +7,13 @@ as a bag that RViz2 and Foxglove open, and ``rvp convert LOG OUT``.
 ``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``) at each cycle's stamp. The bag is
 built in a temporary folder beside the target and renamed into place, so a failure leaves
 nothing behind. :func:`convert` turns a CARMEN log into such a bag.
+
+``overwrite`` replaces only
+an existing ROS 2 bag folder (``metadata.yaml`` and ``*.mcap`` / ``*.db3`` files with their
+``-wal`` / ``-shm`` companions, nothing else); a file, a symbolic link, a folder with any other
+content, or (for :func:`convert`) the folder holding the input log is refused, so that nothing
+but an old bag is ever deleted. The old bag is moved aside only once the new one is complete
+and is put back if the swap fails.
 """
 
 from __future__ import annotations
@@ -16,6 +23,7 @@ import json
 import logging
 import math
 import os
+import re
 import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -53,6 +61,10 @@ from .rosbag import (
 __all__ = ["convert", "register", "write_bag"]
 
 logger = logging.getLogger(__name__)
+
+_BAG_ENTRY = re.compile(r".+\.(?:mcap|db3)(?:-wal|-shm)?")
+"""Names besides ``metadata.yaml`` that a ROS 2 bag folder holds (storage files, SQLite's
+write-ahead log and shared memory)."""
 
 
 def _field(obj: Any, name: str) -> Any:
@@ -251,7 +263,9 @@ def write_bag(
         The ROS 2 storage; ``mcap`` falls back to ``sqlite3`` (logged) if this ``rosbags``
         lacks it.
     overwrite : bool, default False
-        Replace an existing ``out``; otherwise an existing ``out`` is an error.
+        Replace an existing ``out`` if it is a ROS 2 bag folder (``metadata.yaml`` and
+        ``*.mcap`` / ``*.db3`` files, nothing else); otherwise an existing ``out`` is an error.
+        The old bag is removed only after the new one is in place.
 
     Returns
     -------
@@ -261,19 +275,21 @@ def write_bag(
     Raises
     ------
     InputError
-        ``out`` exists (without ``overwrite``), a bad log or cycle; nothing is left behind.
+        ``out`` exists (without ``overwrite``, or is not a bag folder), a bad log or
+        cycle; nothing is left behind and nothing is deleted.
     """
     dest = Path(out)
     plugin, name = _storage_plugin(storage)
     _check_log(log)
     checked = _check_cycles(cycles)
-    if (dest.exists() or dest.is_symlink()) and not overwrite:
-        raise _fail(dest, "exists already (use overwrite)")
+    _check_target(dest, overwrite)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}."))
+    new, old = tmp / dest.name, tmp / f"{dest.name}.old"
+    moved = False
     try:
         try:
-            _write_into(tmp / dest.name, log, checked, plugin)
+            _write_into(new, log, checked, plugin)
         except InputError:
             raise
         except Exception as exc:  # rosbags' WriterError, serialisation errors
@@ -284,22 +300,84 @@ def write_bag(
                 raise _fail(dest, f"cannot write the bag ({_why(exc)})") from None
             raise
         if dest.exists() or dest.is_symlink():
-            os.replace(dest, tmp / ".old")  # overwrite: move the old one aside, then swap
-        os.replace(tmp / dest.name, dest)
+            _check_target(dest, overwrite)  # again: it may have changed while the bag was written
+            os.replace(dest, old)  # overwrite: move the old bag aside, then swap
+            moved = True
+        try:
+            os.replace(new, dest)
+        except BaseException:
+            if moved:
+                os.replace(old, dest)  # put the old bag back
+                moved = False
+            raise
     finally:
-        shutil.rmtree(tmp, ignore_errors=True)
+        shutil.rmtree(new, ignore_errors=True)  # ours: the new bag, if it was not swapped in
+        if moved:
+            _remove_bag(old)
+        try:
+            tmp.rmdir()
+        except OSError:
+            logger.warning("%s: could not remove the temporary folder %s", dest, tmp)
     logger.info("%s: %d scans written (%s storage)", dest, len(log.scans), name)
     return dest
+
+
+def _check_target(dest: Path, overwrite: bool) -> None:
+    """Raise unless ``dest`` is free, or (``overwrite``) a ROS 2 bag folder that may be replaced."""
+    if not (dest.exists() or dest.is_symlink()):
+        return
+    if not overwrite:
+        raise _fail(dest, "exists already (use overwrite)")
+    why = ("overwrite replaces only a ROS 2 bag folder (metadata.yaml and *.mcap / *.db3 "
+           "files); refusing to delete it")
+    if dest.is_symlink():
+        raise _fail(dest, f"is a symbolic link, not a ROS 2 bag folder; {why}")
+    if not dest.is_dir():
+        raise _fail(dest, f"is a file, not a ROS 2 bag folder; {why}")
+    if not (dest / "metadata.yaml").is_file():
+        raise _fail(dest, f"has no metadata.yaml, so it is not a ROS 2 bag folder; {why}")
+    try:
+        with os.scandir(dest) as it:
+            others = sorted(e.name for e in it if not _is_bag_entry(e))
+    except OSError as exc:
+        raise _fail(dest, f"cannot list the folder ({_why(exc)}); refusing to replace it") from None
+    if others:
+        more = f" and {len(others) - 1} more" if len(others) > 1 else ""
+        raise _fail(dest, f"holds {others[0]!r}{more} besides the bag; {why}")
+
+
+def _is_bag_entry(entry: os.DirEntry[str]) -> bool:
+    if not entry.is_file(follow_symlinks=False):
+        return False
+    return entry.name == "metadata.yaml" or _BAG_ENTRY.fullmatch(entry.name) is not None
+
+
+def _remove_bag(folder: Path) -> None:
+    """Delete an old bag folder moved aside: its bag files only, then the folder."""
+    try:
+        with os.scandir(folder) as it:
+            for e in it:
+                if _is_bag_entry(e):
+                    os.unlink(e.path)
+        folder.rmdir()
+    except OSError as exc:
+        logger.warning("%s: the replaced bag could not be removed entirely (%s)", folder, _why(exc))
 
 
 def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     """Read a CARMEN log (:func:`rvp_pymunk.io.carmen.read_carmen`) and write it as a ROS 2 bag.
 
-    Keywords go to :func:`write_bag` (``storage``, ``overwrite``, ``cycles``).
+    Keywords go to :func:`write_bag` (``storage``, ``overwrite``, ``cycles``). ``out`` is checked
+    before the log is read: it must not exist, or (``overwrite``) be a ROS 2 bag folder that does
+    not hold the log.
     """
     dest = Path(out)
-    if (dest.exists() or dest.is_symlink()) and not kw.get("overwrite", False):
-        raise _fail(dest, "exists already (use overwrite)")  # before reading a long log
+    if dest.exists() or dest.is_symlink():
+        source = Path(src)
+        if kw.get("overwrite", False) and _inside(source, dest):
+            what = "is the input log" if dest.is_file() else f"holds the input log {source}"
+            raise _fail(dest, f"{what}; refusing to replace it")
+        _check_target(dest, bool(kw.get("overwrite", False)))  # before reading a long log
     try:
         from .carmen import read_carmen
     except ModuleNotFoundError as exc:
@@ -307,6 +385,16 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
             raise
         raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
     return write_bag(dest, read_carmen(src), **kw)
+
+
+
+def _inside(path: Path, folder: Path) -> bool:
+    """Whether ``path`` is ``folder`` or lies inside it (links resolved)."""
+    try:
+        p, f = path.resolve(), folder.resolve()
+    except (OSError, RuntimeError):
+        return True  # cannot tell: assume the worst
+    return p == f or f in p.parents
 
 
 # -- command line -------------------------------------------------------------------------------
@@ -323,5 +411,8 @@ def register(sub: Any) -> None:
     c.add_argument("out", help="bag folder to create")
     c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="ROS 2 storage (default mcap)")
-    c.add_argument("--overwrite", action="store_true", help="replace an existing OUT")
+    c.add_argument("--overwrite", action="store_true",
+                   help="replace OUT if it is a ROS 2 bag folder (metadata.yaml and *.mcap / "
+                        "*.db3 files only, not holding LOG); any other OUT is refused, and the "
+                        "old bag is removed only once the new one is in place")
     c.set_defaults(func=_cmd_convert)

@@ -1,0 +1,223 @@
+"""``rvp convert`` / ``write_bag``: --overwrite replaces only a bag folder."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from rvp_pymunk.cli import main
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.io import rosbag_write
+from rvp_pymunk.io.laser import LaserLog, Scan
+from rvp_pymunk.io.rosbag import read_laser_bag
+from rvp_pymunk.io.rosbag_write import convert, write_bag
+
+DATA = Path(__file__).parent / "data"
+ACES = DATA / "aces_small.log"
+
+
+def _tree(root: Path) -> dict[str, bytes]:
+    """Every file under ``root`` (relative name -> content), for before/after comparisons."""
+    return {str(p.relative_to(root)): p.read_bytes() for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+def _log(n: int = 2) -> LaserLog:
+    scans = tuple(Scan(index=k, stamp=1.0 + k, pose=np.array([0.0, 0.0, 0.0]), angle_min=0.0,
+                       angle_increment=float(np.float32(0.5)), ranges=np.array([1.0, 2.0]),
+                       range_min=float(np.float32(0.05)), range_max=40.0) for k in range(n))
+    return LaserLog("made.log", scans)
+
+
+def _run(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    code = main(argv)
+    return code, capsys.readouterr().err
+
+
+def _one_line(err: str) -> str:
+    assert "Traceback" not in err
+    lines = err.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("rvp: error: "), err
+    return lines[0]
+
+
+# -- 1. --overwrite deletes nothing but an old bag -----------------------------------------------
+def test_the_reviews_case_keeps_the_log_and_the_notes(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    d = tmp_path / "d"
+    d.mkdir()
+    (d / "aces_small.log").write_bytes(ACES.read_bytes())
+    (d / "notes.txt").write_text("keep\n")
+    before = _tree(tmp_path)
+    code, err = _run(["convert", str(d / "aces_small.log"), str(d), "--overwrite"], capsys)
+    assert code == 2
+    line = _one_line(err)
+    assert f"{d}: holds the input log" in line and "refusing" in line
+    assert _tree(tmp_path) == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["d"]  # no temporary folder left
+
+
+def _regular_file(p: Path) -> Path:
+    (p / "out.txt").write_text("precious\n")
+    return p / "out.txt"
+
+
+def _folder_with_notes(p: Path) -> Path:
+    out = write_bag(p / "bag", _log())
+    (out / "notes.txt").write_text("mine\n")  # a bag folder plus a user's file
+    return out
+
+
+def _folder_with_subfolder(p: Path) -> Path:
+    out = write_bag(p / "bag", _log())
+    (out / "sub").mkdir()
+    (out / "sub" / "x.mcap").write_text("not ours\n")
+    return out
+
+
+def _folder_without_metadata(p: Path) -> Path:
+    (p / "bag").mkdir()
+    (p / "bag" / "bag.mcap").write_text("looks like a bag file\n")
+    return p / "bag"
+
+
+def _any_folder_tree(p: Path) -> Path:
+    (p / "home" / "docs").mkdir(parents=True)
+    (p / "home" / "docs" / "thesis.tex").write_text("\\begin{document}\n")
+    (p / "home" / "metadata.yaml").write_text("not a bag\n")
+    return p / "home"
+
+
+def _symlink_to_a_bag(p: Path) -> Path:
+    out = write_bag(p / "real", _log())
+    (p / "link").symlink_to(out, target_is_directory=True)
+    return p / "link"
+
+
+REFUSED = {
+    "regular-file": (_regular_file, "is a file, not a ROS 2 bag folder"),
+    "folder-with-notes": (_folder_with_notes, "holds 'notes.txt' besides the bag"),
+    "folder-with-subfolder": (_folder_with_subfolder, "holds 'sub' besides the bag"),
+    "no-metadata": (_folder_without_metadata, "has no metadata.yaml"),
+    "folder-tree": (_any_folder_tree, "holds 'docs' besides the bag"),
+    "symlink": (_symlink_to_a_bag, "is a symbolic link"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(REFUSED))
+def test_overwrite_refuses_what_is_not_a_bag_folder(tmp_path: Path, case: str,
+                                                    capsys: pytest.CaptureFixture[str]) -> None:
+    make, words = REFUSED[case]
+    work = tmp_path / "work"
+    work.mkdir()
+    out = make(work)
+    before = _tree(work)
+    code, err = _run(["convert", str(ACES), str(out), "--overwrite"], capsys)
+    assert code == 2
+    line = _one_line(err)
+    assert line.startswith(f"rvp: error: {out}: ") and words in line
+    assert _tree(work) == before  # every file still there, unchanged
+    with pytest.raises(InputError, match="refusing to delete it"):
+        write_bag(out, _log(), overwrite=True)  # the library refuses as well
+    assert _tree(work) == before
+
+
+def test_overwrite_refuses_the_input_log_itself(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    log = tmp_path / "run.log"
+    log.write_bytes(ACES.read_bytes())
+    code, err = _run(["convert", str(log), str(log), "--overwrite"], capsys)
+    assert code == 2 and f"{log}: is the input log; refusing" in _one_line(err)
+    assert log.read_bytes() == ACES.read_bytes()
+
+
+def test_overwrite_refuses_a_bag_folder_holding_the_input(tmp_path: Path) -> None:
+    out = write_bag(tmp_path / "bag", _log())
+    src = out / "bag.mcap"  # absurd but possible: the "log" is a file of the bag
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="holds the input log"):
+        convert(src, out, overwrite=True)
+    assert _tree(tmp_path) == before
+
+
+def test_overwrite_replaces_a_bag_folder(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    out = write_bag(tmp_path / "bag", _log(n=5), storage="sqlite3")
+    for companion in ("bag.db3-wal", "bag.db3-shm"):  # SQLite's files belong to the bag too
+        (out / companion).write_bytes(b"")
+    code, _ = _run(["convert", str(ACES), str(out), "--overwrite"], capsys)
+    assert code == 0
+    assert sorted(p.name for p in out.iterdir()) == ["bag.mcap", "metadata.yaml"]
+    assert len(read_laser_bag(out)) == 20
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+def test_a_failed_conversion_keeps_the_old_bag(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = write_bag(tmp_path / "bag", _log(n=5))
+    before = _tree(tmp_path)
+    real = rosbag_write._write_into
+
+    def dies(bag_dir: Path, *a: Any) -> None:
+        real(bag_dir, *a)
+        raise RuntimeError("disk full")
+
+    monkeypatch.setattr(rosbag_write, "_write_into", dies)
+    with pytest.raises(RuntimeError):
+        convert(ACES, out, overwrite=True)
+    assert _tree(tmp_path) == before and len(read_laser_bag(out)) == 5
+
+
+def test_a_failed_swap_puts_the_old_bag_back(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = write_bag(tmp_path / "bag", _log(n=5))
+    before = _tree(tmp_path)
+    real = os.replace
+    swaps: list[tuple[str, str]] = []
+
+    def swap_fails(a: Any, b: Any) -> None:
+        a, b = os.fspath(a), os.fspath(b)
+        if str(out) in (a, b):
+            swaps.append((Path(a).name, Path(b).name))
+            if len(swaps) == 2:  # the old bag is aside; renaming the new one into place fails
+                raise OSError(28, "No space left on device")
+        real(a, b)
+
+    monkeypatch.setattr(rosbag_write.os, "replace", swap_fails)
+    with pytest.raises(OSError, match="No space left"):
+        write_bag(out, _log(n=3), overwrite=True)
+    assert swaps == [("bag", "bag.old"), ("bag", "bag"), ("bag.old", "bag")]  # aside, fail, back
+    assert _tree(tmp_path) == before and len(read_laser_bag(out)) == 5
+
+
+def test_a_file_added_while_writing_is_not_deleted(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    out = write_bag(tmp_path / "bag", _log(n=5))
+    real = rosbag_write._write_into
+
+    def meanwhile(bag_dir: Path, *a: Any) -> None:
+        real(bag_dir, *a)
+        (out / "added.txt").write_text("written while the bag was converted\n")
+
+    monkeypatch.setattr(rosbag_write, "_write_into", meanwhile)
+    with pytest.raises(InputError, match=r"holds 'added\.txt' besides the bag"):
+        write_bag(out, _log(n=3), overwrite=True)
+    assert (out / "added.txt").is_file() and len(read_laser_bag(out)) == 5
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bag"]
+
+
+def test_without_overwrite_an_existing_bag_is_kept(tmp_path: Path) -> None:
+    out = write_bag(tmp_path / "bag", _log(n=5))
+    with pytest.raises(InputError, match="exists already"):
+        convert(ACES, out)
+    assert len(read_laser_bag(out)) == 5
+
+
+# -- 4. a bad log line reaches the user as file:line ---------------------------------------------
+def test_an_infinite_timestamp_stops_convert_at_its_line(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    f = tmp_path / "bad.log"
+    f.write_text("FLASER 2 1.0 2.0 0 0 0 0 0 0 1.0 host 1.0\n"
+                 "FLASER 2 1.0 2.0 0 0 0 0 0 0 1e400 host 1.0\n")
+    code, err = _run(["convert", str(f), str(tmp_path / "bag")], capsys)
+    assert code == 2 and _one_line(err).startswith(f"rvp: error: {f}:2: FLASER: NaN or infinite timestamp")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.log"]
