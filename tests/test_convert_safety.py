@@ -1,4 +1,5 @@
-"""``rvp convert`` / ``write_bag``: --overwrite replaces only a bag folder."""
+"""``rvp convert`` / ``write_bag``: --overwrite replaces only a bag folder, and an OUT named
+``*.mcap`` is refused."""
 
 from __future__ import annotations
 
@@ -210,6 +211,34 @@ def test_without_overwrite_an_existing_bag_is_kept(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="exists already"):
         convert(ACES, out)
     assert len(read_laser_bag(out)) == 5
+
+
+# -- 3. OUT is the bag folder, never NAME.mcap/NAME.mcap.mcap ------------------------------------
+@pytest.mark.parametrize("name,storage", [("c7.mcap", "mcap"), ("c7.db3", "sqlite3"),
+                                          ("c7.MCAP", "mcap"), ("c7.db3", "mcap")])
+def test_an_out_named_like_a_bag_file_is_refused(tmp_path: Path, name: str, storage: str,
+                                                 capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / name
+    code, err = _run(["convert", str(ACES), str(out), "--storage", storage], capsys)
+    assert code == 2
+    line = _one_line(err)
+    ext = ".mcap" if storage == "mcap" else ".db3"
+    assert line.startswith(f"rvp: error: {out}: OUT is the bag folder") and f"use {tmp_path / 'c7'}" in line
+    assert f"hold c7{ext}" in line
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_the_bag_folder_holds_name_dot_mcap(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["convert", str(ACES), str(tmp_path / "c7")]) == 0
+    assert sorted(p.name for p in (tmp_path / "c7").iterdir()) == ["c7.mcap", "metadata.yaml"]
+    assert capsys.readouterr().out.strip().endswith(f"-> {tmp_path / 'c7'} (mcap)")
+
+
+def test_help_explains_out_and_overwrite(capsys: pytest.CaptureFixture[str]) -> None:
+    assert main(["convert", "--help"]) == 0
+    text = " ".join(capsys.readouterr().out.split())
+    assert "ros2 bag record -o NAME" in text and "An OUT ending in .mcap or .db3 is refused" in text
+    assert "replace OUT if it is a ROS 2 bag folder" in text
 
 
 # -- 4. a bad log line reaches the user as file:line ---------------------------------------------

@@ -8,7 +8,9 @@ as a bag that RViz2 and Foxglove open, and ``rvp convert LOG OUT``.
 built in a temporary folder beside the target and renamed into place, so a failure leaves
 nothing behind. :func:`convert` turns a CARMEN log into such a bag.
 
-``overwrite`` replaces only
+The target is the bag *folder*, as with ``ros2 bag record -o NAME``: ``NAME`` becomes a folder
+holding ``metadata.yaml`` and ``NAME.mcap`` (or ``NAME.db3``). A target named ``*.mcap`` or
+``*.db3`` is refused rather than made into a folder of that name. ``overwrite`` replaces only
 an existing ROS 2 bag folder (``metadata.yaml`` and ``*.mcap`` / ``*.db3`` files with their
 ``-wal`` / ``-shm`` companions, nothing else); a file, a symbolic link, a folder with any other
 content, or (for :func:`convert`) the folder holding the input log is refused, so that nothing
@@ -58,10 +60,12 @@ from .rosbag import (
     _why,
 )
 
-__all__ = ["convert", "register", "write_bag"]
+__all__ = ["BAG_FILE_SUFFIXES", "convert", "register", "write_bag"]
 
 logger = logging.getLogger(__name__)
 
+BAG_FILE_SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
+"""The file suffix of each storage, for the file inside the bag folder."""
 _BAG_ENTRY = re.compile(r".+\.(?:mcap|db3)(?:-wal|-shm)?")
 """Names besides ``metadata.yaml`` that a ROS 2 bag folder holds (storage files, SQLite's
 write-ahead log and shared memory)."""
@@ -253,7 +257,8 @@ def write_bag(
     Parameters
     ----------
     out : path-like
-        The bag folder to create.
+        The bag folder to create (``run`` makes ``run/metadata.yaml`` and ``run/run.mcap``); a
+        name ending in ``.mcap`` or ``.db3`` is refused.
     log : LaserLog
         The scans; stamps must be finite and >= 0.
     cycles : sequence, optional
@@ -275,10 +280,10 @@ def write_bag(
     Raises
     ------
     InputError
-        ``out`` exists (without ``overwrite``, or is not a bag folder), a bad log or
-        cycle; nothing is left behind and nothing is deleted.
+        ``out`` exists (without ``overwrite``, or is not a bag folder), ``out`` ends in
+        ``.mcap`` / ``.db3``, a bad log or cycle; nothing is left behind and nothing is deleted.
     """
-    dest = Path(out)
+    dest = _bag_folder(out, storage)
     plugin, name = _storage_plugin(storage)
     _check_log(log)
     checked = _check_cycles(cycles)
@@ -319,6 +324,21 @@ def write_bag(
         except OSError:
             logger.warning("%s: could not remove the temporary folder %s", dest, tmp)
     logger.info("%s: %d scans written (%s storage)", dest, len(log.scans), name)
+    return dest
+
+
+def _bag_folder(out: PathArg, storage: str) -> Path:
+    """``out`` as the bag folder; a ``.mcap`` / ``.db3`` name or no name at all is refused."""
+    dest = Path(out)
+    if dest.name in ("", ".", ".."):
+        raise _fail(dest, "not a folder name to create the bag under")
+    suffix = dest.suffix.lower()
+    if suffix in BAG_FILE_SUFFIXES.values():
+        stem = dest.with_suffix("")
+        ext = BAG_FILE_SUFFIXES.get(str(storage).lower(), ".mcap")
+        raise _fail(dest, f"OUT is the bag folder to create, not a {suffix} file (a ROS 2 bag is "
+                          f"a folder, as with ros2 bag record -o NAME); use {stem}, which will "
+                          f"hold {stem.name}{ext} and metadata.yaml")
     return dest
 
 
@@ -371,7 +391,7 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     before the log is read: it must not exist, or (``overwrite``) be a ROS 2 bag folder that does
     not hold the log.
     """
-    dest = Path(out)
+    dest = _bag_folder(out, str(kw.get("storage", "mcap")))
     if dest.exists() or dest.is_symlink():
         source = Path(src)
         if kw.get("overwrite", False) and _inside(source, dest):
@@ -406,9 +426,14 @@ def _cmd_convert(args: argparse.Namespace) -> int:
 
 def register(sub: Any) -> None:
     """Add ``rvp convert LOG OUT [--storage mcap|sqlite3] [--overwrite]`` to ``sub``."""
-    c = sub.add_parser("convert", help="convert a CARMEN laser log into a ROS 2 bag")
-    c.add_argument("log", help="CARMEN log (.log or .log.gz)")
-    c.add_argument("out", help="bag folder to create")
+    c = sub.add_parser(
+        "convert", help="convert a CARMEN laser log into a ROS 2 bag",
+        description="Convert a CARMEN laser log into a ROS 2 bag folder. OUT is the folder, as "
+                    "with ros2 bag record -o NAME: 'rvp convert run.log run1' makes run1/ holding "
+                    "metadata.yaml and run1.mcap (run1.db3 with --storage sqlite3). An OUT ending "
+                    "in .mcap or .db3 is refused.")
+    c.add_argument("log", metavar="LOG", help="CARMEN log (.log or .log.gz)")
+    c.add_argument("out", metavar="OUT", help="bag folder to create (not a .mcap/.db3 file name)")
     c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="ROS 2 storage (default mcap)")
     c.add_argument("--overwrite", action="store_true",
