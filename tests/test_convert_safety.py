@@ -1,8 +1,9 @@
-"""``rvp convert`` / ``write_bag``: --overwrite replaces only a bag folder, and an OUT named
-``*.mcap`` is refused."""
+"""``rvp convert`` / ``write_bag``: --overwrite replaces only a bag folder, the bag's
+``range_max`` clips nothing the log holds, and an OUT named ``*.mcap`` is refused."""
 
 from __future__ import annotations
 
+import math
 import os
 from pathlib import Path
 from typing import Any
@@ -13,6 +14,7 @@ import pytest
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
 from rvp_pymunk.io import rosbag_write
+from rvp_pymunk.io.carmen import read_carmen
 from rvp_pymunk.io.laser import LaserLog, Scan
 from rvp_pymunk.io.rosbag import read_laser_bag
 from rvp_pymunk.io.rosbag_write import convert, write_bag
@@ -211,6 +213,58 @@ def test_without_overwrite_an_existing_bag_is_kept(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="exists already"):
         convert(ACES, out)
     assert len(read_laser_bag(out)) == 5
+
+
+# -- 2. range_max clips nothing the log holds ------------------------------------------------------
+def _far_log(tmp_path: Path) -> Path:
+    # beams: 45 m and 49.5 m returns, a 0.03 m reading, 81.83 m no-echo, 2 m; then 10 m ... 30 m
+    lines = ["FLASER 5 45.0 49.5 0.03 81.83 2.0 1.0 2.0 0.0 1.0 2.0 0.0 10.0 host 10.0",
+             "FLASER 5 10.0 20.0 30.0 0.0 5.5 1.0 2.0 0.5 1.0 2.0 0.5 11.0 host 11.0"]
+    f = tmp_path / "far.log"
+    f.write_text("\n".join(lines) + "\n")
+    return f
+
+
+def test_a_45_m_return_survives_the_round_trip(tmp_path: Path) -> None:
+    bag = read_laser_bag(convert(_far_log(tmp_path), tmp_path / "bag"))
+    s = bag.scans[0]
+    assert s.range_max == float(np.nextafter(np.float32(81.83), np.float32(np.inf)))
+    assert s.valid(max_range=49.0).tolist() == [True, False, False, False, True]  # 45 m kept
+    assert s.valid(max_range=50.0).tolist() == [True, True, False, False, True]
+    assert s.valid().tolist() == [True, True, False, True, True]  # nothing clipped
+
+
+@pytest.mark.parametrize("max_range", [5.0, 40.0, 45.0, 49.0, 49.6, 81.83, 81.84, 100.0])
+def test_bag_and_log_give_the_same_returns(tmp_path: Path, max_range: float) -> None:
+    for src in (_far_log(tmp_path), ACES):
+        lg = read_carmen(src, max_range=max_range)  # as rvp replay LOG --max-range M
+        out = tmp_path / f"bag_{src.stem}"
+        bag = read_laser_bag(out if out.exists() else convert(src, out))
+        assert len(bag) == len(lg)
+        for a, b in zip(lg.scans, bag.scans, strict=True):
+            assert np.array_equal(a.points(max_range=max_range), b.points(max_range=max_range))
+
+
+def test_the_aces_no_echo_readings_are_inside_range_max(tmp_path: Path) -> None:
+    bag = read_laser_bag(convert(ACES, tmp_path / "bag"))
+    top = max(float(np.max(s.ranges)) for s in read_carmen(ACES).scans)
+    assert top == 50.0  # aces writes 50 m for no echo
+    assert {s.range_max for s in bag.scans} == {float(np.nextafter(np.float32(50.0), np.float32(60)))}
+    assert any(s.valid(max_range=60.0).sum() > s.valid(max_range=49.99).sum() for s in bag.scans)
+
+
+def test_a_robotlaser_keeps_its_own_smaller_maximum(tmp_path: Path) -> None:
+    line = (f"ROBOTLASER1 0 {-math.pi / 2!r} {math.pi!r} {math.pi / 2!r} 30.0 0.01 0 "
+            "3 1.0 45.0 35.0 0 1.0 2.0 0.0 0.9 2.0 0.0 0.1 0.0 0.5 0.3 0.0 1.0 host 1.0")
+    (tmp_path / "rl.log").write_text(line + "\n")
+    s = read_laser_bag(convert(tmp_path / "rl.log", tmp_path / "bag")).scans[0]
+    assert s.range_max == 30.0 and s.valid().tolist() == [True, False, False]
+
+
+def test_write_bag_keeps_range_max_as_given(tmp_path: Path) -> None:
+    lg = _log()
+    back = read_laser_bag(write_bag(tmp_path / "bag", lg))
+    assert [s.range_max for s in back.scans] == [40.0, 40.0]
 
 
 # -- 3. OUT is the bag folder, never NAME.mcap/NAME.mcap.mcap ------------------------------------

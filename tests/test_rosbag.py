@@ -495,7 +495,7 @@ def fake_carmen(monkeypatch: pytest.MonkeyPatch) -> None:
     """A stand-in ``rvp_pymunk.io.carmen`` (the real one is written elsewhere)."""
     mod = types.ModuleType("rvp_pymunk.io.carmen")
 
-    def read_carmen(path: Any) -> LaserLog:
+    def read_carmen(path: Any, **kw: Any) -> LaserLog:
         if not Path(path).is_file():
             raise InputError(f"{path}: file not found")
         return make_log(n=3)

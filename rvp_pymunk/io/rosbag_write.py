@@ -21,6 +21,7 @@ and is put back if the swap fails.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import logging
 import math
@@ -390,6 +391,14 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     Keywords go to :func:`write_bag` (``storage``, ``overwrite``, ``cycles``). ``out`` is checked
     before the log is read: it must not exist, or (``overwrite``) be a ROS 2 bag folder that does
     not hold the log.
+
+    Every ``LaserScan`` gets ``range_max`` just above the largest finite range in the log (the
+    float32 after it; 40 m if the log has no range above ``range_min``), or the laser's own
+    maximum where a ``ROBOTLASER`` message gives a smaller one. So the bag clips nothing the log
+    holds, and replaying the bag or the log with any ``--max-range`` gives the same returns.
+    A laser that writes a fixed value when nothing echoes (``scenes/lidar/README.md``) has those
+    readings inside ``range_max`` then, as in the log: ``--max-range`` below that value drops
+    them.
     """
     dest = _bag_folder(out, str(kw.get("storage", "mcap")))
     if dest.exists() or dest.is_symlink():
@@ -404,8 +413,16 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
         if exc.name != f"{__package__}.carmen":
             raise
         raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
-    return write_bag(dest, read_carmen(src), **kw)
+    log = read_carmen(src, max_range=_NO_CLIP)
+    return write_bag(dest, _sensor_range_max(log), **kw)
 
+
+_NO_CLIP = float(np.finfo(np.float32).max)
+"""The ``max_range`` :func:`convert` reads with: no range is cut by the reader."""
+_MIN_RANGE = 0.05
+"""CARMEN's no-return floor [m] (:data:`rvp_pymunk.io.carmen.MIN_RANGE`)."""
+_EMPTY_RANGE_MAX = 40.0
+"""``range_max`` of a log with no range above the floor [m] (nothing to clip then)."""
 
 
 def _inside(path: Path, folder: Path) -> bool:
@@ -415,6 +432,19 @@ def _inside(path: Path, folder: Path) -> bool:
     except (OSError, RuntimeError):
         return True  # cannot tell: assume the worst
     return p == f or f in p.parents
+
+
+def _sensor_range_max(log: LaserLog) -> LaserLog:
+    """``log`` with every scan's ``range_max`` the float32 just above the largest finite range
+    of the log (capped by the scan's own ``range_max``), so that it clips nothing."""
+    finite = [float(r.max()) for s in log.scans
+              if len(r := s.ranges[np.isfinite(s.ranges)])]
+    top = max(finite, default=0.0)
+    with np.errstate(over="ignore"):
+        above = float(np.nextafter(np.float32(top), np.float32(np.inf)))
+    hi = above if top > _MIN_RANGE else _EMPTY_RANGE_MAX
+    scans = tuple(dataclasses.replace(s, range_max=min(s.range_max, hi)) for s in log.scans)
+    return dataclasses.replace(log, scans=scans)
 
 
 # -- command line -------------------------------------------------------------------------------
@@ -431,7 +461,8 @@ def register(sub: Any) -> None:
         description="Convert a CARMEN laser log into a ROS 2 bag folder. OUT is the folder, as "
                     "with ros2 bag record -o NAME: 'rvp convert run.log run1' makes run1/ holding "
                     "metadata.yaml and run1.mcap (run1.db3 with --storage sqlite3). An OUT ending "
-                    "in .mcap or .db3 is refused.")
+                    "in .mcap or .db3 is refused. Each LaserScan's range_max is just above the "
+                    "largest range in the log, so the bag clips nothing the log holds.")
     c.add_argument("log", metavar="LOG", help="CARMEN log (.log or .log.gz)")
     c.add_argument("out", metavar="OUT", help="bag folder to create (not a .mcap/.db3 file name)")
     c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
