@@ -7,6 +7,7 @@ import hashlib
 import math
 import re
 import warnings
+from collections import Counter
 from pathlib import Path
 
 import numpy as np
@@ -67,11 +68,37 @@ def test_shipped_logs_parse(name: str) -> None:
     assert np.all(np.isfinite(tr)) and np.all(np.abs(tr[:, 2]) <= math.pi)
     assert all(s.ranges.dtype == np.float64 for s in lg.scans)
     assert np.array_equal(s.ranges, s.ranges.astype(np.float32).astype(np.float64))
-    # the 81.83 m "no echo" readings and the 0 readings are no return
+    # ranges >= 40 m (the no-echo readings of all but orebro) and <= 0.05 m are no return
     for sc in lg.scans[:20]:
         ok = sc.valid()
         assert np.all((sc.ranges[ok] > 0.05) & (sc.ranges[ok] < 40.0))
         assert not np.any(ok[(sc.ranges <= 0.05) | (sc.ranges >= 40.0)])
+
+
+NO_ECHO_ROW = re.compile(r"^\| `([a-z-]+)` \| ([^|]+) \| ([\d,]+) \| ([\d.]+) \|$", re.M)
+
+
+def test_readme_no_echo_values_are_the_measured_ones() -> None:
+    # README: per log, the most frequent range >= 30 m, then the values within 0.1 m of it that
+    # occur more than once, with their counts; the reading count; the largest other range
+    text = (LIDAR / "README.md").read_text()
+    rows = NO_ECHO_ROW.findall(text)
+    assert sorted(f"{name}-corrected.log.gz" for name, *_ in rows) == sorted(SHIPPED)
+    assert "81.83 m when nothing echoes" not in text
+    for name, values, total, largest in rows:
+        r = np.concatenate([s.ranges for s in read_carmen(LIDAR / f"{name}-corrected.log.gz").scans])
+        counts = Counter(np.round(r[r >= 30], 3).tolist())
+        listed = [(float(v), int(n.replace(",", "")))
+                  for v, n in re.findall(r"([\d.]+) \(([\d,]+)\)", values)]
+        mode = listed[0][0]
+        assert listed[0] == counts.most_common(1)[0], name
+        assert sorted(listed[1:], key=lambda vn: -vn[1]) == listed[1:], name
+        assert {(v, n) for v, n in counts.items() if abs(v - mode) < 0.1 and n > 1} == set(listed), name
+        assert int(total.replace(",", "")) == r.size, name
+        other = r[~np.isin(np.round(r, 3), [v for v, _ in listed])]
+        assert round(float(other.max()), 2) == float(largest), name
+    # orebro's no-echo readings are below the default 40 m, as the README warns
+    assert "orebro" in text and "--max-range 32.7" in text
 
 
 def test_even_beam_count_points(tmp_path: Path) -> None:
