@@ -11,13 +11,23 @@ needed:
   2. our own exact pose topics (``/rvp/pose``, ``/rvp/stamp``) in a bag :func:`write_bag` made;
   3. ``/tf`` and ``/tf_static`` (``tf2_msgs/TFMessage``), the chain from the root frame (e.g.
      ``map -> odom -> base_link -> laser``) to the laser frame, or to ``base_link`` /
-     ``base_footprint`` / ``base`` followed by the fixed offset ``base_to_laser``;
+     ``base_footprint`` / ``base`` followed by the fixed offset ``base_to_laser``; a tree
+     whose root is a base frame (only ``base_link -> laser``) is no world pose;
   4. the bag's one ``nav_msgs/Odometry`` topic.
 
   Poses are interpolated linearly in position and in angle between the two samples around
   the scan's stamp (the sample itself when the stamps are equal; the first or last one
   outside their span). An Odometry pose is that of its ``child_frame_id``; unless that is
-  the laser frame, ``base_to_laser`` is applied to it.
+  the laser frame, the tf chain from that frame to the laser is applied to it, else
+  ``base_to_laser`` (if neither is known, the laser is taken at the base's origin, with a
+  warning).
+
+  The transforms are composed in 3-D (roll and pitch too). A laser whose z axis is within
+  :data:`LEVEL_TOLERANCE_DEG` of straight up is upright; of straight down, upside down (an
+  under-mounted laser): its scan is stored mirrored (ranges reversed, ``angle_min`` negated
+  to the far end), the heading that of its x axis on the ground. Any other laser is tilted
+  and refused: its returns are no planar scan. When every rotation is about z alone the
+  poses are the planar composition, bit for bit as they always were.
 * ``nav_msgs/OccupancyGrid`` (maps, costmaps) -> :class:`~rvp_pymunk.environment.OccupancyGrid`;
 * ``nav_msgs/Path`` -> ``(N, 2)`` arrays.
 
@@ -61,9 +71,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from .._shared.types import FloatArray
+from .._shared.types import BoolArray, FloatArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
+from ._frames import (
+    LEVEL_TOLERANCE_DEG,
+    _planar,
+    _Track,
+    _track,
+    _with_offset,
+)
 from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw
 from .mapfile import unknown_weight as _unknown_weight
 
@@ -132,45 +149,27 @@ def _stamp_s(header: Any) -> float:
     return _seconds(int(header.stamp.sec), int(header.stamp.nanosec))
 
 
-# -- 2-D poses ----------------------------------------------------------------------------------
-def _wrap(a: FloatArray) -> FloatArray:
-    return np.arctan2(np.sin(a), np.cos(a))
+def _laser_poses(src: Path, topic: str, frame: str, track: _Track) -> tuple[FloatArray, BoolArray]:
+    """The planar laser poses ``(n, 3)`` of a track and which scans are seen mirrored.
 
-
-def _compose(a: FloatArray, b: FloatArray) -> FloatArray:
-    """``a (+) b`` for ``(n, 3)`` poses ``x, y, yaw``: b expressed in a's frame."""
-    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
-    return np.column_stack([a[:, 0] + c * b[:, 0] - s * b[:, 1],
-                            a[:, 1] + s * b[:, 0] + c * b[:, 1],
-                            a[:, 2] + b[:, 2]])
-
-
-def _interpolate(stamps: NDArray[np.int64], poses: FloatArray, at: NDArray[np.int64]) -> FloatArray:
-    """Poses at the times ``at`` [ns]: linear in ``x, y`` and in the (shorter) angle between the
-    two samples around each time; the sample itself at an equal stamp; clamped outside.
-
-    >>> st = np.array([0, 10], dtype=np.int64)
-    >>> ps = np.array([[0.0, 0.0, 3.0], [1.0, 2.0, -3.0]])
-    >>> np.round(_interpolate(st, ps, np.array([-5, 0, 5, 20], dtype=np.int64)), 6).tolist()
-    [[0.0, 0.0, 3.0], [0.0, 0.0, 3.0], [0.5, 1.0, 3.141593], [1.0, 2.0, -3.0]]
+    A track of rotations about z alone gives its planar poses as they are. Otherwise the laser's
+    z axis decides: within :data:`LEVEL_TOLERANCE_DEG` of up, the laser is upright; of down, it
+    is upside down (its beams turn clockwise in the world: mirrored); the heading is that of the
+    laser's x axis projected on the ground plane. Any other laser is tilted: an InputError.
     """
-    n = len(stamps)
-    if n == 1:
-        return np.repeat(poses[:1], len(at), axis=0)
-    hi = np.clip(np.searchsorted(stamps, at, side="right"), 1, n - 1)
-    lo = hi - 1
-    t0, t1 = stamps[lo], stamps[hi]
-    span = (t1 - t0).astype(np.float64)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        w = np.where(span > 0, (at - t0).astype(np.float64) / span, 0.0)
-    w = np.clip(w, 0.0, 1.0)
-    a, b = poses[lo], poses[hi]
-    out = np.empty((len(at), 3))
-    out[:, :2] = a[:, :2] + w[:, None] * (b[:, :2] - a[:, :2])
-    out[:, 2] = a[:, 2] + w * _wrap(b[:, 2] - a[:, 2])
-    exact_b = w == 1.0
-    out[exact_b] = b[exact_b]
-    return out
+    n = len(track.planar)
+    if track.level:
+        return track.planar, np.zeros(n, dtype=bool)
+    up = track.rot[:, 2, 2]  # the world z component of the laser's z axis
+    tilt = np.degrees(np.arccos(np.clip(np.abs(up), 0.0, 1.0)))
+    bad = np.nonzero(tilt > LEVEL_TOLERANCE_DEG)[0]
+    if len(bad):
+        k = int(bad[np.argmax(tilt[bad])])
+        raise _fail(src, f"topic {topic}: laser frame {frame!r} is tilted {tilt[k]:.1f} degrees "
+                         f"from level at scan {k} (more than {LEVEL_TOLERANCE_DEG:g}); a tilted "
+                         "2-D laser's returns are no planar scan")
+    yaw = np.arctan2(track.rot[:, 1, 0], track.rot[:, 0, 0])
+    return np.column_stack([track.trans[:, :2], yaw]), up < 0
 
 
 def _pose_of(p: Any) -> tuple[float, float, float]:
@@ -178,6 +177,13 @@ def _pose_of(p: Any) -> tuple[float, float, float]:
     pos = p.position if hasattr(p, "position") else p.translation
     q = p.orientation if hasattr(p, "orientation") else p.rotation
     return float(pos.x), float(pos.y), quaternion_to_yaw(float(q.x), float(q.y), float(q.z), float(q.w))
+
+
+def _pose7_of(p: Any) -> tuple[float, ...]:
+    """``x, y, z, qx, qy, qz, qw`` of a ``geometry_msgs/Pose`` or ``Transform``."""
+    pos = p.position if hasattr(p, "position") else p.translation
+    q = p.orientation if hasattr(p, "orientation") else p.rotation
+    return (float(pos.x), float(pos.y), float(pos.z), float(q.x), float(q.y), float(q.z), float(q.w))
 
 
 # -- the result -----------------------------------------------------------------------------------
@@ -284,12 +290,13 @@ def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float) -> OccupancyGri
         raise _fail(path, f"topic {topic}: {exc}") from None
 
 
-_Samples = list[tuple[int, tuple[float, float, float]]]
+_Samples = list[tuple[int, tuple[float, ...]]]
 _Edges = dict[str, tuple[str, _Samples]]
 
 
 def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
-    """child -> (parent, [(stamp ns, pose)]) of every transform in TFMessages."""
+    """child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))]) of every transform in
+    TFMessages."""
     edges: _Edges = {}
     for _, m in msgs:
         for tr in m.transforms:
@@ -297,37 +304,35 @@ def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
             parent = str(tr.header.frame_id).lstrip("/")
             if child not in edges or edges[child][0] != parent:
                 edges[child] = (parent, [])  # a re-parented frame: the latest parent wins
-            edges[child][1].append((_stamp_ns(tr.header), _pose_of(tr.transform)))
+            edges[child][1].append((_stamp_ns(tr.header), _pose7_of(tr.transform)))
     return edges
 
 
 def _series(samples: _Samples) -> tuple[NDArray[np.int64], FloatArray]:
     samples = sorted(samples, key=lambda s: s[0])
     return (np.array([s[0] for s in samples], dtype=np.int64),
-            np.array([s[1] for s in samples], dtype=np.float64).reshape(-1, 3))
+            np.array([s[1] for s in samples], dtype=np.float64).reshape(-1, 7))
 
 
-def _tf_poses(edges: _Edges, frame: str, at: NDArray[np.int64]) -> tuple[FloatArray, list[str]] | None:
-    """Poses of ``frame`` in the root frame of its tf tree at the times ``at``, and the chain."""
-    if frame not in edges:
-        return None
+def _chain(edges: _Edges, frame: str) -> list[str]:
+    """The frames from the root of ``frame``'s tf tree down to ``frame`` (just ``[frame]``
+    when no transform has it as child)."""
     chain = [frame]
     while chain[-1] in edges and edges[chain[-1]][0] not in chain:
         chain.append(edges[chain[-1]][0])
     chain.reverse()  # root first
-    pose: FloatArray | None = None
+    return chain
+
+
+def _chain_track(edges: _Edges, chain: list[str], at: NDArray[np.int64]) -> _Track:
+    """The pose of ``chain[-1]`` in ``chain[0]``'s frame at the times ``at``: the transforms
+    along the chain (at least two frames), each interpolated, composed."""
+    pose: _Track | None = None
     for child in chain[1:]:
-        st, ps = _series(edges[child][1])
-        p = _interpolate(st, ps, at)
-        pose = p if pose is None else _compose(pose, p)
+        p = _track(*_series(edges[child][1]), at)
+        pose = p if pose is None else pose.then(p)
     assert pose is not None
-    return pose, chain
-
-
-def _with_offset(poses: FloatArray, offset: tuple[float, float, float]) -> FloatArray:
-    if offset == (0.0, 0.0, 0.0):
-        return poses
-    return _compose(poses, np.repeat(np.array([offset], dtype=np.float64), len(poses), axis=0))
+    return pose
 
 
 def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
@@ -349,7 +354,9 @@ def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
 
 
 def _offset(src: Path, base_to_laser: object) -> tuple[float, float, float]:
-    """``base_to_laser`` as three finite floats ``(x, y, yaw)``."""
+    """``base_to_laser`` as three finite floats ``(x, y, yaw)``; ``(0, 0, 0)`` for None."""
+    if base_to_laser is None:
+        return (0.0, 0.0, 0.0)
     try:
         offset = tuple(float(v) for v in base_to_laser)  # type: ignore[attr-defined]
     except (TypeError, ValueError):
@@ -365,31 +372,73 @@ def _path_of(m: Any) -> FloatArray:
                     dtype=np.float64).reshape(-1, 2)
 
 
-def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64],
-                frame: str, offset: tuple[float, float, float]) -> tuple[FloatArray, FloatArray]:
-    """The laser poses at the stamps ``at`` from an Odometry topic (interpolated; the fixed
-    ``offset`` applied unless its child frame is the laser's), and the raw odometry
-    ``(k, 4)``."""
+def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64]
+                ) -> tuple[_Track, FloatArray, str]:
+    """The poses of the Odometry topic's child frame at the stamps ``at`` (interpolated), the
+    raw odometry ``(k, 4)`` and the child frame."""
     if not om:
         raise _fail(src, f"topic {topic}: no messages")
     ost = np.array([_stamp_ns(m.header) for _, m in om], dtype=np.int64)
-    raw_p = np.array([_pose_of(m.pose.pose) for _, m in om], dtype=np.float64)
+    raw7 = np.array([_pose7_of(m.pose.pose) for _, m in om], dtype=np.float64).reshape(-1, 7)
     order = np.argsort(ost, kind="stable")
-    ost, raw_p = ost[order], raw_p[order]
-    odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], raw_p])
-    poses = _interpolate(ost, raw_p, at)
-    if str(om[0][1].child_frame_id).lstrip("/") != frame:
-        poses = _with_offset(poses, offset)
+    ost, raw7 = ost[order], raw7[order]
+    odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], _planar(raw7)])
     n_out = int(((at < ost[0]) | (at > ost[-1])).sum())
     if n_out:
         logger.warning("%s: %d scans outside the time span of %s; their pose is the nearest end",
                        src, n_out, topic)
-    return poses, odometry
+    return _track(ost, raw7, at), odometry, str(om[0][1].child_frame_id).lstrip("/")
+
+
+def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odom_t: str | None,
+                msgs: Mapping[str, list[tuple[int, Any]]], use_tf: bool,
+                off3: tuple[float, float, float], *, given: bool
+                ) -> tuple[_Track | None, FloatArray, str]:
+    """The laser's track from tf (when ``use_tf``) or else the Odometry topic ``odom_t``, the
+    raw odometry and the pose source; ``None`` when neither gives it."""
+    track: _Track | None = None
+    odometry, source = np.zeros((0, 4)), ""
+
+    def no_offset(base: str) -> None:
+        if not given:
+            logger.warning("%s: poses from %s: the laser %r is assumed at the origin of %r (no "
+                           "tf %s->%s, no base-to-laser offset given)", src, source, frame, base,
+                           base, frame)
+
+    if use_tf:
+        target = frame if frame in edges else next((b for b in _BASE_FRAMES if b in edges), None)
+        chain = _chain(edges, target) if target is not None else []
+        if chain and chain[0] not in _BASE_FRAMES:  # a tree rooted at the base has no world pose
+            track = _chain_track(edges, chain, at)
+            source = "tf:" + "->".join(chain)
+            if chain[-1] != frame:  # the chain ends at a base frame
+                track = _with_offset(track, off3)
+                source += f"+base_to_laser->{frame}"
+                no_offset(chain[-1])
+    if track is None and odom_t is not None:
+        track, odometry, child = _odom_poses(src, odom_t, msgs[odom_t], at)
+        source = f"odom:{odom_t}"
+        if child != frame:
+            chain = _chain(edges, frame)
+            if child in chain[:-1]:  # tf gives the laser's pose on the odometry's frame
+                sub = chain[chain.index(child):]
+                track = track.then(_chain_track(edges, sub, at))
+                source += "+tf:" + "->".join(sub)
+            else:
+                track = _with_offset(track, off3)
+                no_offset(child or "?")
+    return track, odometry, source
 
 
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
-           stamps: list[float], meta: dict[str, Any]) -> list[Scan]:
-    """The :class:`Scan` of every LaserScan message, with its pose (heading canonical)."""
+           stamps: list[float], meta: dict[str, Any], mirrored: BoolArray) -> list[Scan]:
+    """The :class:`Scan` of every LaserScan message, with its pose (heading canonical).
+
+    A ``mirrored`` scan (an upside-down laser) is stored as the level scan it is: its beam at
+    ``theta`` in the laser frame points at ``-theta`` from the laser's x axis, so the ranges are
+    reversed and ``angle_min`` becomes ``-(angle_min + (n - 1) angle_increment)`` (rounded to
+    float32 as every reader's), the increment unchanged.
+    """
     kinds: list[str] = []
     for kind, n in meta.get("kinds", []):
         kinds += [str(kind)] * int(n)
@@ -400,9 +449,13 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
         pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
         if not np.all(np.isfinite(pose)):
             raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
-        scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=float(m.angle_min),
-                          angle_increment=float(m.angle_increment),
-                          ranges=np.asarray(m.ranges, dtype=np.float32).astype(np.float64),
+        amin, inc = float(m.angle_min), float(m.angle_increment)
+        ranges = np.asarray(m.ranges, dtype=np.float32).astype(np.float64)
+        if mirrored[k]:
+            amin = float(np.float32(-(amin + (len(ranges) - 1) * inc)))
+            ranges = ranges[::-1].copy()
+        scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=amin,
+                          angle_increment=inc, ranges=ranges,
                           range_min=float(m.range_min), range_max=float(m.range_max),
                           kind=kinds[k]))
     return scans
@@ -415,7 +468,7 @@ def read_bag(
     odom_topic: str | None = None,
     tf: bool = True,
     laser_frame: str | None = None,
-    base_to_laser: tuple[float, float, float] = (0.0, 0.0, 0.0),
+    base_to_laser: tuple[float, float, float] | None = None,
     path_topic: str | None = None,
     grid_topic: str | None = None,
     unknown: str | float = "occupied",
@@ -435,9 +488,11 @@ def read_bag(
         Allow ``/tf`` and ``/tf_static`` as the pose source.
     laser_frame : str, optional
         The laser's tf frame; by default the ``frame_id`` of the first scan (or ``laser``).
-    base_to_laser : (x, y, yaw), default (0, 0, 0)
+    base_to_laser : (x, y, yaw), optional
         The laser's fixed pose on the robot base [m, m, rad], applied when the pose source
-        gives the base (a tf chain ending at a base frame, an Odometry of another child frame).
+        gives the base (a tf chain ending at a base frame, an Odometry of another child frame
+        that tf does not link to the laser frame). Not given there: the laser is taken to be
+        at the base's origin, with a warning.
     path_topic, grid_topic : str, optional
         The ``nav_msgs/Path`` and ``nav_msgs/OccupancyGrid`` topics; by default the only one
         (``/rvp/local_path`` among several in a bag of :func:`write_bag`); none is read when
@@ -499,6 +554,8 @@ def read_bag(
     frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
 
     poses: FloatArray | None = None
+    mirrored = np.zeros(len(scan_msgs), dtype=bool)
+    track: _Track | None = None
     odometry = np.zeros((0, 4))
     source = ""
     own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
@@ -514,17 +571,14 @@ def read_bag(
         else:
             logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
                         STAMP_TOPIC, scan_t)
-    if poses is None and tf and odom_topic is None:
-        edges = _tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
-        target = frame if frame in edges else next((b for b in _BASE_FRAMES if b in edges), None)
-        got = _tf_poses(edges, target, hdr_ns) if target is not None else None
-        if got is not None:
-            poses = got[0] if target == frame else _with_offset(got[0], off3)
-            source = "tf:" + "->".join(got[1]) + ("" if target == frame else f"+base_to_laser->{frame}")
-    odom_t = chosen["odom"]
-    if poses is None and odom_t is not None:
-        poses, odometry = _odom_poses(src, odom_t, msgs[odom_t], hdr_ns, frame, off3)
-        source = f"odom:{odom_t}"
+    if poses is None:
+        edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
+                 if tf else {})
+        track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen["odom"], msgs,
+                                              odom_topic is None and tf, off3,
+                                              given=base_to_laser is not None)
+    if track is not None:
+        poses, mirrored = _laser_poses(src, scan_t, frame, track)
     if poses is None:
         what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
         odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
@@ -532,7 +586,7 @@ def read_bag(
                else "no nav_msgs/Odometry topic")
         raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
 
-    scans = _scans(src, scan_t, scan_msgs, poses, stamps, meta)
+    scans = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     laser_log = LaserLog(source=os.fspath(src), scans=tuple(scans), odometry=odometry,
                          params=params, skipped=skipped)

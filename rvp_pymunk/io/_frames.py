@@ -1,0 +1,155 @@
+"""Poses of frames over time for the bag reader: planar (x, y, yaw) and 3-D (the transforms'
+full rotations), interpolated between samples and composed along a chain of frames."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .._shared.types import FloatArray
+from .laser import quaternion_to_yaw, yaw_to_quaternion
+
+
+# -- 2-D poses ----------------------------------------------------------------------------------
+def _wrap(a: FloatArray) -> FloatArray:
+    return np.arctan2(np.sin(a), np.cos(a))
+
+
+def _compose(a: FloatArray, b: FloatArray) -> FloatArray:
+    """``a (+) b`` for ``(n, 3)`` poses ``x, y, yaw``: b expressed in a's frame."""
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    return np.column_stack([a[:, 0] + c * b[:, 0] - s * b[:, 1],
+                            a[:, 1] + s * b[:, 0] + c * b[:, 1],
+                            a[:, 2] + b[:, 2]])
+
+
+def _weights(stamps: NDArray[np.int64], at: NDArray[np.int64]
+             ) -> tuple[NDArray[np.intp], NDArray[np.intp], FloatArray]:
+    """The samples ``lo, hi`` around each time of ``at`` and the weight of ``hi`` in [0, 1]."""
+    n = len(stamps)
+    hi = np.clip(np.searchsorted(stamps, at, side="right"), 1, n - 1)
+    lo = hi - 1
+    t0, t1 = stamps[lo], stamps[hi]
+    span = (t1 - t0).astype(np.float64)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        w = np.where(span > 0, (at - t0).astype(np.float64) / span, 0.0)
+    return lo, hi, np.clip(w, 0.0, 1.0)
+
+
+def _interpolate(stamps: NDArray[np.int64], poses: FloatArray, at: NDArray[np.int64]) -> FloatArray:
+    """Poses at the times ``at`` [ns]: linear in ``x, y`` and in the (shorter) angle between the
+    two samples around each time; the sample itself at an equal stamp; clamped outside.
+
+    >>> st = np.array([0, 10], dtype=np.int64)
+    >>> ps = np.array([[0.0, 0.0, 3.0], [1.0, 2.0, -3.0]])
+    >>> np.round(_interpolate(st, ps, np.array([-5, 0, 5, 20], dtype=np.int64)), 6).tolist()
+    [[0.0, 0.0, 3.0], [0.0, 0.0, 3.0], [0.5, 1.0, 3.141593], [1.0, 2.0, -3.0]]
+    """
+    if len(stamps) == 1:
+        return np.repeat(poses[:1], len(at), axis=0)
+    lo, hi, w = _weights(stamps, at)
+    a, b = poses[lo], poses[hi]
+    out = np.empty((len(at), 3))
+    out[:, :2] = a[:, :2] + w[:, None] * (b[:, :2] - a[:, :2])
+    out[:, 2] = a[:, 2] + w * _wrap(b[:, 2] - a[:, 2])
+    exact_b = w == 1.0
+    out[exact_b] = b[exact_b]
+    return out
+
+
+# -- 3-D rotations --------------------------------------------------------------------------------
+#: A laser whose z axis is within this angle [degrees] of straight up scans a level plane; within
+#: it of straight down, a level plane seen from below (an upside-down laser: its scan is read
+#: mirrored). Any other laser is tilted and its returns are no planar scan.
+LEVEL_TOLERANCE_DEG = 5.0
+
+
+def _slerp(q0: FloatArray, q1: FloatArray, w: FloatArray) -> FloatArray:
+    """Unit quaternions ``(n, 4)`` (x, y, z, w) a fraction ``w`` of the shorter arc from q0 to q1."""
+    q0 = q0 / np.linalg.norm(q0, axis=1, keepdims=True)
+    q1 = q1 / np.linalg.norm(q1, axis=1, keepdims=True)
+    dot = np.sum(q0 * q1, axis=1)
+    q1 = np.where((dot < 0)[:, None], -q1, q1)
+    dot = np.abs(dot)
+    theta = np.arccos(np.clip(dot, -1.0, 1.0))
+    sin = np.sin(theta)
+    small = sin < 1e-9
+    with np.errstate(invalid="ignore", divide="ignore"):
+        a = np.where(small, 1.0 - w, np.sin((1.0 - w) * theta) / sin)
+        b = np.where(small, w, np.sin(w * theta) / sin)
+    q = a[:, None] * q0 + b[:, None] * q1
+    out: FloatArray = q / np.linalg.norm(q, axis=1, keepdims=True)
+    return out
+
+
+def _rotation(q: FloatArray) -> FloatArray:
+    """``(n, 3, 3)`` rotation matrices of quaternions ``(n, 4)`` (x, y, z, w; normalised here)."""
+    n = np.linalg.norm(q, axis=1, keepdims=True)
+    x, y, z, w = (q / np.where(n > 0, n, 1.0)).T
+    out: FloatArray = np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)], axis=-1),
+        np.stack([2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)], axis=-1),
+        np.stack([2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
+    return out
+
+
+@dataclass(frozen=True, eq=False)
+class _Track:
+    """A frame's pose at the scan times, two ways: ``planar`` ``(n, 3)`` x, y, yaw (rotations
+    about z only, the heading of every quaternion), and the full 3-D ``trans`` ``(n, 3)`` and
+    ``rot`` ``(n, 3, 3)``. ``level``: every rotation that went into it was about z alone, so
+    ``planar`` is exact (and is used, bit for bit what it always was)."""
+
+    planar: FloatArray
+    trans: FloatArray
+    rot: FloatArray
+    level: bool
+
+    def then(self, b: _Track) -> _Track:
+        """``self (+) b``: b expressed in self's frame."""
+        return _Track(planar=_compose(self.planar, b.planar),
+                      trans=self.trans + np.einsum("nij,nj->ni", self.rot, b.trans),
+                      rot=np.einsum("nij,njk->nik", self.rot, b.rot), level=self.level and b.level)
+
+
+def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64]) -> _Track:
+    """The :class:`_Track` at the times ``at`` of samples ``(k, 7)`` (x, y, z, qx, qy, qz, qw)
+    taken at ``stamps``: interpolated linearly in position, along the shorter arc in rotation."""
+    planar = _interpolate(stamps, _planar(p7), at)
+    if len(stamps) == 1:
+        trans, quat = np.repeat(p7[:1, :3], len(at), axis=0), np.repeat(p7[:1, 3:], len(at), axis=0)
+    else:
+        lo, hi, w = _weights(stamps, at)
+        a, b = p7[lo], p7[hi]
+        trans = a[:, :3] + w[:, None] * (b[:, :3] - a[:, :3])
+        quat = _slerp(a[:, 3:], b[:, 3:], w)
+        exact_b = w == 1.0
+        trans[exact_b], quat[exact_b] = b[exact_b, :3], b[exact_b, 3:]
+    return _Track(planar=planar, trans=trans, rot=_rotation(quat),
+                  level=not bool(np.any(p7[:, 3:5])))
+
+
+def _fixed(offset: tuple[float, float, float], n: int) -> _Track:
+    """The fixed planar pose ``offset`` (x, y, yaw) as a track of ``n`` samples."""
+    x, y, yaw = offset
+    p7 = np.array([[x, y, 0.0, *yaw_to_quaternion(yaw)]])
+    return _Track(planar=np.repeat(np.array([offset], dtype=np.float64), n, axis=0),
+                  trans=np.repeat(p7[:, :3], n, axis=0), rot=np.repeat(_rotation(p7[:, 3:]), n, axis=0),
+                  level=True)
+
+
+def _with_offset(track: _Track, offset: tuple[float, float, float]) -> _Track:
+    if offset == (0.0, 0.0, 0.0):
+        return track
+    return track.then(_fixed(offset, len(track.planar)))
+
+
+def _planar(p7: FloatArray) -> FloatArray:
+    """``(k, 3)`` x, y, yaw of poses ``(k, 7)``: the heading of each quaternion, as the
+    bag reader's ``_pose_of``."""
+    return np.array([[float(r[0]), float(r[1]),
+                      quaternion_to_yaw(float(r[3]), float(r[4]), float(r[5]), float(r[6]))]
+                     for r in p7], dtype=np.float64).reshape(-1, 3)
