@@ -273,3 +273,95 @@ def test_a_laser_assumed_at_the_base_is_warned_about(tmp_path: Path,
         read_bag(bag(tmp_path / "l", [("/odom", odom(1.0, BASE, (0.0, 0.0, 0.4), child="laser")),
                                       ("/scan", scan(1.0))]))  # the laser's own odometry
     assert "assumed" not in caplog.text
+
+
+# -- rvp replay: the pose source options -------------------------------------------------------
+def driving_bag(path: Path, extra: list[tuple[str, Any]] | None = None) -> Path:
+    """20 scans 0.5 m apart; /odom drives along x, /odom_gt along y; no tf."""
+    msgs: list[tuple[str, Any]] = []
+    for k in range(20):
+        t = 1.0 + k
+        msgs += [("/odom", odom(t, (0.5 * k, 0.0, 0.0), (0.0, 0.0, 0.0))),
+                 ("/odom_gt", odom(t, (0.0, 0.5 * k, 0.0), (0.0, 0.0, math.pi / 2))),
+                 ("/scan", scan(t))]
+    return bag(path, msgs + (extra or []))
+
+
+def _records(out: Path) -> list[dict[str, Any]]:
+    import json
+
+    return [json.loads(x) for x in (out / "replay.jsonl").read_text().splitlines()]
+
+
+def test_cli_odom_topic_and_base_to_laser(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                          caplog: pytest.LogCaptureFixture) -> None:
+    import json
+
+    path = driving_bag(tmp_path / "two")
+    assert main(["replay", str(path), "--out", str(tmp_path / "o0")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "/odom, /odom_gt: give --odom-topic" in err
+    assert "give odom_topic" not in err and not (tmp_path / "o0").exists()
+    argv = ["replay", str(path), "--every", "5", "--lookahead", "2", "--resolution", "0.1"]
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        assert main([*argv, "--out", str(tmp_path / "o1"), "--odom-topic", "/odom_gt",
+                     "--base-to-laser", "0.2,0.1,0.5"]) == 0
+    assert "assumed" not in caplog.text
+    recs = _records(tmp_path / "o1")
+    assert [r["scan"] for r in recs] == [0, 5, 10, 15]
+    for r in recs:  # base at (0, k/2) facing +y; laser 0.2 ahead (+y), 0.1 left (-x)
+        k = r["scan"]
+        assert r["pose"] == pytest.approx([-0.1, 0.5 * k + 0.2, math.pi / 2 + 0.5], abs=1e-9)
+    s = json.loads((tmp_path / "o1" / "summary.json").read_text())
+    assert s["pose_source"] == "odom:/odom_gt" and s["skipped_messages"] == {}
+    out = capsys.readouterr().out
+    assert "skipped" not in out and "4 scans planned" in out
+    # no offset known: a warning, and the laser at the base's origin
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        assert main([*argv, "--out", str(tmp_path / "o2"), "--odom-topic", "/odom"]) == 0
+    assert "the laser 'laser' is assumed at the origin of 'base_link'" in caplog.text
+    assert [r["pose"] for r in _records(tmp_path / "o2")] == [
+        [0.5 * k, 0.0, 0.0] for k in (0, 5, 10, 15)]
+
+
+def test_cli_laser_frame(tmp_path: Path) -> None:
+    # tf knows two lasers; the scans' frame_id says "laser", --laser-frame picks the other
+    msgs: list[tuple[str, Any]] = [("/tf_static", tf(
+        (0.0, "base_link", "laser", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0)),
+        (0.0, "base_link", "rear", (-0.3, 0.0, 0.0), (0.0, 0.0, math.pi))))]
+    for k in range(20):
+        msgs += [("/tf", tf((1.0 + k, "map", "base_link", (0.5 * k, 0.0, 0.0), (0.0, 0.0, 0.0)))),
+                 ("/scan", scan(1.0 + k))]
+    path = bag(tmp_path / "b", msgs)
+    argv = ["replay", str(path), "--every", "10", "--lookahead", "2", "--resolution", "0.1"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    assert main([*argv, "--out", str(tmp_path / "r"), "--laser-frame", "rear"]) == 0
+    assert [r["pose"] for r in _records(tmp_path / "a")] == [[0.0, 0.0, 0.0], [5.0, 0.0, 0.0]]
+    rear = [r["pose"] for r in _records(tmp_path / "r")]
+    np.testing.assert_allclose(np.array(rear)[:, :2], [[-0.3, 0.0], [4.7, 0.0]], rtol=0, atol=1e-9)
+    assert all(abs(abs(p[2]) - math.pi) < 1e-8 for p in rear)  # facing back: +-pi
+
+
+def test_cli_names_options_not_keywords(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    path = bag(tmp_path / "twoscans", [("/front", scan(1.0)), ("/rear", scan(1.0)),
+                                       ("/odom", odom(1.0, BASE, (0.0, 0.0, 0.0)))])
+    with pytest.raises(InputError, match="choose one with scan_topic"):  # the API's own terms
+        read_bag(path)
+    assert main(["replay", str(path), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "choose one with --scan-topic: /front, /rear" in err
+    assert "scan_topic" not in err
+
+
+def test_cli_skipped_messages_are_reported(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    import json
+
+    strings = [("/chatter", T2["std_msgs/msg/Bool"](data=True)) for _ in range(3)]
+    path = driving_bag(tmp_path / "b", extra=strings)
+    assert main(["replay", str(path), "--out", str(tmp_path / "o"), "--odom-topic", "/odom",
+                 "--base-to-laser", "0,0,0", "--every", "10", "--lookahead", "2"]) == 0
+    s = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert s["skipped_messages"] == {"std_msgs/msg/Bool": 3}
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "b: skipped messages of types not read: std_msgs/msg/Bool 3"
+    assert len(lines) == 2 and "scans planned" in lines[1]

@@ -407,3 +407,98 @@ def test_time_budget_bounds_each_plan_and_never_lies() -> None:
     assert tight.summary["false_safe"] == 0
     _check_false_safe(lg, tight.records, 0.3, 0.1)
     assert [r["path"] for r in loose.records] == [r["path"] for r in free.records]
+
+
+# -- options of the command line ----------------------------------------------------------------
+@pytest.mark.parametrize("opt", [["--scan-topic", "/scan"], ["--odom-topic", "/odom"],
+                                 ["--laser-frame", "laser"], ["--base-to-laser", "0.1,0,0"]])
+def test_cli_bag_options_are_refused_for_a_carmen_log(tmp_path: Path, opt: list[str],
+                                                       capsys: pytest.CaptureFixture[str]) -> None:
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    assert cli.main(["replay", str(log), "--out", str(tmp_path / "o"), *opt]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"rvp: error: {log}: {opt[0]}: for ROS bags only")
+    assert not (tmp_path / "o").exists()
+    from rvp_pymunk.errors import InputError
+
+    kw = opt[0][2:].replace("-", "_")
+    with pytest.raises(InputError, match=f"c.log: {kw}: for ROS bags only"):   # the API's terms
+        load_log(log, **{kw: (0.1, 0.0, 0.0) if kw == "base_to_laser" else opt[1]})
+
+
+@pytest.mark.parametrize("text", ["1,2", "a,b,c", "1,2,nan", "1,2,3,4", ""])
+def test_cli_bad_base_to_laser(tmp_path: Path, text: str, capsys: pytest.CaptureFixture[str]) -> None:
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    assert cli.main(["replay", str(log), "--out", str(tmp_path / "o"), "--base-to-laser", text]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--base-to-laser: expected X,Y,YAW" in err
+
+
+def test_cli_summary_has_skipped_messages_and_pose_source(tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    log = write_carmen(corridor_log(n=25), tmp_path / "corridor.log")   # a NEFF line per scan
+    out = tmp_path / "out"
+    assert cli.main(["replay", str(log), "--out", str(out), "--every", "8", "--lookahead", "4",
+                     "--resolution", "0.1"]) == 0
+    s = json.loads((out / "summary.json").read_text())
+    assert s["skipped_messages"] == {"NEFF": 25} and s["pose_source"] == "carmen"
+    lines = capsys.readouterr().out.splitlines()
+    assert lines[0] == "corridor.log: skipped messages of types not read: NEFF 25"
+    assert len(lines) == 2
+    # only nonzero counts; none for a log made in memory
+    lg = corridor_log(n=12)
+    zero = LaserLog("z", lg.scans, skipped={"NEFF": 0, "GPS": 2})
+    assert replay(zero, every=10, lookahead=2.0, resolution=0.1).summary["skipped_messages"] == {"GPS": 2}
+    plain = replay(lg, every=10, lookahead=2.0, resolution=0.1).summary
+    assert plain["skipped_messages"] == {} and plain["pose_source"] is None
+
+
+def test_cli_max_range_error_names_the_option(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    assert cli.main(["replay", str(log), "--out", str(tmp_path / "o"), "--max-range", "0.01"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "--max-range: must be" in err and "max_range" not in err
+
+
+@pytest.mark.parametrize("value", ["1e300", "2e6", "inf"])
+def test_absurd_max_range_is_refused_without_warnings(tmp_path: Path, value: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    import warnings
+
+    from rvp_pymunk.errors import InputError
+
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")   # a numpy overflow warning would raise here
+        assert cli.main(["replay", str(log), "--out", str(tmp_path / "o"), "--max-range", value]) == 2
+        err = capsys.readouterr().err
+        assert err.count("\n") == 1 and err.startswith("rvp: error: --max-range: must be")
+        for call in (lambda: load_log(log, max_range=float(value)),
+                     lambda: replay(corridor_log(n=3), max_range=float(value))):
+            with pytest.raises(InputError, match="max_range: must be"):
+                call()
+    # the largest accepted range works, silently
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert len(load_log(log, max_range=1e6)) == 3
+
+
+@pytest.mark.parametrize("case", ["file", "under-file"])
+def test_cli_bad_out_is_refused_before_planning(tmp_path: Path, case: str,
+                                                monkeypatch: pytest.MonkeyPatch,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    from rvp_pymunk.online import _replay_cli as replay_cli
+
+    def no(*_a: object, **_k: object) -> None:
+        raise AssertionError("read or planned before --out was checked")
+
+    monkeypatch.setattr(replay_cli, "load_log", no)
+    monkeypatch.setattr(replay_cli, "replay", no)
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    (tmp_path / "taken").write_text("x\n")
+    out = tmp_path / "taken" if case == "file" else tmp_path / "taken" / "sub" / "out"
+    assert cli.main(["replay", str(log), "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and err.startswith(f"rvp: error: {out}: --out ")
+    assert ("is not a folder" if case == "file" else "taken is a file") in err
+    assert (tmp_path / "taken").read_text() == "x\n"

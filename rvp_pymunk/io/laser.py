@@ -124,6 +124,9 @@ class LaserLog:
     """``PARAM`` lines (CARMEN) or other key/value metadata."""
     skipped: dict[str, int] = field(default_factory=dict)
     """Message types not understood, with how many of each were skipped."""
+    pose_source: str = ""
+    """Where the poses came from, when the reader says (e.g. ``"odom:/odom"``,
+    ``"tf:map->base_link->laser"``, ``"rvp"``, ``"carmen"``)."""
 
     def __len__(self) -> int:
         return len(self.scans)

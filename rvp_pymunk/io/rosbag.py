@@ -589,7 +589,7 @@ def read_bag(
     scans = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     laser_log = LaserLog(source=os.fspath(src), scans=tuple(scans), odometry=odometry,
-                         params=params, skipped=skipped)
+                         params=params, skipped=skipped, pose_source=source)
 
     paths = ([] if chosen["path"] is None else
              [(_stamp_s(m.header), _path_of(m)) for _, m in msgs[chosen["path"]]])

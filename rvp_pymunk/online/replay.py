@@ -28,16 +28,14 @@ drawing functions only.
 
 from __future__ import annotations
 
-import argparse
 import hashlib
 import json
 import logging
 import math
 import os
-import sys
 import time
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -63,6 +61,9 @@ __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "register
 log = logging.getLogger(__name__)
 
 BAG_SUFFIXES = (".bag", ".mcap", ".db3")
+MAX_RANGE_LIMIT = 1e6
+"""The largest ``max_range`` accepted [m]: no laser reaches a thousand kilometres, and larger
+values overflow the float32 ranges of the readers."""
 OUTCOMES = ("safe", "unsafe", "false_safe")
 """``safe``: the exact check passes; ``false_safe``: the planner said safe, the exact check
 does not; ``unsafe``: neither."""
@@ -70,7 +71,9 @@ does not; ``unsafe``: neither."""
 
 # -- loading ------------------------------------------------------------------------------
 def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
-             max_range: float = 40.0) -> LaserLog:
+             max_range: float = 40.0, odom_topic: str | None = None,
+             laser_frame: str | None = None,
+             base_to_laser: tuple[float, float, float] | None = None) -> LaserLog:
     """Read a laser log, choosing the reader from the file.
 
     Parameters
@@ -81,7 +84,10 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
     scan_topic : str, optional
         The ``sensor_msgs/LaserScan`` topic of a bag (default: the reader's choice).
     max_range : float, optional
-        Ranges at or beyond are no return [m] (CARMEN logs).
+        Ranges at or beyond are no return [m] (CARMEN logs), at most :data:`MAX_RANGE_LIMIT`.
+    odom_topic, laser_frame, base_to_laser : optional
+        The pose source of a bag, as :func:`~rvp_pymunk.io.rosbag.read_bag` takes them.
+        ``scan_topic`` and these apply to bags only: given with a CARMEN log, an InputError.
 
     Returns
     -------
@@ -94,18 +100,26 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
     OSError
         The file cannot be opened.
     """
+    max_range = _check_max_range(max_range, "max_range")
     p = Path(path)
     is_bag = (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
     if is_bag:
         from ..io.rosbag import read_laser_bag  # rosbags loads only when a bag is read
 
-        return read_laser_bag(path, scan_topic=scan_topic)
+        return read_laser_bag(path, scan_topic=scan_topic, odom_topic=odom_topic,
+                              laser_frame=laser_frame, base_to_laser=base_to_laser)
     if p.is_dir():
         raise InputError(f"{path}: a folder without metadata.yaml is neither a ROS 2 bag nor a "
                          f"CARMEN log")
+    given = [name for name, v in (("scan_topic", scan_topic), ("odom_topic", odom_topic),
+                                  ("laser_frame", laser_frame), ("base_to_laser", base_to_laser))
+             if v is not None]
+    if given:
+        raise InputError(f"{path}: {', '.join(given)}: for ROS bags only, not for a CARMEN log")
     from ..io.carmen import read_carmen
 
-    return read_carmen(path, max_range=max_range)
+    lg = read_carmen(path, max_range=max_range)
+    return lg if lg.pose_source else replace(lg, pose_source="carmen")
 
 
 # -- geometry -----------------------------------------------------------------------------
@@ -206,6 +220,13 @@ def _check_pos(value: float, name: str) -> float:
     return v
 
 
+def _check_max_range(value: float, name: str) -> float:
+    v = _check_pos(value, name)
+    if v > MAX_RANGE_LIMIT:
+        raise InputError(f"{name}: must be at most {MAX_RANGE_LIMIT:g} m, got {value!r}")
+    return v
+
+
 def _sha256(source: str) -> str | None:
     p = Path(source)
     h = hashlib.sha256()
@@ -243,7 +264,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     resolution : float, optional
         Grid cell size [m]; the exact checks densify paths to ``resolution / 2``.
     max_range : float, optional
-        Returns at or beyond this range are ignored [m].
+        Returns at or beyond this range are ignored [m]; at most :data:`MAX_RANGE_LIMIT`.
     accumulate : int, optional
         The sensed environment is the returns of the last ``accumulate`` scans.
     params : Params, optional
@@ -289,7 +310,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     accumulate = _check_int(accumulate, "accumulate")
     lookahead = _check_pos(lookahead, "lookahead")
     resolution = _check_pos(resolution, "resolution")
-    max_range = _check_pos(max_range, "max_range")
+    max_range = _check_max_range(max_range, "max_range")
     min_chord = _check_pos(min_chord, "min_chord")
     if params is not None and not isinstance(params, Params):
         raise InputError(f"params: expected a Params, got {type(params).__name__}")
@@ -389,6 +410,8 @@ def _summary(records: list[dict[str, Any]], skipped: dict[str, int], log_: Laser
         "log": Path(log_.source).name,
         "log_sha256": _sha256(log_.source),
         "laser_scans": len(log_.scans),
+        "pose_source": log_.pose_source or None,
+        "skipped_messages": {k: int(v) for k, v in sorted(log_.skipped.items()) if v},
         "scans": len(records),
         "skipped": dict(skipped),
         "feasible": len(feas),
@@ -585,69 +608,9 @@ def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int 
 
 
 # -- command line -------------------------------------------------------------------------
-def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[], None]]:
-    """A tqdm bar on stderr (hidden when stderr is not a terminal)."""
-    from tqdm import tqdm
-
-    bar = tqdm(total=total, desc=label, file=sys.stderr, unit="scan", disable=None, leave=False)
-
-    def update(done: int, _total: int) -> None:
-        bar.update(done - bar.n)
-
-    return update, bar.close
-
-
-def _cmd_replay(args: argparse.Namespace) -> int:
-    every = _check_int(args.every, "--every")
-    _check_int(args.accumulate, "--accumulate")
-    for name in ("lookahead", "margin", "resolution", "max_range"):
-        _check_pos(getattr(args, name), "--" + name.replace("_", "-"))
-    if args.time_budget is not None:
-        _check_pos(args.time_budget, "--time-budget")
-    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range)
-    update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
-    try:
-        rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
-                     resolution=args.resolution, max_range=args.max_range,
-                     accumulate=args.accumulate, progress=update,
-                     time_budget=args.time_budget)
-    finally:
-        close()
-    fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
-    try:
-        write_replay(rep, Path(args.out), frames=args.frames, progress=fupdate, bag=args.bag)
-    finally:
-        fclose()
-    s = rep.summary
-    rate = s["success_rate"]
-    med, p99 = s["median_time_s"], s["p99_time_s"]
-    print(f"{s['log']}: {s['scans']} scans planned, {s['feasible']} feasible, success "
-          f"{'-' if rate is None else f'{100 * rate:.1f} %'} over feasible, false safe "
-          f"{s['false_safe']}, plan median {'-' if med is None else f'{med * 1e3:.1f}'} ms p99 "
-          f"{'-' if p99 is None else f'{p99 * 1e3:.1f}'} ms -> {args.out}")
-    return 0
-
-
 def register(sub: Any) -> None:
-    """Add ``rvp replay`` to an argparse subparsers object."""
-    r = sub.add_parser("replay", help="replay a real laser log through the planner, scan by scan")
-    r.add_argument("log", help="CARMEN log (.log, .log.gz) or ROS bag (folder, .bag, .mcap, .db3)")
-    r.add_argument("--out", required=True, help="output folder")
-    r.add_argument("--every", type=int, default=1, help="plan at every K-th scan (default 1)")
-    r.add_argument("--lookahead", type=float, default=8.0,
-                   help="chord length along the recorded trajectory [m] (default 8)")
-    r.add_argument("--margin", type=float, default=0.3, help="safety margin [m] (default 0.3)")
-    r.add_argument("--resolution", type=float, default=0.05, help="grid cell size [m] (default 0.05)")
-    r.add_argument("--max-range", type=float, default=40.0,
-                   help="ranges at or beyond are no return [m] (default 40)")
-    r.add_argument("--accumulate", type=int, default=1,
-                   help="sense the union of the last N scans (default 1)")
-    r.add_argument("--time-budget", type=float, default=None, metavar="S",
-                   help="bound each plan's wall time [s]: the best path found by then is "
-                        "returned, safe or not (default: none)")
-    r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
-    r.add_argument("--bag", action="store_true",
-                   help="also write replay_bag/: a ROS 2 bag of the scans, poses, stale plans "
-                        "and local paths (RViz2, Foxglove)")
-    r.add_argument("--scan-topic", default=None, help="LaserScan topic of a ROS bag")
-    r.set_defaults(func=_cmd_replay)
+    """Add ``rvp replay`` to an argparse subparsers object (the command is in
+    :mod:`rvp_pymunk.online._replay_cli`)."""
+    from ._replay_cli import add_command
+
+    add_command(sub)

@@ -1,0 +1,162 @@
+"""The command line of ``rvp replay`` (:func:`rvp_pymunk.online.replay.register` adds it).
+
+It checks its options first, in their own spelling, and the output folder before anything is
+read or planned; the library's errors that name a keyword (``scan_topic``) name the option
+(``--scan-topic``) instead.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import re
+import sys
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from ..errors import InputError
+from .replay import _check_int, _check_max_range, _check_pos, load_log, replay, write_replay
+
+__all__ = ["add_command"]
+
+
+# -- command line -------------------------------------------------------------------------
+def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[], None]]:
+    """A tqdm bar on stderr (hidden when stderr is not a terminal)."""
+    from tqdm import tqdm
+
+    bar = tqdm(total=total, desc=label, file=sys.stderr, unit="scan", disable=None, leave=False)
+
+    def update(done: int, _total: int) -> None:
+        bar.update(done - bar.n)
+
+    return update, bar.close
+
+
+#: The keywords of the Python API that the command line spells as options.
+_OPTIONS = {"scan_topic": "--scan-topic", "odom_topic": "--odom-topic",
+            "laser_frame": "--laser-frame", "base_to_laser": "--base-to-laser",
+            "max_range": "--max-range", "time_budget": "--time-budget"}
+_OPTION_WORD = re.compile(r"(?<![\w/.\\-])(" + "|".join(_OPTIONS) + r")(?![\w/.\\-])")
+
+
+def _option_terms(message: str) -> str:
+    """``message`` with the API keywords it names spelled as the options of ``rvp replay``
+    (a file name that contains one is left alone).
+
+    >>> _option_terms("/b/scan_topic.bag: 2 topics, choose one with scan_topic: /a, /b")
+    '/b/scan_topic.bag: 2 topics, choose one with --scan-topic: /a, /b'
+    """
+    return _OPTION_WORD.sub(lambda m: _OPTIONS[m.group(1)], message)
+
+
+def _base_to_laser(text: str | None) -> tuple[float, float, float] | None:
+    """``--base-to-laser X,Y,YAW`` as three finite floats."""
+    if text is None:
+        return None
+    try:
+        vals = tuple(float(v) for v in text.split(","))
+    except ValueError:
+        vals = ()
+    if len(vals) != 3 or not all(math.isfinite(v) for v in vals):
+        raise InputError(f"--base-to-laser: expected X,Y,YAW (metres, metres, radians), got {text!r}")
+    return (vals[0], vals[1], vals[2])
+
+
+def _check_out(out: Path) -> None:
+    """That the folder ``out`` is, or can be made, a writable folder (nothing is created)."""
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(f"{out}: --out exists and is not a folder")
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise InputError(f"{out}: --out folder is not writable")
+        return
+    up = out.parent
+    while not up.exists():
+        up = up.parent
+    if not up.is_dir():
+        raise InputError(f"{out}: --out cannot be made: {up} is a file")
+    if not os.access(up, os.W_OK | os.X_OK):
+        raise InputError(f"{out}: --out cannot be made: {up} is not writable")
+
+
+def _cmd_replay(args: argparse.Namespace) -> int:
+    try:
+        return _run_replay(args)
+    except InputError as exc:  # the library's messages name its keywords: name the options
+        raise InputError(_option_terms(str(exc))) from None
+
+
+def _run_replay(args: argparse.Namespace) -> int:
+    every = _check_int(args.every, "--every")
+    _check_int(args.accumulate, "--accumulate")
+    for name in ("lookahead", "margin", "resolution"):
+        _check_pos(getattr(args, name), "--" + name)
+    _check_max_range(args.max_range, "--max-range")
+    if args.time_budget is not None:
+        _check_pos(args.time_budget, "--time-budget")
+    base_to_laser = _base_to_laser(args.base_to_laser)
+    out = Path(args.out)
+    _check_out(out)
+    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,
+                  odom_topic=args.odom_topic, laser_frame=args.laser_frame,
+                  base_to_laser=base_to_laser)
+    update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
+    try:
+        rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
+                     resolution=args.resolution, max_range=args.max_range,
+                     accumulate=args.accumulate, progress=update,
+                     time_budget=args.time_budget)
+    finally:
+        close()
+    fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
+    try:
+        write_replay(rep, out, frames=args.frames, progress=fupdate, bag=args.bag)
+    finally:
+        fclose()
+    s = rep.summary
+    rate = s["success_rate"]
+    med, p99 = s["median_time_s"], s["p99_time_s"]
+    if s["skipped_messages"]:
+        print(f"{s['log']}: skipped messages of types not read: "
+              + ", ".join(f"{k} {v}" for k, v in s["skipped_messages"].items()))
+    print(f"{s['log']}: {s['scans']} scans planned, {s['feasible']} feasible, success "
+          f"{'-' if rate is None else f'{100 * rate:.1f} %'} over feasible, false safe "
+          f"{s['false_safe']}, plan median {'-' if med is None else f'{med * 1e3:.1f}'} ms p99 "
+          f"{'-' if p99 is None else f'{p99 * 1e3:.1f}'} ms -> {args.out}")
+    return 0
+
+
+def add_command(sub: Any) -> None:
+    """Add ``rvp replay`` to an argparse subparsers object."""
+    r = sub.add_parser("replay", help="replay a real laser log through the planner, scan by scan")
+    r.add_argument("log", help="CARMEN log (.log, .log.gz) or ROS bag (folder, .bag, .mcap, .db3)")
+    r.add_argument("--out", required=True, help="output folder")
+    r.add_argument("--every", type=int, default=1, help="plan at every K-th scan (default 1)")
+    r.add_argument("--lookahead", type=float, default=8.0,
+                   help="chord length along the recorded trajectory [m] (default 8)")
+    r.add_argument("--margin", type=float, default=0.3, help="safety margin [m] (default 0.3)")
+    r.add_argument("--resolution", type=float, default=0.05, help="grid cell size [m] (default 0.05)")
+    r.add_argument("--max-range", type=float, default=40.0,
+                   help="ranges at or beyond are no return [m] (default 40)")
+    r.add_argument("--accumulate", type=int, default=1,
+                   help="sense the union of the last N scans (default 1)")
+    r.add_argument("--time-budget", type=float, default=None, metavar="S",
+                   help="bound each plan's wall time [s]: the best path found by then is "
+                        "returned, safe or not (default: none)")
+    r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
+    r.add_argument("--bag", action="store_true",
+                   help="also write replay_bag/: a ROS 2 bag of the scans, poses, stale plans "
+                        "and local paths (RViz2, Foxglove)")
+    r.add_argument("--scan-topic", default=None, metavar="TOPIC",
+                   help="LaserScan topic of a ROS bag (bags only)")
+    r.add_argument("--odom-topic", default=None, metavar="TOPIC",
+                   help="take the poses from this nav_msgs/Odometry topic of a bag (bags only)")
+    r.add_argument("--laser-frame", default=None, metavar="FRAME",
+                   help="the laser's tf frame (default: the scans' frame_id; bags only)")
+    r.add_argument("--base-to-laser", default=None, metavar="X,Y,YAW",
+                   help="the laser's pose on the robot base [m, m, rad], when the poses are the "
+                        "base's and tf does not give it (bags only)")
+    r.set_defaults(func=_cmd_replay)
