@@ -166,8 +166,9 @@ def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
 def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "0 the path is safe" in text
-    assert "1 the planner finished but the path is unsafe" in text
+    assert "0 status safe" in text
+    assert "1 the planner finished but the path is unsafe, or safe but over the scene's " \
+        "max_curvature" in text
     assert "2 bad input" in text
 
 
