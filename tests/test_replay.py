@@ -309,6 +309,24 @@ def test_write_replay_outputs_are_whole(tmp_path: Path) -> None:
     _no_temp_files(tmp_path)
 
 
+def test_a_second_replay_into_the_folder_leaves_no_outputs_of_the_first(tmp_path: Path) -> None:
+    """A user review: frames/, replay.gif and replay_bag/ of an earlier run stayed beside a
+    later run's replay.jsonl. Replay's own files go; a user's file beside them stays."""
+    lg = corridor_log(n=25)
+    rep = replay(lg, every=8, lookahead=4.0, resolution=0.1)
+    write_replay(rep, tmp_path, frames=True, bag=True)
+    assert (tmp_path / "replay.gif").is_file() and (tmp_path / "replay_bag").is_dir()
+    write_replay(rep, tmp_path)
+    assert not (tmp_path / "replay.gif").exists()
+    assert not (tmp_path / "frames").exists() and not (tmp_path / "replay_bag").exists()
+    assert sorted(p.name for p in tmp_path.iterdir()) == [
+        "replay.jsonl", "replay.png", "summary.json"]
+    write_replay(rep, tmp_path, frames=True)
+    (tmp_path / "frames" / "notes.txt").write_text("mine")
+    write_replay(rep, tmp_path)
+    assert [p.name for p in (tmp_path / "frames").iterdir()] == ["notes.txt"]
+
+
 def test_cli_replay_exit_0(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     log = write_carmen(corridor_log(n=25), tmp_path / "corridor.log")
     out = tmp_path / "out"

@@ -437,7 +437,8 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
     ``replay.gif`` with ``frames=True``) into ``out``, each file atomically. With ``bag=True``
     also ``replay_bag/``: a ROS 2 bag of the scans, the poses, and at each planned scan the
     stale plan (``/rvp/stale_plan``) and the local path (``/rvp/local_path``) as
-    ``nav_msgs/Path``, to open in RViz2 or Foxglove."""
+    ``nav_msgs/Path``, to open in RViz2 or Foxglove. The frames, GIF and bag of an earlier
+    replay into ``out`` that this one does not write are removed (replay's own files only)."""
     d = Path(out)
     d.mkdir(parents=True, exist_ok=True)
     if bag:
@@ -455,7 +456,32 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
         written += write_frames(report, d, fps=fps, progress=progress)
     if bag:
         written.append(bag_dir)
+    _remove_stale(d, frames=frames, bag=bag)
     return written
+
+
+def _remove_stale(d: Path, *, frames: bool, bag: bool) -> None:
+    """Remove what an earlier replay into ``d`` wrote and this one did not (``frames/`` and
+    ``replay.gif`` without ``frames``, ``replay_bag/`` without ``bag``), so the folder holds
+    one run's outputs; only replay's own files go (``frames/frame_*.png``, a ROS 2 bag's
+    files), anything else beside them is kept and logged."""
+    from ..io.rosbag_write import _remove_bag
+
+    if not frames:
+        gif = d / "replay.gif"
+        if gif.is_file() and not gif.is_symlink():
+            gif.unlink()
+        fdir = d / "frames"
+        if fdir.is_dir() and not fdir.is_symlink():
+            for old in fdir.glob("frame_*.png"):
+                old.unlink()
+            try:
+                fdir.rmdir()
+            except OSError:
+                log.warning("%s: kept, it holds more than replay's frames", fdir)
+    old_bag = d / "replay_bag"
+    if not bag and old_bag.is_dir() and not old_bag.is_symlink():
+        _remove_bag(old_bag)  # its bag files only; a folder with more is kept (and logged)
 
 
 _COLOURS = {"safe": "tab:green", "unsafe": "tab:red", "false_safe": "magenta"}
