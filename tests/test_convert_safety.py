@@ -304,3 +304,39 @@ def test_an_infinite_timestamp_stops_convert_at_its_line(tmp_path: Path,
     code, err = _run(["convert", str(f), str(tmp_path / "bag")], capsys)
     assert code == 2 and _one_line(err).startswith(f"rvp: error: {f}:2: FLASER: NaN or infinite timestamp")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["bad.log"]
+
+
+def test_when_neither_bag_can_be_put_in_place_both_are_kept(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: a failed swap whose put-back failed too deleted the old bag."""
+    out = write_bag(tmp_path / "bag", _log(n=5))
+    real = os.replace
+    calls: list[int] = []
+
+    def fails_after_aside(a: Any, b: Any) -> None:
+        if str(out) in (os.fspath(a), os.fspath(b)):
+            calls.append(1)
+            if len(calls) >= 2:  # the old bag is aside; the swap and the put-back both fail
+                raise OSError(39, "Directory not empty")
+        real(a, b)
+
+    monkeypatch.setattr(rosbag_write.os, "replace", fails_after_aside)
+    with pytest.raises(InputError, match="old bag could not be put back") as err:
+        write_bag(out, _log(n=3), overwrite=True)
+    monkeypatch.setattr(rosbag_write.os, "replace", real)
+    kept = [p for p in tmp_path.rglob("metadata.yaml")]
+    assert len(kept) == 2  # the old bag and the new one, both where the error says
+    olds = [p.parent for p in kept if p.parent.name == "bag.old"]
+    assert len(olds) == 1 and str(olds[0]) in str(err.value)
+    assert len(read_laser_bag(olds[0])) == 5
+
+
+def test_overwrite_from_inside_the_bag_by_a_relative_path(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: `cd b && rvp convert LOG ../b --overwrite` moved the current folder away and
+    left the bag in a hidden temporary folder."""
+    out = write_bag(tmp_path / "b", _log(n=5))
+    monkeypatch.chdir(out)
+    write_bag(Path("..") / "b", _log(n=3), overwrite=True)
+    assert len(read_laser_bag(tmp_path / "b")) == 3
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["b"]  # no temporary folder left

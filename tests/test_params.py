@@ -79,3 +79,11 @@ def test_complex_grid_values_are_refused() -> None:
         warnings.simplefilter("error")  # no ComplexWarning on the way
         with pytest.raises(rvp.InputError, match="complex"):
             rvp.OccupancyGrid(np.zeros((3, 3)) + 1j, resolution=0.2)
+
+
+def test_an_overflowing_stiffness_and_ragged_grid_values_are_clear_errors() -> None:
+    """A review: Params(omega=1e200) raised OverflowError; ragged values a raw ValueError."""
+    with pytest.raises(rvp.ParamsError, match="omega"):
+        rvp.Params(omega=1e200).resolve(0.1)
+    with pytest.raises(rvp.InputError, match="not an array of numbers"):
+        rvp.OccupancyGrid([[0, 1], [0]], resolution=0.1)

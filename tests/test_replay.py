@@ -327,6 +327,58 @@ def test_a_second_replay_into_the_folder_leaves_no_outputs_of_the_first(tmp_path
     assert [p.name for p in (tmp_path / "frames").iterdir()] == ["notes.txt"]
 
 
+def test_a_stale_bag_is_removed_only_if_it_is_replays_own(tmp_path: Path) -> None:
+    """A review: the stale-output cleanup deleted the bag being replayed, the bag files of a
+    folder with a user's notes in it, and a folder of .db3 files without metadata.yaml; a
+    folder named frame_x.png stopped the run."""
+    from rvp_pymunk.io.rosbag_write import write_bag
+    from rvp_pymunk.online.replay import load_log
+
+    lg = corridor_log(n=25)
+    rep = replay(lg, every=8, lookahead=4.0, resolution=0.1)
+    # a user's notes beside the bag: the whole folder stays
+    write_replay(rep, tmp_path, bag=True)
+    (tmp_path / "replay_bag" / "NOTES.txt").write_text("mine")
+    before = sorted(p.name for p in (tmp_path / "replay_bag").iterdir())
+    write_replay(rep, tmp_path)
+    assert sorted(p.name for p in (tmp_path / "replay_bag").iterdir()) == before
+    # bag-like files without metadata.yaml: kept
+    (tmp_path / "replay_bag" / "NOTES.txt").unlink()
+    (tmp_path / "replay_bag" / "metadata.yaml").unlink()
+    write_replay(rep, tmp_path)
+    assert (tmp_path / "replay_bag").is_dir()
+    # the bag being replayed is the folder's replay_bag: it stays
+    d = tmp_path / "again"
+    bag = write_bag(d / "replay_bag", lg)
+    rep2 = replay(load_log(bag), every=8, lookahead=4.0, resolution=0.1)
+    write_replay(rep2, d)
+    assert (bag / "metadata.yaml").is_file()
+    # a folder named like a frame is no frame
+    (tmp_path / "frames" / "frame_x.png").mkdir(parents=True)
+    write_replay(rep, tmp_path)
+    assert (tmp_path / "frames" / "frame_x.png").is_dir()
+
+
+def test_cli_replay_refuses_a_broken_out_link_and_a_user_folder_for_the_bag_first(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """Before planning: a broken symbolic link as --out, and --bag over a replay_bag/ that is
+    not only a bag (a review found both refused only after the whole replay)."""
+    from rvp_pymunk.cli import main
+
+    data = Path(__file__).parent / "data"
+    link = tmp_path / "bl"
+    link.symlink_to(tmp_path / "nowhere")
+    assert main(["replay", str(data / "aces_small.log"), "--out", str(link)]) == 2
+    assert "broken symbolic link" in capsys.readouterr().err
+    out = tmp_path / "o"
+    (out / "replay_bag").mkdir(parents=True)
+    (out / "replay_bag" / "thesis.txt").write_text("mine")
+    assert main(["replay", str(data / "aces_small.log"), "--out", str(out), "--bag"]) == 2
+    err = capsys.readouterr().err
+    assert "not only a ROS 2 bag" in err and err.count("\n") == 1
+    assert sorted(p.name for p in out.iterdir()) == ["replay_bag"]  # nothing planned or written
+
+
 def test_cli_replay_exit_0(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     log = write_carmen(corridor_log(n=25), tmp_path / "corridor.log")
     out = tmp_path / "out"

@@ -126,12 +126,14 @@ class OccupancyGrid:
         points: ArrayLike | None = None,
         point_weights: ArrayLike | None = None,
     ) -> None:
-        if np.iscomplexobj(values):
-            raise InputError("grid values: complex numbers (cell weights are real, >= 0)")
         try:
-            arr = np.array(values, dtype=np.float64)
+            raw = np.asarray(values)
+            complex_values = bool(np.iscomplexobj(raw))
+            arr = np.array(raw, dtype=np.float64) if not complex_values else raw
         except (TypeError, ValueError) as exc:
             raise InputError(f"grid values: not an array of numbers ({exc})") from None
+        if complex_values:
+            raise InputError("grid values: complex numbers (cell weights are real, >= 0)")
         if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] < 1:
             raise InputError(f"grid values: expected a non-empty 2-D array, got shape {arr.shape}")
         if not np.all(np.isfinite(arr)):

@@ -179,7 +179,13 @@ class Params:
         cutoff = self.field_cutoff if self.field_cutoff is not None else law(
             a1=a1, a3=a3, n=self.obstacle_exponent
         ).reach()
-        k_a = self.anchor_ratio * self.mass * self.omega**2
+        try:
+            k_a = self.anchor_ratio * self.mass * self.omega**2
+        except OverflowError:
+            raise ParamsError(
+                f"Params: k_a = anchor_ratio m omega^2 overflows (mass={self.mass!r}, "
+                f"omega={self.omega!r}, anchor_ratio={self.anchor_ratio!r}); one of those is "
+                "out of range") from None
         a_t = self.accel_tol if self.accel_tol is not None else 0.02 * res * k_a / self.mass
         values = {f.name: getattr(self, f.name) for f in fields(self)}
         values.update(

@@ -415,6 +415,9 @@ def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odo
                 track = _with_offset(track, off3)
                 source += f"+base_to_laser->{frame}"
                 no_offset(chain[-1])
+            elif given:
+                logger.warning("%s: the base-to-laser offset given is not used: tf gives %s",
+                               src, source[3:])
     if track is None and odom_t is not None:
         track, odometry, child = _odom_poses(src, odom_t, msgs[odom_t], at)
         source = f"odom:{odom_t}"
@@ -424,6 +427,9 @@ def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odo
                 sub = chain[chain.index(child):]
                 track = track.then(_chain_track(edges, sub, at))
                 source += "+tf:" + "->".join(sub)
+                if given:
+                    logger.warning("%s: the base-to-laser offset given is not used: tf gives "
+                                   "%s", src, "->".join(sub))
             else:
                 track = _with_offset(track, off3)
                 no_offset(child or "?")

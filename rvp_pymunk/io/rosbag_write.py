@@ -284,7 +284,9 @@ def write_bag(
         ``out`` exists (without ``overwrite``, or is not a bag folder), ``out`` ends in
         ``.mcap`` / ``.db3``, a bad log or cycle; nothing is left behind and nothing is deleted.
     """
-    dest = _bag_folder(out, storage)
+    # absolute: the swap below moves dest, which may be the current folder (a relative
+    # path from inside it, such as "../run", would then point elsewhere)
+    dest = Path(os.path.abspath(_bag_folder(out, storage)))
     plugin, name = _storage_plugin(storage)
     _check_log(log)
     checked = _check_cycles(cycles)
@@ -292,7 +294,7 @@ def write_bag(
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}."))
     new, old = tmp / dest.name, tmp / f"{dest.name}.old"
-    moved = False
+    moved = swapped = False
     try:
         try:
             _write_into(new, log, checked, plugin)
@@ -311,19 +313,28 @@ def write_bag(
             moved = True
         try:
             os.replace(new, dest)
+            swapped = True
         except BaseException:
             if moved:
-                os.replace(old, dest)  # put the old bag back
-                moved = False
+                try:
+                    os.replace(old, dest)  # put the old bag back
+                    moved = False
+                except OSError as exc:
+                    # neither bag is at dest: keep both where they are, and say where
+                    raise _fail(dest, f"could not be replaced, and the old bag could not be "
+                                      f"put back ({_why(exc)}): it is in {old}, the new one "
+                                      f"in {new}") from None
             raise
     finally:
-        shutil.rmtree(new, ignore_errors=True)  # ours: the new bag, if it was not swapped in
-        if moved:
-            _remove_bag(old)
+        if not moved or swapped:
+            shutil.rmtree(new, ignore_errors=True)  # ours: the new bag, if not swapped in
+        if moved and swapped:
+            _remove_bag(old)  # only once the new bag is in place
         try:
             tmp.rmdir()
         except OSError:
-            logger.warning("%s: could not remove the temporary folder %s", dest, tmp)
+            if not (moved and not swapped):
+                logger.warning("%s: could not remove the temporary folder %s", dest, tmp)
     logger.info("%s: %d scans written (%s storage)", dest, len(log.scans), name)
     return dest
 
@@ -365,6 +376,16 @@ def _check_target(dest: Path, overwrite: bool) -> None:
     if others:
         more = f" and {len(others) - 1} more" if len(others) > 1 else ""
         raise _fail(dest, f"holds {others[0]!r}{more} besides the bag; {why}")
+
+
+def is_bag_folder(folder: Path) -> bool:
+    """Whether ``folder`` is a real folder holding ``metadata.yaml`` and nothing but a ROS 2
+    bag's files (what ``overwrite`` may replace)."""
+    try:
+        _check_target(folder, True)
+    except InputError:
+        return False
+    return folder.is_dir() and not folder.is_symlink()
 
 
 def _is_bag_entry(entry: os.DirEntry[str]) -> bool:

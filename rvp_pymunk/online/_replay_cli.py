@@ -65,13 +65,23 @@ def _base_to_laser(text: str | None) -> tuple[float, float, float] | None:
     return (vals[0], vals[1], vals[2])
 
 
-def _check_out(out: Path) -> None:
-    """That the folder ``out`` is, or can be made, a writable folder (nothing is created)."""
+def _check_out(out: Path, bag: bool = False) -> None:
+    """That the folder ``out`` is, or can be made, a writable folder (nothing is created);
+    with ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace."""
+    if out.is_symlink() and not out.exists():
+        raise InputError(f"{out}: --out is a broken symbolic link")
     if out.exists():
         if not out.is_dir():
             raise InputError(f"{out}: --out exists and is not a folder")
         if not os.access(out, os.W_OK | os.X_OK):
             raise InputError(f"{out}: --out folder is not writable")
+        old = out / "replay_bag"
+        if bag and (old.exists() or old.is_symlink()):
+            from ..io.rosbag_write import is_bag_folder
+
+            if not is_bag_folder(old):
+                raise InputError(f"{old}: exists and is not only a ROS 2 bag; --bag would "
+                                 "replace it (move it away or choose another --out)")
         return
     up = out.parent
     while not up.exists():
@@ -99,7 +109,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         _check_pos(args.time_budget, "--time-budget")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
-    _check_out(out)
+    _check_out(out, bag=bool(args.bag))
     lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,
                   odom_topic=args.odom_topic, laser_frame=args.laser_frame,
                   base_to_laser=base_to_laser)

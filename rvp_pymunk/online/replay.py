@@ -456,16 +456,18 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
         written += write_frames(report, d, fps=fps, progress=progress)
     if bag:
         written.append(bag_dir)
-    _remove_stale(d, frames=frames, bag=bag)
+    _remove_stale(d, frames=frames, bag=bag, source=report.log.source)
     return written
 
 
-def _remove_stale(d: Path, *, frames: bool, bag: bool) -> None:
+def _remove_stale(d: Path, *, frames: bool, bag: bool, source: str) -> None:
     """Remove what an earlier replay into ``d`` wrote and this one did not (``frames/`` and
     ``replay.gif`` without ``frames``, ``replay_bag/`` without ``bag``), so the folder holds
-    one run's outputs; only replay's own files go (``frames/frame_*.png``, a ROS 2 bag's
-    files), anything else beside them is kept and logged."""
-    from ..io.rosbag_write import _remove_bag
+    one run's outputs. Only replay's own files go: the frames folder's ``frame_*.png`` files
+    (the folder itself if nothing else is in it), and ``replay_bag/`` only if it is a ROS 2
+    bag folder and nothing else, and not the log being replayed (``source``); anything else
+    is kept and logged."""
+    from ..io.rosbag_write import _remove_bag, is_bag_folder
 
     if not frames:
         gif = d / "replay.gif"
@@ -474,14 +476,23 @@ def _remove_stale(d: Path, *, frames: bool, bag: bool) -> None:
         fdir = d / "frames"
         if fdir.is_dir() and not fdir.is_symlink():
             for old in fdir.glob("frame_*.png"):
-                old.unlink()
+                if old.is_file() and not old.is_symlink():
+                    old.unlink()
             try:
                 fdir.rmdir()
             except OSError:
                 log.warning("%s: kept, it holds more than replay's frames", fdir)
     old_bag = d / "replay_bag"
-    if not bag and old_bag.is_dir() and not old_bag.is_symlink():
-        _remove_bag(old_bag)  # its bag files only; a folder with more is kept (and logged)
+    if bag or not (old_bag.exists() or old_bag.is_symlink()):
+        return
+    src = Path(os.path.abspath(source))
+    here = Path(os.path.abspath(old_bag))
+    if src == here or here in src.parents:
+        return  # the log being replayed: never the outputs' to remove
+    if is_bag_folder(old_bag):
+        _remove_bag(old_bag)
+    else:
+        log.warning("%s: kept, it is not only a ROS 2 bag", old_bag)
 
 
 _COLOURS = {"safe": "tab:green", "unsafe": "tab:red", "false_safe": "magenta"}
