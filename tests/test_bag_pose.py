@@ -10,9 +10,8 @@ from typing import Any
 
 import numpy as np
 import pytest
-from rosbags.rosbag2 import StoragePlugin
-from rosbags.rosbag2 import Writer as Writer2
 from rosbags.typesys import Stores, get_typestore
+from test_rosbag import bag2
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
@@ -105,16 +104,8 @@ def odom(t: float, xyz: tuple[float, float, float], rpy: tuple[float, float, flo
 
 
 def bag(path: Path, msgs: list[tuple[str, Any]]) -> Path:
-    """A ROS 2 bag (mcap) of ``(topic, message)``, record time = the header stamp (or 0.5 s)."""
-    with Writer2(path, version=9, storage_plugin=StoragePlugin.MCAP) as w:
-        conns: dict[str, Any] = {}
-        for topic, m in msgs:
-            if topic not in conns:
-                conns[topic] = w.add_connection(topic, m.__msgtype__, typestore=TS2)
-            h = getattr(m, "header", None)
-            ns = h.stamp.sec * 10**9 + h.stamp.nanosec if h is not None else 500_000_000
-            w.write(conns[topic], ns, TS2.serialize_cdr(m, m.__msgtype__))
-    return path
+    """A ROS 2 bag (mcap) of ``(topic, message)`` (``test_rosbag.bag2``)."""
+    return bag2(path, msgs)
 
 
 BASE = (1.5, -0.5, 0.0)       # base_link in map at t = 1 (moving to BASE2 at t = 3)
