@@ -529,3 +529,35 @@ def test_cli_convert_exit_2_one_line(tmp_path: Path, fake_carmen: None, case: st
     if case != "bad-storage":  # argparse prints its usage too
         assert len(err.strip().splitlines()) == 1 and err.startswith("rvp: error: ")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a.log", "exists"]
+
+
+def test_costmap_mirrored_lethal_threshold_nan_path_and_size(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: a grid origin rolled by pi (a mirrored map) was read as unrotated; nav2's
+    inflation band was an obstacle with no way to say which costs are lethal; a NaN path pose
+    was returned; a grid's size was not bounded."""
+    from rvp_pymunk.io import rosbag
+
+    w, h = 4, 3
+    data = np.zeros((h, w), np.int8)
+    data[1, 2] = 100
+    data[2, 3] = 60  # inflation
+    head = [("/scan", scan_msg(1.0)), ("/odom", odom_msg(1.0, 0.0, 0.0, 0.0))]
+    g = grid_msg(1.5, w, h, 0.5, (10.0, 20.0, 0.0), data.reshape(-1))
+    g.info.origin.orientation.x, g.info.origin.orientation.w = 1.0, 0.0  # roll pi
+    with pytest.raises(InputError, match=r"grid origin rotated by 3\.14159"):
+        read_bag(bag2(tmp_path / "m", [*head, ("/costmap", g)]))
+    ok = bag2(tmp_path / "c", [*head, ("/costmap", grid_msg(1.5, w, h, 0.5, (10.0, 20.0, 0.0),
+                                                            data.reshape(-1)))])
+    by_cost = read_bag(ok).grids[0][1]
+    assert sorted(by_cost.weights.tolist()) == [0.6, 1.0]
+    lethal = read_bag(ok, lethal_cost=99).grids[0][1]
+    assert lethal.points.tolist() == [[11.25, 20.75]] and lethal.weights.tolist() == [1.0]
+    with pytest.raises(InputError, match="lethal_cost"):
+        read_bag(ok, lethal_cost=0)
+    bad = bag2(tmp_path / "p", [*head, ("/plan", path_msg(1.25, [(0.0, 0.0), (math.nan, 1.0)]))])
+    with pytest.raises(InputError, match=r"topic /plan: path pose 1 is not finite"):
+        read_bag(bad)
+    monkeypatch.setattr(rosbag, "MAX_CELLS", 11)
+    with pytest.raises(InputError, match=r"grid of 4 x 3 cells \(1 to"):
+        read_bag(ok)

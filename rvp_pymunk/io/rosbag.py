@@ -72,7 +72,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .._shared.types import BoolArray, FloatArray
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 from ._frames import (
     LEVEL_TOLERANCE_DEG,
@@ -272,18 +272,29 @@ def _read_messages(path: Path, choose: Any) -> tuple[dict[str, str], dict[str, i
     return topics, counts, msgs
 
 
-def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float) -> OccupancyGrid:
+def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float,
+             lethal: int | None = None) -> OccupancyGrid:
     info = msg.info
     w, h, res = int(info.width), int(info.height), float(info.resolution)
+    if w < 1 or h < 1 or w * h > MAX_CELLS:
+        raise _fail(path, f"topic {topic}: grid of {w} x {h} cells (1 to {MAX_CELLS:.0e})")
     data = np.asarray(msg.data).astype(np.int16).reshape(-1)
-    if w < 1 or h < 1 or data.size != w * h:
+    if data.size != w * h:
         raise _fail(path, f"topic {topic}: grid of {w} x {h} cells with {data.size} values")
-    x0, y0, yaw = _pose_of(info.origin)
-    if abs(canonical_yaw(yaw)) > 1e-9:
-        raise _fail(path, f"topic {topic}: grid origin rotated by {yaw:.6g} rad; only "
-                          "axis-aligned grids are supported")
+    x0, y0, _z0, qx, qy, qz, qw = _pose7_of(info.origin)
+    norm = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+    # any rotation (a yaw, or a roll that mirrors the map) moves cells off their place
+    angle = 2.0 * math.atan2(math.sqrt(qx * qx + qy * qy + qz * qz), abs(qw)) if norm else 0.0
+    if not norm or not all(math.isfinite(v) for v in (x0, y0, qx, qy, qz, qw)) or angle > 1e-9:
+        raise _fail(path, f"topic {topic}: grid origin rotated by {angle:.6g} rad (quaternion "
+                          f"{qx:g}, {qy:g}, {qz:g}, {qw:g}); only axis-aligned grids are "
+                          "supported")
     d = data.reshape(h, w)  # row-major from the bottom row, as OccupancyGrid
-    values = np.where((d >= 0) & (d <= 100), d / 100.0, unknown_w)
+    known = (d >= 0) & (d <= 100)
+    if lethal is None:
+        values = np.where(known, d / 100.0, unknown_w)
+    else:  # a costmap: only lethal costs are obstacles (the margin replaces the inflation)
+        values = np.where(known, (d >= lethal).astype(np.float64), unknown_w)
     try:
         return OccupancyGrid(values, res, (x0, y0))
     except InputError as exc:
@@ -366,10 +377,14 @@ def _offset(src: Path, base_to_laser: object) -> tuple[float, float, float]:
     return (offset[0], offset[1], offset[2])
 
 
-def _path_of(m: Any) -> FloatArray:
-    """The ``(N, 2)`` points of a ``nav_msgs/Path``."""
-    return np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
-                    dtype=np.float64).reshape(-1, 2)
+def _path_of(src: Path, topic: str, m: Any) -> FloatArray:
+    """The ``(N, 2)`` points of a ``nav_msgs/Path``; non-finite ones are refused."""
+    xy = np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
+                  dtype=np.float64).reshape(-1, 2)
+    if not np.all(np.isfinite(xy)):
+        k = int(np.flatnonzero(~np.isfinite(xy).all(axis=1))[0])
+        raise _fail(src, f"topic {topic}: path pose {k} is not finite ({xy[k].tolist()})")
+    return xy
 
 
 def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64]
@@ -478,6 +493,7 @@ def read_bag(
     path_topic: str | None = None,
     grid_topic: str | None = None,
     unknown: str | float = "occupied",
+    lethal_cost: int | None = None,
 ) -> BagData:
     """Read the laser scans, their poses, paths and grids of a ROS 1 or ROS 2 bag.
 
@@ -505,6 +521,12 @@ def read_bag(
         there are several and no choice.
     unknown : {"occupied", "free"} or float, default "occupied"
         Weight of the unknown grid cells (-1), as in :func:`~rvp_pymunk.maps.read_ros_yaml`.
+    lethal_cost : int, optional
+        For a costmap (nav2's inflated ``nav_msgs/OccupancyGrid``): only cells of at least
+        this cost (0-100) are obstacles, of weight 1, the others free; the planner's
+        ``safety_margin`` then stands for the inflation. By default every cost ``c > 0`` is an
+        obstacle of weight ``c / 100`` (a map_server map), so an inflation band is an
+        obstacle too and the margin comes on top of it.
 
     Returns
     -------
@@ -519,6 +541,9 @@ def read_bag(
     src = Path(path)
     unknown_w = _unknown_weight(unknown, src)
     off3 = _offset(src, base_to_laser)
+    if lethal_cost is not None and not (isinstance(lethal_cost, int | np.integer)
+                                        and 1 <= lethal_cost <= 100):
+        raise _fail(src, f"lethal_cost: expected an integer cost 1 to 100, got {lethal_cost!r}")
     if not src.exists():
         raise _fail(src, "bag not found")
     if src.is_dir() and not (src / "metadata.yaml").is_file():
@@ -598,9 +623,10 @@ def read_bag(
                          params=params, skipped=skipped, pose_source=source)
 
     paths = ([] if chosen["path"] is None else
-             [(_stamp_s(m.header), _path_of(m)) for _, m in msgs[chosen["path"]]])
+             [(_stamp_s(m.header), _path_of(src, chosen["path"], m))
+              for _, m in msgs[chosen["path"]]])
     grids = ([] if chosen["grid"] is None else
-             [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w))
+             [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w, lethal_cost))
               for _, m in msgs[chosen["grid"]]])
     logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src, len(scans), scan_t,
              source, len(paths), len(grids))
