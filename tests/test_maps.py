@@ -567,3 +567,31 @@ def test_duplicate_yaml_key_names_both_lines(tmp_path: Path) -> None:
     path.write_text("image: m.pgm\nresolution: 0.1\nimage: n.pgm\n")
     with pytest.raises(InputError, match=r"line 3: duplicate key 'image' \(first on line 1\)"):
         read_ros_yaml(path)
+
+
+def test_a_map_larger_than_max_cells_is_refused_before_it_is_decoded(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: a 7,500^2 PGM loaded (4.6 GB); a Moving AI header of any size was read, and
+    an endless text file (/dev/zero) was read until memory ran out."""
+    from rvp_pymunk.io import image, mapfile, movingai
+
+    write_pgm(tmp_path / "m.pgm", [[254] * 10] * 10)
+    yaml = write_yaml(tmp_path / "m.yaml", "m.pgm")
+    assert read_ros_yaml(yaml).shape == (10, 10)
+    decoded: list[int] = []
+    monkeypatch.setattr(image.Image.Image, "load", lambda self: decoded.append(1))
+    monkeypatch.setattr(image, "MAX_CELLS", 99)
+    with pytest.raises(InputError, match=r"m\.pgm is 10 x 10 pixels, too large"):
+        read_ros_yaml(yaml)
+    assert decoded == []  # refused from the header, nothing decoded
+    big = tmp_path / "big.map"
+    big.write_text("type octile\nheight 10000\nwidth 10000\nmap\n")
+    with pytest.raises(InputError, match=r"big\.map: header: 10000 x 10000 cells, too large"):
+        read_movingai(big, resolution=1.0)
+    monkeypatch.setattr(mapfile, "MAX_TEXT_BYTES", 1000)
+    huge = tmp_path / "huge.map"
+    huge.write_text("type octile\nheight 40\nwidth 40\nmap\n" + ("." * 40 + "\n") * 40)
+    with pytest.raises(InputError, match="larger than 1,000 bytes"):
+        read_movingai(huge, resolution=1.0)
+    assert movingai.MAX_CELLS == 50_000_000
+

@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 from .._shared.types import FloatArray
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 from .mapfile import PathArg, Unknown, fail, make_grid, number, unknown_weight
 
@@ -38,6 +38,10 @@ def _read_quanta(image_path: Path, source: PathArg) -> tuple[FloatArray, FloatAr
         raise fail(source, f"image file not found: {os.fspath(image_path)}")
     try:
         with Image.open(image_path) as img:
+            w, h = img.size  # from the header, before any pixel is decoded
+            if w * h > MAX_CELLS:
+                raise fail(source, f"image {os.fspath(image_path)} is {w} x {h} pixels, too "
+                                   f"large (at most {MAX_CELLS:.0e} cells)")
             img.load()
             mode = img.mode
             if mode.startswith("I;16") or mode == "I":

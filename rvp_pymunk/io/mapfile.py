@@ -14,7 +14,7 @@ import numpy as np
 
 from .._shared.types import FloatArray
 from .._shared.validate import finite
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 
 __all__ = [
@@ -38,9 +38,22 @@ def fail(source: PathArg, what: str, line: int | None = None) -> InputError:
     return InputError(f"{where}: {what}")
 
 
-def read_bytes(path: Path, what: str = "file") -> bytes:
+MAX_TEXT_BYTES = MAX_CELLS + (1 << 24)
+"""Largest map text read [bytes]: a Moving AI map of :data:`MAX_CELLS` characters with its
+line ends and header (a ROS YAML is far smaller); a larger file, or an endless one such as
+``/dev/zero``, is refused before it fills the memory."""
+
+
+def read_bytes(path: Path, what: str = "file", limit: int | None = None) -> bytes:
+    """The file's bytes, at most ``limit`` (default :data:`MAX_TEXT_BYTES`)."""
+    limit = MAX_TEXT_BYTES if limit is None else limit
     try:
-        return path.read_bytes()
+        with path.open("rb") as f:
+            data = f.read(limit + 1)
+        if len(data) > limit:
+            raise fail(path, f"{what} larger than {limit:,} bytes: too large for a map "
+                             f"(at most {MAX_CELLS:.0e} cells)")
+        return data
     except FileNotFoundError:
         raise fail(path, f"{what} not found") from None
     except IsADirectoryError:

@@ -11,7 +11,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from .mapfile import PathArg, fail, make_grid, number, origin_xy, read_text
 
 __all__ = ["read_movingai"]
@@ -28,8 +28,8 @@ def read_movingai(
     """Read a Moving AI benchmark ``.map`` grid.
 
     The header is ``type octile``, ``height H``, ``width W`` and ``map`` on their own lines
-    (``height`` and ``width`` in either order; a missing ``type`` line is accepted with a
-    warning, as some distributed copies lack it), then ``H`` rows of ``W`` characters, the
+    (``height`` and ``width`` in either order; a missing ``type`` line is accepted and
+    logged at INFO, as some distributed copies lack it), then ``H`` rows of ``W`` characters, the
     first row at the top of the map. ``.``, ``G`` and ``S`` (swamp) are free; ``@``, ``O``,
     ``T`` (trees) and ``W`` (water) are blocked, weight 1. Any other character is an error.
 
@@ -109,6 +109,8 @@ def read_movingai(
             raise fail(p, f"header: {key} must be a positive integer, got {text!r}", line)
         dims[key] = int(text)
     h, w = dims["height"], dims["width"]
+    if h * w > MAX_CELLS:
+        raise fail(p, f"header: {h} x {w} cells, too large (at most {MAX_CELLS:.0e})")
     first_row_line = n + 1
 
     rows = [ln.rstrip() for ln in lines[n:]]
