@@ -87,3 +87,11 @@ def test_an_overflowing_stiffness_and_ragged_grid_values_are_clear_errors() -> N
         rvp.Params(omega=1e200).resolve(0.1)
     with pytest.raises(rvp.InputError, match="not an array of numbers"):
         rvp.OccupancyGrid([[0, 1], [0]], resolution=0.1)
+
+
+def test_a_grid_beyond_max_coord_is_refused_and_world_coordinates_are_not() -> None:
+    """A review: origin [1e300, 0] was accepted (and overflowed in the plot)."""
+    with pytest.raises(rvp.InputError, match="beyond 1e\\+09 m"):
+        rvp.OccupancyGrid(np.zeros((2, 2)), resolution=0.1, origin=(1e300, 0.0))
+    utm = rvp.OccupancyGrid(np.zeros((2, 2)), resolution=0.1, origin=(5e5, 5.4e6))
+    assert utm.origin.tolist() == [5e5, 5.4e6]

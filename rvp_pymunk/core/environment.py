@@ -52,6 +52,9 @@ CELLS = ("centres", "squares")
 
 _HALF_DIAG = 1.0 / math.sqrt(2.0)
 
+MAX_COORD = 1e9
+"""Largest distance from (0, 0) a grid may reach [m]: UTM and other world coordinates fit
+(1e7 m), and the planner's arithmetic stays far from float overflow."""
 MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
@@ -147,6 +150,10 @@ class OccupancyGrid:
             raise InputError(f"origin: expected (x, y), got {origin!r}") from None
         if org.shape != (2,) or not np.all(np.isfinite(org)):
             raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
+        far = np.abs(org) + np.array(arr.shape[::-1]) * self.resolution
+        if not np.all(far <= MAX_COORD):
+            raise InputError(f"origin: the grid reaches {float(far.max()):.3g} m from (0, 0), "
+                             f"beyond {MAX_COORD:.0e} m (no map is that large; a unit mistake?)")
         arr.setflags(write=False)
         org.setflags(write=False)
         self.values: FloatArray = arr
