@@ -561,3 +561,28 @@ def test_costmap_mirrored_lethal_threshold_nan_path_and_size(
     monkeypatch.setattr(rosbag, "MAX_CELLS", 11)
     with pytest.raises(InputError, match=r"grid of 4 x 3 cells \(1 to"):
         read_bag(ok)
+
+
+def test_a_bag_of_a_map_and_a_plan_reads_without_scans(tmp_path: Path) -> None:
+    """A review: a nav2 recording of /map and /plan could not be read (no LaserScan topic),
+    nor the map of a bag whose scans have no pose source."""
+    data = np.zeros((3, 4), np.int8)
+    data[1, 2] = 100
+    plan = path_msg(1.25, [(0.0, 0.0), (1.0, 0.5)])
+    grid = grid_msg(1.5, 4, 3, 0.5, (10.0, 20.0, 0.0), data.reshape(-1))
+    nav2 = read_bag(bag2(tmp_path / "nav2", [("/map", grid), ("/plan", plan)]))
+    assert len(nav2.log.scans) == 0 and nav2.pose_source == ""
+    assert nav2.grids[0][1].points.tolist() == [[11.25, 20.75]]
+    assert nav2.paths[0][1].tolist() == [[0.0, 0.0], [1.0, 0.5]]
+    no_pose = bag2(tmp_path / "np", [("/scan", scan_msg(1.0)), ("/map", grid)])
+    with pytest.raises(InputError, match="no pose source"):
+        read_bag(no_pose)
+    maps_only = read_bag(no_pose, scans=False)
+    assert len(maps_only.log.scans) == 0 and len(maps_only.grids) == 1
+    # a bag of nothing but a scan topic's neighbours still says what it lacks
+    with pytest.raises(InputError, match="no sensor_msgs/LaserScan topic"):
+        read_bag(bag2(tmp_path / "odo", [("/odom", odom_msg(1.0, 0.0, 0.0, 0.0))]))
+    with pytest.raises(InputError, match="no laser scans to replay"):
+        from rvp_pymunk.online.replay import load_log, replay
+
+        replay(load_log(tmp_path / "nav2"))

@@ -494,6 +494,7 @@ def read_bag(
     grid_topic: str | None = None,
     unknown: str | float = "occupied",
     lethal_cost: int | None = None,
+    scans: bool = True,
 ) -> BagData:
     """Read the laser scans, their poses, paths and grids of a ROS 1 or ROS 2 bag.
 
@@ -521,6 +522,10 @@ def read_bag(
         there are several and no choice.
     unknown : {"occupied", "free"} or float, default "occupied"
         Weight of the unknown grid cells (-1), as in :func:`~rvp_pymunk.maps.read_ros_yaml`.
+    scans : bool, default True
+        Read the laser scans and their poses. Without them (``False``, or a bag with grids
+        or paths and no LaserScan topic, as a nav2 recording of ``/map`` and ``/plan``)
+        ``log`` has no scans and no pose source is needed.
     lethal_cost : int, optional
         For a costmap (nav2's inflated ``nav_msgs/OccupancyGrid``): only cells of at least
         this cost (0-100) are obstacles, of weight 1, the others free; the planner's
@@ -552,7 +557,10 @@ def read_bag(
     chosen: dict[str, str | None] = {}
 
     def choose(topics: Mapping[str, str]) -> set[str]:
-        chosen["scan"] = _pick(src, topics, SCAN, scan_topic, "scan_topic", required=True)
+        maps = any(ty in (GRID, PATH) for ty in topics.values())
+        chosen["scan"] = (_pick(src, topics, SCAN, scan_topic, "scan_topic",
+                                required=scan_topic is not None or not maps)
+                          if scans else None)
         chosen["odom"] = (_pick(src, topics, ODOM, odom_topic, "odom_topic", required=False)
                           if odom_topic is not None or sum(t == ODOM for t in topics.values()) == 1
                           else None)
@@ -569,58 +577,61 @@ def read_bag(
 
     topics, counts, msgs = _read_messages(src, choose)
     scan_t = chosen["scan"]
-    assert scan_t is not None
     meta, skipped = _meta(src, topics, counts, msgs)
 
-    scan_msgs = msgs[scan_t]
-    if not scan_msgs:
-        raise _fail(src, f"topic {scan_t}: no messages")
-    rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
-    hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
-    stamps = [_stamp_s(m.header) for _, m in scan_msgs]
-    if len(hdr_ns) > 1 and not hdr_ns.any():
-        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
-        hdr_ns = rec.copy()
-        stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
-    frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
+    if scan_t is None:  # maps and plans only (a nav2 recording, or scans=False)
+        source = ""
+        laser_log = LaserLog(source=os.fspath(src), scans=(), skipped=skipped)
+    else:
+        scan_msgs = msgs[scan_t]
+        if not scan_msgs:
+            raise _fail(src, f"topic {scan_t}: no messages")
+        rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
+        hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
+        stamps = [_stamp_s(m.header) for _, m in scan_msgs]
+        if len(hdr_ns) > 1 and not hdr_ns.any():
+            logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
+            hdr_ns = rec.copy()
+            stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
+        frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
 
-    poses: FloatArray | None = None
-    mirrored = np.zeros(len(scan_msgs), dtype=bool)
-    track: _Track | None = None
-    odometry = np.zeros((0, 4))
-    source = ""
-    own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
-    if odom_topic is None and own_pose and len(own_pose) == len(scan_msgs) == len(own_stamp):
-        if [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
-            poses = np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64)
-            stamps = [float(m.data) for _, m in own_stamp]
-            source = "rvp"
-            if msgs.get(RAW_ODOM_TOPIC):
-                raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
-                if raw.size % 4 == 0:
-                    odometry = raw.reshape(-1, 4).copy()
-        else:
-            logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
-                        STAMP_TOPIC, scan_t)
-    if poses is None:
-        edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
-                 if tf else {})
-        track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen["odom"], msgs,
-                                              odom_topic is None and tf, off3,
-                                              given=base_to_laser is not None)
-    if track is not None:
-        poses, mirrored = _laser_poses(src, scan_t, frame, track)
-    if poses is None:
-        what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
-        odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
-        odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
-               else "no nav_msgs/Odometry topic")
-        raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
+        poses: FloatArray | None = None
+        mirrored = np.zeros(len(scan_msgs), dtype=bool)
+        track: _Track | None = None
+        odometry = np.zeros((0, 4))
+        source = ""
+        own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
+        if odom_topic is None and own_pose and len(own_pose) == len(scan_msgs) == len(own_stamp):
+            if [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
+                poses = np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64)
+                stamps = [float(m.data) for _, m in own_stamp]
+                source = "rvp"
+                if msgs.get(RAW_ODOM_TOPIC):
+                    raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
+                    if raw.size % 4 == 0:
+                        odometry = raw.reshape(-1, 4).copy()
+            else:
+                logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
+                            STAMP_TOPIC, scan_t)
+        if poses is None:
+            edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
+                     if tf else {})
+            track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen["odom"], msgs,
+                                                  odom_topic is None and tf, off3,
+                                                  given=base_to_laser is not None)
+        if track is not None:
+            poses, mirrored = _laser_poses(src, scan_t, frame, track)
+        if poses is None:
+            what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
+            odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
+            odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
+                   else "no nav_msgs/Odometry topic")
+            raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
 
-    scans = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
-    params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
-    laser_log = LaserLog(source=os.fspath(src), scans=tuple(scans), odometry=odometry,
-                         params=params, skipped=skipped, pose_source=source)
+        read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
+        params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
+        laser_log = LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
+                             params=params, skipped=skipped, pose_source=source)
 
     paths = ([] if chosen["path"] is None else
              [(_stamp_s(m.header), _path_of(src, chosen["path"], m))
@@ -628,8 +639,8 @@ def read_bag(
     grids = ([] if chosen["grid"] is None else
              [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w, lethal_cost))
               for _, m in msgs[chosen["grid"]]])
-    logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src, len(scans), scan_t,
-             source, len(paths), len(grids))
+    logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src,
+                len(laser_log.scans), scan_t, source, len(paths), len(grids))
     return BagData(log=laser_log, paths=paths, grids=grids, topics=dict(topics), pose_source=source)
 
 
