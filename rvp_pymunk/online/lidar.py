@@ -171,8 +171,11 @@ class LaserModel:
     beams : int
         Number of beams, >= 1.
     fov : float
-        Field of view [rad], in (0, 2 pi]. A full circle has beams ``2 pi / beams`` apart
-        from ``-pi``; a smaller one spans ``[-fov / 2, fov / 2]`` with both ends.
+        Field of view [rad], in (0, 2 pi]. A full circle has beams ``2 pi / beams`` apart,
+        one of them at angle 0 (the heading) and the rest symmetric about it: from ``-pi``
+        for an even count, from ``-(beams - 1) pi / beams`` for an odd one. A smaller field
+        spans ``[-fov / 2, fov / 2]`` with both ends (an odd count has a beam at 0). A single
+        beam points along the heading (angle 0) for any ``fov``.
     max_range : float
         Beyond is no return (``inf``) [m].
     range_min : float
@@ -198,10 +201,12 @@ class LaserModel:
         self.beams, self.fov = beams, float(min(fov, 2.0 * math.pi))
         self.max_range, self.range_min, self.noise = float(max_range), float(range_min), float(noise)
         self._rng = np.random.default_rng(seed)
-        if self.fov >= 2.0 * math.pi - 1e-12:
-            self.angle_min, self.angle_increment = -math.pi, 2.0 * math.pi / beams
-        elif beams == 1:
+        if beams == 1:
             self.angle_min, self.angle_increment = 0.0, 0.0
+        elif self.fov >= 2.0 * math.pi - 1e-12:
+            # beam beams // 2 is at 0: centred on the heading for even and odd counts alike
+            self.angle_increment = 2.0 * math.pi / beams
+            self.angle_min = -(beams // 2) * self.angle_increment
         else:
             self.angle_min, self.angle_increment = -self.fov / 2.0, self.fov / (beams - 1)
 
