@@ -37,18 +37,31 @@ def _at(path: FloatArray, s: FloatArray, q: float) -> FloatArray:
     return np.array([np.interp(q, s, path[:, 0]), np.interp(q, s, path[:, 1])])
 
 
-def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float, hi: float) -> float:
-    """Arc length of the point of ``path`` nearest ``p``, searched within ``[lo, hi]``."""
+def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float = -math.inf,
+             hi: float = math.inf) -> tuple[float, float]:
+    """Arc length of the point of ``path`` nearest ``p`` among those with arc length in
+    ``[lo, hi]`` (the whole path by default), and its distance to ``p``.
+
+    Each segment's part inside the window is searched (a segment that only overlaps the
+    window counts with that part), so a window that meets the path always gives a point."""
     a, b = path[:-1], path[1:]
     ab = b - a
-    den = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
-    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / den, 0.0, 1.0)
+    length = np.sqrt(np.einsum("ij,ij->i", ab, ab))
+    den = np.maximum(length**2, 1e-300)
+    # the part of each segment inside the window, as parameters [u0, u1] of [0, 1]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        u0 = np.where(length > 0, (lo - s[:-1]) / length, 0.0)
+        u1 = np.where(length > 0, (hi - s[:-1]) / length, 1.0)
+    u0, u1 = np.clip(u0, 0.0, 1.0), np.clip(u1, 0.0, 1.0)
+    inside = (s[1:] >= lo - 1e-9) & (s[:-1] <= hi + 1e-9)
+    t = np.clip(np.einsum("ij,ij->i", p - a, ab) / den, u0, np.maximum(u0, u1))
     q = a + t[:, None] * ab
-    d = np.hypot(*(q - p).T)
-    sq = s[:-1] + t * np.sqrt(den)
-    d = np.where((sq >= lo - 1e-9) & (sq <= hi + 1e-9), d, np.inf)
+    d = np.where(inside, np.hypot(*(q - p).T), np.inf)
     k = int(np.argmin(d))
-    return float(sq[k]) if np.isfinite(d[k]) else lo
+    if not np.isfinite(d[k]):  # the window misses the path: its nearer end
+        q_s = float(np.clip(lo, 0.0, s[-1]))
+        return q_s, float(np.hypot(*(_at(path, s, q_s) - p)))
+    return float(s[k] + t[k] * length[k]), float(d[k])
 
 
 def _judge(result: Result, sensed: OccupancyGrid, d_c: float) -> Result:
@@ -78,6 +91,18 @@ class Replanner:
         Length of global path re-shaped at each cycle [m].
     time_budget : float, optional
         Wall-clock budget per :meth:`update` [s].
+    reroute_after : int or None
+        After this many unsafe cycles in a row, plan a new global path (an integer >= 1);
+        ``None``: never.
+
+    ``lookahead``, ``time_budget`` and ``reroute_after`` are keyword-only. The global path
+    is read-only (:attr:`global_path`); :meth:`set_global_path` replaces it.
+
+    Progress along the global path (:attr:`progress`) only grows. At each update the pose
+    is projected onto the part of the path from ``progress - 1 m`` to ``progress +
+    lookahead``; on the first update after construction (or :meth:`set_global_path`), and
+    whenever the pose is farther than ``lookahead`` from that window's nearest point (the
+    vehicle jumped), it is projected onto the whole path instead.
 
     Each cycle plans on a window of the sensed grid around the look-ahead, but its result
     is judged on the whole sensed grid: ``safe``, ``status`` and ``min_clearance`` come from
@@ -104,7 +129,7 @@ class Replanner:
         time_budget: float | None = None,
         reroute_after: int | None = 5,
     ) -> None:
-        self.global_path: FloatArray = as_path(global_path, name="global_path")
+        self._path: FloatArray = as_path(global_path, name="global_path")
         p = params if params is not None else Params()
         if not (isinstance(lookahead, int | float) and math.isfinite(lookahead) and lookahead > 0):
             raise InputError(f"lookahead: must be a positive number, got {lookahead!r}")
@@ -112,10 +137,15 @@ class Replanner:
             p = p.replace(time_budget=time_budget)
         self.params: Params = p
         self.lookahead = float(lookahead)
-        self.reroute_after = reroute_after
+        if reroute_after is not None and (isinstance(reroute_after, bool) or not isinstance(
+                reroute_after, int | np.integer) or reroute_after < 1):
+            raise InputError(f"reroute_after: must be an integer >= 1 or None, "
+                             f"got {reroute_after!r}")
+        self.reroute_after = None if reroute_after is None else int(reroute_after)
         """After this many unsafe cycles in a row, plan a new global path on what is known
         now (stale map plus sensed obstacles) from the pose to the goal; ``None``: never."""
-        self._s = arc_length(self.global_path)
+        self._s = arc_length(self._path)
+        self._fresh = True
         self.progress = 0.0
         """Arc length along the global path reached so far [m]."""
         self.last: FloatArray | None = None
@@ -130,20 +160,59 @@ class Replanner:
         otherwise (or before any reroute)."""
 
     @property
+    def global_path(self) -> FloatArray:
+        """The global path followed, ``(N, 2)`` (a read-only view; a reroute replaces it).
+        Replace it with :meth:`set_global_path`."""
+        view = self._path.view()
+        view.flags.writeable = False
+        return view
+
+    @property
+    def remaining(self) -> float:
+        """Length of the global path left beyond :attr:`progress` [m]."""
+        return max(0.0, float(self._s[-1]) - self.progress)
+
+    def set_global_path(self, global_path: ArrayLike) -> None:
+        """Follow ``global_path`` from now on: validated as in the constructor; progress,
+        the last local path (the warm start), the count of unsafe cycles and
+        :attr:`blocked` start afresh (the next update projects the pose onto the whole
+        new path). :attr:`cycles` and :attr:`reroutes` are kept.
+
+        Raises
+        ------
+        InputError
+            For a path that is not at least 2 finite distinct ``(x, y)`` points.
+        """
+        self._replace(as_path(global_path, name="global_path"))
+        self._unsafe = 0
+        self.blocked = None
+
+    def _replace(self, path: FloatArray) -> None:
+        self._path = path
+        self._s = arc_length(path)
+        self.progress = 0.0
+        self.last = None
+        self._last_goal_s = 0.0
+        self._fresh = True
+
+    @property
     def goal(self) -> FloatArray:
-        end: FloatArray = self.global_path[-1]
+        end: FloatArray = self._path[-1]
         return end
 
     def update(self, pose: ArrayLike, sensed: OccupancyGrid) -> Result:
         """Plan the local path from ``pose`` (x, y) [m] in the sensed environment."""
-        gp = self.global_path
+        gp = self._path
         p = np.asarray(pose, dtype=float).reshape(-1)
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise InputError(f"pose: expected finite (x, y), got {pose!r}")
         s = self._s
         total = float(s[-1])
-        self.progress = max(self.progress, _project(gp, s, p, self.progress - 1.0,
-                                                     self.progress + self.lookahead))
+        q_s, dist = _project(gp, s, p, self.progress - 1.0, self.progress + self.lookahead)
+        if self._fresh or dist > self.lookahead:
+            q_s = _project(gp, s, p)[0]  # first pose, or a jump: the whole path
+            self._fresh = False
+        self.progress = max(self.progress, q_s)
         s_goal = min(total, self.progress + self.lookahead)
         d_c = self.params.safety_margin
         # the local goal must itself be clear: slide it forward (or back) along the path
@@ -224,17 +293,13 @@ class Replanner:
             log.info("local planner stuck for %d cycles and no global route found keeps the "
                      "margin: the best passes %.3f m from an obstacle near (%.2f, %.2f)",
                      self.reroute_after, clearance, *self.blocked[0])
-            rest = np.vstack((pose, self.global_path[self._s > self.progress]))
+            rest = np.vstack((pose, self._path[self._s > self.progress]))
             now = known.polyline_clearance(rest) if len(rest) > 1 else math.inf
             if not clearance > now:
                 return
         log.info("local planner stuck for %d cycles: new global path from %s",
                  self.reroute_after, pose)
-        self.global_path = new
-        self._s = arc_length(new)
-        self.progress = 0.0
-        self.last = None
-        self._last_goal_s = 0.0
+        self._replace(new)
         self.reroutes += 1
 
     def _warm(self, p: FloatArray, goal: FloatArray, s_goal: float) -> FloatArray | None:
@@ -246,7 +311,7 @@ class Replanner:
         if d > 2.0 * self.params.safety_margin + 1.0:
             return None  # the vehicle left the last path: no warm start
         k = int(np.argmin(np.hypot(*(last - p).T)))
-        gp = self.global_path
+        gp = self._path
         s = self._s
         tail = gp[(s > self._last_goal_s) & (s < s_goal)]
         body = last[k + 1 :]
