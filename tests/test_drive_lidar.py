@@ -170,7 +170,9 @@ def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Pat
     assert len(checked) > 10
     d_c = scene.params.safety_margin
     assert min(c[2] for c in checked) >= d_c - 1e-9
-    assert not rep.collision
+    # one definition of a collision: closer than the margin, to static and moving alike
+    assert rep.min_clearance >= d_c
+    assert rep.collision == any(m["closest_approach"] < d_c for m in rep.moving)
     # the scan's returns are on the squares' edges: the drive keeps the margin to them too
     assert rep.min_clearance_squares <= rep.min_clearance
     assert rep.min_clearance_squares >= d_c - 1e-9
@@ -207,7 +209,8 @@ def test_closest_approach_matches_brute_force(tmp_path: Path) -> None:
     assert got <= brute[k] + 1e-12
     assert brute[k] - got < 2e-3
     assert abs(t[k] - when) < 0.05 or brute[k] - got < 1e-6
-    assert rec["collision"] == (got < 0)
+    assert rec["collision"] == (got < scene.params.safety_margin)
+    assert rec["contact"] == (got < 0)
     # the time column rises by 1 / rate over each cycle, stops included
     assert rep.timed[-1, 0] == pytest.approx(rep.cycles / 5.0)
     assert np.all(np.diff(rep.timed[:, 0]) >= 0)

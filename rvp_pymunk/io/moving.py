@@ -102,6 +102,27 @@ class MovingCircle:
         return np.array([np.interp(s, self._s, self.waypoints[:, 0]),
                          np.interp(s, self._s, self.waypoints[:, 1])])
 
+    def breakpoints(self, t0: float, t1: float) -> FloatArray:
+        """The times in the open interval ``(t0, t1)`` where the centre's velocity changes,
+        sorted: its arrivals at the waypoints (and at the last one, where it stops), and
+        ``t = 0`` (before it, :meth:`position` holds the start). Between two consecutive
+        ones the centre moves linearly in time. None for a constant velocity."""
+        if self.waypoints is None or not t1 > t0:
+            return np.zeros(0)
+        arrive = self._s / self.speed                    # arrivals at the waypoints, first lap
+        period = float(arrive[-1])
+        if self.loop:
+            lo = max(0, math.floor(max(t0, 0.0) / period))
+            hi = math.floor(t1 / period) + 1
+            if hi - lo > 1_000_000:
+                raise InputError("breakpoints: more than 1e6 laps in the interval")
+            laps = np.arange(lo, hi + 1, dtype=np.float64)
+            times = (laps[:, None] * period + arrive[None, :-1]).ravel()
+        else:
+            times = arrive
+        times = np.unique(np.r_[0.0, times])
+        return np.asarray(times[(times > t0) & (times < t1)], dtype=np.float64)
+
     def surface_distance(self, points: FloatArray, t: float) -> FloatArray:
         """Signed distance of ``points`` ``(n, 2)`` to the circle's surface at ``t`` (< 0
         inside)."""

@@ -24,10 +24,17 @@ closer than the margin to what it senses (``invalid_start``: something came up t
 straight away from the nearest sensed point by up to one step, if that gains clearance. It does
 not predict motion: a moving obstacle is planned around where the current scan sees it.
 
-Every run is bounded: it ends at the goal, after 20 cycles without moving (stalled), or after
+Every run is bounded: it ends at the goal (within :data:`GOAL_TOLERANCE`), after 20 cycles
+without moving (stalled), after :data:`NO_PROGRESS_CYCLES` cycles without getting nearer the
+goal (no progress: e.g. a moving obstacle parked on it, the vehicle circling), or after
 ``max_cycles`` cycles, by default ``3 L / (speed / rate) + 50`` for a global path of length
 ``L``, at most :data:`MAX_CYCLES` (10,000); the report's ``outcome`` says which. A sensor
-range beyond the map's diagonal sees the whole map, so it is bounded by the diagonal.
+range beyond the map's diagonal sees the whole map, so it is bounded by the diagonal. A start
+or goal closer than the safety margin to the true map's obstacles is refused.
+
+Safety is judged with one definition for every obstacle: the vehicle's position coming
+closer than the safety margin to it is a ``collision`` (to a static obstacle of the true map,
+and to a moving obstacle's surface alike); ``contact`` says whether it entered a moving one.
 """
 
 from __future__ import annotations
@@ -57,11 +64,23 @@ from ..io.scenes import SENSORS, Scene, load_scene
 from .lidar import LaserModel
 from .replanner import Replanner
 
-__all__ = ["MAX_CYCLES", "DriveReport", "closest_approach", "drive", "register", "sense",
-           "sense_lidar"]
+__all__ = ["GOAL_TOLERANCE", "MAX_CYCLES", "NO_PROGRESS_CYCLES", "RANGE_MIN", "DriveReport",
+           "closest_approach", "drive", "register", "sense", "sense_lidar"]
 
 MAX_CYCLES = 10_000
-"""Cap of the default number of cycles of :func:`drive` (``--max-cycles``)."""
+"""Cap of the number of cycles of :func:`drive` (the default's and ``--max-cycles``)."""
+
+GOAL_TOLERANCE = 0.01
+"""The vehicle has reached the goal when it is within this distance of it [m]. A cycle's
+move ends on the goal when the goal is less than a step away along the local path."""
+
+NO_PROGRESS_CYCLES = 300
+"""A run ends (``outcome`` "no progress ...") after this many cycles in a row in which the
+vehicle got no nearer the goal (by 1 cm) than it had been, measured as the larger of its
+distance to the goal and the global path's length left beyond its progress."""
+
+RANGE_MIN = 0.05
+"""The simulated lidar's ``range_min`` [m]: the sensor range must exceed it."""
 
 log = logging.getLogger(__name__)
 
@@ -70,8 +89,8 @@ log = logging.getLogger(__name__)
 class DriveReport:
     reached_goal: bool
     collision: bool
-    """The driven trajectory came closer than the safety margin to a true static obstacle,
-    or the vehicle's position entered a moving one (see :attr:`moving`)."""
+    """The driven trajectory came closer than the safety margin to a true static obstacle
+    or to a moving obstacle's surface (see :attr:`moving`): one definition for both."""
     min_clearance: float
     cycles: int
     plan_times: list[float]
@@ -81,14 +100,16 @@ class DriveReport:
     safety_margin: float = 0.0
     reroutes: int = 0
     outcome: str = ""
-    """``"reached the goal"``, ``"stalled"`` or ``"did not reach the goal in N cycles"``."""
+    """``"reached the goal"``, ``"stalled"``, ``"no progress toward the goal in N cycles"``
+    or ``"did not reach the goal in N cycles"``."""
     timed: FloatArray = field(default_factory=lambda: np.zeros((0, 3)))
     """``(M, 3)``: ``t, x, y`` of the vehicle, every vertex it drove through with its time
     (it covers each cycle's piece at constant speed in ``1 / rate`` s; standing still too)."""
     moving: list[dict[str, Any]] = field(default_factory=list)
     """Per moving obstacle: ``name``, ``radius``, ``closest_approach`` (the least distance of
-    the vehicle's position to its surface over the run, < 0 inside), ``time`` of it and
-    ``collision`` (closest approach < 0)."""
+    the vehicle's position to its surface over the run, < 0 inside, exact), ``time`` of it,
+    ``collision`` (closest approach < the safety margin, as for static obstacles) and
+    ``contact`` (closest approach < 0: the vehicle's position entered it)."""
     sensor: str = "grid"
     min_clearance_squares: float = math.inf
     """Least distance of the trajectory to the true map's occupied cells as whole squares
@@ -172,14 +193,28 @@ def _segment_origin_distance(a: FloatArray, b: FloatArray) -> tuple[FloatArray, 
 
 
 def closest_approach(timed: ArrayLike, obstacle: MovingCircle) -> tuple[float, float]:
-    """Least distance of the vehicle to ``obstacle``'s surface, and when.
+    """Least distance of the vehicle to ``obstacle``'s surface, and when (exact).
 
-    ``timed`` is ``(M, 3)`` of ``t, x, y`` (:attr:`DriveReport.timed`). Between two rows the
-    vehicle and the obstacle's centre each move linearly (exact for an obstacle with a
-    velocity; waypoint corners inside a row's interval are cut), so the least distance of
-    each interval is that of the relative motion's segment to the origin.
+    ``timed`` is ``(M, 3)`` of ``t, x, y`` (:attr:`DriveReport.timed`), the vehicle moving
+    linearly between rows. The timeline is split at the rows' times and at the obstacle's
+    :meth:`~rvp_pymunk.io.moving.MovingCircle.breakpoints` (its waypoint arrivals), the
+    vehicle's position interpolated there: on each piece both move linearly, so the least
+    distance of the piece is that of the relative motion's segment to the origin (closed
+    form), and the least over the pieces is the exact least distance of the two motions.
     """
     tx = np.asarray(timed, dtype=np.float64).reshape(-1, 3)
+    if len(tx) > 1:
+        t = tx[:, 0]
+        extra = obstacle.breakpoints(float(t[0]), float(t[-1]))
+        extra = extra[np.min(np.abs(extra[:, None] - t[None, :]), axis=1) > 1e-12] if len(
+            extra) else extra
+        if len(extra):
+            i = np.clip(np.searchsorted(t, extra, side="right") - 1, 0, len(t) - 2)
+            span = t[i + 1] - t[i]
+            u = np.where(span > 0, (extra - t[i]) / np.where(span > 0, span, 1.0), 0.0)
+            xy = tx[i, 1:] + u[:, None] * (tx[i + 1, 1:] - tx[i, 1:])
+            tx = np.vstack((tx, np.column_stack((extra, xy))))
+            tx = tx[np.argsort(tx[:, 0], kind="stable")]
     c = np.array([obstacle.position(t) for t in tx[:, 0]])
     rel = tx[:, 1:] - c
     if len(rel) == 1:
@@ -292,23 +327,17 @@ def drive(
     Raises
     ------
     InputError
-        For a non-positive or non-finite speed, rate, sensor range or lookahead, a
-        ``max_cycles`` below 1, an unknown sensor, or moving obstacles with the grid sensor.
+        For a non-positive or non-finite speed, rate, sensor range or lookahead, a lidar's
+        sensor range not above :data:`RANGE_MIN`, a ``max_cycles`` not in
+        [1, :data:`MAX_CYCLES`], an unknown sensor, moving obstacles with the grid sensor,
+        or a start or goal closer than the safety margin to the true map's obstacles.
     """
-    for name, v in (("speed", speed), ("rate", rate), ("sensor_range", sensor_range),
-                    ("lookahead", lookahead)):
-        if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
-            raise InputError(f"{name}: must be a positive number, got {v!r}")
-    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(
-            max_cycles, int) or max_cycles < 1):
-        raise InputError(f"max_cycles: must be an integer >= 1, got {max_cycles!r}")
-    if sensor not in SENSORS:
-        raise InputError(f"sensor: expected one of {list(SENSORS)}, got {sensor!r}")
     movers = tuple(scene.moving if moving is None else moving)
-    if movers and sensor != "lidar":
-        raise InputError("moving obstacles are sensed by the lidar only (sensor='lidar')")
+    _check_args(scene, movers, sensor, max_cycles, speed=speed, rate=rate,
+                sensor_range=sensor_range, lookahead=lookahead)
     sensor_range = min(float(sensor_range), _diagonal(scene.grid))
-    laser = LaserModel(beams=beams, fov=fov, max_range=sensor_range) if sensor == "lidar" else None
+    laser = (LaserModel(beams=beams, fov=fov, max_range=sensor_range, range_min=RANGE_MIN)
+             if sensor == "lidar" else None)
     truth = scene.grid
     prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
     gpath = scene.global_path
@@ -329,6 +358,9 @@ def drive(
     reached = False
     stalled = 0
     cycles = 0
+    best_togo = math.inf
+    no_progress = 0
+    reroutes = 0
     outcome = ""
     for cycles in range(1, max_cycles + 1):
         now = (cycles - 1) * dt
@@ -363,7 +395,8 @@ def drive(
             heading = math.atan2(new_pose[1] - pose[1], new_pose[0] - pose[0])
         stalled = stalled + 1 if np.hypot(*(new_pose - pose)) < 1e-6 else 0
         pose = new_pose
-        if np.hypot(*(pose - goal)) < max(1e-6, 0.5 * step) or np.hypot(*(pose - goal)) < 1e-9:
+        to_goal = float(np.hypot(*(pose - goal)))
+        if to_goal <= GOAL_TOLERANCE:
             reached = True
             outcome = "reached the goal"
             break
@@ -371,9 +404,54 @@ def drive(
             log.warning("vehicle stalled for 20 cycles at %s", pose)
             outcome = "stalled"
             break
+        togo = max(to_goal, rp.remaining)
+        if rp.reroutes != reroutes:  # a new global path: measure afresh
+            reroutes, best_togo, no_progress = rp.reroutes, togo, 0
+        elif togo < best_togo - 0.01:
+            best_togo, no_progress = togo, 0
+        else:
+            no_progress += 1
+        if no_progress >= NO_PROGRESS_CYCLES:
+            outcome = f"no progress toward the goal in {NO_PROGRESS_CYCLES} cycles"
+            log.warning("drive: %s, %.3f m from it at %s", outcome, to_goal, pose)
+            break
     if not outcome:
         outcome = f"did not reach the goal in {cycles} cycles"
         log.warning("drive: %s (max_cycles=%d)", outcome, max_cycles)
+    return _report(scene, rp, movers, traj, timed, cycles, times, statuses, reached, outcome,
+                   sensor)
+
+
+def _check_args(scene: Scene, movers: tuple[MovingCircle, ...], sensor: str,
+                max_cycles: int | None, **positive: float) -> None:
+    """The checks of :func:`drive`'s arguments and of the scene's start and goal."""
+    for name, v in positive.items():
+        if isinstance(v, bool) or not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+            raise InputError(f"{name}: must be a positive number, got {v!r}")
+    if max_cycles is not None and (isinstance(max_cycles, bool) or not isinstance(
+            max_cycles, int) or not 1 <= max_cycles <= MAX_CYCLES):
+        raise InputError(f"max_cycles: must be an integer in [1, {MAX_CYCLES}], "
+                         f"got {max_cycles!r}")
+    if sensor not in SENSORS:
+        raise InputError(f"sensor: expected one of {list(SENSORS)}, got {sensor!r}")
+    if movers and sensor != "lidar":
+        raise InputError("moving obstacles are sensed by the lidar only (sensor='lidar')")
+    if sensor == "lidar" and not positive["sensor_range"] > RANGE_MIN:
+        raise InputError(f"sensor_range: must be > {RANGE_MIN} m (the lidar's range_min), "
+                         f"got {positive['sensor_range']!r}")
+    gpath, d_c = scene.global_path, scene.params.safety_margin
+    ends = scene.grid.clearance(gpath[[0, -1]])
+    for name, pt, c in (("start", gpath[0], ends[0]), ("goal", gpath[-1], ends[1])):
+        if c < d_c:
+            raise InputError(f"{scene.source}: [drive].{name} {pt.tolist()} is {c:.3f} m from "
+                             f"the true map's obstacles, closer than the {d_c:g} m margin")
+
+
+def _report(scene: Scene, rp: Replanner, movers: tuple[MovingCircle, ...],
+            traj: list[FloatArray], timed: list[FloatArray], cycles: int, times: list[float],
+            statuses: list[str], reached: bool, outcome: str, sensor: str) -> DriveReport:
+    """The :class:`DriveReport` of a finished run: clearances, closest approaches, verdict."""
+    truth, d_c = scene.grid, scene.params.safety_margin
     trajectory = np.vstack(traj)
     keep = np.ones(len(trajectory), dtype=bool)
     keep[1:] = np.hypot(*np.diff(trajectory, axis=0).T) > 1e-12
@@ -388,11 +466,12 @@ def drive(
     for k, m in enumerate(movers):
         d, when = closest_approach(tx, m)
         report_moving.append({"name": m.name or f"moving[{k}]", "radius": m.radius,
-                              "closest_approach": d, "time": when, "collision": bool(d < 0)})
+                              "closest_approach": d, "time": when, "collision": bool(d < d_c),
+                              "contact": bool(d < 0)})
     hit = bool(clr < d_c) or any(r["collision"] for r in report_moving)
     blocked = None if rp.blocked is None else {"point": [float(v) for v in rp.blocked[0]],
                                                "clearance": rp.blocked[1]}
-    return DriveReport(reached, hit, clr, cycles, times, trajectory, gpath,
+    return DriveReport(reached, hit, clr, cycles, times, trajectory, scene.global_path,
                        statuses, d_c, rp.reroutes, outcome, tx, report_moving, sensor, clr_sq,
                        blocked)
 
@@ -417,9 +496,12 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     speed = args.speed if args.speed is not None else float(d.get("speed", 1.0))
     rate = args.rate if args.rate is not None else float(d.get("rate", 10.0))
     rng_m = args.sensor_range if args.sensor_range is not None else float(d.get("sensor_range", 8.0))
+    sensor = args.sensor if args.sensor is not None else str(d.get("sensor", "lidar"))
+    if sensor == "lidar" and not rng_m > RANGE_MIN:
+        what = "--sensor-range" if args.sensor_range is not None else f"{scene.source}: [drive].sensor_range"
+        raise InputError(f"{what}: must be > {RANGE_MIN} m (the lidar's least range), got {rng_m:g}")
     rng_m = min(rng_m, _diagonal(scene.grid))  # more sees nothing more (and 1e300**2 overflows)
     look = float(d.get("lookahead", 12.0))
-    sensor = args.sensor if args.sensor is not None else str(d.get("sensor", "lidar"))
     beams = args.beams if args.beams is not None else int(d.get("beams", 360))
     fov = args.fov if args.fov is not None else float(d.get("fov", 360.0))
     if scene.moving and sensor != "lidar":
@@ -465,14 +547,20 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     return 0 if rep.reached_goal and not rep.collision else 1
 
 
-def _count(text: str) -> int:
+def _count(text: str, most: int | None = None) -> int:
     try:
         v = int(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
+    if most is not None and v > most:
+        raise argparse.ArgumentTypeError(f"must be at most {most}, got {text!r}")
     return v
+
+
+def _cycles(text: str) -> int:
+    return _count(text, MAX_CYCLES)
 
 
 def _fov(text: str) -> float:
@@ -494,7 +582,7 @@ def register(sub: Any) -> None:
     d.add_argument("--sensor-range", type=_positive, default=None,
                    help="sensor range [m] (default 8; beyond the map's diagonal it sees the "
                         "whole map)")
-    d.add_argument("--max-cycles", type=_count, default=None,
+    d.add_argument("--max-cycles", type=_cycles, default=None,
                    help=f"stop after this many cycles (default 3 L / (speed / rate) + 50 for a "
                         f"global path of length L, at most {MAX_CYCLES})")
     d.add_argument("--sensor", choices=SENSORS, default=None,
