@@ -251,3 +251,28 @@ def test_max_cycles_is_capped(tmp_path: Path, capsys: pytest.CaptureFixture[str]
     assert "max-cycles" in capsys.readouterr().err
     with pytest.raises(InputError, match="max_cycles"):
         drive(load_scene(p), max_cycles=MAX_CYCLES + 1)
+
+
+def test_a_first_pose_near_the_start_of_a_loop_keeps_the_loop() -> None:
+    """A review: projecting a first pose onto the whole path skipped a patrol loop whose end
+    comes back near its start (progress 23.8 of 23.8), and most of an out-and-back path."""
+    grid = OccupancyGrid(np.zeros((60, 60)), 0.2, origin=(-2.0, -2.0))
+    loop = Replanner([[0, 0], [6, 0], [6, 6], [0, 6], [0, 0.2]], Params(safety_margin=0.3),
+                     lookahead=4.0)
+    loop.update((0.0, 0.15), grid)
+    assert loop.progress < 1.0
+    back = Replanner([[0, 0], [8, 0], [8, 1], [0, 1]], Params(safety_margin=0.3),
+                     lookahead=4.0)
+    back.update((0.5, 0.6), grid)
+    assert back.progress < 1.0
+
+
+def test_a_crawl_toward_the_goal_is_progress(tmp_path: Path) -> None:
+    """A review: the 300-cycle rule's fixed 1 cm cut a slow run that was driving straight at
+    its goal."""
+    from rvp_pymunk.online.drive import NO_PROGRESS_CYCLES
+
+    # 3e-5 m a cycle: 300 cycles close 9 mm, under the old fixed 1 cm
+    rep = drive(load_scene(_write(tmp_path, goal="1.025, 5.0")), speed=3e-4, rate=10.0,
+                sensor="grid", max_cycles=NO_PROGRESS_CYCLES + 300)
+    assert rep.reached_goal and rep.cycles > NO_PROGRESS_CYCLES, rep.outcome

@@ -595,3 +595,16 @@ def test_a_map_larger_than_max_cells_is_refused_before_it_is_decoded(
         read_movingai(huge, resolution=1.0)
     assert movingai.MAX_CELLS == 50_000_000
 
+
+
+def test_a_point_cloud_is_not_held_to_the_map_text_limit(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: the map-text limit refused a 78 MB point cloud (its size is points, not
+    cells)."""
+    from rvp_pymunk.io import mapfile
+
+    cloud = tmp_path / "c.csv"
+    cloud.write_text("".join(f"{500000 + 0.01 * k},{4000000 + 0.02 * k}\n" for k in range(200)))
+    monkeypatch.setattr(mapfile, "MAX_TEXT_BYTES", 1000)  # far below the cloud's size
+    g = read_point_cloud(cloud, resolution=1.0)
+    assert len(g.points) == 200

@@ -586,3 +586,15 @@ def test_a_bag_of_a_map_and_a_plan_reads_without_scans(tmp_path: Path) -> None:
         from rvp_pymunk.online.replay import load_log, replay
 
         replay(load_log(tmp_path / "nav2"))
+
+
+def test_two_scan_topics_beside_a_map_still_ask_which(tmp_path: Path) -> None:
+    """A review: with a map in the bag, two LaserScan topics silently gave no scans."""
+    grid = grid_msg(1.5, 2, 2, 0.5, (0.0, 0.0, 0.0), np.zeros(4, np.int8))
+    bag = bag2(tmp_path / "two", [("/front", scan_msg(1.0)), ("/rear", scan_msg(1.0)),
+                                  ("/odom", odom_msg(1.0, 0.0, 0.0, 0.0)), ("/map", grid)])
+    with pytest.raises(InputError, match="2 sensor_msgs/LaserScan topics, choose one"):
+        read_bag(bag)
+    assert len(read_bag(bag, scans=False).grids) == 1
+    with pytest.raises(InputError, match="lethal_cost"):
+        read_bag(bag, scans=False, lethal_cost=True)

@@ -38,6 +38,9 @@ def fail(source: PathArg, what: str, line: int | None = None) -> InputError:
     return InputError(f"{where}: {what}")
 
 
+MAX_CLOUD_BYTES = 1 << 32
+"""Largest point-cloud text read [bytes] (4 GiB): a cloud's size is its number of points, not
+of cells (:func:`~rvp_pymunk.io.pointcloud.read_xy_csv`)."""
 MAX_TEXT_BYTES = MAX_CELLS + (1 << 24)
 """Largest map text read [bytes]: a Moving AI map of :data:`MAX_CELLS` characters with its
 line ends and header (a ROS YAML is far smaller); a larger file, or an endless one such as
@@ -62,8 +65,9 @@ def read_bytes(path: Path, what: str = "file", limit: int | None = None) -> byte
         raise fail(path, f"cannot read {what} ({exc.strerror or exc})") from None
 
 
-def read_text(path: Path) -> str:
-    data = read_bytes(path)
+def read_text(path: Path, limit: int | None = None) -> str:
+    """The file as text, at most ``limit`` bytes (default :data:`MAX_TEXT_BYTES`)."""
+    data = read_bytes(path, limit=limit)
     try:
         return data.decode("utf-8-sig")
     except UnicodeDecodeError as exc:

@@ -13,7 +13,7 @@ import numpy as np
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
-from .mapfile import PathArg, fail, number, origin_xy, read_text
+from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_text
 
 __all__ = ["read_point_cloud", "read_xy_csv"]
 
@@ -24,7 +24,7 @@ def read_xy_csv(p: Path) -> FloatArray:
     rows: list[list[float]] = []
     ncols = 0
     seen_line = False
-    for lineno, raw in enumerate(read_text(p).split("\n"), start=1):
+    for lineno, raw in enumerate(read_text(p, MAX_CLOUD_BYTES).split("\n"), start=1):
         line = raw.split("#", 1)[0].strip()
         if not line:
             continue

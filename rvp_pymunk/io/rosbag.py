@@ -546,8 +546,8 @@ def read_bag(
     src = Path(path)
     unknown_w = _unknown_weight(unknown, src)
     off3 = _offset(src, base_to_laser)
-    if lethal_cost is not None and not (isinstance(lethal_cost, int | np.integer)
-                                        and 1 <= lethal_cost <= 100):
+    if lethal_cost is not None and (isinstance(lethal_cost, bool | np.bool_) or not (
+            isinstance(lethal_cost, int | np.integer) and 1 <= lethal_cost <= 100)):
         raise _fail(src, f"lethal_cost: expected an integer cost 1 to 100, got {lethal_cost!r}")
     if not src.exists():
         raise _fail(src, "bag not found")
@@ -557,9 +557,11 @@ def read_bag(
     chosen: dict[str, str | None] = {}
 
     def choose(topics: Mapping[str, str]) -> set[str]:
+        # maps and plans alone only when the bag has no LaserScan at all (several: choose)
         maps = any(ty in (GRID, PATH) for ty in topics.values())
+        some = any(ty == SCAN for ty in topics.values())
         chosen["scan"] = (_pick(src, topics, SCAN, scan_topic, "scan_topic",
-                                required=scan_topic is not None or not maps)
+                                required=scan_topic is not None or some or not maps)
                           if scans else None)
         chosen["odom"] = (_pick(src, topics, ODOM, odom_topic, "odom_topic", required=False)
                           if odom_topic is not None or sum(t == ODOM for t in topics.values()) == 1

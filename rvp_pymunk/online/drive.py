@@ -206,8 +206,10 @@ def closest_approach(timed: ArrayLike, obstacle: MovingCircle) -> tuple[float, f
     if len(tx) > 1:
         t = tx[:, 0]
         extra = obstacle.breakpoints(float(t[0]), float(t[-1]))
-        extra = extra[np.min(np.abs(extra[:, None] - t[None, :]), axis=1) > 1e-12] if len(
-            extra) else extra
+        if len(extra):  # drop the breakpoints at a row's time (the nearest row, O(B log M))
+            j = np.clip(np.searchsorted(t, extra), 1, len(t) - 1)
+            near = np.minimum(np.abs(extra - t[j - 1]), np.abs(extra - t[j]))
+            extra = extra[near > 1e-12]
         if len(extra):
             i = np.clip(np.searchsorted(t, extra, side="right") - 1, 0, len(t) - 2)
             span = t[i + 1] - t[i]
@@ -407,7 +409,8 @@ def drive(
         togo = max(to_goal, rp.remaining)
         if rp.reroutes != reroutes:  # a new global path: measure afresh
             reroutes, best_togo, no_progress = rp.reroutes, togo, 0
-        elif togo < best_togo - 0.01:
+        elif togo < best_togo - min(0.01, 0.5 * NO_PROGRESS_CYCLES * step):
+            # nearer by 1 cm (less for a crawl whose 300 steps cover less than 2 cm)
             best_togo, no_progress = togo, 0
         else:
             no_progress += 1

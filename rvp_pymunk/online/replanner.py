@@ -145,7 +145,6 @@ class Replanner:
         """After this many unsafe cycles in a row, plan a new global path on what is known
         now (stale map plus sensed obstacles) from the pose to the goal; ``None``: never."""
         self._s = arc_length(self._path)
-        self._fresh = True
         self.progress = 0.0
         """Arc length along the global path reached so far [m]."""
         self.last: FloatArray | None = None
@@ -193,7 +192,6 @@ class Replanner:
         self.progress = 0.0
         self.last = None
         self._last_goal_s = 0.0
-        self._fresh = True
 
     @property
     def goal(self) -> FloatArray:
@@ -209,9 +207,11 @@ class Replanner:
         s = self._s
         total = float(s[-1])
         q_s, dist = _project(gp, s, p, self.progress - 1.0, self.progress + self.lookahead)
-        if self._fresh or dist > self.lookahead:
-            q_s = _project(gp, s, p)[0]  # first pose, or a jump: the whole path
-            self._fresh = False
+        if dist > self.lookahead:
+            # far from the window (a first pose or a jump far along): the whole path. Not
+            # whenever the pose is new: on a loop or an out-and-back path the whole path's
+            # nearest point can be its end, a lap away
+            q_s = _project(gp, s, p)[0]
         self.progress = max(self.progress, q_s)
         s_goal = min(total, self.progress + self.lookahead)
         d_c = self.params.safety_margin
