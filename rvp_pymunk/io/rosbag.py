@@ -558,11 +558,9 @@ def read_bag(
 
     def choose(topics: Mapping[str, str]) -> set[str]:
         # maps and plans alone only when the bag has no LaserScan at all (several: choose)
-        maps = any(ty in (GRID, PATH) for ty in topics.values())
-        some = any(ty == SCAN for ty in topics.values())
+        alone = SCAN not in topics.values() and bool({GRID, PATH} & set(topics.values()))
         chosen["scan"] = (_pick(src, topics, SCAN, scan_topic, "scan_topic",
-                                required=scan_topic is not None or some or not maps)
-                          if scans else None)
+                                required=scan_topic is not None or not alone) if scans else None)
         chosen["odom"] = (_pick(src, topics, ODOM, odom_topic, "odom_topic", required=False)
                           if odom_topic is not None or sum(t == ODOM for t in topics.values()) == 1
                           else None)
