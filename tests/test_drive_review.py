@@ -276,3 +276,13 @@ def test_a_crawl_toward_the_goal_is_progress(tmp_path: Path) -> None:
     rep = drive(load_scene(_write(tmp_path, goal="1.025, 5.0")), speed=3e-4, rate=10.0,
                 sensor="grid", max_cycles=NO_PROGRESS_CYCLES + 300)
     assert rep.reached_goal and rep.cycles > NO_PROGRESS_CYCLES, rep.outcome
+
+
+def test_an_update_at_the_goal_says_so() -> None:
+    """A review: an update with the pose exactly at the path's end raised 'global_path: need
+    at least 2 points', a message about an input the user never gave."""
+    grid = OccupancyGrid(np.zeros((50, 150)), 0.2)
+    rp = Replanner([[1, 5], [29, 5]], Params(safety_margin=0.3), lookahead=8.0)
+    with pytest.raises(InputError, match="is the local goal itself, the end of the global"):
+        rp.update((29.0, 5.0), grid)
+    assert rp.update((28.5, 5.0), grid).safe  # just short of it: a plan as usual

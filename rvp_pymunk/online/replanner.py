@@ -231,6 +231,9 @@ class Replanner:
         s_join = min(s_goal, self.progress + max(2.0 * offset, 1e-3))
         inner = gp[(s > s_join) & (s < s_goal)]
         ref = np.vstack((p, inner, goal))
+        if not np.any(np.hypot(*(ref[1:] - p).T) > 1e-9 * max(1.0, float(np.abs(p).max()))):
+            raise InputError(f"pose: {p.tolist()} is the local goal itself, the end of the "
+                             "global path: the robot is there, nothing is left to plan")
         warm = self._warm(p, goal, s_goal)
         pts = np.vstack((ref, warm)) if warm is not None else ref
         cutoff = self.params.resolve(sensed.resolution).field_cutoff
