@@ -35,6 +35,8 @@ import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
+import numpy as np
+
 from .._shared.types import FloatArray
 from .metrics import Collision, max_curvature, signed_curvature
 from .problem import Problem
@@ -111,16 +113,16 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
     gentlest: tuple[float, float, Rounded] | None = None  # (max curvature, deviation, it)
     steps = 0
 
-    def consider(cand: FloatArray, kappa: FloatArray, w: float, s: float, rescued: bool,
-                 chk: Collision | None = None) -> Rounded | None:
-        """``cand`` as a :class:`Rounded` if it is safe (``chk``: its exact check, when
-        known); remembered as the gentlest when it is."""
+    def consider(cand: FloatArray, kappa: FloatArray, k_max: float, w: float, s: float,
+                 rescued: bool) -> Rounded | None:
+        """``cand`` (of maximum curvature ``k_max``) as a :class:`Rounded` if it is safe;
+        remembered as the gentlest when it is."""
         nonlocal gentlest
-        chk = prob.check(cand) if chk is None else chk
+        chk = prob.check(cand)
         if chk.collides or prob.too_long(cand):
             return None
         out = Rounded(cand, kappa, chk, prob.deviation(cand), w, s, rescued)
-        key = (max_curvature(cand), out.deviation)
+        key = (k_max, out.deviation)
         if gentlest is None or key < gentlest[:2]:
             gentlest = (*key, out)
         return out
@@ -141,15 +143,17 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
         w = margin / p.safety_margin - 1.0
         for base, from_rescue in bases:
             if margin != p.safety_margin:  # a wider plan's own path (the search's are known)
-                consider(base, signed_curvature(base), w, 0.0, from_rescue)
+                kb = signed_curvature(base)
+                consider(base, kb, float(np.max(np.abs(kb), initial=0.0)), w, 0.0, from_rescue)
             for s in SMOOTHING:
                 if deadline is not None and time.perf_counter() > deadline:
                     return found(best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
-                within = max_curvature(cand) <= limit
-                if not within and gentlest is not None and max_curvature(cand) >= gentlest[0]:
+                k_max = max_curvature(cand)
+                within = k_max <= limit
+                if not within and gentlest is not None and k_max >= gentlest[0]:
                     continue  # neither within the limit nor gentler than one already found
-                r = consider(cand, kappa, w, s, from_rescue)
+                r = consider(cand, kappa, k_max, w, s, from_rescue)
                 if r is not None and within and (best is None or r.deviation < best.deviation):
                     best = r
         if best is not None:

@@ -49,14 +49,8 @@ def path_length(path: ArrayLike) -> float:
 
 def max_curvature(path: ArrayLike) -> float:
     """Largest discrete curvature of the polyline [1/m] (turning angle over mean spacing)."""
-    p = as_path(path)
-    if len(p) < 3:
-        return 0.0
-    d = np.diff(p, axis=0)
-    ang = np.arctan2(d[:, 1], d[:, 0])
-    turn = np.abs((np.diff(ang) + np.pi) % (2 * np.pi) - np.pi)
-    seg = np.hypot(*d.T)
-    return float(np.max(turn / (0.5 * (seg[:-1] + seg[1:]))))
+    kappa = signed_curvature(path)
+    return float(np.max(np.abs(kappa))) if len(kappa) >= 3 else 0.0
 
 
 def signed_curvature(path: ArrayLike) -> FloatArray:
