@@ -54,8 +54,8 @@ def read_bytes(path: Path, what: str = "file", limit: int | None = None) -> byte
         with path.open("rb") as f:
             data = f.read(limit + 1)
         if len(data) > limit:
-            raise fail(path, f"{what} larger than {limit:,} bytes: too large for a map "
-                             f"(at most {MAX_CELLS:.0e} cells)")
+            raise fail(path, f"{what} larger than {limit:,} bytes, the most read (a map "
+                             f"of {MAX_CELLS:.0e} cells, or a point cloud of 4 GiB)")
         return data
     except FileNotFoundError:
         raise fail(path, f"{what} not found") from None
