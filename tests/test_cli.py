@@ -2,6 +2,7 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -35,33 +36,36 @@ def test_run_safe_scene_writes_outputs_and_exits_0(tmp_path: Path) -> None:
     assert magenta.sum() > 50
 
 
+def _run_scene(tmp_path: Path, toml: str) -> tuple[int, dict[str, Any], Path]:
+    """``rvp run`` of a scene written from ``toml``: exit code, result.json, output folder."""
+    scene = tmp_path / "scene.toml"
+    scene.write_text(toml)
+    out = tmp_path / "out"
+    code = main(["run", str(scene), "--out", str(out)])
+    return code, json.loads((out / "result.json").read_text()), out
+
+
 def test_run_unsafe_scene_exits_1(tmp_path: Path) -> None:
-    scene = tmp_path / "wall.toml"
     # a wall across the whole map: no path can pass, the planner ends unsafe
-    scene.write_text(
+    code, r, _ = _run_scene(
+        tmp_path,
         '[environment]\nkind = "shapes"\nextent = [0, 10, 0, 6]\nresolution = 0.2\n'
         '[[environment.shapes]]\ntype = "box"\ncenter = [5, 3]\nsize = [0.6, 8]\n'
-        "[path]\npoints = [[1, 3], [9, 3]]\n[params]\nmax_iters = 2\n"
-    )
-    out = tmp_path / "out"
-    assert main(["run", str(scene), "--out", str(out)]) == 1
-    r = json.loads((out / "result.json").read_text())
+        "[path]\npoints = [[1, 3], [9, 3]]\n[params]\nmax_iters = 2\n")
+    assert code == 1
     assert r["safe"] is False and r["status"] == "unsafe"
 
 
 def test_run_reports_the_limits_curvature_and_exits_1_over_it(tmp_path: Path) -> None:
     from rvp_pymunk.core.metrics import max_curvature
 
-    scene = tmp_path / "corner.toml"
     # a safe right-angle corner, with a limit no safe path through it can keep
-    scene.write_text(
+    code, r, out = _run_scene(
+        tmp_path,
         '[environment]\nkind = "shapes"\nextent = [0, 6, 0, 6]\nresolution = 0.2\n'
         '[[environment.shapes]]\ntype = "box"\ncenter = [5.5, 0.5]\nsize = [0.4, 0.4]\n'
-        "[path]\npoints = [[1, 1], [5, 1.2], [5, 5]]\n[params]\nmax_curvature = 0.01\n"
-    )
-    out = tmp_path / "out"
-    assert main(["run", str(scene), "--out", str(out)]) == 1
-    r = json.loads((out / "result.json").read_text())
+        "[path]\npoints = [[1, 1], [5, 1.2], [5, 5]]\n[params]\nmax_curvature = 0.01\n")
+    assert code == 1
     assert r["status"] == "curvature" and r["safe"] is True
     path = np.loadtxt(out / "path.csv", delimiter=",", skiprows=1)
     assert r["max_curvature"] == pytest.approx(max_curvature(path), rel=1e-9)
