@@ -244,7 +244,12 @@ def test_accumulate_senses_the_last_scans() -> None:
                                           ({"margin": -0.1}, "safety_margin"),
                                           ({"time_budget": 0.0}, "time_budget"),
                                           ({"time_budget": 0.1, "params": Params()},
-                                           "time_budget")])
+                                           "time_budget"),
+                                          ({"step_budget": 0}, "step_budget"),
+                                          ({"step_budget": 2.5}, "step_budget"),
+                                          ({"step_budget": 10**7}, "step_budget"),
+                                          ({"step_budget": 100, "params": Params()},
+                                           "step_budget")])
 def test_bad_options(kw: dict, what: str) -> None:
     from rvp_pymunk.errors import RVPError
 
@@ -477,6 +482,38 @@ def test_time_budget_bounds_each_plan_and_never_lies() -> None:
     assert tight.summary["false_safe"] == 0
     _check_false_safe(lg, tight.records, 0.3, 0.1)
     assert [r["path"] for r in loose.records] == [r["path"] for r in free.records]
+
+
+def test_step_budget_bounds_each_plan_the_same_on_every_run() -> None:
+    # the same box: a step budget cuts the plans at the same step on every run (unlike a
+    # wall-clock budget), every plan within it, the safe flag still exact
+    lg = corridor_log(n=30, extra=[(9.0, -0.25, 9.0, 0.25), (9.0, 0.25, 9.3, 0.25),
+                                   (9.3, 0.25, 9.3, -0.25), (9.3, -0.25, 9.0, -0.25)])
+    kw = {"every": 6, "lookahead": 5.0, "margin": 0.3, "resolution": 0.1}
+    free = replay(lg, **kw)
+    a = replay(lg, **kw, step_budget=40)
+    b = replay(lg, **kw, step_budget=40)
+    assert a.summary["options"]["step_budget"] == 40
+    drop = ("time_s",)
+    assert [{k: v for k, v in r.items() if k not in drop} for r in a.records] == [
+        {k: v for k, v in r.items() if k not in drop} for r in b.records]
+    cut = [(f, t) for f, t in zip(free.records, a.records, strict=True) if f["iterations"] > 0]
+    assert cut and any(t["path"] != f["path"] for f, t in cut)   # the budget did cut
+    assert a.summary["false_safe"] == 0
+    _check_false_safe(lg, a.records, 0.3, 0.1)
+
+
+@pytest.mark.parametrize("value", ["0", "1.5", "x"])
+def test_cli_bad_step_budget(tmp_path: Path, value: str, capsys: pytest.CaptureFixture[str]) -> None:
+    log = write_carmen(corridor_log(n=3), tmp_path / "c.log")
+    try:
+        rc = cli.main(["replay", str(log), "--out", str(tmp_path / "o"), "--step-budget", value])
+    except SystemExit as exc:  # argparse's own refusal of a non-integer
+        rc = exc.code
+    assert rc == 2
+    err = capsys.readouterr().err
+    assert "--step-budget" in err and "Traceback" not in err
+    assert not (tmp_path / "o").exists()
 
 
 # -- options of the command line ----------------------------------------------------------------

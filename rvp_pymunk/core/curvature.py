@@ -17,8 +17,8 @@ along it, it is no absurd detour (``Params.max_detour``) and its discrete curvat
 (:func:`~rvp_pymunk.core.metrics.max_curvature`) is within the limit; the least room that
 gives one, and there the candidate of least deviation, wins. The work is bounded: at most
 ``len(ROOM) - 1`` more plans (without a curvature limit, so this never recurses), and
-``len(SMOOTHING)`` spline fits per safe path; the deadline (``Params.time_budget``) is
-checked before every plan and every fit.
+``len(SMOOTHING)`` spline fits per safe path; the plan's budget (``Params.time_budget``,
+``Params.step_budget``) is checked before every plan and every fit.
 
 The wider margin is capped at the start's and the goal's clearance (a robot beside a wall
 still gets room elsewhere). The wider plans resolve their own defaults (``h``, ``a1``,
@@ -31,13 +31,13 @@ grid, say) gives no candidate.
 from __future__ import annotations
 
 import logging
-import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
 
 from .._shared.types import FloatArray
+from .budget import Budget
 from .metrics import Collision, max_curvature, signed_curvature
 from .problem import Problem
 from .spline import fit_resample
@@ -76,7 +76,7 @@ integration steps it took, and whether it was rescued."""
 @dataclass(frozen=True)
 class Found:
     """What :func:`round_off` found: the rounded path (None if none), the integration steps
-    spent, and whether the deadline cut it short."""
+    spent, and whether the budget cut it short."""
 
     rounded: Rounded | None
     steps: int
@@ -101,7 +101,7 @@ def room_margins(prob: Problem) -> list[float]:
 
 
 def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], replan: Replan,
-              *, deadline: float | None = None) -> Found:
+              *, budget: Budget | None = None) -> Found:
     """The safe path of least deviation within ``prob.params.max_curvature`` that making room
     and rounding give. ``safe_paths`` are the search's safe paths, each with whether it was
     rescued; ``replan(margin)`` plans with a wider margin (:func:`room_margins`)."""
@@ -135,7 +135,7 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
         if margin == p.safety_margin:
             bases = list(safe_paths)
         else:
-            if deadline is not None and time.perf_counter() > deadline:
+            if budget is not None and budget.spent():
                 return found(True)
             path, n, rescued = replan(margin)
             steps += n
@@ -146,7 +146,7 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
                 kb = signed_curvature(base)
                 consider(base, kb, float(np.max(np.abs(kb), initial=0.0)), w, 0.0, from_rescue)
             for s in SMOOTHING:
-                if deadline is not None and time.perf_counter() > deadline:
+                if budget is not None and budget.spent():
                     return found(best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
                 k_max = max_curvature(cand)

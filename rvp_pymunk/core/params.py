@@ -128,6 +128,11 @@ class Params:
         None, "[s]: wall-clock budget of plan(), a real-time deadline: the paper's loop hands over "
         "to the rescue at 40 % of it; the best safe path so far is returned", gt=0
     )
+    step_budget: int | None = _f(
+        None, "[steps]: budget of plan() in integration steps over all its passes, at most "
+        "MAX_STEPS: like time_budget (the hand-over at 40 %, the best safe path so far), but "
+        "the same path on any machine", gt=0, le=MAX_STEPS
+    )
     seed: int = _f(0, "seed of every random choice (perturbations)", ge=0, le=2**63 - 1)
 
     def __post_init__(self) -> None:
@@ -144,7 +149,7 @@ class Params:
                 object.__setattr__(self, f.name, v)
             if isinstance(v, bool) or not isinstance(v, int | float):
                 raise ParamsError(f"Params.{f.name}: expected a number, got {v!r}")
-            if f.type in ("int",) and not isinstance(v, int):
+            if f.type in ("int", "int | None") and not isinstance(v, int):
                 raise ParamsError(f"Params.{f.name}: expected an integer, got {v!r}")
             if not math.isfinite(v):
                 raise ParamsError(f"Params.{f.name}: must be finite, got {v!r}")

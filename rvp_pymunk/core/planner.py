@@ -24,6 +24,7 @@ from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
 from ..errors import InputError, ParamsError
+from .budget import Budget
 from .curvature import round_off
 from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
@@ -237,9 +238,9 @@ class _Search:
     """The state of Algorithm 2 across its passes: history, steps, best path, time."""
 
     def __init__(self, prob: Problem, rng: np.random.Generator, observer: Observer | None,
-                 injection: str, deadline: float | None):
+                 injection: str, budget: Budget | None):
         self.prob, self.rng, self.observer = prob, rng, observer
-        self.injection, self.deadline = injection, deadline
+        self.injection, self.budget = injection, budget
         self.history: list[IterationRecord] = []
         self.steps = 0
         self.best: _Best | None = None
@@ -249,9 +250,9 @@ class _Search:
         self.guide: Guide | None = None
         """The rescue's guide: the tightening ties a rescued string's anchors to its tight
         route (``guide.anchor``)."""
-        self.handover: float | None = None
-        """When a time budget is set: the time after which the paper's loop hands over to
-        the rescue (:data:`HANDOVER`), its pass cut short there."""
+        self.handover: Budget | None = None
+        """When a budget is set: the share of it after which the paper's loop hands over
+        to the rescue (:data:`HANDOVER`), its pass cut short there."""
         self.resume: tuple[int, FloatArray, FloatArray | None, Mapping[str, Any],
                            _Best | None] | None = None
         """Where the paper's loop stopped early for the rescue (before ``max_iters``): the next
@@ -307,7 +308,7 @@ class _Search:
         for k in range(first, iters + 1):
             ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
                           rng=self.rng, observer=self.observer, injection=self.injection,
-                          deadline=self.deadline if hand is None else hand, sided=sided)
+                          budget=self.budget if hand is None else hand, sided=sided)
             c = ps.check
             self.steps += ps.steps
             self.history.append(IterationRecord(len(self.history) + 1, freeze(ps.masses),
@@ -315,8 +316,7 @@ class _Search:
                                                 ps.outcome.value, rescue))
             if ps.outcome is not Outcome.DIVERGED and self._keep(ps.path, ps.curvature, c, rescue):
                 return True
-            now = time.perf_counter()
-            if hand is not None and now > hand:  # (a pass cut at the hand-over is past it)
+            if hand is not None and hand.spent():  # (a pass cut at the hand-over is past it)
                 # the share of the budget the paper's loop may spend is spent: the rest is
                 # the rescue's (no resume: a pass cut short is no state rescue=False reaches).
                 # Even past the deadline (a first pass whose field alone took longer): the
@@ -324,7 +324,7 @@ class _Search:
                 log.info("pass %d: %.0f %% of the time budget spent: go to the rescue", k,
                          100 * HANDOVER)
                 return False
-            if self.deadline is not None and now > self.deadline:
+            if self.budget is not None and self.budget.spent():
                 self.timed_out = True
                 return False
             if prob.too_long(ps.path):
@@ -368,11 +368,11 @@ class _Search:
         best = self.best
         if best is None or best.rank[0] != 0.0:
             return
-        if self.deadline is not None and time.perf_counter() > self.deadline:
-            return  # no time left (nor, for a rescued string, for its tight route)
+        if self.budget is not None and self.budget.spent():
+            return  # no budget left (nor, for a rescued string, for its tight route)
         for s in tighten(self.prob, best.path, rng=self.rng, first_label=len(self.history) + 1,
                          observer=self.observer, injection=self.injection,
-                         deadline=self.deadline,
+                         budget=self.budget,
                          anchor_path=(self.guide.anchor if best.rescued and self.guide
                                       else None),
                          first=ROUTE_FACTOR if best.rescued else 1.0):
@@ -385,20 +385,20 @@ class _Search:
 
 
 def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
-                 deadline: float | None, t0: float) -> Result | None:
+                 budget: Budget | None, t0: float) -> Result | None:
     """Algorithm 2 without the rescue, from where ``search`` handed over to it: the same
     passes ``rescue=False`` would run next (the sided restart: same start, generator state and
     best pass so far), then the tightening; the same path and status as ``rescue=False``
     (short of the curvature round-off, which it does not run), its own passes only in
-    ``history``. None when out of time."""
-    if deadline is not None and time.perf_counter() > deadline:
+    ``history``. None when the budget is spent."""
+    if budget is not None and budget.spent():
         return None
     assert search.resume is not None
     k, x, extra, state, best = search.resume
     rng = np.random.default_rng()
     rng.bit_generator.state = state
     p = prob.params
-    alone = _Search(prob, rng, observer, injection, deadline)
+    alone = _Search(prob, rng, observer, injection, budget)
     alone.best = best
     ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False,
                        sided=True)
@@ -421,23 +421,26 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
     user = params if params is not None else Params()
 
     def replan(margin: float) -> tuple[FloatArray | None, int, bool]:
-        budget = None
-        if search.deadline is not None:
-            budget = search.deadline - time.perf_counter()
-            if budget <= 0:
+        seconds = steps = None
+        if search.budget is not None:
+            seconds, steps = search.budget.left()
+            if (seconds is not None and seconds <= 0) or (steps is not None and steps <= 0):
                 return None, 0, False
         try:
             r = plan(prob.global_path, prob.grid,
-                     user.replace(safety_margin=margin, max_curvature=None, time_budget=budget),
+                     user.replace(safety_margin=margin, max_curvature=None, time_budget=seconds,
+                                  step_budget=steps),
                      observer=observer, injection=injection, model=model)
         except (InputError, ParamsError) as exc:  # the wider plan's own parameters
             log.info("no plan with margin %.3g m to round off: %s", margin, exc)
             return None, 0, False
         search.history.extend(r.history)
+        if search.budget is not None:
+            search.budget.count(r.steps)  # a nested plan's steps are this plan's too
         return (r.path if r.safe else None), r.steps, r.rescued
 
     found = round_off(prob, [(c.path, c.rescued) for c in search.safe], replan,
-                      deadline=search.deadline)
+                      budget=search.budget)
     search.steps += found.steps
     search.timed_out = search.timed_out or found.cut_short
     rounded = found.rounded
@@ -455,14 +458,14 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
 
 def _safe_as_given(prob: Problem, path: FloatArray, check: Collision, params: Params | None,
                    observer: Observer | None, injection: str, model: Model | None,
-                   deadline: float | None, t0: float) -> Result:
+                   budget: Budget | None, t0: float) -> Result:
     """The result of a path that is safe as it was given (the global path, a warm start):
     itself, or, when it is over ``Params.max_curvature``, its round-off."""
     p = prob.params
     kappa = signed_curvature(path)  # a polyline: its discrete curvature
     if _kink(p, path) is None:
         return _result(prob, path, kappa, None, 0, 0, t0, check=check)
-    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
+    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, budget)
     search.best = _Best((0.0, prob.deviation(path)), path, kappa, False, check)
     search.safe.append(search.best)
     ok = _round_off(prob, search, params, observer, injection, model)
@@ -544,7 +547,7 @@ def plan(
     check_injection(injection)
     prob = Problem(global_path, grid, params, model)
     p = prob.params
-    deadline = t0 + p.time_budget if p.time_budget is not None else None
+    budget = Budget.of(t0, p.time_budget, p.step_budget)
     bad = _endpoint_status(prob)
     first = evenly(prob.global_path, p.out_spacing)
     start_path = _start_path(prob, initial, first)
@@ -555,23 +558,23 @@ def plan(
         fchk = prob.check(first)
         if not fchk.collides:
             return _safe_as_given(prob, first, fchk, params, observer, injection, model,
-                                  deadline, t0)
+                                  budget, t0)
     if initial is not None:
         warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
             return _safe_as_given(prob, warm, wchk, params, observer, injection, model,
-                                  deadline, t0)
-    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, deadline)
-    if p.time_budget is not None:
-        search.handover = t0 + HANDOVER * p.time_budget
+                                  budget, t0)
+    search = _Search(prob, np.random.default_rng(p.seed), observer, injection, budget)
+    if budget is not None:
+        search.handover = budget.part(HANDOVER)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     if not ok and not search.timed_out and p.rescue:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         guide = rescue_guide(prob)
         search.guide = guide
-        if deadline is not None and time.perf_counter() > deadline:
-            search.timed_out = True  # no time left for the string: only the route
+        if budget is not None and budget.spent():
+            search.timed_out = True  # no budget left for the string: only the route
         else:
             ok = search.iterate(guide.path, rescue=True, iters=min(3, p.max_iters))
         if not ok and guide.safe and not prob.too_long(guide.path):
@@ -599,7 +602,7 @@ def plan(
     if out.rescued and out.safe and search.resume is not None and not search.timed_out:
         # the paper's loop stopped early for the rescue: go on with it to its end (exactly
         # what rescue=False returns) and keep it if it is safe with less deviation
-        alone = _paper_alone(prob, search, observer, injection, deadline, t0)
+        alone = _paper_alone(prob, search, observer, injection, budget, t0)
         if alone is not None:
             better = alone.safe and alone.status is not Status.CURVATURE and (
                 out.status is Status.CURVATURE or alone.deviation <= out.deviation)

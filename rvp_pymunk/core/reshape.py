@@ -31,7 +31,6 @@ from __future__ import annotations
 import enum
 import logging
 import math
-import time
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -40,6 +39,7 @@ from numpy.typing import NDArray
 
 from .._shared.types import FloatArray
 from ..errors import InputError
+from .budget import Budget
 from .environment import OccupancyGrid
 from .field import ObstacleField
 from .geometry import arc_length, normals_of
@@ -144,11 +144,12 @@ def integrate(
     iteration: int = 1,
     observer: Observer | None = None,
     injection: str = "batch",
-    deadline: float | None = None,
+    budget: Budget | None = None,
     sided: SidedField | None = None,
 ) -> Integration:
     """Run one pass of Algorithm 1 on ``string`` under ``scale`` times ``field``; or, given
-    ``sided`` (``field`` with its zones), under the sided field (:mod:`.sided`)."""
+    ``sided`` (``field`` with its zones), under the sided field (:mod:`.sided`). Its steps
+    are counted into ``budget``, and it stops (``Outcome.TIMEOUT``) when that is spent."""
     check_injection(injection)
     dt = stable_dt(params, field.stiffness * scale)
     a_t = params.accel_tol if params.accel_tol is not None else 0.0
@@ -174,7 +175,12 @@ def integrate(
     last: tuple[int, float] | None = None
     outcome = Outcome.MAX_STEPS
     step = 0
+    steps_left = budget.steps_left() if budget is not None else None
     for step in range(1, params.max_steps + 1):
+        if steps_left is not None and step > steps_left:  # a step budget ends exactly
+            step -= 1
+            outcome = Outcome.TIMEOUT
+            break
         if injection == "batch":
             string.step_batch(force_fn, dt, (x, v))
         else:
@@ -209,9 +215,11 @@ def integrate(
                 outcome = Outcome.SETTLED
                 break
         v_prev = v
-        if deadline is not None and step % DEADLINE_EVERY == 0 and time.perf_counter() > deadline:
+        if budget is not None and step % DEADLINE_EVERY == 0 and budget.spent(step):
             outcome = Outcome.TIMEOUT
             break
+    if budget is not None:
+        budget.count(step)
     full = np.vstack((string.start, x, string.goal))
     return Integration(full, step, outcome, perturbations, dt)
 
@@ -308,8 +316,8 @@ class Pass:
 
 
 DEADLINE_EVERY = 10
-"""Steps between two looks at the clock of ``Params.time_budget`` (a step costs 20-100 us,
-a look well under 1 us)."""
+"""Steps between two looks at the plan's :class:`~rvp_pymunk.core.budget.Budget` (a step
+costs 20-100 us, a look well under 1 us)."""
 MAX_RETRIES = 3
 """A pass that diverges is retried with a quarter of the step, at most this many times."""
 
@@ -324,7 +332,7 @@ def one_pass(
     label: int | None = None,
     observer: Observer | None = None,
     injection: str = "batch",
-    deadline: float | None = None,
+    budget: Budget | None = None,
     sided: bool = False,
 ) -> Pass:
     """Algorithm 1 from ``start_path``, with ``a1, a2`` scaled by ``lambda^(iteration-1)``.
@@ -347,7 +355,7 @@ def one_pass(
         run = integrate(
             string, fld, scale, pp, prob.grid, rng=rng,
             iteration=label if label is not None else iteration,
-            observer=observer, injection=injection, deadline=deadline,
+            observer=observer, injection=injection, budget=budget,
             sided=prob.sided(a1) if sided else None,
         )
         steps += run.steps

@@ -16,13 +16,13 @@ doing the work; no path leaves it unless it keeps the margin.
 from __future__ import annotations
 
 import math
-import time
 from dataclasses import dataclass
 
 import numpy as np
 from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
+from .budget import Budget
 from .field import ObstacleField
 from .geometry import resample
 from .problem import Problem
@@ -113,7 +113,7 @@ def settle_back(
     label: int = 1,
     observer: Observer | None = None,
     injection: str = "batch",
-    deadline: float | None = None,
+    budget: Budget | None = None,
     anchor_path: FloatArray | None = None,
     boost: Boost | None = None,
 ) -> Settled | None:
@@ -134,11 +134,11 @@ def settle_back(
         if parts != [(0, len(anchor) - 1)]:
             return _settle_stretches(prob, anchor, x0, parts, field, factor, rng=rng,
                                      label=label, observer=observer, injection=injection,
-                                     deadline=deadline)
+                                     budget=budget)
     string = prob.string(anchor, p)
     string.set_positions(x0[1:-1])
     run = integrate(string, field, scale, p, prob.grid, rng=rng, iteration=label,
-                    observer=observer, injection=injection, deadline=deadline)
+                    observer=observer, injection=injection, budget=budget)
     if run.outcome is Outcome.DIVERGED:
         return None
     path, kappa, chk = spline_output(prob, run.positions, exact=True)
@@ -189,7 +189,7 @@ def _settle_stretches(
     label: int,
     observer: Observer | None,
     injection: str,
-    deadline: float | None,
+    budget: Budget | None,
 ) -> Settled | None:
     """:func:`settle_back` of the stretches ``parts`` alone, one string each (anchors solved
     on the same equilibrium, so those of its masses are the whole string's); every other
@@ -203,7 +203,7 @@ def _settle_stretches(
         string.set_positions(x0[i + 1 : j])
         obs = observer if observer is None else _whole(observer, full, i, j, prob)
         run = integrate(string, field, p.obstacle_gain * factor, p, prob.grid, rng=rng,
-                        iteration=label, observer=obs, injection=injection, deadline=deadline)
+                        iteration=label, observer=obs, injection=injection, budget=budget)
         steps += run.steps
         if run.outcome is Outcome.DIVERGED:
             return None
@@ -237,7 +237,7 @@ def tighten(
     first_label: int = 1,
     observer: Observer | None = None,
     injection: str = "batch",
-    deadline: float | None = None,
+    budget: Budget | None = None,
     settles: int = MAX_SETTLES,
     anchor_path: FloatArray | None = None,
     first: float = 1.0,
@@ -246,7 +246,7 @@ def tighten(
     safe: ``f = first`` first, then quartered while the settling is safe or doubled (up to
     :data:`MAX_FACTOR`) while it is not, then bisected (geometrically) between the weakest
     safe and the strongest unsafe fraction; each settling starts from the last safe path.
-    At most ``settles`` settlings; stops at the ``deadline``. Then, when the search ended
+    At most ``settles`` settlings; stops when the ``budget`` is spent. Then, when the search ended
     between a weakest safe fraction ``f_s`` and a weaker unsafe one ``f_u``, one settling
     more from the last safe path under ``f_u`` everywhere but within ``a1`` (the field's
     radius) of the points where the ``f_u`` settling broke the margin, where it is ``f_s``
@@ -260,10 +260,10 @@ def tighten(
     unsafe_f: float | None = None
     f = first
     for k in range(settles):
-        if deadline is not None and time.perf_counter() > deadline:
+        if budget is not None and budget.spent():
             break
         s = settle_back(prob, x, f, rng=rng, label=first_label + k, observer=observer,
-                        injection=injection, deadline=deadline, anchor_path=anchor_path)
+                        injection=injection, budget=budget, anchor_path=anchor_path)
         if s is None or s.outcome is Outcome.TIMEOUT:
             break
         out.append(s)
@@ -284,13 +284,13 @@ def tighten(
             f = math.sqrt(safe_f * unsafe_f)
     weaker = _weaker(out, safe_f)
     if safe_f is not None and weaker is not None and not (
-        deadline is not None and time.perf_counter() > deadline
+        budget is not None and budget.spent()
     ):
         p = prob.params
         chk = weaker.check
         boost = Boost(chk.points[chk.clearance < p.safety_margin], p.obstacle_radius, safe_f)
         s = settle_back(prob, x, weaker.factor, rng=rng, label=first_label + len(out),
-                        observer=observer, injection=injection, deadline=deadline,
+                        observer=observer, injection=injection, budget=budget,
                         anchor_path=anchor_path, boost=boost)
         if s is not None and s.outcome is not Outcome.TIMEOUT:
             out.append(s)

@@ -38,7 +38,8 @@ def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[
 #: The keywords of the Python API that the command line spells as options.
 _OPTIONS = {"scan_topic": "--scan-topic", "odom_topic": "--odom-topic",
             "laser_frame": "--laser-frame", "base_to_laser": "--base-to-laser",
-            "max_range": "--max-range", "time_budget": "--time-budget"}
+            "max_range": "--max-range", "time_budget": "--time-budget",
+            "step_budget": "--step-budget"}
 _OPTION_WORD = re.compile(r"(?<![\w/.\\-])(" + "|".join(_OPTIONS) + r")(?![\w/.\\-])")
 
 
@@ -107,6 +108,8 @@ def _run_replay(args: argparse.Namespace) -> int:
     _check_max_range(args.max_range, "--max-range")
     if args.time_budget is not None:
         _check_pos(args.time_budget, "--time-budget")
+    if args.step_budget is not None:
+        _check_int(args.step_budget, "--step-budget")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
     _check_out(out, bag=bool(args.bag))
@@ -118,7 +121,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
                      resolution=args.resolution, max_range=args.max_range,
                      accumulate=args.accumulate, progress=update,
-                     time_budget=args.time_budget)
+                     time_budget=args.time_budget, step_budget=args.step_budget)
     finally:
         close()
     fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
@@ -156,6 +159,9 @@ def add_command(sub: Any) -> None:
     r.add_argument("--time-budget", type=float, default=None, metavar="S",
                    help="bound each plan's wall time [s]: the best path found by then is "
                         "returned, safe or not (default: none)")
+    r.add_argument("--step-budget", type=int, default=None, metavar="N",
+                   help="bound each plan's work in integration steps, over all its passes: as "
+                        "--time-budget, but the same paths on any machine (default: none)")
     r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")
     r.add_argument("--bag", action="store_true",
                    help="also write replay_bag/: a ROS 2 bag of the scans, poses, stale plans "

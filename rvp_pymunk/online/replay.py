@@ -248,7 +248,8 @@ def _sha256(source: str) -> str | None:
 def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: float = 0.3,
            resolution: float = 0.05, max_range: float = 40.0, accumulate: int = 1,
            params: Params | None = None, progress: Callable[[int, int], None] | None = None,
-           min_chord: float = 0.5, time_budget: float | None = None) -> ReplayReport:
+           min_chord: float = 0.5, time_budget: float | None = None,
+           step_budget: int | None = None) -> ReplayReport:
     """Replay a laser log through the planner, every ``every``-th scan.
 
     Parameters
@@ -278,6 +279,9 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         Wall-clock bound of each plan [s] (``Params.time_budget``): a real-time planner's
         deadline. A plan cut short returns the best path so far, ``safe`` still exact.
         Not with ``params`` (set it there).
+    step_budget : int, optional
+        Bound of each plan in integration steps (``Params.step_budget``): like
+        ``time_budget``, but the same paths on any machine. Not with ``params``.
 
     Returns
     -------
@@ -318,9 +322,16 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         if params is not None:
             raise InputError("time_budget: give it in params (Params.time_budget) instead")
         time_budget = _check_pos(time_budget, "time_budget")
+    if step_budget is not None:
+        if params is not None:
+            raise InputError("step_budget: give it in params (Params.step_budget) instead")
+        step_budget = _check_int(step_budget, "step_budget")
     if params is None:
-        margin = float(Params(safety_margin=margin).safety_margin)   # validates it
+        # validates the margin and the step budget's bound
+        base = Params(safety_margin=margin, time_budget=time_budget, step_budget=step_budget)
+        margin = float(base.safety_margin)
     else:
+        base = params
         margin = float(params.safety_margin)
     scans = log_.scans
     if not scans:
@@ -345,28 +356,25 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                 records.append(_plan_scan(i, scans[i].pose, start, end,
                                           np.vstack([xy[i:j], end[None]]),
                                           np.vstack(returns[max(0, i - accumulate + 1): i + 1]),
-                                          margin, resolution, spacing, pad, params,
-                                          time_budget))
+                                          margin, resolution, spacing, pad,
+                                          params if params is not None else base.replace(seed=i)))
         if progress is not None:
             progress(done, len(todo))
     summary = _summary(records, skipped, log_, margin, {
         "every": every, "lookahead": lookahead, "margin": margin, "resolution": resolution,
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
         "window_pad": pad, "params": params.as_dict() if params is not None else None,
-        "time_budget": time_budget,
+        "time_budget": time_budget, "step_budget": step_budget,
     })
     return ReplayReport(records=records, summary=summary, log=log_)
 
 
 def _plan_scan(i: int, pose: FloatArray, start: FloatArray, end: FloatArray,
                driven: FloatArray, pts: FloatArray, margin: float, res: float, spacing: float,
-               pad: float, params: Params | None, time_budget: float | None = None
-               ) -> dict[str, Any]:
-    """Plan and check one scan; the record of ``replay.jsonl``."""
+               pad: float, p: Params) -> dict[str, Any]:
+    """Plan and check one scan with ``p``; the record of ``replay.jsonl``."""
     org, shape = _window(start, end, pad, res)
     grid = OccupancyGrid.from_points(pts, res, origin=org, shape=shape)
-    p = params if params is not None else Params(safety_margin=margin, seed=i,
-                                                   time_budget=time_budget)
     chord = np.array([start, end])
     t0 = time.perf_counter()
     result = plan(chord, grid, p)
