@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io.carmen import MAX_COORD, read_carmen
+from rvp_pymunk.io.carmen import MAX_POSE_COORD, read_carmen
 
 LIDAR = Path(__file__).resolve().parent.parent / "scenes" / "lidar"
 
@@ -224,7 +224,7 @@ def test_bounds_and_huge_ranges_are_accepted(tmp_path: Path) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         lg = read_carmen(f)
-    assert MAX_COORD == 1e7
+    assert MAX_POSE_COORD == 1e7
     assert lg.scans[0].pose.tolist() == [1e7, -1e7, 0.0]
     assert lg.scans[0].ranges.tolist() == [1.0, math.inf, 2.0, 3.0]
     assert lg.scans[0].valid().tolist() == [True, False, True, True]

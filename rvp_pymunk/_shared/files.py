@@ -25,6 +25,15 @@ __all__ = [
 ]
 
 
+def read_capped(path: Path, cap: int) -> bytes | None:
+    """The bytes of ``path`` if it holds at most ``cap``, else None (having read ``cap + 1``
+    at most: an endless or huge file costs no more); ``OSError`` as ``open`` raises it. The
+    callers word their own errors (a scene file, a map)."""
+    with open(path, "rb") as fh:
+        data = fh.read(cap + 1)
+    return data if len(data) <= cap else None
+
+
 def _mode(target: Path) -> int:
     """The mode the file has, or the one a plain ``open()`` would give it."""
     try:

@@ -40,7 +40,7 @@ Bad input raises :class:`~rvp_pymunk.errors.InputError` naming the file and the 
 a truncated line, a beam count that does not match the ranges on the line, a non-numeric
 field, a NaN range, a NaN or infinite timestamp (``1e400`` parses as infinite), a NaN or
 infinite pose (laser, robot or odometry) or one with ``|x|`` or ``|y|`` above
-:data:`MAX_COORD` (1e7 m), a corrupt or truncated gzip stream, a file larger than
+:data:`MAX_POSE_COORD` (1e7 m), a corrupt or truncated gzip stream, a file larger than
 ``max_bytes`` uncompressed, or a log with no laser message at all.
 """
 
@@ -59,7 +59,7 @@ import numpy as np
 from ..errors import InputError
 from .laser import LaserLog, Scan, canonical_yaw
 
-__all__ = ["DEFAULT_MAX_RANGE", "MAX_BYTES", "MAX_COORD", "MIN_RANGE", "read_carmen"]
+__all__ = ["DEFAULT_MAX_RANGE", "MAX_BYTES", "MAX_POSE_COORD", "MIN_RANGE", "read_carmen"]
 
 log = logging.getLogger(__name__)
 
@@ -72,9 +72,10 @@ MAX_BYTES = 1 << 30
 """Largest log read, uncompressed [bytes] (1 GiB)."""
 MAX_BEAMS = 100_000
 """Largest beam count accepted on one line."""
-MAX_COORD = 1e7
+MAX_POSE_COORD = 1e7
 """Largest ``|x|`` or ``|y|`` of a pose accepted [m] (10,000 km: any real map fits, and squares
-and sums of coordinates stay far from float overflow)."""
+and sums of coordinates stay far from float overflow). A pose's bound, not a grid's: the grid
+made of the returns may reach to ``core.environment.MAX_COORD`` (1e9 m)."""
 
 _POSE_LASERS = ("FLASER", "RLASER")
 _ROBOT_LASERS = ("ROBOTLASER1", "ROBOTLASER2")
@@ -135,9 +136,9 @@ class _Line:
         p = self.numbers(start, 3, name)
         if not np.all(np.isfinite(p)):
             raise self.fail(f"NaN or infinite {name} {self.tokens[start:start + 3]}")
-        if np.any(np.abs(p[:2]) > MAX_COORD):
+        if np.any(np.abs(p[:2]) > MAX_POSE_COORD):
             raise self.fail(f"{name} {self.tokens[start:start + 3]}: |x| or |y| above "
-                            f"{MAX_COORD:g} m, not a position on a map")
+                            f"{MAX_POSE_COORD:g} m, not a position on a map")
         return p
 
     def stamp(self, i: int) -> float:
@@ -286,7 +287,7 @@ def read_carmen(path: str | os.PathLike[str], *, max_range: float = DEFAULT_MAX_
     ------
     InputError
         A malformed line (``file:line: message``: truncated, non-numeric, a NaN range, a NaN
-        or infinite timestamp, a pose not finite or beyond :data:`MAX_COORD`), a corrupt gzip
+        or infinite timestamp, a pose not finite or beyond :data:`MAX_POSE_COORD`), a corrupt gzip
         stream, a file over ``max_bytes``, or no laser message in the file.
     OSError
         The file cannot be opened.

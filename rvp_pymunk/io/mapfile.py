@@ -12,6 +12,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._shared.files import read_capped
 from .._shared.types import FloatArray
 from .._shared.validate import finite
 from ..core.environment import MAX_CELLS, OccupancyGrid
@@ -51,9 +52,8 @@ def read_bytes(path: Path, what: str = "file", limit: int | None = None) -> byte
     """The file's bytes, at most ``limit`` (default :data:`MAX_TEXT_BYTES`)."""
     limit = MAX_TEXT_BYTES if limit is None else limit
     try:
-        with path.open("rb") as f:
-            data = f.read(limit + 1)
-        if len(data) > limit:
+        data = read_capped(path, limit)
+        if data is None:
             raise fail(path, f"{what} larger than {limit:,} bytes, the most read (a map "
                              f"of {MAX_CELLS:.0e} cells, or a point cloud of 4 GiB)")
         return data

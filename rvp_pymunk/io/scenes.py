@@ -68,6 +68,7 @@ from typing import Any
 
 import numpy as np
 
+from .._shared.files import read_capped
 from .._shared.hints import did_you_mean
 from .._shared.types import FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
@@ -420,11 +421,10 @@ MAX_SCENE_BYTES = 16 * 1024 * 1024
 def _read_capped(src: Path, cap: int) -> bytes:
     """At most ``cap`` bytes of ``src``; :class:`InputError` if it holds more."""
     try:
-        with open(src, "rb") as fh:
-            data = fh.read(cap + 1)
+        data = read_capped(src, cap)
     except OSError as exc:
         raise InputError(f"{src}: cannot read scene file ({exc.strerror or exc})") from None
-    if len(data) > cap:
+    if data is None:
         size = f"{cap / 2**20:g} MiB" if cap >= 2**20 else f"{cap} bytes"
         raise InputError(f"{src}: scene file larger than {size} "
                          "(a scene is a small TOML file; maps go in files it names)")
