@@ -140,6 +140,7 @@ def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Pat
     assert prior is not None
     checked: list[tuple[np.ndarray, np.ndarray, float]] = []
     scans: dict[int, np.ndarray] = {}
+    predicted: list[int] = []
 
     def on_scan(cycle: int, scan, movers) -> None:  # type: ignore[no-untyped-def]
         scans[cycle] = scan.points()
@@ -150,9 +151,11 @@ def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Pat
         assert np.all(np.abs(d[near]) < 1e-9)
 
     def on_cycle(cycle, pose, res, seen) -> None:  # type: ignore[no-untyped-def]
-        # the oracle: the prior's occupied cell centres and this cycle's returns, nothing else
+        # the oracle: the prior's occupied cell centres and this cycle's returns, then only
+        # the points the tracker predicts for the walker (a safe plan keeps them all)
         pts = np.vstack((prior.cell_points, scans[cycle]))
-        assert len(seen.points) == len(pts)
+        np.testing.assert_array_equal(seen.points[:len(pts)], pts)
+        predicted.append(len(seen.points) - len(pts))
         if res.safe and len(pts):
             fine = densify(np.asarray(res.path), 0.01)
             a, b = fine[:-1], fine[1:]
@@ -168,6 +171,7 @@ def test_lidar_drive_reaches_the_goal_and_every_safe_cycle_is_safe(tmp_path: Pat
                 beams=180, on_cycle=on_cycle, on_scan=on_scan)
     assert rep.reached_goal and rep.sensor == "lidar"
     assert len(checked) > 10
+    assert predicted[0] == 0 and max(predicted) > 0   # the walker was predicted once tracked
     d_c = scene.params.safety_margin
     assert min(c[2] for c in checked) >= d_c - 1e-9
     # one definition of a collision: closer than the margin, to static and moving alike

@@ -5,6 +5,7 @@ checks, the lidar's beam layout."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 
@@ -62,12 +63,19 @@ radius = 0.4
 start = [12.0, 5.0]
 velocity = [-2.0, 0.0]
 """)
-    rep = drive(load_scene(p), max_cycles=400)
+    # a vehicle that reacts to where the mover is only (no prediction) lets it come near
+    rep = drive(load_scene(p), max_cycles=400, predict=False)
     (m,) = rep.moving
     assert 0.0 <= m["closest_approach"] < 0.3    # near, not inside: 0.077 m in the review
     assert m["collision"] and not m["contact"]
     assert rep.collision
-    assert main(["drive", str(p), "--out", str(tmp_path / "o")]) == 1
+    assert main(["drive", str(p), "--out", str(tmp_path / "o"), "--no-predict"]) == 1
+    d = json.loads((tmp_path / "o" / "drive.json").read_text())
+    assert d["predict"] is False and d["collision"]
+    # predicting where it goes (the default), the vehicle gets out of its way in time
+    ahead = drive(load_scene(p), max_cycles=400)
+    assert ahead.reached_goal and not ahead.collision
+    assert ahead.moving[0]["closest_approach"] >= 0.3
 
 
 # 2: a waypoint turn-around between two time stamps is not cut

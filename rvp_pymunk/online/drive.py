@@ -21,8 +21,13 @@ sample (``rate`` Hz) the :class:`~rvp_pymunk.replan.Replanner` plans a local pat
 current pose; the vehicle then moves ``speed / rate`` metres along it. If the local path
 is unsafe, the vehicle moves only along its safe prefix (and stops if there is none). If it is
 closer than the margin to what it senses (``invalid_start``: something came up to it), it backs
-straight away from the nearest sensed point by up to one step, if that gains clearance. It does
-not predict motion: a moving obstacle is planned around where the current scan sees it.
+straight away from the nearest sensed point by up to one step, if that gains clearance. With
+the lidar it also predicts motion (``predict``, on by default): a
+:class:`~rvp_pymunk.online.tracking.Tracker` follows what the stale map does not explain from
+scan to scan, and the points of what moves, shifted along its velocity over the next second,
+are planned against like returns, so the vehicle keeps the margin from where a person will be
+and waits where its path would cross in front of them. Without it (``--no-predict``) a moving
+obstacle is planned around where the current scan sees it.
 
 Every run is bounded: it ends at the goal (within :data:`GOAL_TOLERANCE`), after 20 cycles
 without moving (stalled), after :data:`NO_PROGRESS_CYCLES` cycles without getting nearer the
@@ -63,6 +68,7 @@ from ..io.moving import MovingCircle
 from ..io.scenes import SENSORS, Scene, load_scene
 from .lidar import LaserModel
 from .replanner import Replanner
+from .tracking import Tracker
 
 __all__ = ["GOAL_TOLERANCE", "MAX_CYCLES", "NO_PROGRESS_CYCLES", "RANGE_MIN", "DriveReport",
            "closest_approach", "drive", "register", "sense", "sense_lidar"]
@@ -162,9 +168,12 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
 
 def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
                 laser: LaserModel, moving: Sequence[MovingCircle] = (), t: float = 0.0,
-                index: int = 0) -> tuple[OccupancyGrid, Scan]:
+                index: int = 0, tracker: Tracker | None = None,
+                clear_of: tuple[FloatArray, float] | None = None) -> tuple[OccupancyGrid, Scan]:
     """What the vehicle knows at ``pose`` (x, y, heading) with a laser: the stale map
-    ``prior`` plus the returns of a scan of ``true_grid`` and ``moving`` at time ``t``.
+    ``prior`` plus the returns of a scan of ``true_grid`` and ``moving`` at time ``t``,
+    and, given a ``tracker`` (of this prior), the points it predicts for what moves
+    (``clear_of``: see :meth:`~rvp_pymunk.online.tracking.Tracker.predicted`).
 
     Returns
     -------
@@ -175,6 +184,8 @@ def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
     """
     scan = laser.scan(true_grid, pose, moving, t=t, index=index)
     hits = scan.points()
+    if tracker is not None:
+        hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
     pts = np.vstack((prior.cell_points, hits))
     w = np.concatenate((prior.cell_weights, np.ones(len(hits))))
     grid = OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
@@ -296,6 +307,7 @@ def drive(
     fov: float = 2.0 * math.pi,
     moving: Sequence[MovingCircle] | None = None,
     on_scan: Callable[[int, Scan, list[tuple[FloatArray, float]]], None] | None = None,
+    predict: bool = True,
 ) -> DriveReport:
     """Simulate the vehicle on ``scene`` (see the module docstring).
 
@@ -325,6 +337,10 @@ def drive(
     on_scan : callable, optional
         With the lidar, called before every plan with ``(cycle, scan, [(centre, radius)
         of each moving obstacle now])``.
+    predict : bool, optional
+        With the lidar, track what the stale map does not explain from scan to scan and
+        plan against where the moving things will be over the next second too
+        (:class:`~rvp_pymunk.online.tracking.Tracker`).
 
     Raises
     ------
@@ -350,6 +366,7 @@ def drive(
         need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
         max_cycles = int(min(need, float(MAX_CYCLES)))
     rp = Replanner(gpath, scene.params, lookahead=lookahead, time_budget=time_budget)
+    tracker = Tracker(prior) if laser is not None and predict else None
     pose = gpath[0].copy()
     heading = math.atan2(*(gpath[1] - gpath[0])[::-1])
     dt = 1.0 / rate
@@ -368,7 +385,7 @@ def drive(
         now = (cycles - 1) * dt
         if laser is not None:
             seen, scan = sense_lidar(truth, prior, np.r_[pose, heading], laser, movers, now,
-                                     cycles - 1)
+                                     cycles - 1, tracker, (pose, d_c + step))
             if on_scan is not None:
                 on_scan(cycles, scan, [(m.position(now), m.radius) for m in movers])
         else:
@@ -525,7 +542,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                     time_budget=budget,
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,
                     fov=math.radians(fov),
-                    on_scan=recorder.on_scan if recorder is not None else None)
+                    on_scan=recorder.on_scan if recorder is not None else None,
+                    predict=not args.no_predict)
         if recorder is not None:
             recorder.finish(rep.trajectory)
         write_json(stage / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
@@ -533,6 +551,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                                           "beams": beams if sensor == "lidar" else None,
                                           "fov_deg": fov if sensor == "lidar" else None,
                                           "time_budget": budget,
+                                          "predict": sensor == "lidar" and not args.no_predict,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
@@ -599,5 +618,8 @@ def register(sub: Any) -> None:
     d.add_argument("--time-budget", type=_positive, default=None, metavar="S",
                    help="bound each plan's wall time [s], a real-time deadline (default: the "
                         "scene's [drive] time_budget, else its [params] one, else none)")
+    d.add_argument("--no-predict", action="store_true",
+                   help="lidar: plan against where things are only, without tracking what "
+                        "moves and predicting where it will be over the next second")
     d.add_argument("--frames", action="store_true", help="also dump frames of the run")
     d.set_defaults(func=_cmd_drive)

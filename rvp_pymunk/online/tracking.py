@@ -1,0 +1,225 @@
+"""Moving things in a laser's returns: tracked from scan to scan, predicted ahead.
+
+A planner that sees only where a person is plans a path into where the person will be. The
+:class:`Tracker` gives the vehicle of ``rvp drive`` what a serious local planner has, in its
+simplest well-understood form (a nearest-neighbour, constant-velocity multi-target tracker,
+as in the textbooks on tracking, e.g. Bar-Shalom's):
+
+1. **Unexplained returns.** A return farther than ``explained`` from every occupied cell
+   centre of the stale map is something the map does not have (a new pallet, a person).
+2. **Clusters.** Those returns, linked when closer than ``link``, are one object each
+   (connected components of the link graph).
+3. **Association.** Each cluster takes the track of the previous scan's cluster whose
+   centroid is nearest, if that is within ``max_speed * dt + link``; each track is taken at
+   most once (the nearest pairs first).
+4. **Motion evidence.** A return is *in free space* when the previous scan's beams through
+   it (the nearest beam and its two neighbours, seen from the previous pose) all reached
+   farther than it by ``free_tol``: a moment ago nothing was there. A static obstacle's
+   returns never are (from the previous pose its surface stopped those beams, or hid behind
+   something), even when the vehicle's motion reveals a new face of it and its centroid
+   jumps; a thing that moves puts its leading edge where the beams passed. The centroid
+   of a static obstacle seen from a moving vehicle does jump, which is why the centroid's
+   motion alone is no evidence (tried: boxes of the depot scene were 'moving' in a third of
+   the cycles).
+   A track's velocity is the least-squares slope of its centroid over its last ``window``
+   sightings (one difference between two scans is noisy: the beams that catch the edges of
+   a person come and go, and a laser sees a different arc of it from a new bearing). A track
+   is *moving* when at least ``min_free`` of its returns are in free space and its speed is
+   at least ``min_speed``.
+5. **Prediction.** A moving track's points, shifted along its latest velocity every ``step``
+   seconds up to ``horizon`` seconds: the strip it will sweep. The planner treats those
+   points like returns, so it keeps the margin from where the object will be, and the
+   vehicle waits (its path's safe prefix ends) where it would cross in front of it.
+
+What it cannot do: an object seen in one scan only has no velocity (it is planned around
+where it is); an object that turns is predicted straight; two objects closer than ``link``
+are one. It uses the returns only (no ground truth) and is deterministic.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.sparse import coo_matrix
+from scipy.sparse.csgraph import connected_components
+from scipy.spatial import cKDTree
+
+from .._shared.types import FloatArray
+from ..core.environment import OccupancyGrid
+from ..errors import InputError
+from ..io.laser import Scan
+
+__all__ = ["Track", "Tracker"]
+
+
+
+@dataclass
+class Track:
+    """One object followed from scan to scan."""
+
+    ident: int
+    centroid: FloatArray
+    points: FloatArray
+    velocity: FloatArray | None = None
+    """The least-squares velocity of its recent centroids [m/s] (None before a second
+    sighting)."""
+    history: list[tuple[float, FloatArray]] = field(default_factory=list)
+    """Its last sightings: time and centroid, oldest first."""
+    moving: bool = False
+    """Enough of its returns were in free space and it moved fast enough (see the module)."""
+
+
+@dataclass
+class Tracker:
+    """Tracks what the stale map ``prior`` does not explain; :meth:`update` once per scan.
+
+    Parameters (lengths in metres, times in seconds, speeds in m/s) are the fields below;
+    ``explained`` defaults to twice the prior's cell size.
+    """
+
+    prior: OccupancyGrid
+    link: float = 0.3
+    max_speed: float = 3.0
+    min_speed: float = 0.2
+    horizon: float = 1.0
+    step: float = 0.1
+    explained: float | None = None
+    free_tol: float = 0.05
+    min_free: int = 2
+    window: int = 5
+    tracks: list[Track] = field(default_factory=list)
+    _t: float | None = None
+    _scan: Scan | None = None
+    _next_id: int = 0
+    _tree: cKDTree | None = None
+
+    def __post_init__(self) -> None:
+        for name in ("link", "max_speed", "min_speed", "horizon", "step", "free_tol", "min_free",
+                     "window"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int | float) or not (
+                    math.isfinite(v) and v > 0):
+                raise InputError(f"Tracker.{name}: must be a positive number, got {v!r}")
+        if self.explained is None:
+            self.explained = 2.0 * self.prior.resolution
+        pts = self.prior.cell_points
+        self._tree = cKDTree(pts) if len(pts) else None
+
+    def unexplained(self, hits: FloatArray) -> FloatArray:
+        """The returns farther than ``explained`` from every occupied cell of the prior."""
+        hits = np.asarray(hits, dtype=np.float64).reshape(-1, 2)
+        if self._tree is None or not len(hits):
+            return hits
+        d, _ = self._tree.query(hits, distance_upper_bound=self.explained)
+        out: FloatArray = hits[np.isinf(d)]
+        return out
+
+    def _clusters(self, pts: FloatArray) -> list[FloatArray]:
+        if not len(pts):
+            return []
+        pairs = cKDTree(pts).query_pairs(self.link, output_type="ndarray")
+        n = len(pts)
+        graph = coo_matrix((np.ones(len(pairs)), (pairs[:, 0], pairs[:, 1])), shape=(n, n))
+        k, labels = connected_components(graph, directed=False)
+        return [pts[labels == c] for c in range(k)]
+
+    def in_free_space(self, pts: FloatArray) -> FloatArray:
+        """Mask of ``pts`` that the previous scan's beams passed (see the module); all False
+        without a previous scan."""
+        prev = self._scan
+        out = np.zeros(len(pts), dtype=bool)
+        if prev is None or not len(pts) or not len(prev.ranges):
+            return out
+        d = pts - prev.pose[:2]
+        dist = np.hypot(d[:, 0], d[:, 1])
+        bearing = np.arctan2(d[:, 1], d[:, 0]) - prev.pose[2] - prev.angle_min
+        n = len(prev.ranges)
+        inc = float(prev.angle_increment)
+        full = abs(n * inc) >= 2.0 * math.pi - 1e-9   # the beams wrap around
+        if full:
+            bearing = np.mod(bearing, 2.0 * math.pi)
+        k = np.rint(bearing / inc).astype(np.int64)
+        reach = np.where(prev.valid(), prev.ranges, prev.range_max)  # no return: free to max
+        ok = np.ones(len(pts), dtype=bool)
+        for off in (-1, 0, 1):
+            j = k + off
+            if full:
+                j = np.mod(j, n)
+            inside = (j >= 0) & (j < n)
+            r = np.where(inside, reach[np.clip(j, 0, n - 1)], -np.inf)
+            ok &= r > dist + self.free_tol
+        out[:] = ok & (dist > prev.range_min)
+        return out
+
+    def update(self, scan: Scan, t: float,
+               clear_of: tuple[FloatArray, float] | None = None) -> FloatArray:
+        """Take the ``scan`` taken at time ``t`` (its returns in the world frame); return the
+        predicted points of the moving tracks, ``(M, 2)`` (none at first); ``clear_of`` as
+        in :meth:`predicted`."""
+        if not math.isfinite(t) or (self._t is not None and t <= self._t):
+            raise InputError(f"Tracker.update: time {t!r} must be finite and after {self._t!r}")
+        clusters = self._clusters(self.unexplained(scan.points()))
+        dt = None if self._t is None else t - self._t
+        old = self.tracks
+        new: list[Track] = []
+        taken: set[int] = set()
+        cents = [c.mean(axis=0) for c in clusters]
+        pairs: list[tuple[float, int, int]] = []
+        if dt is not None and old:
+            reach = self.max_speed * dt + self.link
+            for i, c in enumerate(cents):
+                for j, tr in enumerate(old):
+                    d = float(np.hypot(*(c - tr.centroid)))
+                    if d <= reach:
+                        pairs.append((d, i, j))
+        pairs.sort()
+        match: dict[int, int] = {}
+        for _, i, j in pairs:
+            if i not in match and j not in taken:
+                match[i] = j
+                taken.add(j)
+        for i, (pts, c) in enumerate(zip(clusters, cents, strict=True)):
+            if i in match and dt is not None:
+                tr = old[match[i]]
+                hist = [*tr.history, (t, c)][-int(self.window):]
+                v = _slope(hist)
+                moving = bool(float(np.hypot(*v)) >= self.min_speed
+                              and int(self.in_free_space(pts).sum()) >= self.min_free)
+                new.append(Track(tr.ident, c, pts, v, history=hist, moving=moving))
+            else:
+                new.append(Track(self._next_id, c, pts, history=[(t, c)]))
+                self._next_id += 1
+        self.tracks, self._t, self._scan = new, t, scan
+        return self.predicted(clear_of)
+
+    def predicted(self, clear_of: tuple[FloatArray, float] | None = None) -> FloatArray:
+        """The moving tracks' points shifted every ``step`` up to ``horizon`` along their
+        velocities, ``(M, 2)``. ``clear_of = (centre, radius)``: each track's sweep ends
+        before the first shift that brings one of its points within ``radius`` of ``centre``
+        (the vehicle: a prediction must not make its own position invalid; where a thing
+        heads for the vehicle, the sweep up to it is what the plan must get out of)."""
+        taus = self.step * np.arange(1, int(math.floor(self.horizon / self.step + 1e-9)) + 1)
+        out = []
+        for tr in self.tracks:
+            if not (tr.moving and tr.velocity is not None):
+                continue
+            sweep = tr.points[None, :, :] + taus[:, None, None] * tr.velocity[None, None, :]
+            if clear_of is not None:
+                centre, radius = clear_of
+                near = (np.hypot(*(sweep - centre).transpose(2, 0, 1)) < radius).any(axis=1)
+                if near.any():
+                    sweep = sweep[: int(np.argmax(near))]
+            out.append(sweep.reshape(-1, 2))
+        if not out:
+            return np.zeros((0, 2))
+        return np.vstack(out)
+
+def _slope(hist: list[tuple[float, FloatArray]]) -> FloatArray:
+    """The least-squares velocity of ``(t, centroid)`` samples (at least two)."""
+    t = np.array([h[0] for h in hist])
+    c = np.array([h[1] for h in hist])
+    tc = t - t.mean()
+    out: FloatArray = (tc @ (c - c.mean(axis=0))) / float(tc @ tc)
+    return out

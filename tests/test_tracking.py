@@ -1,0 +1,153 @@
+"""The drive's tracker (:mod:`rvp_pymunk.online.tracking`): what moves is tracked from scan to
+scan and predicted ahead; what stands still, seen from a moving laser, is never predicted
+to move; and in the shipped person scene prediction turns a collision into a clear pass."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from rvp_pymunk import OccupancyGrid
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.io.moving import MovingCircle
+from rvp_pymunk.online.lidar import LaserModel
+from rvp_pymunk.online.tracking import Tracker
+
+RES = 0.1
+LASER = LaserModel(beams=360, max_range=8.0, range_min=0.05)
+
+
+def _free(w: int = 120, h: int = 80) -> OccupancyGrid:
+    return OccupancyGrid(np.zeros((h, w)), RES)
+
+
+def test_a_walker_is_tracked_and_predicted_where_it_will_be() -> None:
+    world = _free()
+    walker = MovingCircle(0.3, start=[6.0, 1.5], velocity=[0.0, 1.0], name="walker")
+    tr = Tracker(world)  # the prior is the empty map: the walker is unexplained
+    pose = np.array([3.0, 4.0, 0.0])
+    moving_seen = 0
+    for k in range(12):
+        t = 0.1 * k
+        pred = tr.update(LASER.scan(world, pose, [walker], t=t, index=k), t)
+        moving = [x for x in tr.tracks if x.moving]
+        if k == 0:
+            assert len(pred) == 0 and not moving   # one sighting: no velocity yet
+        if not moving:
+            continue
+        moving_seen += 1
+        (track,) = moving
+        assert track.velocity is not None
+        assert np.hypot(*(track.velocity - [0.0, 1.0])) < 0.25
+        # every predicted point lies on the walker where it will be (its surface, shifted)
+        taus = tr.step * np.arange(1, 11)
+        per = len(track.points)
+        assert len(pred) == per * len(taus)
+        for i, tau in enumerate(taus):
+            centre = walker.position(t + tau)
+            d = np.hypot(*(pred[i * per:(i + 1) * per] - centre).T)
+            assert np.all(np.abs(d - 0.3) < 0.05 + 0.25 * tau)
+    assert moving_seen >= 9   # from the second or third scan on
+
+
+@settings(max_examples=15, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000))
+def test_a_static_world_seen_from_a_moving_laser_is_never_predicted_to_move(seed: int) -> None:
+    # new boxes the prior does not have, passed by a laser on a curve: its view of each box
+    # changes (new faces, centroids that jump), but none of their returns is ever where the
+    # last scan's beams passed, so nothing is predicted
+    rng = np.random.default_rng(seed)
+    v = np.zeros((80, 120))
+    for _ in range(int(rng.integers(2, 7))):
+        i, j = int(rng.integers(0, 70)), int(rng.integers(0, 110))
+        v[i:i + int(rng.integers(2, 10)), j:j + int(rng.integers(2, 10))] = 1.0
+    world = OccupancyGrid(v, RES)
+    tr = Tracker(_free())
+    speed, turn = float(rng.uniform(0.5, 2.0)), float(rng.uniform(-0.5, 0.5))
+    x, y, th = 1.0, float(rng.uniform(1.0, 7.0)), 0.0
+    for k in range(25):
+        t = 0.1 * k
+        pred = tr.update(LASER.scan(world, (x, y, th), t=t, index=k), t)
+        assert len(pred) == 0 and not any(a.moving for a in tr.tracks)
+        th += turn * 0.1
+        x, y = x + speed * 0.1 * math.cos(th), y + speed * 0.1 * math.sin(th)
+
+
+def test_a_sweep_ends_before_it_reaches_the_vehicle() -> None:
+    # a walker heading straight for the laser: its predicted sweep stops short of it, so the
+    # vehicle's own position is never made invalid by a prediction
+    world = _free()
+    walker = MovingCircle(0.3, start=[7.0, 4.0], velocity=[-1.5, 0.0])
+    tr = Tracker(world)
+    pose = np.array([4.0, 4.0, 0.0])
+    cut = 0
+    for k in range(8):
+        t = 0.1 * k
+        free = tr.update(LASER.scan(world, pose, [walker], t=t, index=k), t)
+        pred = tr.predicted(clear_of=(pose[:2], 0.5))
+        if len(pred):
+            assert np.hypot(*(pred - pose[:2]).T).min() >= 0.5
+        # the sweep is cut exactly when, uncut, it would reach into that radius
+        reaches = bool(len(free)) and np.hypot(*(free - pose[:2]).T).min() < 0.5
+        assert (len(free) > len(pred)) == reaches
+        cut += reaches
+    assert cut > 0
+
+
+def test_what_the_prior_explains_is_not_tracked() -> None:
+    v = np.zeros((80, 120))
+    v[30:50, 60:62] = 1.0  # a wall in the stale map and in the world
+    world = OccupancyGrid(v, RES)
+    tr = Tracker(world)
+    tr.update(LASER.scan(world, (3.0, 4.0, 0.0)), 0.0)
+    assert tr.tracks == []
+
+
+def test_the_same_scans_give_the_same_tracks() -> None:
+    world = _free()
+    walker = MovingCircle(0.3, start=[6.0, 1.5], velocity=[0.0, 1.0])
+    outs = []
+    for _ in range(2):
+        tr = Tracker(world)
+        outs.append([tr.update(LASER.scan(world, (3.0, 4.0, 0.0), [walker], t=0.1 * k), 0.1 * k)
+                     for k in range(5)])
+    for a, b in zip(*outs, strict=True):
+        np.testing.assert_array_equal(a, b)
+
+
+@pytest.mark.parametrize(("kw", "name"), [({"link": 0.0}, "link"), ({"horizon": -1.0}, "horizon"),
+                                          ({"step": math.nan}, "step"),
+                                          ({"min_free": True}, "min_free")])
+def test_bad_tracker_settings_are_refused_by_name(kw: dict, name: str) -> None:
+    with pytest.raises(InputError, match=f"Tracker.{name}"):
+        Tracker(_free(), **kw)
+
+
+def test_time_must_go_forward() -> None:
+    world = _free()
+    tr = Tracker(world)
+    scan = LASER.scan(world, (3.0, 4.0, 0.0))
+    tr.update(scan, 1.0)
+    with pytest.raises(InputError, match=r"after 1\.0"):
+        tr.update(scan, 1.0)
+
+
+@pytest.mark.slow
+def test_prediction_keeps_the_margin_from_the_person_in_the_shipped_scene() -> None:
+    from pathlib import Path
+
+    from rvp_pymunk.io.scenes import load_scene
+    from rvp_pymunk.online.drive import drive
+
+    scene = load_scene(Path(__file__).parents[1] / "scenes" / "drive_depot_person.toml")
+    kw = {"speed": 1.0, "rate": 10.0, "sensor_range": 5.0, "lookahead": 8.0}
+    seen = drive(scene, **kw, predict=False)
+    ahead = drive(scene, **kw)
+    assert seen.moving[0]["collision"] and seen.moving[0]["closest_approach"] < 0.3
+    assert ahead.reached_goal and not ahead.collision
+    assert ahead.moving[0]["closest_approach"] >= scene.params.safety_margin
