@@ -9,6 +9,7 @@ import logging
 import math
 import os
 from collections.abc import Sequence
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -28,12 +29,35 @@ MODES = ("trinary", "scale", "raw")
 
 
 # -- image decoding (nav2 map_io) --------------------------------------------------------------
-def _read_quanta(image_path: Path, source: PathArg) -> tuple[FloatArray, FloatArray | None]:
-    """Pixels of an image as 16-bit quanta: colour ``(H, W, 3)`` and alpha ``(H, W)`` or None.
+CHUNK_CELLS = 1 << 18
+"""Pixels decoded at a time (:func:`image_grid`): the float64 temporaries of nav2's rule are
+made for this many pixels, not for the whole image (which took about 64 bytes a pixel)."""
 
-    The alpha channel follows GraphicsMagick's ``matte``: present for RGBA/LA/PA images and for
-    images with a ``tRNS`` transparency entry.
-    """
+
+@dataclass(frozen=True)
+class _Pixels:
+    """An image's pixels as read, in their own integer type: ``data`` is ``(H, W)`` grey
+    16-bit-or-wider quanta (``grey``), or ``(H, W, 3|4)`` 8-bit channels (RGB, RGBA)."""
+
+    data: np.ndarray
+    grey: bool
+    has_alpha: bool
+
+    def quanta(self, r0: int, r1: int) -> tuple[FloatArray, FloatArray | None]:
+        """Rows ``r0:r1`` as 16-bit quanta: colour ``(h, W, 3)`` and alpha ``(h, W)`` or None,
+        float64 (the values of the whole image's conversion, element by element)."""
+        if self.grey:
+            g = np.clip(np.asarray(self.data[r0:r1], dtype=np.float64), 0.0, _QUANTUM_MAX)
+            return np.repeat(g[:, :, None], 3, axis=2), None
+        # 8-bit values v become the quanta v * 257 exactly (ScaleCharToQuantum)
+        arr = np.asarray(self.data[r0:r1], dtype=np.float64) * 257.0
+        return arr[:, :, :3], (arr[:, :, 3] if self.has_alpha else None)
+
+
+def _read_pixels(image_path: Path, source: PathArg) -> _Pixels:
+    """The pixels of an image (see :class:`_Pixels`). The alpha channel follows
+    GraphicsMagick's ``matte``: present for RGBA/LA/PA images and for images with a ``tRNS``
+    transparency entry."""
     if not image_path.exists():
         raise fail(source, f"image file not found: {os.fspath(image_path)}")
     try:
@@ -45,16 +69,14 @@ def _read_quanta(image_path: Path, source: PathArg) -> tuple[FloatArray, FloatAr
             img.load()
             mode = img.mode
             if mode.startswith("I;16") or mode == "I":
-                grey = np.asarray(img, dtype=np.float64)
-                grey = np.clip(grey, 0.0, _QUANTUM_MAX)
-                colour = np.repeat(grey[:, :, None], 3, axis=2)
-                return colour, None
+                px = _Pixels(np.asarray(img), grey=True, has_alpha=False)
+                if px.data.ndim != 2 or px.data.shape[0] < 1 or px.data.shape[1] < 1:
+                    raise ValueError("empty")
+                return px
             if mode == "F":
                 raise ValueError("floating-point images are not supported")
             has_alpha = mode in ("RGBA", "LA", "PA", "RGBa", "La") or "transparency" in img.info
-            conv = img.convert("RGBA" if has_alpha else "RGB")
-            # 8-bit values v become the quanta v * 257 exactly (ScaleCharToQuantum)
-            arr = np.asarray(conv, dtype=np.float64) * 257.0
+            arr = np.asarray(img.convert("RGBA" if has_alpha else "RGB"))
     except InputError:
         raise
     except Exception as exc:  # Pillow raises many types for broken files
@@ -63,7 +85,7 @@ def _read_quanta(image_path: Path, source: PathArg) -> tuple[FloatArray, FloatAr
         ) from None
     if arr.ndim != 3 or arr.shape[0] < 1 or arr.shape[1] < 1:
         raise fail(source, f"image {os.fspath(image_path)} is empty")
-    return arr[:, :, :3], (arr[:, :, 3] if has_alpha else None)
+    return _Pixels(arr, grey=False, has_alpha=has_alpha)
 
 
 def _round_half_away(x: FloatArray) -> FloatArray:
@@ -154,17 +176,19 @@ def image_grid(
     mode: str,
     unknown: float,
 ) -> OccupancyGrid:
-    colour, alpha = _read_quanta(image_path, source)
-    values = _decode(
-        colour,
-        alpha,
-        mode=mode,
-        negate=negate,
-        occupied_thresh=occupied_thresh,
-        free_thresh=free_thresh,
-        unknown=unknown,
-    )
-    values = np.ascontiguousarray(values[::-1])  # first image row is the top of the map
+    px = _read_pixels(image_path, source)
+    h, w = px.data.shape[:2]
+    values = np.empty((h, w))
+    rows = max(1, CHUNK_CELLS // w)
+    for r0 in range(0, h, rows):
+        r1 = min(h, r0 + rows)
+        colour, alpha = px.quanta(r0, r1)
+        # the first image row is the top of the map: rows r0:r1 land flipped at the end
+        values[h - r1 : h - r0] = _decode(
+            colour, alpha, mode=mode, negate=negate, occupied_thresh=occupied_thresh,
+            free_thresh=free_thresh, unknown=unknown,
+        )[::-1]
+    del px
     x0, y0, yaw = origin
     if math.remainder(yaw, math.tau) == 0.0:
         return make_grid(values, resolution, (x0, y0), source)
