@@ -37,9 +37,9 @@ def _paper_loop_steps(r: rvp.Result) -> int:
     return total
 
 
-@settings(max_examples=12, deadline=None, derandomize=True,
+@settings(max_examples=20, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
-@given(budget=st.integers(1, 2500), curvature=st.sampled_from([None, 0.8]))
+@given(budget=st.integers(1, 2500), curvature=st.sampled_from([None, 0.8, 0.3]))
 def test_a_plan_never_takes_more_steps_than_its_budget(budget: int, curvature: float | None) -> None:
     path, grid = _wall()
     r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, step_budget=budget,
@@ -48,6 +48,12 @@ def test_a_plan_never_takes_more_steps_than_its_budget(budget: int, curvature: f
     assert r.steps <= budget
     # the paper's loop hands over to the rescue within its share
     assert _paper_loop_steps(r) <= max(1, math.floor(planner.HANDOVER * budget))
+    # an unmet curvature limit is 'not found' only when the budget did not run out: spent
+    # to the last step, it is 'not found in the budget'
+    if r.status is rvp.Status.CURVATURE:
+        assert r.steps < budget
+    if curvature is not None and r.steps == budget and r.safe:
+        assert r.status in (rvp.Status.SAFE, rvp.Status.TIMEOUT)
     # the flag is exact whatever the budget cut
     if r.safe:
         assert dense_clearance(r.path, grid, 0.01) >= 0.3 - 1e-9

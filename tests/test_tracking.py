@@ -4,7 +4,9 @@ to move; and in the shipped person scene prediction turns a collision into a cle
 
 from __future__ import annotations
 
+import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pytest
@@ -54,28 +56,77 @@ def test_a_walker_is_tracked_and_predicted_where_it_will_be() -> None:
     assert moving_seen >= 9   # from the second or third scan on
 
 
-@settings(max_examples=15, deadline=None, derandomize=True,
+@settings(max_examples=20, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 10_000))
-def test_a_static_world_seen_from_a_moving_laser_is_never_predicted_to_move(seed: int) -> None:
-    # new boxes the prior does not have, passed by a laser on a curve: its view of each box
-    # changes (new faces, centroids that jump), but none of their returns is ever where the
-    # last scan's beams passed, so nothing is predicted
+@given(seed=st.integers(0, 10_000), beams=st.sampled_from([90, 180, 360, 720]),
+       fov=st.sampled_from([90.0, 180.0, 360.0]), noise=st.sampled_from([0.0, 0.005, 0.02]),
+       spin=st.booleans())
+def test_a_static_world_seen_from_a_moving_laser_is_never_predicted_to_move(
+        seed: int, beams: int, fov: float, noise: float, spin: bool) -> None:
+    # new boxes the prior does not have, passed by a laser on a curve (or turning in place):
+    # its view of each box changes (new faces, centroids that jump), but their returns are
+    # not where the last scan's beams passed, so nothing is predicted; with range noise, at
+    # the documented free_tol of 4 sigma (at least 0.05 m)
     rng = np.random.default_rng(seed)
     v = np.zeros((80, 120))
     for _ in range(int(rng.integers(2, 7))):
         i, j = int(rng.integers(0, 70)), int(rng.integers(0, 110))
-        v[i:i + int(rng.integers(2, 10)), j:j + int(rng.integers(2, 10))] = 1.0
+        v[i:i + int(rng.integers(1, 10)), j:j + int(rng.integers(1, 10))] = 1.0
     world = OccupancyGrid(v, RES)
-    tr = Tracker(_free())
-    speed, turn = float(rng.uniform(0.5, 2.0)), float(rng.uniform(-0.5, 0.5))
-    x, y, th = 1.0, float(rng.uniform(1.0, 7.0)), 0.0
+    laser = LaserModel(beams=beams, fov=math.radians(fov), max_range=8.0, range_min=0.05,
+                       noise=noise, seed=seed)
+    tr = Tracker(_free(), free_tol=max(0.05, 4.0 * noise))
+    speed, turn = float(rng.uniform(0.5, 2.0)), float(rng.uniform(-0.8, 0.8))
+    if spin:
+        speed, turn = 0.0, float(rng.choice([-1.0, 1.0]) * rng.uniform(0.5, 3.0))
+    x, y, th = 1.0, float(rng.uniform(1.0, 7.0)), float(rng.uniform(-math.pi, math.pi))
     for k in range(25):
+        if world.clearance(np.array([[x, y]]))[0] < 0.4 or not (0 < x < 12 and 0 < y < 8):
+            break
         t = 0.1 * k
-        pred = tr.update(LASER.scan(world, (x, y, th), t=t, index=k), t)
+        pred = tr.update(laser.scan(world, (x, y, th), t=t, index=k), t)
         assert len(pred) == 0 and not any(a.moving for a in tr.tracks)
-        th += turn * 0.1
+        th = math.remainder(th + turn * 0.1, 2.0 * math.pi)
         x, y = x + speed * 0.1 * math.cos(th), y + speed * 0.1 * math.sin(th)
+
+
+@pytest.mark.parametrize("heading", [0.0, math.pi / 2, math.pi, -math.pi + 1e-3])
+@pytest.mark.parametrize(("fov", "f32"), [(90.0, False), (180.0, False), (360.0, False),
+                                          (360.0, True)])
+def test_a_walker_is_seen_moving_at_any_heading_and_field_of_view(heading: float, fov: float,
+                                                                 f32: bool) -> None:
+    # the bearing of a return is measured from the previous scan's first beam, wrapped (a
+    # heading near pi used to leave half of a partial view, and float32 beam spacings, as
+    # ROS writes them, part of a full one, blind to motion)
+    world = _free()
+    laser = LaserModel(beams=181 if fov < 360 else 360, fov=math.radians(fov), max_range=8.0,
+                       range_min=0.05)
+    pose = np.array([3.0, 4.0, heading])
+    ahead = pose[:2] + 2.5 * np.array([math.cos(heading), math.sin(heading)])
+    side = np.array([-math.sin(heading), math.cos(heading)])
+    walker = MovingCircle(0.3, start=(ahead - 1.2 * side).tolist(), velocity=side.tolist())
+    tr = Tracker(world)
+    moving = 0
+    for k in range(12):
+        scan = laser.scan(world, pose, [walker], t=0.1 * k, index=k)
+        if f32:
+            scan = dataclasses.replace(scan, angle_increment=float(np.float32(
+                scan.angle_increment)), angle_min=float(np.float32(scan.angle_min)))
+        tr.update(scan, 0.1 * k)
+        moving += any(x.moving for x in tr.tracks)
+    assert moving >= 8
+
+
+def test_a_one_beam_laser_gives_no_motion_evidence_and_no_warning() -> None:
+    world = _free()
+    one = LaserModel(beams=1, max_range=8.0, range_min=0.05)
+    walker = MovingCircle(0.3, start=[6.0, 4.0], velocity=[1.0, 0.0])
+    tr = Tracker(world)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        for k in range(4):
+            tr.update(one.scan(world, (3.0, 4.0, 0.0), [walker], t=0.1 * k), 0.1 * k)
+    assert not any(x.moving for x in tr.tracks)
 
 
 def test_a_sweep_ends_before_it_reaches_the_vehicle() -> None:
@@ -122,7 +173,11 @@ def test_the_same_scans_give_the_same_tracks() -> None:
 
 @pytest.mark.parametrize(("kw", "name"), [({"link": 0.0}, "link"), ({"horizon": -1.0}, "horizon"),
                                           ({"step": math.nan}, "step"),
-                                          ({"min_free": True}, "min_free")])
+                                          ({"min_free": True}, "min_free"),
+                                          ({"window": 1}, "window"), ({"window": 2.5}, "window"),
+                                          ({"explained": math.nan}, "explained"),
+                                          ({"explained": -0.1}, "explained"),
+                                          ({"horizon": 0.05, "step": 0.1}, "horizon")])
 def test_bad_tracker_settings_are_refused_by_name(kw: dict, name: str) -> None:
     with pytest.raises(InputError, match=f"Tracker.{name}"):
         Tracker(_free(), **kw)

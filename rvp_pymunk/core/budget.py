@@ -38,6 +38,10 @@ class Budget:
     """The limit of integration steps, or None."""
     _used: list[int] = field(default_factory=lambda: [0])
     """Steps spent so far, shared with every :meth:`part` (one list, so all see it)."""
+    share: bool = False
+    """A :meth:`part`: reaching it is a hand-over, not the plan's budget cutting work."""
+    _cut: list[bool] = field(default_factory=lambda: [False])
+    """Whether the whole budget stopped some work (shared with every part)."""
 
     @classmethod
     def of(cls, t0: float, seconds: float | None, steps: int | None) -> Budget | None:
@@ -59,12 +63,27 @@ class Budget:
         """Steps an integration may still take (None: no step limit; may be <= 0)."""
         return None if self.steps is None else self.steps - self._used[0]
 
-    def spent(self, pending: int = 0) -> bool:
+    def spent(self, pending: int = 0, *, steps: bool = True) -> bool:
         """True once a limit is reached; ``pending``: steps of a running integration that
-        are not counted yet."""
-        if self.steps is not None and self._used[0] + pending >= self.steps:
-            return True
-        return self.seconds is not None and time.perf_counter() - self.t0 > self.seconds
+        are not counted yet; ``steps=False``: for work that takes no integration steps (a
+        spline fit), only the clock counts. Ask it only where work would go on otherwise: a
+        True of the whole budget (not of a :meth:`part`) records that the budget cut the
+        plan short."""
+        out = (steps and self.steps is not None and self._used[0] + pending >= self.steps) or (
+            self.seconds is not None and time.perf_counter() - self.t0 > self.seconds)
+        if out:
+            self.stopped()
+        return out
+
+    def stopped(self) -> None:
+        """Record that this budget stopped some work (nothing for a :meth:`part`)."""
+        if not self.share:
+            self._cut[0] = True
+
+    @property
+    def cut(self) -> bool:
+        """Whether the whole budget stopped some work of the plan so far."""
+        return self._cut[0]
 
     def part(self, fraction: float) -> Budget:
         """The first ``fraction`` of this budget: the same clock and counter, each limit
@@ -73,7 +92,7 @@ class Budget:
             self.t0,
             None if self.seconds is None else fraction * self.seconds,
             None if self.steps is None else max(1, math.floor(fraction * self.steps)),
-            self._used,
+            self._used, True, self._cut,
         )
 
     def left(self) -> tuple[float | None, int | None]:

@@ -146,7 +146,7 @@ def round_off(prob: Problem, safe_paths: Sequence[tuple[FloatArray, bool]], repl
                 kb = signed_curvature(base)
                 consider(base, kb, float(np.max(np.abs(kb), initial=0.0)), w, 0.0, from_rescue)
             for s in SMOOTHING:
-                if budget is not None and budget.spent():
+                if budget is not None and budget.spent(steps=False):  # a fit takes no steps
                     return found(best is None)
                 cand, kappa = fit_resample(base, p.out_spacing, smoothing=s, scale=p.spacing)
                 k_max = max_curvature(cand)

@@ -408,7 +408,7 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
         return None
     final = Status.TIMEOUT if alone.timed_out and not ok else None
     if ok and not alone.within_curvature():
-        final = Status.CURVATURE
+        final = Status.TIMEOUT if _cut(alone) else Status.CURVATURE
     return _result(prob, alone.best.path, alone.best.curvature, final, len(alone.history),
                    alone.steps, t0, history=tuple(alone.history), **alone.best.known())
 
@@ -437,6 +437,9 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
         search.history.extend(r.history)
         if search.budget is not None:
             search.budget.count(r.steps)  # a nested plan's steps are this plan's too
+            if (steps is not None and r.steps >= steps) or (
+                    seconds is not None and r.time_s >= seconds):
+                search.budget.stopped()  # it used all it was given: it may have been cut
         return (r.path if r.safe else None), r.steps, r.rescued
 
     found = round_off(prob, [(c.path, c.rescued) for c in search.safe], replan,
@@ -469,10 +472,16 @@ def _safe_as_given(prob: Problem, path: FloatArray, check: Collision, params: Pa
     search.best = _Best((0.0, prob.deviation(path)), path, kappa, False, check)
     search.safe.append(search.best)
     ok = _round_off(prob, search, params, observer, injection, model)
-    status = None if ok else Status.TIMEOUT if search.timed_out else Status.CURVATURE
+    status = None if ok else Status.TIMEOUT if _cut(search) else Status.CURVATURE
     b = search.best  # the rounded path; else the gentlest safe one (maybe the path itself)
     return _result(prob, b.path, b.curvature, status, len(search.history), search.steps, t0,
                    rescued=b.rescued, history=tuple(search.history), **b.known())
+
+
+def _cut(search: _Search) -> bool:
+    """Whether the budget cut the search short: an unmet curvature limit is then
+    ``Status.TIMEOUT`` (not found in the budget), not ``Status.CURVATURE`` (not found)."""
+    return search.timed_out or (search.budget is not None and search.budget.cut)
 
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
@@ -594,7 +603,7 @@ def plan(
     final = Status.TIMEOUT if search.timed_out and not ok else None
     if ok and not search.within_curvature() and not _round_off(prob, search, params, observer,
                                                                injection, model):
-        final = Status.TIMEOUT if search.timed_out else Status.CURVATURE
+        final = Status.TIMEOUT if _cut(search) else Status.CURVATURE
     history = tuple(search.history)
     best = search.best
     out = _result(prob, best.path, best.curvature, final, len(history), search.steps, t0,
@@ -607,8 +616,11 @@ def plan(
             better = alone.safe and alone.status is not Status.CURVATURE and (
                 out.status is Status.CURVATURE or alone.deviation <= out.deviation)
             # the answer is the better run's, the work is both runs' (an observer saw both)
-            return dataclasses.replace(
+            out = dataclasses.replace(
                 alone if better else out, time_s=time.perf_counter() - t0,
                 iterations=out.iterations + alone.iterations, steps=out.steps + alone.steps,
                 history=out.history + alone.history)
+    if out.status is Status.CURVATURE and _cut(search):
+        # the run-on was cut by the budget (or never began): not found in the budget
+        out = dataclasses.replace(out, status=Status.TIMEOUT)
     return out

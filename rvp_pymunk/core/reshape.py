@@ -178,6 +178,8 @@ def integrate(
     steps_left = budget.steps_left() if budget is not None else None
     for step in range(1, params.max_steps + 1):
         if steps_left is not None and step > steps_left:  # a step budget ends exactly
+            assert budget is not None
+            budget.stopped()
             step -= 1
             outcome = Outcome.TIMEOUT
             break

@@ -51,6 +51,7 @@ import io
 import logging
 import math
 import os
+import warnings
 import zlib
 from collections.abc import Iterator
 
@@ -76,6 +77,18 @@ MAX_POSE_COORD = 1e7
 """Largest ``|x|`` or ``|y|`` of a pose accepted [m] (10,000 km: any real map fits, and squares
 and sums of coordinates stay far from float overflow). A pose's bound, not a grid's: the grid
 made of the returns may reach to ``core.environment.MAX_COORD`` (1e9 m)."""
+
+
+
+def __getattr__(name: str) -> float:
+    """``MAX_COORD``, this module's name of :data:`MAX_POSE_COORD` in v0.2's first builds:
+    deprecated (it was also the name of the grid-reach bound, 1e9 m)."""
+    if name == "MAX_COORD":
+        warnings.warn("rvp_pymunk.io.carmen.MAX_COORD is deprecated: use MAX_POSE_COORD",
+                      DeprecationWarning, stacklevel=2)
+        return MAX_POSE_COORD
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
 
 _POSE_LASERS = ("FLASER", "RLASER")
 _ROBOT_LASERS = ("ROBOTLASER1", "ROBOTLASER2")

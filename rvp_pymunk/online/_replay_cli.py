@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from ..core.params import MAX_STEPS
 from ..errors import InputError
 from .replay import _check_int, _check_max_range, _check_pos, load_log, replay, write_replay
 
@@ -110,6 +111,8 @@ def _run_replay(args: argparse.Namespace) -> int:
         _check_pos(args.time_budget, "--time-budget")
     if args.step_budget is not None:
         _check_int(args.step_budget, "--step-budget")
+        if args.step_budget > MAX_STEPS:
+            raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
     _check_out(out, bag=bool(args.bag))

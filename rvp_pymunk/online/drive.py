@@ -551,6 +551,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                                           "beams": beams if sensor == "lidar" else None,
                                           "fov_deg": fov if sensor == "lidar" else None,
                                           "time_budget": budget,
+                                          "step_budget": scene.params.step_budget,
                                           "predict": sensor == "lidar" and not args.no_predict,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")

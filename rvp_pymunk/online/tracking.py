@@ -12,9 +12,9 @@ as in the textbooks on tracking, e.g. Bar-Shalom's):
 3. **Association.** Each cluster takes the track of the previous scan's cluster whose
    centroid is nearest, if that is within ``max_speed * dt + link``; each track is taken at
    most once (the nearest pairs first).
-4. **Motion evidence.** A return is *in free space* when the previous scan's beams through
-   it (the nearest beam and its two neighbours, seen from the previous pose) all reached
-   farther than it by ``free_tol``: a moment ago nothing was there. A static obstacle's
+4. **Motion evidence.** A return is *in free space* when the previous scan's two beams either
+   side of its bearing (seen from the previous pose) both reached farther than it by
+   ``free_tol``: a moment ago nothing was there. A static obstacle's
    returns never are (from the previous pose its surface stopped those beams, or hid behind
    something), even when the vehicle's motion reveals a new face of it and its centroid
    jumps; a thing that moves puts its leading edge where the beams passed. The centroid
@@ -24,16 +24,25 @@ as in the textbooks on tracking, e.g. Bar-Shalom's):
    A track's velocity is the least-squares slope of its centroid over its last ``window``
    sightings (one difference between two scans is noisy: the beams that catch the edges of
    a person come and go, and a laser sees a different arc of it from a new bearing). A track
-   is *moving* when at least ``min_free`` of its returns are in free space and its speed is
-   at least ``min_speed``.
+   is *moving* when at least ``min_free`` of its returns are in free space in this scan and
+   in the one before (one scan's evidence can be range noise: two scans' of a static
+   obstacle are rarer still) and its speed is at least ``min_speed``.
 5. **Prediction.** A moving track's points, shifted along its latest velocity every ``step``
    seconds up to ``horizon`` seconds: the strip it will sweep. The planner treats those
    points like returns, so it keeps the margin from where the object will be, and the
    vehicle waits (its path's safe prefix ends) where it would cross in front of it.
 
-What it cannot do: an object seen in one scan only has no velocity (it is planned around
-where it is); an object that turns is predicted straight; two objects closer than ``link``
-are one. It uses the returns only (no ground truth) and is deterministic.
+What it cannot do: an object seen in fewer than three scans is planned around where it is;
+one that turns is predicted straight; two closer than ``link`` are one. The free-space test
+needs a mover's edge to move past a beam of the last scan (at 360 beams and 10 Hz, a person
+crossing at 1 m/s is caught within about 6 m, one at 0.5 m/s within about 4 m; beyond, it is
+planned around where it is, like a static obstacle), and a sparse laser (under about 90
+beams) splits a person into single returns that never make ``min_free``. Range noise can make
+a static obstacle's returns look like free space: ``free_tol`` (0.05 m) suits noise up to
+2 cm (sigma); set it to ``4 sigma`` for a noisier laser (measured: with that, no static
+obstacle was predicted to move in 300 random worlds with sigma up to 2 cm, nor in 1,600
+scans at 3 cm; at 3 cm with 0.05 m, 60 of those scans had a phantom). It uses the returns only (no
+ground truth) and is deterministic.
 """
 
 from __future__ import annotations
@@ -68,7 +77,10 @@ class Track:
     history: list[tuple[float, FloatArray]] = field(default_factory=list)
     """Its last sightings: time and centroid, oldest first."""
     moving: bool = False
-    """Enough of its returns were in free space and it moved fast enough (see the module)."""
+    """In this scan and the one before, enough of its returns were in free space, and it
+    moved fast enough (see the module)."""
+    evidence: bool = False
+    """Enough of its returns were in free space in this scan."""
 
 
 @dataclass
@@ -96,14 +108,21 @@ class Tracker:
     _tree: cKDTree | None = None
 
     def __post_init__(self) -> None:
-        for name in ("link", "max_speed", "min_speed", "horizon", "step", "free_tol", "min_free",
-                     "window"):
+        if self.explained is None:
+            self.explained = 2.0 * self.prior.resolution
+        for name in ("link", "max_speed", "min_speed", "horizon", "step", "free_tol",
+                     "explained"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int | float) or not (
                     math.isfinite(v) and v > 0):
                 raise InputError(f"Tracker.{name}: must be a positive number, got {v!r}")
-        if self.explained is None:
-            self.explained = 2.0 * self.prior.resolution
+        for name, least in (("min_free", 1), ("window", 2)):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < least:
+                raise InputError(f"Tracker.{name}: must be an integer >= {least}, got {v!r}")
+        if self.horizon < self.step:
+            raise InputError(f"Tracker.horizon: must be >= step ({self.step!r}), got "
+                             f"{self.horizon!r} (it would predict nothing)")
         pts = self.prior.cell_points
         self._tree = cKDTree(pts) if len(pts) else None
 
@@ -130,20 +149,27 @@ class Tracker:
         without a previous scan."""
         prev = self._scan
         out = np.zeros(len(pts), dtype=bool)
-        if prev is None or not len(pts) or not len(prev.ranges):
-            return out
+        n = 0 if prev is None else len(prev.ranges)
+        inc = 0.0 if prev is None else float(prev.angle_increment)
+        if prev is None or not len(pts) or n < 2 or not (math.isfinite(inc) and inc != 0.0):
+            return out  # no previous scan, or one beam: no beams to have passed anything
         d = pts - prev.pose[:2]
         dist = np.hypot(d[:, 0], d[:, 1])
-        bearing = np.arctan2(d[:, 1], d[:, 0]) - prev.pose[2] - prev.angle_min
-        n = len(prev.ranges)
-        inc = float(prev.angle_increment)
-        full = abs(n * inc) >= 2.0 * math.pi - 1e-9   # the beams wrap around
-        if full:
-            bearing = np.mod(bearing, 2.0 * math.pi)
-        k = np.rint(bearing / inc).astype(np.int64)
+        # the bearing from beam 0, in [0, 2 pi) the way the beams turn
+        rel = np.arctan2(d[:, 1], d[:, 0]) - prev.pose[2] - prev.angle_min
+        if inc < 0:
+            rel, inc = -rel, -inc
+        rel = np.mod(rel, 2.0 * math.pi) / inc
+        per_turn = 2.0 * math.pi / inc
+        # a full turn of beams wraps around (ROS float32 increments miss 2 pi by ~1e-7);
+        # of a partial one, a bearing past the gap's middle lies before beam 0
+        full = n >= per_turn - 0.5
+        if not full:
+            rel = np.where(rel > 0.5 * (n - 1 + per_turn), rel - per_turn, rel)
+        k = np.floor(rel).astype(np.int64)
         reach = np.where(prev.valid(), prev.ranges, prev.range_max)  # no return: free to max
         ok = np.ones(len(pts), dtype=bool)
-        for off in (-1, 0, 1):
+        for off in (0, 1):  # the two beams either side of the bearing
             j = k + off
             if full:
                 j = np.mod(j, n)
@@ -183,11 +209,13 @@ class Tracker:
         for i, (pts, c) in enumerate(zip(clusters, cents, strict=True)):
             if i in match and dt is not None:
                 tr = old[match[i]]
-                hist = [*tr.history, (t, c)][-int(self.window):]
+                hist = [*tr.history, (t, c)][-self.window:]
                 v = _slope(hist)
-                moving = bool(float(np.hypot(*v)) >= self.min_speed
-                              and int(self.in_free_space(pts).sum()) >= self.min_free)
-                new.append(Track(tr.ident, c, pts, v, history=hist, moving=moving))
+                evidence = int(self.in_free_space(pts).sum()) >= self.min_free
+                moving = bool(evidence and tr.evidence
+                              and float(np.hypot(*v)) >= self.min_speed)
+                new.append(Track(tr.ident, c, pts, v, history=hist, moving=moving,
+                                 evidence=evidence))
             else:
                 new.append(Track(self._next_id, c, pts, history=[(t, c)]))
                 self._next_id += 1
