@@ -258,6 +258,36 @@ def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
     assert LASER in colours and MOVING in colours
 
 
+def test_frames_draw_the_predicted_sweep(tmp_path: Path) -> None:
+    pygame = pytest.importorskip("pygame")
+    from rvp_pymunk.viz.frames import PREDICTED, DriveRecorder
+
+    scene = load_scene(_scene(tmp_path, """
+[[drive.moving]]
+name = "crosser"
+radius = 0.3
+start = [4.0, 0.6]
+velocity = [0.0, 1.5]
+"""))
+    prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
+
+    def colours_of(predict: bool) -> set[tuple[int, ...]]:
+        out = tmp_path / ("p" if predict else "n")
+        rec = DriveRecorder(scene.grid, scene.global_path, out, sensor_range=4.0, every=1,
+                            prior=prior)
+        drive(scene, speed=2.0, rate=5.0, sensor_range=4.0, lookahead=6.0, beams=360,
+              max_cycles=12, on_cycle=rec, on_scan=rec.on_scan, predict=predict)
+        seen: set[tuple[int, ...]] = set()
+        for f in rec.finish()[:-1]:
+            img = pygame.surfarray.array3d(pygame.image.load(str(f)))
+            seen |= {tuple(int(x) for x in c) for c in np.unique(img.reshape(-1, 3), axis=0)}
+        return seen
+
+    # the walker is tracked within the first cycles: its sweep is drawn, and only then
+    assert PREDICTED in colours_of(True)
+    assert PREDICTED not in colours_of(False)
+
+
 GAP = _drive_scene("a gap too narrow", 12.0,
                    [(6.0, 0.1, 12.0, 0.2), (6.0, 5.9, 12.0, 0.2),   # closed above and below
                     (6.0, 1.4, 0.4, 2.8), (6.0, 4.6, 0.4, 2.8)],    # a wall, a 0.4 m gap

@@ -76,6 +76,8 @@ MOVING: Colour = (200, 30, 30)
 """Moving obstacles of ``rvp drive``."""
 LASER: Colour = (0, 170, 170)
 """The current scan's returns."""
+PREDICTED: Colour = (235, 140, 20)
+"""Where the tracker predicts what moves will be (``rvp drive``)."""
 HEADER_PX = 30
 """Height of the text band at the top of a frame [px]."""
 
@@ -491,10 +493,14 @@ class DriveRecorder(FrameRecorder):
         every: int = 2,
         fps: int = 10,
         size: tuple[int, int] = (960, 720),
+        prior: OccupancyGrid | None = None,
     ) -> None:
         super().__init__(grid, global_path, out_dir, every=every, size=size)
         self.out_dir = Path(out_dir)
         self.sensor_range = float(sensor_range)
+        self._prior_points = None if prior is None else len(prior.cell_points)
+        """With the drive's stale map ``prior``, the sensed points after its cells and the
+        scan's returns are the tracker's predictions, drawn in :data:`PREDICTED`."""
         self.fps = fps
         self._trail: list[FloatArray] = []
         self._scan: FloatArray | None = None
@@ -521,6 +527,10 @@ class DriveRecorder(FrameRecorder):
         if self._scan is not None and len(self._scan):
             for q in self.to_pixels(self._scan):
                 pygame.draw.circle(surf, LASER, _ipt(q), 1)
+        n_seen = (self._prior_points or 0) + (0 if self._scan is None else len(self._scan))
+        if self._prior_points is not None and len(seen.points) > n_seen:
+            for q in self.to_pixels(seen.points[n_seen:]):  # where what moves will be
+                pygame.draw.circle(surf, PREDICTED, _ipt(q), 1)
         if len(self._trail) > 1:
             trail = self.to_pixels(np.array(self._trail))
             pygame.draw.lines(surf, SPRING, False, [_ipt(p) for p in trail], 2)
