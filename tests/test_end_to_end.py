@@ -36,12 +36,11 @@ def test_every_scene_runs_and_animates(scene: Path, tmp_path: Path) -> None:
 
 @pytest.mark.parametrize("scene", DRIVE_SCENES, ids=[p.stem for p in DRIVE_SCENES])
 def test_drive_scenes_reach_the_goal_without_collision(scene: Path, tmp_path: Path) -> None:
-    # drive_depot_person's person comes 0.221 m from the vehicle, inside the 0.3 m margin:
-    # a collision by the report's one definition (the replanner does not predict movers)
-    person = scene.stem == "drive_depot_person"
-    assert main(["drive", str(scene), "--out", str(tmp_path)]) == (1 if person else 0)
+    # every scene, the person's too: the vehicle predicts where the person goes (without
+    # that, tests/test_tracking.py, the person comes inside the margin)
+    assert main(["drive", str(scene), "--out", str(tmp_path)]) == 0
     d = json.loads((tmp_path / "drive.json").read_text())
-    assert d["reached_goal"] and d["collision"] == person
+    assert d["reached_goal"] and not d["collision"]
     assert d["min_clearance"] >= d["safety_margin"]
     for m in d["moving"]:
         assert m["collision"] == (m["closest_approach"] < d["safety_margin"])
