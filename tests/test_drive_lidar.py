@@ -288,6 +288,21 @@ velocity = [0.0, 1.5]
     assert PREDICTED not in colours_of(False)
 
 
+def test_grid_sensor_frames_draw_no_predictions(tmp_path: Path) -> None:
+    # without a tracker the recorder is not told the prior: no sensed cell is drawn as one
+    pygame = pytest.importorskip("pygame")
+    from rvp_pymunk.viz.frames import PREDICTED
+
+    out = tmp_path / "g"
+    assert main(["drive", str(_scene(tmp_path)), "--out", str(out), "--sensor", "grid",
+                 "--frames", "--max-cycles", "6"]) in (0, 1)
+    frames = sorted((out / "frames").glob("*.png"))
+    assert frames
+    for f in frames:
+        img = pygame.surfarray.array3d(pygame.image.load(str(f))).reshape(-1, 3)
+        assert not (img == PREDICTED).all(axis=1).any()
+
+
 GAP = _drive_scene("a gap too narrow", 12.0,
                    [(6.0, 0.1, 12.0, 0.2), (6.0, 5.9, 12.0, 0.2),   # closed above and below
                     (6.0, 1.4, 0.4, 2.8), (6.0, 4.6, 0.4, 2.8)],    # a wall, a 0.4 m gap

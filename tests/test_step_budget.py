@@ -111,3 +111,40 @@ def test_the_budget_counts_every_part_on_one_counter() -> None:
 def test_a_bad_step_budget_is_refused_by_name(bad) -> None:  # type: ignore[no-untyped-def]
     with pytest.raises(ParamsError, match="step_budget"):
         rvp.Params(step_budget=bad)
+
+
+def _review_problem(trial: int, seed: int = 1) -> tuple[np.ndarray, rvp.OccupancyGrid, int,
+                                                        float, np.ndarray | None]:
+    """Problem ``trial`` of a review's random generator (walls of boxes, a chord, a step
+    budget, a curvature limit, sometimes a warm start)."""
+    rng = np.random.default_rng(seed)
+    for k in range(trial + 1):
+        v = np.zeros((50, 100))
+        for _ in range(rng.integers(1, 6)):
+            i, j = rng.integers(0, 45), rng.integers(15, 85)
+            v[i:i + rng.integers(2, 12), j:j + rng.integers(2, 8)] = 1
+        g = rvp.OccupancyGrid(v, 0.2)
+        path = np.array([[1.0, rng.uniform(2, 8)], [19.0, rng.uniform(2, 8)]])
+        if g.clearance(path[[0, -1]]).min() < 0.4:
+            continue
+        n = int(rng.choice([20, 100, 300, 1000, 3000, 10000, 100000]))
+        curv = float(rng.choice([0.3, 0.8, 2.0]))
+        init = None
+        if rng.random() < 0.3:
+            mid = (path[0] + path[1]) / 2 + [0, rng.uniform(-3, 3)]
+            init = np.array([path[0], mid, path[1]])
+        if k == trial:
+            return path, g, n, curv, init
+    raise AssertionError("the trial was skipped")
+
+
+def test_a_cut_run_on_over_the_limit_does_not_replace_a_path_within_it() -> None:
+    # the review's case: under a budget of 100 steps the paper's run-on ended 'timeout' with
+    # a smaller deviation but a curvature of 3.8 1/m over the 2.0 limit, and replaced the
+    # main search's safe path within the limit (1.26 1/m)
+    path, grid, _, _, _ = _review_problem(204)
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, step_budget=100, max_curvature=2.0))
+    assert r.safe and np.abs(np.asarray(r.curvature)).max() <= 2.0 + 1e-9
+    from rvp_pymunk.core.metrics import max_curvature
+
+    assert max_curvature(r.path) <= 2.0

@@ -206,3 +206,48 @@ def test_prediction_keeps_the_margin_from_the_person_in_the_shipped_scene() -> N
     assert seen.moving[0]["collision"] and seen.moving[0]["closest_approach"] < 0.3
     assert ahead.reached_goal and not ahead.collision
     assert ahead.moving[0]["closest_approach"] >= scene.params.safety_margin
+
+
+def _prev(tr: Tracker, ranges: np.ndarray, inc: float, range_min: float = 0.0,
+          range_max: float = 200.0) -> None:
+    """Make ``ranges`` the tracker's previous scan, from the origin, beam 0 along +x."""
+    from rvp_pymunk.io.laser import Scan
+
+    tr._scan = Scan(0, 0.0, np.zeros(3), 0.0, inc, ranges, range_min, range_max)
+
+
+def test_the_beams_either_side_of_a_bearing_past_the_last_beam_are_the_last_and_the_first() -> None:
+    # a full turn whose 360 beams span a little less than 2 pi: a bearing between the last
+    # beam and beam 0 lies between those two, not between beams 0 and 1
+    tr = Tracker(_free())
+    inc = 2 * math.pi / 360.4
+    p = 2.0 * np.array([[math.cos(360.2 * inc), math.sin(360.2 * inc)]])
+    r = np.full(360, 100.0)
+    r[1] = 0.5
+    _prev(tr, r, inc)
+    assert tr.in_free_space(p).tolist() == [True]
+    r = np.full(360, 100.0)
+    r[359] = 0.5
+    _prev(tr, r, inc)
+    assert tr.in_free_space(p).tolist() == [False]
+
+
+def test_a_beam_without_a_known_reach_is_no_evidence_of_free_space() -> None:
+    # NaN and a return below range_min (something at the laser) say nothing of what lies
+    # beyond; no return (inf) is free up to range_max
+    tr = Tracker(_free())
+    inc = 2 * math.pi / 8
+    p = np.array([[1.0, 0.0]])    # on beam 0, between beams 7 and 0 / 0 and 1: beams 0, 1
+    for r0, free in ((np.nan, False), (0.01, False), (np.inf, True), (5.0, True), (0.9, False)):
+        r = np.full(8, 5.0)
+        r[0] = r0
+        _prev(tr, r, inc, range_min=0.05, range_max=8.0)
+        assert tr.in_free_space(p).tolist() == [free], r0
+
+
+@pytest.mark.parametrize("field", ["angle_min", "angle_increment"])
+def test_a_scan_of_non_finite_geometry_is_refused_by_name(field: str) -> None:
+    world = _free()
+    scan = dataclasses.replace(LASER.scan(world, (3.0, 4.0, 0.0)), **{field: math.nan})
+    with pytest.raises(InputError, match="must be finite"):
+        Tracker(world).update(scan, 0.0)

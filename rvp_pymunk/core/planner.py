@@ -484,6 +484,11 @@ def _cut(search: _Search) -> bool:
     return search.timed_out or (search.budget is not None and search.budget.cut)
 
 
+def _within(p: Params, path: FloatArray) -> bool:
+    """Whether ``path`` keeps ``p.max_curvature`` (always, without a limit)."""
+    return p.max_curvature is None or max_curvature(path) <= p.max_curvature
+
+
 def _kink(p: Params, path: FloatArray) -> Status | None:
     """``Status.CURVATURE`` if ``path`` (returned as it is) exceeds ``p.max_curvature``."""
     if p.max_curvature is not None and max_curvature(path) > p.max_curvature:
@@ -613,8 +618,10 @@ def plan(
         # what rescue=False returns) and keep it if it is safe with less deviation
         alone = _paper_alone(prob, search, observer, injection, budget, t0)
         if alone is not None:
-            better = alone.safe and alone.status is not Status.CURVATURE and (
-                out.status is Status.CURVATURE or alone.deviation <= out.deviation)
+            # within Params.max_curvature, measured (a run-on the budget cut is TIMEOUT
+            # whether it keeps the limit or not)
+            better = alone.safe and _within(p, alone.path) and (
+                not _within(p, out.path) or alone.deviation <= out.deviation)
             # the answer is the better run's, the work is both runs' (an observer saw both)
             out = dataclasses.replace(
                 alone if better else out, time_s=time.perf_counter() - t0,

@@ -537,9 +537,11 @@ def _cmd_drive(args: argparse.Namespace) -> int:
         if args.frames:
             from ..viz.frames import DriveRecorder
 
+            # the prior tells the recorder which sensed points are the tracker's predictions
+            predicting = sensor == "lidar" and not args.no_predict
+            prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m,
-                                     prior=scene.stale_grid if scene.stale_grid is not None
-                                     else scene.grid)
+                                     prior=prior if predicting else None)
         rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
                     time_budget=budget,
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,

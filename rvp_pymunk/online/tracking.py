@@ -151,7 +151,7 @@ class Tracker:
         out = np.zeros(len(pts), dtype=bool)
         n = 0 if prev is None else len(prev.ranges)
         inc = 0.0 if prev is None else float(prev.angle_increment)
-        if prev is None or not len(pts) or n < 2 or not (math.isfinite(inc) and inc != 0.0):
+        if prev is None or not len(pts) or n < 2 or not abs(inc) > 1e-9:
             return out  # no previous scan, or one beam: no beams to have passed anything
         d = pts - prev.pose[:2]
         dist = np.hypot(d[:, 0], d[:, 1])
@@ -167,7 +167,14 @@ class Tracker:
         if not full:
             rel = np.where(rel > 0.5 * (n - 1 + per_turn), rel - per_turn, rel)
         k = np.floor(rel).astype(np.int64)
-        reach = np.where(prev.valid(), prev.ranges, prev.range_max)  # no return: free to max
+        if full:
+            k = np.minimum(k, n - 1)  # past the last beam (n < per_turn): beams n - 1 and 0
+        r_prev = prev.ranges
+        with np.errstate(invalid="ignore"):
+            none = np.isposinf(r_prev) | (r_prev >= prev.range_max)
+        # a return reaches its range; no return (inf, or at range_max) reaches range_max; a
+        # NaN or a return below range_min (something at the laser) reaches nowhere known
+        reach = np.where(prev.valid(), r_prev, np.where(none, prev.range_max, -np.inf))
         ok = np.ones(len(pts), dtype=bool)
         for off in (0, 1):  # the two beams either side of the bearing
             j = k + off
@@ -186,6 +193,11 @@ class Tracker:
         in :meth:`predicted`."""
         if not math.isfinite(t) or (self._t is not None and t <= self._t):
             raise InputError(f"Tracker.update: time {t!r} must be finite and after {self._t!r}")
+        geometry = (*np.asarray(scan.pose, dtype=np.float64).reshape(-1), scan.angle_min,
+                    scan.angle_increment)
+        if not all(math.isfinite(float(v)) for v in geometry):
+            raise InputError(f"Tracker.update: scan {scan.index}: pose, angle_min and "
+                             f"angle_increment must be finite, got {tuple(float(v) for v in geometry)}")
         clusters = self._clusters(self.unexplained(scan.points()))
         dt = None if self._t is None else t - self._t
         old = self.tracks
