@@ -303,6 +303,26 @@ def test_grid_sensor_frames_draw_no_predictions(tmp_path: Path) -> None:
         assert not (img == PREDICTED).all(axis=1).any()
 
 
+def test_cli_drive_step_budget_is_recorded_and_runs_the_same_twice(tmp_path: Path) -> None:
+    p = _scene(tmp_path, PERSON)
+    runs = []
+    for k in range(2):
+        out = tmp_path / f"s{k}"
+        assert main(["drive", str(p), "--out", str(out), "--max-cycles", "15",
+                     "--step-budget", "40"]) in (0, 1)
+        d = json.loads((out / "drive.json").read_text())
+        assert d["step_budget"] == 40
+        runs.append({k: v for k, v in d.items() if k != "plan_time_s"})
+    assert runs[0] == runs[1]   # the same drive, bit for bit in its report, on any machine
+    for bad in ("0", "1.5", "2000000"):
+        try:
+            rc = main(["drive", str(p), "--out", str(tmp_path / "x"), "--step-budget", bad])
+        except SystemExit as exc:  # argparse's refusal
+            rc = exc.code
+        assert rc == 2
+    assert not (tmp_path / "x").exists()
+
+
 GAP = _drive_scene("a gap too narrow", 12.0,
                    [(6.0, 0.1, 12.0, 0.2), (6.0, 5.9, 12.0, 0.2),   # closed above and below
                     (6.0, 1.4, 0.4, 2.8), (6.0, 4.6, 0.4, 2.8)],    # a wall, a 0.4 m gap

@@ -45,6 +45,7 @@ and to a moving obstacle's surface alike); ``contact`` says whether it entered a
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import logging
 import math
 import time
@@ -61,6 +62,7 @@ from .._shared.types import FloatArray
 from .._shared.validate import positive_option as _positive
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
+from ..core.params import MAX_STEPS
 from ..core.planner import Result
 from ..errors import InputError
 from ..io.laser import Scan
@@ -512,6 +514,11 @@ def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
 
 def _cmd_drive(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
+    if args.step_budget is not None:
+        if args.step_budget > MAX_STEPS:
+            raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
+        scene = dataclasses.replace(scene, params=scene.params.replace(
+            step_budget=args.step_budget))
     d = dict(scene.drive or {})
     speed = args.speed if args.speed is not None else float(d.get("speed", 1.0))
     rate = args.rate if args.rate is not None else float(d.get("rate", 10.0))
@@ -623,6 +630,9 @@ def register(sub: Any) -> None:
     d.add_argument("--time-budget", type=_positive, default=None, metavar="S",
                    help="bound each plan's wall time [s], a real-time deadline (default: the "
                         "scene's [drive] time_budget, else its [params] one, else none)")
+    d.add_argument("--step-budget", type=_count, default=None, metavar="N",
+                   help="bound each plan's work in integration steps: the same runs on any "
+                        "machine (default: the scene's [params] step_budget, else none)")
     d.add_argument("--no-predict", action="store_true",
                    help="lidar: plan against where things are only, without tracking what "
                         "moves and predicting where it will be over the next second")
