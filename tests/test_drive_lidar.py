@@ -314,6 +314,14 @@ def test_cli_drive_step_budget_is_recorded_and_runs_the_same_twice(tmp_path: Pat
         assert d["step_budget"] == 40
         runs.append({k: v for k, v in d.items() if k != "plan_time_s"})
     assert runs[0] == runs[1]   # the same drive, bit for bit in its report, on any machine
+    # the scene's [drive] step_budget is the default; a bad one is refused by its key
+    q = tmp_path / "q.toml"
+    q.write_text(BASE.replace("lookahead = 6.0", "lookahead = 6.0\nstep_budget = 25"))
+    assert main(["drive", str(q), "--out", str(tmp_path / "q"), "--max-cycles", "3"]) in (0, 1)
+    assert json.loads((tmp_path / "q" / "drive.json").read_text())["step_budget"] == 25
+    q.write_text(BASE.replace("lookahead = 6.0", "lookahead = 6.0\nstep_budget = 2.5"))
+    with pytest.raises(InputError, match=r"\[drive\]\.step_budget"):
+        load_scene(q)
     for bad in ("0", "1.5", "2000000"):
         try:
             rc = main(["drive", str(p), "--out", str(tmp_path / "x"), "--step-budget", bad])

@@ -494,6 +494,7 @@ def test_step_budget_bounds_each_plan_the_same_on_every_run() -> None:
     a = replay(lg, **kw, step_budget=40)
     b = replay(lg, **kw, step_budget=40)
     assert a.summary["options"]["step_budget"] == 40
+    assert all(r["steps"] <= 40 for r in a.records) and any(r["steps"] == 40 for r in a.records)
     drop = ("time_s",)
     assert [{k: v for k, v in r.items() if k not in drop} for r in a.records] == [
         {k: v for k, v in r.items() if k not in drop} for r in b.records]

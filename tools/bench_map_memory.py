@@ -26,9 +26,18 @@ CHANNELS = {"L": 0, "RGB": 3, "RGBA": 4, "LA": 2}
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--size", default="1500x2000", help="H x W of the image (default 1500x2000)")
-    ap.add_argument("--modes", default="L,RGB,RGBA", help="Pillow modes (default L,RGB,RGBA)")
+    ap.add_argument("--modes", default="L,RGB,RGBA",
+                    help="Pillow modes among L, LA, RGB, RGBA (default L,RGB,RGBA)")
     a = ap.parse_args()
-    h, w = (int(v) for v in a.size.lower().split("x"))
+    try:
+        h, w = (int(v) for v in a.size.lower().split("x"))
+        if h < 1 or w < 1:
+            raise ValueError
+    except ValueError:
+        ap.error(f"--size: expected H x W, two integers >= 1, got {a.size!r}")
+    bad = [m for m in a.modes.split(",") if m not in CHANNELS]
+    if bad:
+        ap.error(f"--modes: unknown {bad}; choose from {', '.join(CHANNELS)}")
     rng = np.random.default_rng(0)
     print("| mode | peak [B/cell] | kept [B/cell] | peak / grid |")
     print("|---|---|---|---|")

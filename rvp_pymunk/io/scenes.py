@@ -41,6 +41,7 @@ Format::
     rate = 10.0                      #   lookahead [m], time_budget [s]: all > 0
     # sensor = "lidar"               # optional: lidar | grid (see rvp_pymunk.online.drive)
     # beams = 360                    # optional, lidar: integer >= 1
+    # step_budget = 300              # optional: integration steps per plan, 1 .. 1,000,000
     # fov = 360.0                    # optional, lidar: field of view in (0, 360] degrees
 
     [[drive.moving]]                 # optional: moving obstacles, seen by the lidar only
@@ -73,7 +74,7 @@ from .._shared.hints import did_you_mean
 from .._shared.types import FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import as_path
-from ..core.params import Params
+from ..core.params import MAX_STEPS, Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
 from .moving import MovingCircle
@@ -104,7 +105,7 @@ _SHAPE_KEYS = {
 }
 _PATH = {"points", "file"}
 _DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "time_budget", "moving",
-          "sensor", "beams", "fov"}
+          "sensor", "beams", "fov", "step_budget"}
 _MOVING = {"shape", "radius", "start", "velocity", "waypoints", "speed", "loop", "name"}
 SENSORS = ("lidar", "grid")
 """What ``rvp drive`` senses with; ``[drive].sensor`` and ``--sensor``."""
@@ -393,6 +394,10 @@ def _drive_keys(ctx: _Ctx, drive: Mapping[str, Any]) -> None:
     b = drive.get("beams", 1)
     if isinstance(b, bool) or not isinstance(b, int) or b < 1:
         raise ctx.fail("[drive].beams", f"expected an integer >= 1, got {b!r}")
+    sb = drive.get("step_budget", 1)
+    if isinstance(sb, bool) or not isinstance(sb, int) or not 1 <= sb <= MAX_STEPS:
+        raise ctx.fail("[drive].step_budget",
+                       f"expected an integer in [1, {MAX_STEPS:,}], got {sb!r}")
     if "fov" in drive:
         f = ctx.number(drive, "fov", "[drive]", positive=True)
         if f > 360:

@@ -514,11 +514,14 @@ def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
 
 def _cmd_drive(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    if args.step_budget is not None:
-        if args.step_budget > MAX_STEPS:
-            raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
-        scene = dataclasses.replace(scene, params=scene.params.replace(
-            step_budget=args.step_budget))
+    if args.step_budget is not None and args.step_budget > MAX_STEPS:
+        raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
+    # the step budget the plans run under: the option, else the scene's [drive] one, else
+    # its [params] one
+    steps = args.step_budget if args.step_budget is not None else (scene.drive or {}).get(
+        "step_budget")
+    if steps is not None:
+        scene = dataclasses.replace(scene, params=scene.params.replace(step_budget=int(steps)))
     d = dict(scene.drive or {})
     speed = args.speed if args.speed is not None else float(d.get("speed", 1.0))
     rate = args.rate if args.rate is not None else float(d.get("rate", 10.0))
@@ -632,7 +635,8 @@ def register(sub: Any) -> None:
                         "scene's [drive] time_budget, else its [params] one, else none)")
     d.add_argument("--step-budget", type=_count, default=None, metavar="N",
                    help="bound each plan's work in integration steps: the same runs on any "
-                        "machine (default: the scene's [params] step_budget, else none)")
+                        "machine (default: the scene's [drive] step_budget, else its [params] "
+                        "one, else none)")
     d.add_argument("--no-predict", action="store_true",
                    help="lidar: plan against where things are only, without tracking what "
                         "moves and predicting where it will be over the next second")

@@ -76,7 +76,7 @@ MOVING: Colour = (200, 30, 30)
 """Moving obstacles of ``rvp drive``."""
 LASER: Colour = (0, 170, 170)
 """The current scan's returns."""
-PREDICTED: Colour = (235, 140, 20)
+PREDICTED: Colour = (130, 60, 210)
 """Where the tracker predicts what moves will be (``rvp drive``)."""
 HEADER_PX = 30
 """Height of the text band at the top of a frame [px]."""
