@@ -35,14 +35,14 @@ as in the textbooks on tracking, e.g. Bar-Shalom's):
 What it cannot do: an object seen in fewer than three scans is planned around where it is;
 one that turns is predicted straight; two closer than ``link`` are one. The free-space test
 needs a mover's edge to move past a beam of the last scan (at 360 beams and 10 Hz, a person
-crossing at 1 m/s is caught within about 6 m, one at 0.5 m/s within about 4 m; beyond, it is
+crossing at 1 m/s is caught within about 6 m, one at 0.5 m/s within about 3 m; beyond, it is
 planned around where it is, like a static obstacle), and a sparse laser (under about 90
 beams) splits a person into single returns that never make ``min_free``. Range noise can make
 a static obstacle's returns look like free space: ``free_tol`` (0.05 m) suits noise up to
 2 cm (sigma); set it to ``4 sigma`` for a noisier laser (measured: with that, no static
 obstacle was predicted to move in 300 random worlds with sigma up to 2 cm, nor in 1,600
-scans at 3 cm; at 3 cm with 0.05 m, 60 of those scans had a phantom). It uses the returns only (no
-ground truth) and is deterministic.
+scans at 3 cm; at 3 cm with 0.05 m, 60 of those scans had a phantom: ``python
+tools/bench_tracking.py``). It uses the returns only (no ground truth) and is deterministic.
 """
 
 from __future__ import annotations
