@@ -23,7 +23,20 @@ import math
 import time
 from dataclasses import dataclass, field
 
-__all__ = ["Budget"]
+from ..errors import InputError
+from .params import MAX_STEPS
+
+__all__ = ["Budget", "check_steps"]
+
+
+def check_steps(value: int, name: str) -> int:
+    """``value`` as a step budget, an integer in ``[1, MAX_STEPS]``; :class:`InputError`
+    naming ``name`` (a command line's option) otherwise."""
+    if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+        raise InputError(f"{name}: must be an integer >= 1, got {value!r}")
+    if value > MAX_STEPS:
+        raise InputError(f"{name}: must be <= {MAX_STEPS:,}, got {value}")
+    return value
 
 
 @dataclass

@@ -423,9 +423,9 @@ def _round_off(prob: Problem, search: _Search, params: Params | None,
     def replan(margin: float) -> tuple[FloatArray | None, int, bool]:
         seconds = steps = None
         if search.budget is not None:
-            seconds, steps = search.budget.left()
-            if (seconds is not None and seconds <= 0) or (steps is not None and steps <= 0):
+            if search.budget.spent():
                 return None, 0, False
+            seconds, steps = search.budget.left()
         try:
             r = plan(prob.global_path, prob.grid,
                      user.replace(safety_margin=margin, max_curvature=None, time_budget=seconds,
@@ -491,9 +491,7 @@ def _within(p: Params, path: FloatArray) -> bool:
 
 def _kink(p: Params, path: FloatArray) -> Status | None:
     """``Status.CURVATURE`` if ``path`` (returned as it is) exceeds ``p.max_curvature``."""
-    if p.max_curvature is not None and max_curvature(path) > p.max_curvature:
-        return Status.CURVATURE
-    return None
+    return None if _within(p, path) else Status.CURVATURE
 
 
 def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> FloatArray:

@@ -79,7 +79,6 @@ and sums of coordinates stay far from float overflow). A pose's bound, not a gri
 made of the returns may reach to ``core.environment.MAX_COORD`` (1e9 m)."""
 
 
-
 def __getattr__(name: str) -> float:
     """``MAX_COORD``, this module's name of :data:`MAX_POSE_COORD` in v0.2's first builds:
     deprecated (it was also the name of the grid-reach bound, 1e9 m)."""

@@ -16,7 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from ..core.params import MAX_STEPS
+from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import _check_int, _check_max_range, _check_pos, load_log, replay, write_replay
 
@@ -110,9 +110,7 @@ def _run_replay(args: argparse.Namespace) -> int:
     if args.time_budget is not None:
         _check_pos(args.time_budget, "--time-budget")
     if args.step_budget is not None:
-        _check_int(args.step_budget, "--step-budget")
-        if args.step_budget > MAX_STEPS:
-            raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
+        check_steps(args.step_budget, "--step-budget")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
     _check_out(out, bag=bool(args.bag))

@@ -60,9 +60,9 @@ from numpy.typing import ArrayLike
 from .._shared.files import staged_outputs, write_json
 from .._shared.types import FloatArray
 from .._shared.validate import positive_option as _positive
+from ..core.budget import check_steps
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
-from ..core.params import MAX_STEPS
 from ..core.planner import Result
 from ..errors import InputError
 from ..io.laser import Scan
@@ -514,8 +514,8 @@ def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
 
 def _cmd_drive(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
-    if args.step_budget is not None and args.step_budget > MAX_STEPS:
-        raise InputError(f"--step-budget: must be <= {MAX_STEPS:,}, got {args.step_budget}")
+    if args.step_budget is not None:
+        check_steps(args.step_budget, "--step-budget")
     # the step budget the plans run under: the option, else the scene's [drive] one, else
     # its [params] one
     steps = args.step_budget if args.step_budget is not None else (scene.drive or {}).get(
@@ -540,6 +540,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     budget = args.time_budget if args.time_budget is not None else d.get("time_budget")
     # the budget the plans run under: the option, else the scene's [drive] or [params] one
     budget = float(budget) if budget is not None else scene.params.time_budget
+    predicting = sensor == "lidar" and not args.no_predict
     out = Path(args.out)
     # every output or none: a failure leaves the folder's older set as it was
     with staged_outputs(out) as stage:
@@ -548,7 +549,6 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             from ..viz.frames import DriveRecorder
 
             # the prior tells the recorder which sensed points are the tracker's predictions
-            predicting = sensor == "lidar" and not args.no_predict
             prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m,
                                      prior=prior if predicting else None)
@@ -566,7 +566,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                                           "fov_deg": fov if sensor == "lidar" else None,
                                           "time_budget": budget,
                                           "step_budget": scene.params.step_budget,
-                                          "predict": sensor == "lidar" and not args.no_predict,
+                                          "predict": predicting,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")
     t = np.asarray(rep.plan_times)
