@@ -201,6 +201,11 @@ class BagData:
     """Every topic of the bag with its message type."""
     pose_source: str = ""
     """Where the poses came from: ``"rvp"``, ``"odom:/topic"`` or ``"tf:map->...->laser"``."""
+    world_frame: str = ""
+    """The frame the poses are in: the root of the tf chain, the Odometry's ``frame_id``,
+    ``map`` in a bag of :func:`write_bag`; empty without scans."""
+    path_frame: str = ""
+    """The ``frame_id`` of the ``nav_msgs/Path`` messages read (empty without any)."""
 
 
 # -- reading ------------------------------------------------------------------------------------
@@ -633,15 +638,38 @@ def read_bag(
         laser_log = LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
                              params=params, skipped=skipped, pose_source=source)
 
-    paths = ([] if chosen["path"] is None else
-             [(_stamp_s(m.header), _path_of(src, chosen["path"], m))
-              for _, m in msgs[chosen["path"]]])
+    paths, path_frame = _paths(src, chosen["path"], msgs)
     grids = ([] if chosen["grid"] is None else
              [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w, lethal_cost))
               for _, m in msgs[chosen["grid"]]])
     logger.info("%s: %d scans from %s, poses from %s, %d paths, %d grids", src,
                 len(laser_log.scans), scan_t, source, len(paths), len(grids))
-    return BagData(log=laser_log, paths=paths, grids=grids, topics=dict(topics), pose_source=source)
+    return BagData(log=laser_log, paths=paths, grids=grids, topics=dict(topics), pose_source=source,
+                   world_frame=_world_frame(source, chosen["odom"], msgs), path_frame=path_frame)
+
+
+def _world_frame(source: str, odom_t: str | None, msgs: Mapping[str, list[tuple[int, Any]]]
+                 ) -> str:
+    """The frame of the poses of ``source`` (:attr:`BagData.pose_source`)."""
+    if source == "rvp":
+        return "map"  # write_bag's frame
+    if source.startswith("tf:"):
+        return source[3:].split("->", 1)[0]
+    if source.startswith("odom:") and odom_t is not None and msgs.get(odom_t):
+        return str(msgs[odom_t][0][1].header.frame_id).lstrip("/")
+    return ""
+
+
+def _paths(src: Path, topic: str | None, msgs: Mapping[str, list[tuple[int, Any]]]
+           ) -> tuple[list[tuple[float, FloatArray]], str]:
+    """``(stamp, points)`` of every message of the Path ``topic`` and their one ``frame_id``
+    (paths in several frames are refused)."""
+    if topic is None or not msgs.get(topic):
+        return [], ""
+    frames = sorted({str(m.header.frame_id).lstrip("/") for _, m in msgs[topic]})
+    if len(frames) > 1:
+        raise _fail(src, f"topic {topic}: its paths are in several frames ({', '.join(frames)})")
+    return [(_stamp_s(m.header), _path_of(src, topic, m)) for _, m in msgs[topic]], frames[0]
 
 
 def read_laser_bag(path: PathArg, **kw: Any) -> LaserLog:

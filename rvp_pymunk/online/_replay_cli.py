@@ -18,7 +18,15 @@ from typing import Any
 
 from ..core.budget import check_steps
 from ..errors import InputError
-from .replay import _check_int, _check_max_range, _check_pos, load_log, replay, write_replay
+from .replay import (
+    _check_int,
+    _check_max_range,
+    _check_pos,
+    load_log,
+    load_log_and_plans,
+    replay,
+    write_replay,
+)
 
 __all__ = ["add_command"]
 
@@ -40,7 +48,8 @@ def _bar(total: int, label: str) -> tuple[Callable[[int, int], None], Callable[[
 _OPTIONS = {"scan_topic": "--scan-topic", "odom_topic": "--odom-topic",
             "laser_frame": "--laser-frame", "base_to_laser": "--base-to-laser",
             "max_range": "--max-range", "time_budget": "--time-budget",
-            "step_budget": "--step-budget"}
+            "step_budget": "--step-budget", "plan_topic": "--plan-topic",
+            "path_topic": "--plan-topic"}
 _OPTION_WORD = re.compile(r"(?<![\w/.\\-])(" + "|".join(_OPTIONS) + r")(?![\w/.\\-])")
 
 
@@ -114,17 +123,25 @@ def _run_replay(args: argparse.Namespace) -> int:
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
     _check_out(out, bag=bool(args.bag))
-    lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,
-                  odom_topic=args.odom_topic, laser_frame=args.laser_frame,
-                  base_to_laser=base_to_laser)
+    plans = None
+    if args.plan_topic is None:
+        lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,
+                      odom_topic=args.odom_topic, laser_frame=args.laser_frame,
+                      base_to_laser=base_to_laser)
+    else:
+        lg, plans = load_log_and_plans(args.log, args.plan_topic, scan_topic=args.scan_topic,
+                                       odom_topic=args.odom_topic, laser_frame=args.laser_frame,
+                                       base_to_laser=base_to_laser)
     update, close = _bar(len(range(0, len(lg.scans), every)), "replay")
     try:
         rep = replay(lg, every=every, lookahead=args.lookahead, margin=args.margin,
                      resolution=args.resolution, max_range=args.max_range,
                      accumulate=args.accumulate, progress=update,
-                     time_budget=args.time_budget, step_budget=args.step_budget)
+                     time_budget=args.time_budget, step_budget=args.step_budget, plans=plans)
     finally:
         close()
+    if args.plan_topic is not None:
+        rep.summary["options"]["plan_topic"] = args.plan_topic
     fupdate, fclose = _bar(len(rep.records), "frames") if args.frames else (None, lambda: None)
     try:
         write_replay(rep, out, frames=args.frames, progress=fupdate, bag=args.bag)
@@ -150,7 +167,8 @@ def add_command(sub: Any) -> None:
     r.add_argument("--out", required=True, help="output folder")
     r.add_argument("--every", type=int, default=1, help="plan at every K-th scan (default 1)")
     r.add_argument("--lookahead", type=float, default=8.0,
-                   help="chord length along the recorded trajectory [m] (default 8)")
+                   help="chord length along the recorded trajectory, or of the recorded plan "
+                        "with --plan-topic [m] (default 8)")
     r.add_argument("--margin", type=float, default=0.3, help="safety margin [m] (default 0.3)")
     r.add_argument("--resolution", type=float, default=0.05, help="grid cell size [m] (default 0.05)")
     r.add_argument("--max-range", type=float, default=40.0,
@@ -176,4 +194,8 @@ def add_command(sub: Any) -> None:
     r.add_argument("--base-to-laser", default=None, metavar="X,Y,YAW",
                    help="the laser's pose on the robot base [m, m, rad], when the poses are the "
                         "base's and tf does not give it (bags only)")
+    r.add_argument("--plan-topic", default=None, metavar="TOPIC",
+                   help="the stale plan of each scan is the last nav_msgs/Path of this topic "
+                        "(stamped at or before the scan), --lookahead metres of it from the "
+                        "pose, not the chord (bags only)")
     r.set_defaults(func=_cmd_replay)

@@ -34,16 +34,16 @@ import logging
 import math
 import os
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from .._shared.files import atomic_bytes, atomic_path, write_json
+from .._shared.files import atomic_bytes, write_json
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
@@ -51,12 +51,10 @@ from ..core.params import Params
 from ..core.planner import plan
 from ..errors import InputError
 from ..io.laser import LaserLog
+from ._replay_figures import plot_replay, write_frames
 
-if TYPE_CHECKING:
-    from matplotlib.axes import Axes
-
-__all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "register", "replay",
-           "write_replay"]
+__all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "load_log_and_plans",
+           "plan_ahead", "register", "replay", "write_replay"]
 
 log = logging.getLogger(__name__)
 
@@ -123,6 +121,37 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
 
 
 # -- geometry -----------------------------------------------------------------------------
+def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
+                       scan_topic: str | None = None, odom_topic: str | None = None,
+                       laser_frame: str | None = None,
+                       base_to_laser: tuple[float, float, float] | None = None
+                       ) -> tuple[LaserLog, list[tuple[float, FloatArray]]]:
+    """A ROS bag's laser log (as :func:`load_log`) and the global plans recorded on its
+    ``nav_msgs/Path`` topic ``plan_topic``, for :func:`replay`'s ``plans``, in one read.
+
+    Raises
+    ------
+    InputError
+        Not a bag, no such Path topic, no plan on it, or plans in another frame than the
+        poses (one line naming the file, the topic and both frames).
+    """
+    p = Path(path)
+    if not ((p.is_dir() and (p / "metadata.yaml").is_file())
+            or p.suffix.lower() in BAG_SUFFIXES):
+        raise InputError(f"{path}: plan_topic: recorded plans are read from ROS bags only")
+    from ..io.rosbag import read_bag
+
+    data = read_bag(path, scan_topic=scan_topic, odom_topic=odom_topic,
+                    laser_frame=laser_frame, base_to_laser=base_to_laser, path_topic=plan_topic)
+    if not any(len(xy) for _, xy in data.paths):
+        raise InputError(f"{path}: topic {plan_topic}: no plan with any point")
+    if data.world_frame and data.path_frame and data.world_frame != data.path_frame:
+        raise InputError(f"{path}: topic {plan_topic}: the plans are in frame "
+                         f"{data.path_frame!r}, the poses in {data.world_frame!r} "
+                         f"({data.log.pose_source}); choose a pose source in the plans' frame")
+    return data.log, data.paths
+
+
 def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
                     tree: cKDTree | None = None) -> float:
     """Exact minimum distance from a polyline to a point set (``inf`` with no points).
@@ -179,10 +208,64 @@ def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float) -> tuple[
     return xy[j - 1] + t * (xy[j] - xy[j - 1]), j
 
 
-def _window(a: FloatArray, b: FloatArray, pad: float, res: float
-            ) -> tuple[FloatArray, tuple[int, int]]:
-    lo = np.minimum(a, b) - pad
-    hi = np.maximum(a, b) + pad
+def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> FloatArray:
+    """The stale plan in force seen from ``position``: ``position`` itself, then the plan
+    from its point nearest ``position`` for ``lookahead`` metres along it (to the plan's end
+    when it is shorter); consecutive repeated points dropped.
+
+    Examples
+    --------
+    >>> plan_ahead([[0.0, 1.0], [4.0, 1.0], [4.0, 5.0]], [1.0, 0.0], 5.0).tolist()
+    [[1.0, 0.0], [1.0, 1.0], [4.0, 1.0], [4.0, 3.0]]
+    """
+    xy = np.asarray(plan_xy, dtype=np.float64).reshape(-1, 2)
+    p = np.asarray(position, dtype=np.float64).reshape(2)
+    if len(xy) == 1:
+        poly = xy
+    else:
+        a, ab = xy[:-1], np.diff(xy, axis=0)
+        l2 = np.einsum("ij,ij->i", ab, ab)
+        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
+        foot = a + t[:, None] * ab
+        k = int(np.argmin(np.hypot(*(foot - p).T)))  # the first nearest segment
+        poly = np.vstack([foot[k], xy[k + 1:]])
+    end, j = chord_end(poly, arc_length(poly), 0, lookahead)
+    out = np.vstack([p, poly[:j], end])
+    keep = np.ones(len(out), dtype=bool)
+    keep[1:] = np.any(out[1:] != out[:-1], axis=1)
+    return out[keep]
+
+
+def _witness(xy: FloatArray, s: FloatArray, i: int, goal: FloatArray, limit: float
+             ) -> FloatArray | None:
+    """The recorded trajectory from vertex ``i`` to its vertex nearest ``goal`` within
+    ``limit`` metres of arc, then to ``goal``: a path from the pose to the stale plan's end,
+    if it is at most ``limit`` long (else None)."""
+    last = int(np.searchsorted(s, s[i] + limit, side="right"))
+    j = i + int(np.argmin(np.hypot(*(xy[i:last] - goal).T)))
+    if s[j] - s[i] + float(np.hypot(*(goal - xy[j]))) > limit:
+        return None
+    return np.vstack([xy[i:j + 1], goal[None]])
+
+
+def _check_plans(plans: Any) -> tuple[FloatArray, list[FloatArray]]:
+    """The stamps (sorted) and the ``(N, 2)`` points of recorded plans ``(stamp, points)``."""
+    try:
+        items = [(float(t), np.asarray(xy, dtype=np.float64).reshape(-1, 2)) for t, xy in plans]
+    except (TypeError, ValueError):
+        raise InputError("plans: expected (stamp, (N, 2) points) pairs") from None
+    for k, (t, xy) in enumerate(items):
+        if not math.isfinite(t) or not np.all(np.isfinite(xy)):
+            raise InputError(f"plans: plan {k} has a non-finite stamp or point")
+    order = sorted(range(len(items)), key=lambda k: items[k][0])
+    return (np.array([items[k][0] for k in order], dtype=np.float64),
+            [items[k][1] for k in order])
+
+
+def _window(path: FloatArray, pad: float, res: float) -> tuple[FloatArray, tuple[int, int]]:
+    """The grid's origin and shape: the bounding box of ``path``, padded, on the cells."""
+    lo = path.min(axis=0) - pad
+    hi = path.max(axis=0) + pad
     org = np.floor(lo / res) * res
     span = np.ceil((hi - org) / res).astype(np.int64)
     return org, (int(span[1]), int(span[0]))
@@ -249,7 +332,8 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
            resolution: float = 0.05, max_range: float = 40.0, accumulate: int = 1,
            params: Params | None = None, progress: Callable[[int, int], None] | None = None,
            min_chord: float = 0.5, time_budget: float | None = None,
-           step_budget: int | None = None) -> ReplayReport:
+           step_budget: int | None = None,
+           plans: Sequence[tuple[float, ArrayLike]] | None = None) -> ReplayReport:
     """Replay a laser log through the planner, every ``every``-th scan.
 
     Parameters
@@ -282,6 +366,14 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     step_budget : int, optional
         Bound of each plan in integration steps (``Params.step_budget``): like
         ``time_budget``, but the same paths on any machine. Not with ``params``.
+    plans : sequence of (stamp, (N, 2) points), optional
+        Recorded global plans (a bag's ``nav_msgs/Path`` topic, :func:`load_log_and_plans`),
+        in the poses' frame. Given, the stale plan of a scan is the last plan stamped at or
+        before it, seen from the pose (:func:`plan_ahead`: ``lookahead`` metres of it), not
+        the chord; scans before the first plan, or when it is empty, are skipped
+        (``no_plan``). The witness of feasibility is the recorded trajectory from the pose to
+        its point nearest the plan's end, then to that end, if it is no longer than the
+        planner's detour bound (``max_detour (L + 2 d_c)``).
 
     Returns
     -------
@@ -343,9 +435,31 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     returns = [sc.points(max_range=max_range) for sc in scans]
     records: list[dict[str, Any]] = []
     skipped = {"end_of_log": 0, "short_chord": 0}
+    recorded = _check_plans(plans) if plans is not None else None
+    if recorded is not None:
+        skipped = {"no_plan": 0, "short_chord": 0}
     todo = range(0, len(scans), every)
     for done, i in enumerate(todo, start=1):
-        if s[-1] - s[i] < lookahead:
+        p_i = params if params is not None else base.replace(seed=i)
+        sensed = returns[max(0, i - accumulate + 1): i + 1]
+        if recorded is not None:
+            k = int(np.searchsorted(recorded[0], scans[i].stamp, side="right")) - 1
+            if k < 0 or not len(recorded[1][k]):
+                skipped["no_plan"] += 1
+            else:
+                stale = plan_ahead(recorded[1][k], xy[i], lookahead)
+                length = float(arc_length(stale)[-1])
+                if length < min_chord:
+                    skipped["short_chord"] += 1
+                else:
+                    bound = (math.inf if p_i.max_detour is None
+                             else p_i.max_detour * (length + 2 * margin))
+                    rec = _plan_scan(i, scans[i].pose, stale,
+                                     _witness(xy, s, i, stale[-1], bound), np.vstack(sensed),
+                                     margin, resolution, spacing, pad, p_i)
+                    rec["plan_index"], rec["plan_stamp"] = k, float(recorded[0][k])
+                    records.append(rec)
+        elif s[-1] - s[i] < lookahead:
             skipped["end_of_log"] += 1
         else:
             start = xy[i].copy()
@@ -353,11 +467,9 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
             if float(np.hypot(*(end - start))) < min_chord:
                 skipped["short_chord"] += 1
             else:
-                records.append(_plan_scan(i, scans[i].pose, start, end,
-                                          np.vstack([xy[i:j], end[None]]),
-                                          np.vstack(returns[max(0, i - accumulate + 1): i + 1]),
-                                          margin, resolution, spacing, pad,
-                                          params if params is not None else base.replace(seed=i)))
+                records.append(_plan_scan(i, scans[i].pose, np.array([start, end]),
+                                          np.vstack([xy[i:j], end[None]]), np.vstack(sensed),
+                                          margin, resolution, spacing, pad, p_i))
         if progress is not None:
             progress(done, len(todo))
     summary = _summary(records, skipped, log_, margin, {
@@ -365,23 +477,26 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
         "window_pad": pad, "params": params.as_dict() if params is not None else None,
         "time_budget": time_budget, "step_budget": step_budget,
+        "global_plan": "chord" if recorded is None else f"{len(recorded[1])} recorded plans",
     })
     return ReplayReport(records=records, summary=summary, log=log_)
 
 
-def _plan_scan(i: int, pose: FloatArray, start: FloatArray, end: FloatArray,
-               driven: FloatArray, pts: FloatArray, margin: float, res: float, spacing: float,
-               pad: float, p: Params) -> dict[str, Any]:
-    """Plan and check one scan with ``p``; the record of ``replay.jsonl``."""
-    org, shape = _window(start, end, pad, res)
+def _plan_scan(i: int, pose: FloatArray, chord: FloatArray, driven: FloatArray | None,
+               pts: FloatArray, margin: float, res: float, spacing: float, pad: float,
+               p: Params) -> dict[str, Any]:
+    """Plan the stale plan ``chord`` against the returns ``pts`` with ``p`` and check it,
+    ``driven`` the witness of feasibility (None: none known); the record of
+    ``replay.jsonl``."""
+    org, shape = _window(chord, pad, res)
     grid = OccupancyGrid.from_points(pts, res, origin=org, shape=shape)
-    chord = np.array([start, end])
     t0 = time.perf_counter()
     result = plan(chord, grid, p)
     seconds = time.perf_counter() - t0
     tree = cKDTree(pts) if len(pts) else None
     clearance = exact_clearance(result.path, pts, spacing, tree)
-    driven_clearance = exact_clearance(driven, pts, spacing, tree)
+    driven_clearance = (-math.inf if driven is None
+                        else exact_clearance(driven, pts, spacing, tree))
     feasible = driven_clearance >= margin
     ok = clearance >= margin
     false_safe = bool(result.safe) and not ok
@@ -504,156 +619,6 @@ def _remove_stale(d: Path, *, frames: bool, bag: bool, source: str) -> None:
         log.warning("%s: kept, it is not only a ROS 2 bag", old_bag)
 
 
-_COLOURS = {"safe": "tab:green", "unsafe": "tab:red", "false_safe": "magenta"}
-
-
-def _map_points(report: ReplayReport, limit: int = 300_000) -> FloatArray:
-    mr = float(report.summary["options"]["max_range"])
-    pts = [sc.points(max_range=mr) for sc in report.log.scans]
-    allp = np.vstack(pts) if pts else np.zeros((0, 2))
-    if len(allp) > limit:
-        allp = allp[:: int(math.ceil(len(allp) / limit))]
-    return allp
-
-
-def _sensed(report: ReplayReport, i: int) -> FloatArray:
-    o = report.summary["options"]
-    lo = max(0, i - int(o["accumulate"]) + 1)
-    pts = [sc.points(max_range=float(o["max_range"])) for sc in report.log.scans[lo: i + 1]]
-    return np.vstack(pts)
-
-
-def _worst(report: ReplayReport, k: int = 4) -> list[dict[str, Any]]:
-    """The failed records with the least clearance (or the least clear ones if none failed)."""
-    def key(r: dict[str, Any]) -> float:
-        c = r["min_clearance"]
-        return math.inf if c is None else float(c)
-
-    failed = [r for r in report.records if not r["success"]]
-    pool = failed if failed else list(report.records)
-    return sorted(pool, key=key)[:k]
-
-
-def _draw_record(ax: Axes, report: ReplayReport, r: dict[str, Any], *, pad: float) -> None:
-    pts = _sensed(report, r["scan"])
-    g = np.asarray(r["global_path"])
-    path = np.asarray(r["path"])
-    lo = np.minimum(g.min(axis=0), path.min(axis=0))
-    hi = np.maximum(g.max(axis=0), path.max(axis=0))
-    mid, half = (lo + hi) / 2, float((hi - lo).max()) / 2 + pad
-    ax.plot(*pts.T, ".", color="0.2", ms=2)
-    ax.plot(*g.T, "--", color="tab:blue", lw=1)
-    ax.plot(*path.T, "-", color=_COLOURS[r["outcome"]], lw=1.5)
-    ax.plot(*g[0], "o", color="k", ms=3)
-    if len(pts) and r["min_clearance"] is not None:      # the return nearest to the path
-        d, _ = cKDTree(densify(path, 0.01)).query(pts)
-        near = pts[int(np.argmin(d))]
-        ax.plot(*near, "x", color=_COLOURS[r["outcome"]], ms=6)
-    if half > 0:
-        ax.set_xlim(mid[0] - half, mid[0] + half)
-        ax.set_ylim(mid[1] - half, mid[1] + half)
-    ax.set_aspect("equal")
-
-
-def _new_figure(w: float, h: float, dpi: int) -> Any:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(w, h), dpi=dpi)
-    FigureCanvasAgg(fig)
-    return fig
-
-
-def _save(fig: Any, target: Path, dpi: int) -> Path:
-    with atomic_path(target) as tmp:
-        fig.savefig(tmp, format="png", dpi=dpi)
-    return target
-
-
-def plot_replay(report: ReplayReport, target: str | os.PathLike[str]) -> Path:
-    """The whole log: the map of all returns (light), the trajectory, every planned path
-    coloured by outcome, and the worst cases as insets; written atomically."""
-    from matplotlib.lines import Line2D
-
-    fig = _new_figure(11, 9, 100)
-    ax = fig.add_axes((0.06, 0.06, 0.62, 0.88))
-    m = _map_points(report)
-    ax.plot(*m.T, ",", color="0.75", rasterized=True)
-    tr = report.log.trajectory
-    ax.plot(tr[:, 0], tr[:, 1], "-", color="k", lw=0.6)
-    for r in report.records:
-        p = np.asarray(r["path"])
-        ax.plot(*p.T, "-", color=_COLOURS[r["outcome"]], lw=1.0 if r["outcome"] == "safe" else 1.8)
-    ax.set_aspect("equal", adjustable="datalim")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    sm = report.summary
-    rate = sm["success_rate"]
-    ax.set_title(f"{sm['log']}: {sm['scans']} plans, {sm['feasible']} feasible, success "
-                 f"{'-' if rate is None else f'{100 * rate:.1f} %'}, false safe {sm['false_safe']}",
-                 fontsize=10)
-    n = {k: sum(r["outcome"] == k for r in report.records) for k in OUTCOMES}
-    ax.legend(handles=[Line2D([], [], color="k", lw=0.6, label="recorded trajectory")]
-              + [Line2D([], [], color=_COLOURS[k], label=f"{k.replace('_', ' ')} ({n[k]})")
-                 for k in OUTCOMES], loc="best", fontsize=8)
-    worst = _worst(report)
-    for k, r in enumerate(worst):
-        ins = fig.add_axes((0.72, 0.76 - k * 0.24, 0.26, 0.17))
-        _draw_record(ins, report, r, pad=1.0)
-        c = r["min_clearance"]
-        ins.set_title(f"scan {r['scan']} {r['status']}, {r['outcome'].replace('_', ' ')}\n"
-                      f"clearance {'-' if c is None else f'{c:.2f}'} m, feasible {r['feasible']}",
-                      fontsize=7)
-        ins.tick_params(labelsize=6)
-    return _save(fig, Path(target), 100)
-
-
-def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int = 5,
-                 progress: Callable[[int, int], None] | None = None) -> list[Path]:
-    """``out/frames/frame_00000.png ...`` (one per planned scan: the map, the current scan,
-    the chord and the reshaped path around the robot) and ``out/replay.gif``."""
-    from PIL import Image
-
-    d = Path(out) / "frames"
-    d.mkdir(parents=True, exist_ok=True)
-    for old in d.glob("frame_*.png"):
-        old.unlink()
-    m = _map_points(report, limit=200_000)
-    tr = report.log.trajectory
-    half = float(report.summary["options"]["lookahead"]) + 3.0
-    paths: list[Path] = []
-    for k, r in enumerate(report.records):
-        fig = _new_figure(5, 5, 80)
-        ax = fig.add_axes((0.1, 0.08, 0.86, 0.84))
-        x, y, th = r["pose"]
-        near = (np.abs(m[:, 0] - x) < half) & (np.abs(m[:, 1] - y) < half)
-        ax.plot(*m[near].T, ",", color="0.75")
-        ax.plot(tr[:, 0], tr[:, 1], "-", color="0.4", lw=0.6)
-        _draw_record(ax, report, r, pad=0.0)
-        ax.plot([x, x + 0.6 * math.cos(th)], [y, y + 0.6 * math.sin(th)], "k-", lw=2)
-        ax.set_xlim(x - half, x + half)
-        ax.set_ylim(y - half, y + half)
-        c = r["min_clearance"]
-        ax.set_title(f"scan {r['scan']}: {r['status']}, {r['outcome'].replace('_', ' ')}, "
-                     f"clearance {'-' if c is None else f'{c:.2f}'} m", fontsize=8)
-        ax.tick_params(labelsize=6)
-        paths.append(_save(fig, d / f"frame_{k:05d}.png", 80))
-        if progress is not None:
-            progress(k + 1, len(report.records))
-    gif = Path(out) / "replay.gif"
-    if paths:
-        images = []
-        for f in paths:
-            with Image.open(f) as im:
-                images.append(im.convert("RGB").convert("P", palette=Image.Palette.ADAPTIVE))
-        with atomic_path(gif) as tmp:
-            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                           duration=int(1000 / max(1, fps)), loop=0)
-        paths.append(gif)
-    return paths
-
-
-# -- command line -------------------------------------------------------------------------
 def register(sub: Any) -> None:
     """Add ``rvp replay`` to an argparse subparsers object (the command is in
     :mod:`rvp_pymunk.online._replay_cli`)."""

@@ -1,0 +1,179 @@
+"""The pictures of ``rvp replay``: ``replay.png`` and the frames with ``replay.gif``
+(:func:`rvp_pymunk.online.replay.write_replay` writes them). matplotlib and PIL are
+imported by the drawing functions only."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+from .._shared.files import atomic_path
+from .._shared.types import FloatArray
+from ..core.geometry import densify
+
+if TYPE_CHECKING:
+    from matplotlib.axes import Axes
+
+    from .replay import ReplayReport
+
+__all__ = ["plot_replay", "write_frames"]
+
+
+_COLOURS = {"safe": "tab:green", "unsafe": "tab:red", "false_safe": "magenta"}
+
+
+def _map_points(report: ReplayReport, limit: int = 300_000) -> FloatArray:
+    mr = float(report.summary["options"]["max_range"])
+    pts = [sc.points(max_range=mr) for sc in report.log.scans]
+    allp = np.vstack(pts) if pts else np.zeros((0, 2))
+    if len(allp) > limit:
+        allp = allp[:: int(math.ceil(len(allp) / limit))]
+    return allp
+
+
+def _sensed(report: ReplayReport, i: int) -> FloatArray:
+    o = report.summary["options"]
+    lo = max(0, i - int(o["accumulate"]) + 1)
+    pts = [sc.points(max_range=float(o["max_range"])) for sc in report.log.scans[lo: i + 1]]
+    return np.vstack(pts)
+
+
+def _worst(report: ReplayReport, k: int = 4) -> list[dict[str, Any]]:
+    """The failed records with the least clearance (or the least clear ones if none failed)."""
+    def key(r: dict[str, Any]) -> float:
+        c = r["min_clearance"]
+        return math.inf if c is None else float(c)
+
+    failed = [r for r in report.records if not r["success"]]
+    pool = failed if failed else list(report.records)
+    return sorted(pool, key=key)[:k]
+
+
+def _draw_record(ax: Axes, report: ReplayReport, r: dict[str, Any], *, pad: float) -> None:
+    pts = _sensed(report, r["scan"])
+    g = np.asarray(r["global_path"])
+    path = np.asarray(r["path"])
+    lo = np.minimum(g.min(axis=0), path.min(axis=0))
+    hi = np.maximum(g.max(axis=0), path.max(axis=0))
+    mid, half = (lo + hi) / 2, float((hi - lo).max()) / 2 + pad
+    ax.plot(*pts.T, ".", color="0.2", ms=2)
+    ax.plot(*g.T, "--", color="tab:blue", lw=1)
+    ax.plot(*path.T, "-", color=_COLOURS[r["outcome"]], lw=1.5)
+    ax.plot(*g[0], "o", color="k", ms=3)
+    if len(pts) and r["min_clearance"] is not None:      # the return nearest to the path
+        d, _ = cKDTree(densify(path, 0.01)).query(pts)
+        near = pts[int(np.argmin(d))]
+        ax.plot(*near, "x", color=_COLOURS[r["outcome"]], ms=6)
+    if half > 0:
+        ax.set_xlim(mid[0] - half, mid[0] + half)
+        ax.set_ylim(mid[1] - half, mid[1] + half)
+    ax.set_aspect("equal")
+
+
+def _new_figure(w: float, h: float, dpi: int) -> Any:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(w, h), dpi=dpi)
+    FigureCanvasAgg(fig)
+    return fig
+
+
+def _save(fig: Any, target: Path, dpi: int) -> Path:
+    with atomic_path(target) as tmp:
+        fig.savefig(tmp, format="png", dpi=dpi)
+    return target
+
+
+def plot_replay(report: ReplayReport, target: str | os.PathLike[str]) -> Path:
+    """The whole log: the map of all returns (light), the trajectory, every planned path
+    coloured by outcome, and the worst cases as insets; written atomically."""
+    from matplotlib.lines import Line2D
+
+    from .replay import OUTCOMES
+
+    fig = _new_figure(11, 9, 100)
+    ax = fig.add_axes((0.06, 0.06, 0.62, 0.88))
+    m = _map_points(report)
+    ax.plot(*m.T, ",", color="0.75", rasterized=True)
+    tr = report.log.trajectory
+    ax.plot(tr[:, 0], tr[:, 1], "-", color="k", lw=0.6)
+    for r in report.records:
+        p = np.asarray(r["path"])
+        ax.plot(*p.T, "-", color=_COLOURS[r["outcome"]], lw=1.0 if r["outcome"] == "safe" else 1.8)
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    sm = report.summary
+    rate = sm["success_rate"]
+    ax.set_title(f"{sm['log']}: {sm['scans']} plans, {sm['feasible']} feasible, success "
+                 f"{'-' if rate is None else f'{100 * rate:.1f} %'}, false safe {sm['false_safe']}",
+                 fontsize=10)
+    n = {k: sum(r["outcome"] == k for r in report.records) for k in OUTCOMES}
+    ax.legend(handles=[Line2D([], [], color="k", lw=0.6, label="recorded trajectory")]
+              + [Line2D([], [], color=_COLOURS[k], label=f"{k.replace('_', ' ')} ({n[k]})")
+                 for k in OUTCOMES], loc="best", fontsize=8)
+    worst = _worst(report)
+    for k, r in enumerate(worst):
+        ins = fig.add_axes((0.72, 0.76 - k * 0.24, 0.26, 0.17))
+        _draw_record(ins, report, r, pad=1.0)
+        c = r["min_clearance"]
+        ins.set_title(f"scan {r['scan']} {r['status']}, {r['outcome'].replace('_', ' ')}\n"
+                      f"clearance {'-' if c is None else f'{c:.2f}'} m, feasible {r['feasible']}",
+                      fontsize=7)
+        ins.tick_params(labelsize=6)
+    return _save(fig, Path(target), 100)
+
+
+def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int = 5,
+                 progress: Callable[[int, int], None] | None = None) -> list[Path]:
+    """``out/frames/frame_00000.png ...`` (one per planned scan: the map, the current scan,
+    the chord and the reshaped path around the robot) and ``out/replay.gif``."""
+    from PIL import Image
+
+    d = Path(out) / "frames"
+    d.mkdir(parents=True, exist_ok=True)
+    for old in d.glob("frame_*.png"):
+        old.unlink()
+    m = _map_points(report, limit=200_000)
+    tr = report.log.trajectory
+    half = float(report.summary["options"]["lookahead"]) + 3.0
+    paths: list[Path] = []
+    for k, r in enumerate(report.records):
+        fig = _new_figure(5, 5, 80)
+        ax = fig.add_axes((0.1, 0.08, 0.86, 0.84))
+        x, y, th = r["pose"]
+        near = (np.abs(m[:, 0] - x) < half) & (np.abs(m[:, 1] - y) < half)
+        ax.plot(*m[near].T, ",", color="0.75")
+        ax.plot(tr[:, 0], tr[:, 1], "-", color="0.4", lw=0.6)
+        _draw_record(ax, report, r, pad=0.0)
+        ax.plot([x, x + 0.6 * math.cos(th)], [y, y + 0.6 * math.sin(th)], "k-", lw=2)
+        ax.set_xlim(x - half, x + half)
+        ax.set_ylim(y - half, y + half)
+        c = r["min_clearance"]
+        ax.set_title(f"scan {r['scan']}: {r['status']}, {r['outcome'].replace('_', ' ')}, "
+                     f"clearance {'-' if c is None else f'{c:.2f}'} m", fontsize=8)
+        ax.tick_params(labelsize=6)
+        paths.append(_save(fig, d / f"frame_{k:05d}.png", 80))
+        if progress is not None:
+            progress(k + 1, len(report.records))
+    gif = Path(out) / "replay.gif"
+    if paths:
+        images = []
+        for f in paths:
+            with Image.open(f) as im:
+                images.append(im.convert("RGB").convert("P", palette=Image.Palette.ADAPTIVE))
+        with atomic_path(gif) as tmp:
+            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
+                           duration=int(1000 / max(1, fps)), loop=0)
+        paths.append(gif)
+    return paths
+
+
+# -- command line -------------------------------------------------------------------------
