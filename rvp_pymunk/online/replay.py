@@ -7,23 +7,26 @@ For every ``every``-th laser scan of the log:
 * the stale global plan is the straight chord from the scan's pose to the point ``lookahead``
   metres further along the recorded trajectory (the polyline of the scan poses); scans with
   less than ``lookahead`` metres of trajectory left, or whose chord is shorter than
-  ``min_chord``, are skipped (and counted);
+  ``min_chord``, are skipped (and counted). With ``plans`` (a bag's recorded
+  ``nav_msgs/Path`` topic, ``--plan-topic``) it is instead ``lookahead`` metres of the last
+  plan stamped at or before the scan, from its point nearest the pose (:func:`plan_ahead`);
 * the grid is :meth:`~rvp_pymunk.OccupancyGrid.from_points` of all the returns over a window,
-  the chord's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not cost a
+  the stale plan's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not cost a
   1,600 x 1,600 grid;
 * :func:`~rvp_pymunk.plan` reshapes the chord with ``Params(safety_margin=margin, seed=scan)``.
 
 Every plan is then checked by replay itself, not by the planner: ``min_clearance`` is the exact
 distance from the local path (a polyline) to every return of the sensed scans, inside the
 window or not. A scan is *feasible* when the recorded trajectory between the chord's ends keeps
-the margin from those returns: the robot drove there, so a safe path exists. The success rate
+the margin from those returns: the robot drove there, so a safe path exists (with ``plans``:
+the trajectory to its point nearest the plan's end, then to that end). The success rate
 is over feasible scans, by the exact check; ``false_safe`` counts plans the planner called safe
 that the exact check finds closer than the margin.
 
 Outputs (:func:`write_replay`), every file written atomically: ``replay.jsonl`` (one record per
 planned scan), ``summary.json``, ``replay.png`` and, with ``frames=True``,
-``frames/frame_00000.png ...`` and ``replay.gif``. matplotlib and PIL are imported by the
-drawing functions only.
+``frames/frame_00000.png ...`` and ``replay.gif`` (drawn by :mod:`._replay_figures`, which
+imports matplotlib and PIL in its functions only).
 """
 
 from __future__ import annotations
