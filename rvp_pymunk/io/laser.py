@@ -33,7 +33,16 @@ import numpy as np
 
 from .._shared.types import BoolArray, FloatArray
 
-__all__ = ["LaserLog", "Scan", "canonical_yaw", "quaternion_to_yaw", "yaw_to_quaternion"]
+__all__ = ["NO_ECHO_BAND", "NO_ECHO_REPEAT", "NO_ECHO_SHARE", "LaserLog", "NoEcho", "Scan", "canonical_yaw",
+           "quaternion_to_yaw", "suspect_no_echo", "yaw_to_quaternion"]
+
+NO_ECHO_BAND = 0.1
+"""[m] :func:`suspect_no_echo` looks at the returns within this of the log's largest one."""
+NO_ECHO_SHARE = 0.001
+"""The share of all returns that band must hold (and at least 10) to be suspect."""
+NO_ECHO_REPEAT = 0.25
+"""...and the share of the band one value must hold, repeated exactly (at least 10 times):
+a laser writes its no-echo code bit for bit the same (the shipped logs: 48-100 %)."""
 
 
 
@@ -137,3 +146,61 @@ class LaserLog:
         if not self.scans:
             return np.zeros((0, 3))
         return np.array([s.pose for s in self.scans], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class NoEcho:
+    """Returns that look like a laser's no-echo value (:func:`suspect_no_echo`)."""
+
+    low: float
+    """The smallest of them [m]."""
+    high: float
+    """The largest of them: the log's largest return [m]."""
+    readings: int
+    """How many there are."""
+    share: float
+    """Their share of all the log's returns."""
+
+    @property
+    def max_range(self) -> float:
+        """A ``max_range`` that drops them (and no return farther than 1 cm below them):
+        ``low`` rounded down to the centimetre."""
+        return math.floor(self.low * 100.0 - 1e-9) / 100.0
+
+
+def suspect_no_echo(log: LaserLog, max_range: float | None = None) -> NoEcho | None:
+    """The returns of ``log`` (those under ``max_range``) that look like a laser's no-echo
+    value, or None.
+
+    Many lasers write a fixed value near their limit when nothing echoes (CARMEN logs keep
+    it: ``scenes/lidar/README.md``). Those readings are the log's largest, many, and the same
+    few values: suspect are the returns within :data:`NO_ECHO_BAND` of the largest, when they
+    are at least 10 and :data:`NO_ECHO_SHARE` of all, and one value among them is repeated
+    exactly in :data:`NO_ECHO_REPEAT` of them (and at least 10 times). Nothing is dropped here: a return is a return until the
+    caller lowers ``max_range`` (a far wall seen from a robot standing still can look the
+    same), so ``safe`` stays measured against every reading that is planned against.
+
+    Examples
+    --------
+    >>> r = np.r_[np.full(50, 32.763), np.linspace(1.0, 20.0, 950)]
+    >>> s = Scan(index=0, stamp=0.0, pose=np.zeros(3), angle_min=0.0,
+    ...          angle_increment=0.006, ranges=r, range_min=0.05, range_max=40.0)
+    >>> ne = suspect_no_echo(LaserLog("x", (s,)))
+    >>> ne.readings, ne.max_range
+    (50, 32.76)
+    >>> suspect_no_echo(LaserLog("x", (s,)), max_range=32.7) is None
+    True
+    """
+    parts = [s.ranges[s.valid(max_range)] for s in log.scans]
+    r = np.concatenate(parts) if parts else np.zeros(0)
+    if not len(r):
+        return None
+    top = float(r.max())
+    band = r[r >= top - NO_ECHO_BAND]
+    if len(band) < max(10, NO_ECHO_SHARE * len(r)):
+        return None
+    _, counts = np.unique(band, return_counts=True)
+    if counts.max() < max(10, NO_ECHO_REPEAT * len(band)):
+        return None  # a spread of far returns, not a code written again and again
+    return NoEcho(float(band.min()), top, len(band), len(band) / len(r))
+

@@ -153,6 +153,12 @@ def _run_replay(args: argparse.Namespace) -> int:
     if s["skipped_messages"]:
         print(f"{s['log']}: skipped messages of types not read: "
               + ", ".join(f"{k} {v}" for k, v in s["skipped_messages"].items()))
+    echo = s["no_echo_suspect"]
+    if echo is not None:
+        print(f"{s['log']}: {echo['readings']} returns ({100 * echo['share']:.1f} %) at "
+              f"{echo['low']:.3f}-{echo['high']:.3f} m, the log's largest, look like the laser's "
+              f"no-echo value; they were planned against as returns (--max-range "
+              f"{echo['max_range']:.2f} drops them)")
     print(f"{s['log']}: {s['scans']} scans planned, {s['feasible']} feasible, success "
           f"{'-' if rate is None else f'{100 * rate:.1f} %'} over feasible, false safe "
           f"{s['false_safe']}, plan median {'-' if med is None else f'{med * 1e3:.1f}'} ms p99 "

@@ -53,7 +53,7 @@ from ..core.geometry import arc_length, densify, point_segment_distance
 from ..core.params import Params
 from ..core.planner import plan
 from ..errors import InputError
-from ..io.laser import LaserLog
+from ..io.laser import LaserLog, suspect_no_echo
 from ._replay_figures import plot_replay, write_frames
 
 __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "load_log_and_plans",
@@ -475,6 +475,12 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                                           margin, resolution, spacing, pad, p_i))
         if progress is not None:
             progress(done, len(todo))
+    echo = suspect_no_echo(log_, max_range)
+    if echo is not None:
+        log.warning("%s: %d returns (%.1f %%) at %.3f-%.3f m, the log's largest, look like the "
+                    "laser's no-echo value; they are planned against as returns (max_range "
+                    "%.2f drops them)", log_.source, echo.readings, 100 * echo.share, echo.low,
+                    echo.high, echo.max_range)
     summary = _summary(records, skipped, log_, margin, {
         "every": every, "lookahead": lookahead, "margin": margin, "resolution": resolution,
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
@@ -482,6 +488,9 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         "time_budget": time_budget, "step_budget": step_budget,
         "global_plan": "chord" if recorded is None else f"{len(recorded[1])} recorded plans",
     })
+    summary["no_echo_suspect"] = None if echo is None else {
+        "low": echo.low, "high": echo.high, "readings": echo.readings, "share": echo.share,
+        "max_range": echo.max_range}
     return ReplayReport(records=records, summary=summary, log=log_)
 
 
