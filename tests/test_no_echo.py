@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -57,6 +58,27 @@ def test_a_spread_of_far_returns_is_not_suspect() -> None:
     # farther than its neighbour (1 cm quantised): the top 10 cm are many, no value dominates
     per = np.r_[np.linspace(1.0, 9.0, 70), np.round(np.linspace(11.6, 11.9, 30), 2)]
     assert suspect_no_echo(log_of(np.tile(per, 40))) is None
+
+
+def test_a_long_corridors_grazing_beams_are_not_suspect() -> None:
+    # a robot drives down a straight corridor 2 m wide: the beams 2 degrees off its axis hit
+    # the walls 28.65 m ahead from every pose, the log's largest return, scan after scan
+    a = np.deg2rad(np.arange(-90, 91))
+    with np.errstate(divide="ignore"):
+        r = np.where(np.abs(np.sin(a)) >= np.sin(np.deg2rad(2)), 1.0 / np.abs(np.sin(a)), np.inf)
+    r = np.round(r, 2)
+    scans = tuple(Scan(index=k, stamp=float(k), pose=np.array([0.5 * k, 0.0, 0.0]),
+                       angle_min=-np.pi / 2, angle_increment=np.pi / 180, ranges=r,
+                       range_min=0.05, range_max=40.0) for k in range(200))
+    assert suspect_no_echo(LaserLog("corridor", scans)) is None
+
+
+def test_a_laserscan_is_trusted_to_its_range_max() -> None:
+    ranges = np.r_[np.full(50, 32.763), np.linspace(1.0, 20.0, 950)]
+    lg = log_of(ranges)
+    assert suspect_no_echo(lg) is not None
+    scans = tuple(replace(s, kind="LaserScan") for s in lg.scans)
+    assert suspect_no_echo(LaserLog("bag", scans)) is None
 
 
 def test_nothing_is_dropped_by_the_suspicion() -> None:

@@ -33,13 +33,20 @@ import numpy as np
 
 from .._shared.types import BoolArray, FloatArray
 
-__all__ = ["NO_ECHO_BAND", "NO_ECHO_REPEAT", "NO_ECHO_SHARE", "LaserLog", "NoEcho", "Scan", "canonical_yaw",
-           "quaternion_to_yaw", "suspect_no_echo", "yaw_to_quaternion"]
+__all__ = ["NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_KINDS", "NO_ECHO_REPEAT", "NO_ECHO_SHARE", "LaserLog",
+           "NoEcho", "Scan", "canonical_yaw", "quaternion_to_yaw", "suspect_no_echo",
+           "yaw_to_quaternion"]
 
 NO_ECHO_BAND = 0.1
 """[m] :func:`suspect_no_echo` looks at the returns within this of the log's largest one."""
 NO_ECHO_SHARE = 0.001
 """The share of all returns that band must hold (and at least 10) to be suspect."""
+NO_ECHO_KINDS = ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2")
+"""The scans :func:`suspect_no_echo` judges (:attr:`Scan.kind`): CARMEN's laser messages."""
+NO_ECHO_BEAMS = 0.05
+"""...and that value must come from this share of the beams (at least 5): nothing echoes in
+many directions (the shipped logs: 58-100 % of their beams), while a geometry that repeats
+from scan to scan (a long corridor's grazing beams) gives one value in the same few."""
 NO_ECHO_REPEAT = 0.25
 """...and the share of the band one value must hold, repeated exactly (at least 10 times):
 a laser writes its no-echo code bit for bit the same (the shipped logs: 48-100 %)."""
@@ -176,7 +183,11 @@ def suspect_no_echo(log: LaserLog, max_range: float | None = None) -> NoEcho | N
     it: ``scenes/lidar/README.md``). Those readings are the log's largest, many, and the same
     few values: suspect are the returns within :data:`NO_ECHO_BAND` of the largest, when they
     are at least 10 and :data:`NO_ECHO_SHARE` of all, and one value among them is repeated
-    exactly in :data:`NO_ECHO_REPEAT` of them (and at least 10 times). Nothing is dropped here: a return is a return until the
+    exactly in :data:`NO_ECHO_REPEAT` of them (and at least 10 times), in
+    :data:`NO_ECHO_BEAMS` of the beams (and at least 5). Only the CARMEN laser
+    messages (:data:`NO_ECHO_KINDS`) are judged, which do not say where the laser's range
+    ends: a ``sensor_msgs/LaserScan`` states its ``range_max``, and a reading below it is a
+    return by its contract. Nothing is dropped here: a return is a return until the
     caller lowers ``max_range`` (a far wall seen from a robot standing still can look the
     same), so ``safe`` stays measured against every reading that is planned against.
 
@@ -191,16 +202,22 @@ def suspect_no_echo(log: LaserLog, max_range: float | None = None) -> NoEcho | N
     >>> suspect_no_echo(LaserLog("x", (s,)), max_range=32.7) is None
     True
     """
-    parts = [s.ranges[s.valid(max_range)] for s in log.scans]
-    r = np.concatenate(parts) if parts else np.zeros(0)
-    if not len(r):
+    judged = [s for s in log.scans if s.kind in NO_ECHO_KINDS]
+    masks = [s.valid(max_range) for s in judged]
+    if not any(m.any() for m in masks):
         return None
+    r = np.concatenate([s.ranges[m] for s, m in zip(judged, masks, strict=True)])
+    beam = np.concatenate([np.flatnonzero(m) for m in masks])
     top = float(r.max())
-    band = r[r >= top - NO_ECHO_BAND]
+    inband = r >= top - NO_ECHO_BAND
+    band = r[inband]
     if len(band) < max(10, NO_ECHO_SHARE * len(r)):
         return None
-    _, counts = np.unique(band, return_counts=True)
+    values, counts = np.unique(band, return_counts=True)
     if counts.max() < max(10, NO_ECHO_REPEAT * len(band)):
         return None  # a spread of far returns, not a code written again and again
+    beams = len(np.unique(beam[inband][band == values[np.argmax(counts)]]))
+    if beams < max(5, NO_ECHO_BEAMS * max(len(s.ranges) for s in judged)):
+        return None  # the same few beams: a geometry that repeats (a long corridor's grazing beams)
     return NoEcho(float(band.min()), top, len(band), len(band) / len(r))
 
