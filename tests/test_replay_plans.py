@@ -15,9 +15,11 @@ from rvp_pymunk import OccupancyGrid
 from rvp_pymunk.cli import main
 from rvp_pymunk.core.geometry import arc_length, point_segment_distance
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io.laser import LaserLog
+from rvp_pymunk.io.laser import LaserLog, Scan
+from rvp_pymunk.io.rosbag_write import write_bag
 from rvp_pymunk.online.lidar import LaserModel
-from rvp_pymunk.online.replay import _witness, exact_clearance, plan_ahead, replay
+from rvp_pymunk.online.plans import RecordedPlans, follow, witness
+from rvp_pymunk.online.replay import exact_clearance, load_log_and_plans, plan_ahead, replay
 
 DATA = Path(__file__).parent / "data"
 
@@ -50,11 +52,12 @@ def test_plan_ahead_is_the_plan_from_its_nearest_point(plan: list[tuple[float, f
     on = dist_to_polyline(p, xy) <= 1e-12
     if len(out) > 1 and not on:
         assert np.hypot(*(out[1] - p)) == pytest.approx(dist_to_polyline(p, xy), abs=1e-9)
-    # and follows it for lookahead metres, or to its end
-    along_pts = out if on else out[1:]
-    along = float(arc_length(along_pts)[-1]) if len(along_pts) > 1 else 0.0
-    assert along <= lookahead + 1e-9
-    if along < lookahead - 1e-9 and float(arc_length(xy)[-1]) > 0:
+    # then follows it: lookahead metres in all, the leg to the plan included (the leg alone
+    # when it is longer), or to the plan's end
+    total = float(arc_length(out)[-1]) if len(out) > 1 else 0.0
+    leg = dist_to_polyline(p, xy)
+    assert total <= max(lookahead, leg) + 1e-9 * (1 + np.abs(xy).max())
+    if total < lookahead - 1e-6 and leg < lookahead and float(arc_length(xy)[-1]) > 0:
         assert out[-1].tolist() == xy[-1].tolist()
 
 
@@ -67,11 +70,11 @@ def test_witness_goes_from_the_pose_to_the_goal_within_the_bound() -> None:
     xy = np.column_stack([np.linspace(0, 10, 21), np.zeros(21)])
     s = arc_length(xy)
     goal = np.array([6.2, 0.3])
-    w = _witness(xy, s, 2, goal, 20.0)
+    w = witness(xy, s, 2, goal, 20.0)
     assert w is not None
     assert w[0].tolist() == xy[2].tolist() and w[-1].tolist() == goal.tolist()
     assert w[-2].tolist() == [6.0, 0.0]  # the trajectory's vertex nearest the goal
-    assert _witness(xy, s, 2, goal, 5.0) is None  # longer than the bound: no witness
+    assert witness(xy, s, 2, goal, 5.0) is None  # longer than the bound: no witness
 
 
 # -- replay against a recorded plan ---------------------------------------------------------
@@ -91,8 +94,9 @@ def boxed_log() -> LaserLog:
 def test_replay_reshapes_the_recorded_plan_not_the_chord() -> None:
     lg = boxed_log()
     rep = replay(lg, every=4, lookahead=8.0, resolution=0.05, plans=[(0.0, BUMP)])
-    assert rep.summary["options"]["global_plan"] == "1 recorded plans"
-    assert rep.summary["skipped"] == {"no_plan": 0, "short_chord": 0}
+    assert rep.summary["options"]["global_plan"] == "recorded"
+    assert rep.summary["options"]["plans"] == 1
+    assert rep.summary["skipped"] == {"no_plan": 0, "off_plan": 0, "plan_done": 0}
     assert [r["scan"] for r in rep.records] == list(range(0, 30, 4))
     hit = 0
     for r in rep.records:
@@ -126,13 +130,71 @@ def test_scans_before_the_first_plan_or_at_an_empty_one_are_skipped() -> None:
 
 
 @pytest.mark.parametrize("plans, what", [
-    ([(0.0, [[0.0, 0.0], [np.nan, 1.0]])], "non-finite"),
-    ([(np.inf, BUMP)], "non-finite"),
-    ([0.0], "pairs"),
+    ([(0.0, [[0.0, 0.0], [np.nan, 1.0]])], "plan 0: a point is not finite"),
+    ([(np.inf, BUMP)], "plan 0: the stamp must be a finite number"),
+    ([(0.0, BUMP), (True, BUMP)], "plan 1: the stamp must be a finite number, got True"),
+    ([(0.0, BUMP), ("3.5", BUMP)], "plan 1: the stamp must be a finite number"),
+    ([0.0], "plan 0: expected a .stamp, points. pair"),
+    ([(0.0, [[0.0, 0.0, 0.0], [16.0, 0.0, 0.0]])], r"plan 0: expected \(N, 2\) points, got shape \(2, 3\)"),
+    (5, "expected a sequence"),
 ])
 def test_bad_plans_are_named(plans: list, what: str) -> None:
-    with pytest.raises(InputError, match=f"plans: .*{what}"):
+    with pytest.raises(InputError, match=f"plans: {what}"):
         replay(boxed_log(), plans=plans)
+
+
+def test_a_pose_off_the_plan_or_past_its_end_is_not_planned() -> None:
+    lg = boxed_log()  # the robot drives from x = 0 to 14.5 along y = 0
+    rep = replay(lg, every=4, plans=[(0.0, [[0.0, 0.0], [4.0, 0.0]])])
+    # past x = 3.5 less than min_chord (0.5 m) of the plan is left: not a plan back to its
+    # end; at x = 14 the plan's end is more than lookahead (8 m) away
+    assert [r["scan"] for r in rep.records] == [0, 4]
+    assert rep.summary["skipped"] == {"no_plan": 0, "off_plan": 1, "plan_done": 5}
+    far = replay(lg, every=4, plans=[(0.0, BUMP + np.array([100.0, 100.0]))])
+    assert far.records == [] and far.summary["skipped"]["off_plan"] == 8
+    # the pose may be up to lookahead from the plan, so the grid's window stays bounded
+    near = replay(lg, every=4, lookahead=8.0, plans=[(0.0, BUMP + np.array([0.0, 7.5]))])
+    assert len(near.records) == 8
+    assert max(r["grid_shape"][0] * r["grid_shape"][1] for r in near.records) < 800 * 800
+
+
+def test_progress_along_a_plan_never_goes_back() -> None:
+    # out and back 0.2 m apart: the return leg is nearer to a pose on the outbound one
+    plan = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 0.2], [0.0, 0.2]])
+    pose = np.array([1.0, 0.15])
+    wrong = follow(plan, pose, 3.0)  # the nearest point: on the way back
+    assert wrong.along > 10.0
+    right = follow(plan, pose, 3.0, slack=0.3)  # within the margin of it, the earliest
+    assert right.along == pytest.approx(1.0)
+    assert right.path[-1] == pytest.approx([3.85, 0.0])  # 3 m in all, 0.15 m of it to the plan
+    later = follow(plan, [0.5, 0.15], 3.0, after=right.along, slack=0.3)
+    assert later.along >= right.along  # never behind the point already reached
+    rep = replay(boxed_log(), every=2, lookahead=3.0, plans=[(0.0, np.array(
+        [[0.0, 0.0], [20.0, 0.0], [20.0, 0.2], [0.0, 0.2]]))])
+    alongs = [float(np.hypot(*(np.array(r["global_path"][1]) - [0.0, 0.0]))) for r in rep.records]
+    assert alongs == sorted(alongs)  # the robot drives out: each scan joins the plan farther
+
+
+def test_a_plan_stamped_a_fraction_of_a_nanosecond_after_its_scan_is_in_force() -> None:
+    plans = RecordedPlans([(round(2 / 3, 9), BUMP)])  # a Path header: whole nanoseconds
+    assert plans.at(2 / 3) == 0 and plans.at(2 / 3 - 1e-3) == -1
+
+
+def test_replay_bag_round_trip_with_sub_nanosecond_stamps(tmp_path: Path) -> None:
+    lg = boxed_log()
+    odd = LaserLog("odd", tuple(
+        Scan(index=s.index, stamp=2 / 3 + s.index / 3, pose=s.pose, angle_min=s.angle_min,
+             angle_increment=s.angle_increment, ranges=s.ranges, range_min=s.range_min,
+             range_max=s.range_max) for s in lg.scans))
+    first = replay(odd, every=3, plans=[(0.0, BUMP)])
+    stamps = {s.index: s.stamp for s in odd.scans}
+    cycles = [{"stamp": stamps[r["scan"]], "global_path": r["global_path"], "path": r["path"]}
+              for r in first.records]
+    bag_dir = write_bag(tmp_path / "b", odd, cycles=cycles)
+    back, plans = load_log_and_plans(bag_dir, "/rvp/stale_plan")
+    again = replay(back, every=3, plans=plans)
+    assert [r["plan_index"] for r in again.records] == list(range(len(first.records)))
+    assert [r["global_path"] for r in again.records] == [r["global_path"] for r in first.records]
 
 
 # -- from a bag -----------------------------------------------------------------------------
@@ -211,3 +273,42 @@ def test_paths_in_several_frames_are_refused(tmp_path: Path) -> None:
         ("/scan", scan(1.0))])
     with pytest.raises(InputError, match=r"topic /plan: its paths are in several frames \(map, odom\)"):
         read_bag(src, path_topic="/plan")
+
+
+def test_bag_refuses_to_overwrite_the_bag_it_replays(tmp_path: Path,
+                                                     capsys: pytest.CaptureFixture[str]) -> None:
+    out = tmp_path / "a"
+    assert main(["replay", str(DATA / "aces_small.log"), "--out", str(out), "--every", "8",
+                 "--lookahead", "4", "--bag"]) == 0
+    bag_dir = out / "replay_bag"
+    before = sorted((p.name, p.stat().st_size) for p in bag_dir.iterdir())
+    capsys.readouterr()
+    assert main(["replay", str(bag_dir), "--out", str(out), "--bag", "--every", "8",
+                 "--lookahead", "4", "--plan-topic", "/rvp/stale_plan"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "is the bag --bag would write" in err
+    assert sorted((p.name, p.stat().st_size) for p in bag_dir.iterdir()) == before
+
+
+def test_plans_with_zero_header_stamps_take_their_record_times(tmp_path: Path) -> None:
+    from rosbags.rosbag2 import Writer as Writer2
+    from test_rosbag import TS2
+
+    from rvp_pymunk.io.rosbag import read_bag
+
+    first, second = np.array([[0.0, 0.0], [3.0, 0.0]]), np.array([[0.0, 0.0], [0.0, 3.0]])
+    src = tmp_path / "zero"
+    msgs = [("/tf", tf((1.0, "map", "laser", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))), 1.0),
+            ("/plan", path_msg(0.0, "map", first), 0.5), ("/scan", scan(1.0), 1.0),
+            ("/plan", path_msg(0.0, "map", second), 1.5), ("/scan", scan(2.0), 2.0)]
+    with Writer2(src, version=9) as w:
+        conns: dict[str, object] = {}
+        for topic, m, t in msgs:
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, m.__msgtype__, typestore=TS2)
+            w.write(conns[topic], int(t * 1e9), TS2.serialize_cdr(m, m.__msgtype__))
+    data = read_bag(src, path_topic="/plan")
+    assert [t for t, _ in data.paths] == [0.5, 1.5]
+    lg, plans = load_log_and_plans(src, "/plan")
+    rep = replay(lg, lookahead=2.0, plans=plans)
+    assert [r["plan_index"] for r in rep.records] == [0, 1]  # not the later plan at scan 1

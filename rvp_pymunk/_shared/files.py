@@ -19,10 +19,21 @@ __all__ = [
     "atomic_path",
     "atomic_stream",
     "atomic_write",
+    "is_within",
     "staged_outputs",
     "write_csv",
     "write_json",
 ]
+
+
+def is_within(path: Path, folder: Path) -> bool:
+    """Whether ``path`` is ``folder`` or lies inside it, links resolved (when that fails:
+    assumed so, the safe answer for a check before replacing ``folder``)."""
+    try:
+        p, f = path.resolve(), folder.resolve()
+    except (OSError, RuntimeError):
+        return True
+    return p == f or f in p.parents
 
 
 def read_capped(path: Path, cap: int) -> bytes | None:

@@ -669,7 +669,13 @@ def _paths(src: Path, topic: str | None, msgs: Mapping[str, list[tuple[int, Any]
     frames = sorted({str(m.header.frame_id).lstrip("/") for _, m in msgs[topic]})
     if len(frames) > 1:
         raise _fail(src, f"topic {topic}: its paths are in several frames ({', '.join(frames)})")
-    return [(_stamp_s(m.header), _path_of(src, topic, m)) for _, m in msgs[topic]], frames[0]
+    stamps = [_stamp_s(m.header) for _, m in msgs[topic]]
+    if len(stamps) > 1 and not any(stamps):
+        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src,
+                       topic)
+        stamps = [_seconds(int(t // _NS), int(t % _NS)) for t, _ in msgs[topic]]
+    return ([(t, _path_of(src, topic, m)) for t, (_, m) in zip(stamps, msgs[topic], strict=True)],
+            frames[0])
 
 
 def read_laser_bag(path: PathArg, **kw: Any) -> LaserLog:

@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from .._shared.files import is_within
 from .._shared.types import FloatArray
 from ..errors import InputError
 from .laser import LaserLog, yaw_to_quaternion
@@ -424,7 +425,7 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     dest = _bag_folder(out, str(kw.get("storage", "mcap")))
     if dest.exists() or dest.is_symlink():
         source = Path(src)
-        if kw.get("overwrite", False) and _inside(source, dest):
+        if kw.get("overwrite", False) and is_within(source, dest):
             what = "is the input log" if dest.is_file() else f"holds the input log {source}"
             raise _fail(dest, f"{what}; refusing to replace it")
         _check_target(dest, bool(kw.get("overwrite", False)))  # before reading a long log
@@ -444,15 +445,6 @@ _MIN_RANGE = 0.05
 """CARMEN's no-return floor [m] (:data:`rvp_pymunk.io.carmen.MIN_RANGE`)."""
 _EMPTY_RANGE_MAX = 40.0
 """``range_max`` of a log with no range above the floor [m] (nothing to clip then)."""
-
-
-def _inside(path: Path, folder: Path) -> bool:
-    """Whether ``path`` is ``folder`` or lies inside it (links resolved)."""
-    try:
-        p, f = path.resolve(), folder.resolve()
-    except (OSError, RuntimeError):
-        return True  # cannot tell: assume the worst
-    return p == f or f in p.parents
 
 
 def _sensor_range_max(log: LaserLog) -> LaserLog:

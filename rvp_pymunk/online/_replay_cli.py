@@ -16,6 +16,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from .._shared.files import is_within
 from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import (
@@ -123,6 +124,9 @@ def _run_replay(args: argparse.Namespace) -> int:
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
     _check_out(out, bag=bool(args.bag))
+    if args.bag and is_within(Path(args.log), out / "replay_bag"):
+        raise InputError(f"{args.log}: is the bag --bag would write ({out / 'replay_bag'}); "
+                         "choose another --out")
     plans = None
     if args.plan_topic is None:
         lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,
@@ -159,6 +163,9 @@ def _run_replay(args: argparse.Namespace) -> int:
               f"{echo['low']:.3f}-{echo['high']:.3f} m, the log's largest, look like the laser's "
               f"no-echo value; they were planned against as returns (--max-range "
               f"{echo['max_range']:.2f} drops them)")
+    if args.plan_topic is not None and any(s["skipped"].values()):
+        print(f"{s['log']}: scans skipped: " + ", ".join(
+            f"{k} {v}" for k, v in s["skipped"].items() if v))
     print(f"{s['log']}: {s['scans']} scans planned, {s['feasible']} feasible, success "
           f"{'-' if rate is None else f'{100 * rate:.1f} %'} over feasible, false safe "
           f"{s['false_safe']}, plan median {'-' if med is None else f'{med * 1e3:.1f}'} ms p99 "

@@ -8,20 +8,23 @@ For every ``every``-th laser scan of the log:
   metres further along the recorded trajectory (the polyline of the scan poses); scans with
   less than ``lookahead`` metres of trajectory left, or whose chord is shorter than
   ``min_chord``, are skipped (and counted). With ``plans`` (a bag's recorded
-  ``nav_msgs/Path`` topic, ``--plan-topic``) it is instead ``lookahead`` metres of the last
-  plan stamped at or before the scan, from its point nearest the pose (:func:`plan_ahead`);
+  ``nav_msgs/Path`` topic, ``--plan-topic``) it is instead the pose, then ``lookahead`` metres
+  of the last plan stamped at or before the scan, from where the pose joins it
+  (:mod:`rvp_pymunk.online.plans`); scans farther than ``lookahead`` from it are skipped;
 * the grid is :meth:`~rvp_pymunk.OccupancyGrid.from_points` of all the returns over a window,
-  the stale plan's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not cost a
-  1,600 x 1,600 grid;
-* :func:`~rvp_pymunk.plan` reshapes the chord with ``Params(safety_margin=margin, seed=scan)``.
+  the stale plan's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not
+  cost a 1,600 x 1,600 grid;
+* :func:`~rvp_pymunk.plan` reshapes the stale plan with ``Params(safety_margin=margin,
+  seed=scan)``.
 
 Every plan is then checked by replay itself, not by the planner: ``min_clearance`` is the exact
 distance from the local path (a polyline) to every return of the sensed scans, inside the
 window or not. A scan is *feasible* when the recorded trajectory between the chord's ends keeps
 the margin from those returns: the robot drove there, so a safe path exists (with ``plans``:
-the trajectory to its point nearest the plan's end, then to that end). The success rate
-is over feasible scans, by the exact check; ``false_safe`` counts plans the planner called safe
-that the exact check finds closer than the margin.
+the trajectory to its point nearest the plan's end, then to that end), and it is no longer
+than the planner's detour bound allows a path to be. The success rate is over feasible scans,
+by the exact check; ``false_safe`` counts plans the planner called safe that the exact check
+finds closer than the margin.
 
 Outputs (:func:`write_replay`), every file written atomically: ``replay.jsonl`` (one record per
 planned scan), ``summary.json``, ``replay.png`` and, with ``frames=True``,
@@ -55,6 +58,7 @@ from ..core.planner import plan
 from ..errors import InputError
 from ..io.laser import LaserLog, suspect_no_echo
 from ._replay_figures import plot_replay, write_frames
+from .plans import RecordedPlans, follow, plan_ahead, witness
 
 __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "load_log_and_plans",
            "plan_ahead", "register", "replay", "write_replay"]
@@ -139,6 +143,8 @@ def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
         poses (one line naming the file, the topic and both frames).
     """
     p = Path(path)
+    if not (p.exists() or p.is_symlink()):
+        raise InputError(f"{path}: not found")
     if not ((p.is_dir() and (p / "metadata.yaml").is_file())
             or p.suffix.lower() in BAG_SUFFIXES):
         raise InputError(f"{path}: plan_topic: recorded plans are read from ROS bags only")
@@ -146,12 +152,19 @@ def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
 
     data = read_bag(path, scan_topic=scan_topic, odom_topic=odom_topic,
                     laser_frame=laser_frame, base_to_laser=base_to_laser, path_topic=plan_topic)
+    if not data.paths:
+        raise InputError(f"{path}: topic {plan_topic}: no messages")
     if not any(len(xy) for _, xy in data.paths):
-        raise InputError(f"{path}: topic {plan_topic}: no plan with any point")
+        raise InputError(f"{path}: topic {plan_topic}: every plan is empty")
     if data.world_frame and data.path_frame and data.world_frame != data.path_frame:
         raise InputError(f"{path}: topic {plan_topic}: the plans are in frame "
                          f"{data.path_frame!r}, the poses in {data.world_frame!r} "
-                         f"({data.log.pose_source}); choose a pose source in the plans' frame")
+                         f"({data.log.pose_source}); give odom_topic an Odometry in the plans' "
+                         f"frame, or a bag whose tf reaches it")
+    if not (data.world_frame and data.path_frame):
+        log.warning("%s: topic %s: the plans' frame %r and the poses' frame %r cannot be "
+                    "compared; taken to be the same", path, plan_topic, data.path_frame,
+                    data.world_frame)
     return data.log, data.paths
 
 
@@ -209,60 +222,6 @@ def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float) -> tuple[
         return xy[j].copy(), j
     t = (target - s[j - 1]) / (s[j] - s[j - 1])
     return xy[j - 1] + t * (xy[j] - xy[j - 1]), j
-
-
-def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> FloatArray:
-    """The stale plan in force seen from ``position``: ``position`` itself, then the plan
-    from its point nearest ``position`` for ``lookahead`` metres along it (to the plan's end
-    when it is shorter); consecutive repeated points dropped.
-
-    Examples
-    --------
-    >>> plan_ahead([[0.0, 1.0], [4.0, 1.0], [4.0, 5.0]], [1.0, 0.0], 5.0).tolist()
-    [[1.0, 0.0], [1.0, 1.0], [4.0, 1.0], [4.0, 3.0]]
-    """
-    xy = np.asarray(plan_xy, dtype=np.float64).reshape(-1, 2)
-    p = np.asarray(position, dtype=np.float64).reshape(2)
-    if len(xy) == 1:
-        poly = xy
-    else:
-        a, ab = xy[:-1], np.diff(xy, axis=0)
-        l2 = np.einsum("ij,ij->i", ab, ab)
-        t = np.clip(np.einsum("ij,ij->i", p - a, ab) / np.where(l2 > 0, l2, 1.0), 0.0, 1.0)
-        foot = a + t[:, None] * ab
-        k = int(np.argmin(np.hypot(*(foot - p).T)))  # the first nearest segment
-        poly = np.vstack([foot[k], xy[k + 1:]])
-    end, j = chord_end(poly, arc_length(poly), 0, lookahead)
-    out = np.vstack([p, poly[:j], end])
-    keep = np.ones(len(out), dtype=bool)
-    keep[1:] = np.any(out[1:] != out[:-1], axis=1)
-    return out[keep]
-
-
-def _witness(xy: FloatArray, s: FloatArray, i: int, goal: FloatArray, limit: float
-             ) -> FloatArray | None:
-    """The recorded trajectory from vertex ``i`` to its vertex nearest ``goal`` within
-    ``limit`` metres of arc, then to ``goal``: a path from the pose to the stale plan's end,
-    if it is at most ``limit`` long (else None)."""
-    last = int(np.searchsorted(s, s[i] + limit, side="right"))
-    j = i + int(np.argmin(np.hypot(*(xy[i:last] - goal).T)))
-    if s[j] - s[i] + float(np.hypot(*(goal - xy[j]))) > limit:
-        return None
-    return np.vstack([xy[i:j + 1], goal[None]])
-
-
-def _check_plans(plans: Any) -> tuple[FloatArray, list[FloatArray]]:
-    """The stamps (sorted) and the ``(N, 2)`` points of recorded plans ``(stamp, points)``."""
-    try:
-        items = [(float(t), np.asarray(xy, dtype=np.float64).reshape(-1, 2)) for t, xy in plans]
-    except (TypeError, ValueError):
-        raise InputError("plans: expected (stamp, (N, 2) points) pairs") from None
-    for k, (t, xy) in enumerate(items):
-        if not math.isfinite(t) or not np.all(np.isfinite(xy)):
-            raise InputError(f"plans: plan {k} has a non-finite stamp or point")
-    order = sorted(range(len(items)), key=lambda k: items[k][0])
-    return (np.array([items[k][0] for k in order], dtype=np.float64),
-            [items[k][1] for k in order])
 
 
 def _window(path: FloatArray, pad: float, res: float) -> tuple[FloatArray, tuple[int, int]]:
@@ -346,7 +305,9 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     every : int, optional
         Plan at scans ``0, every, 2 every, ...``.
     lookahead : float, optional
-        Length along the recorded trajectory to the chord's end [m].
+        Length along the recorded trajectory to the chord's end [m]; with ``plans``, the
+        length of the recorded plan taken from where the pose joins it, and the farthest the
+        pose may be from the plan.
     margin : float, optional
         Safety margin [m], of the planner and of the exact checks.
     resolution : float, optional
@@ -361,7 +322,8 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     progress : callable, optional
         ``progress(done, total)`` after every considered scan.
     min_chord : float, optional
-        Skip scans whose chord is shorter [m] (the robot turned back).
+        Skip scans whose chord is shorter [m] (the robot turned back); with ``plans``, those
+        with less of the plan left ahead (``plan_done``).
     time_budget : float, optional
         Wall-clock bound of each plan [s] (``Params.time_budget``): a real-time planner's
         deadline. A plan cut short returns the best path so far, ``safe`` still exact.
@@ -372,11 +334,18 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     plans : sequence of (stamp, (N, 2) points), optional
         Recorded global plans (a bag's ``nav_msgs/Path`` topic, :func:`load_log_and_plans`),
         in the poses' frame. Given, the stale plan of a scan is the last plan stamped at or
-        before it, seen from the pose (:func:`plan_ahead`: ``lookahead`` metres of it), not
-        the chord; scans before the first plan, or when it is empty, are skipped
-        (``no_plan``). The witness of feasibility is the recorded trajectory from the pose to
-        its point nearest the plan's end, then to that end, if it is no longer than the
-        planner's detour bound (``max_detour (L + 2 d_c)``).
+        before it (:class:`~rvp_pymunk.online.plans.RecordedPlans`), seen from the pose
+        (:func:`~rvp_pymunk.online.plans.follow`: the pose, then ``lookahead`` metres of the
+        plan from its point nearest the pose, never behind the point reached at an earlier
+        scan of the same plan), not the chord. Skipped and counted: scans before the first
+        plan or under an empty one (``no_plan``), farther than ``lookahead`` from the plan
+        (``off_plan``), or with less than ``min_chord`` of it left (``plan_done``). The
+        witness of feasibility is the recorded trajectory from the pose to its point nearest
+        the stale plan's end, then to that end.
+
+    In both modes a witness counts only if it is no longer than the planner's detour bound,
+    ``max_detour (L + 2 d_c)`` (``L`` the stale plan's length): a path the planner may
+    return.
 
     Returns
     -------
@@ -438,46 +407,54 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     returns = [sc.points(max_range=max_range) for sc in scans]
     records: list[dict[str, Any]] = []
     skipped = {"end_of_log": 0, "short_chord": 0}
-    recorded = _check_plans(plans) if plans is not None else None
+    recorded = RecordedPlans(plans) if plans is not None else None
     if recorded is not None:
-        skipped = {"no_plan": 0, "short_chord": 0}
+        skipped = {"no_plan": 0, "off_plan": 0, "plan_done": 0}
+    reached: dict[int, float] = {}  # the arc length reached along each plan
     todo = range(0, len(scans), every)
     for done, i in enumerate(todo, start=1):
         p_i = params if params is not None else base.replace(seed=i)
         sensed = returns[max(0, i - accumulate + 1): i + 1]
         if recorded is not None:
-            k = int(np.searchsorted(recorded[0], scans[i].stamp, side="right")) - 1
-            if k < 0 or not len(recorded[1][k]):
-                skipped["no_plan"] += 1
+            k = recorded.at(scans[i].stamp)
+            seen = None if k < 0 or not len(recorded.points[k]) else follow(
+                recorded.points[k], xy[i], lookahead, after=reached.get(k, 0.0), slack=margin)
+            why = ("no_plan" if seen is None else "off_plan" if seen.offset > lookahead
+                   else "plan_done" if seen.remaining < min_chord else "")
+            if why:
+                skipped[why] += 1
             else:
-                stale = plan_ahead(recorded[1][k], xy[i], lookahead)
-                length = float(arc_length(stale)[-1])
-                if length < min_chord:
-                    skipped["short_chord"] += 1
-                else:
-                    bound = (math.inf if p_i.max_detour is None
-                             else p_i.max_detour * (length + 2 * margin))
-                    rec = _plan_scan(i, scans[i].pose, stale,
-                                     _witness(xy, s, i, stale[-1], bound), np.vstack(sensed),
-                                     margin, resolution, spacing, pad, p_i)
-                    rec["plan_index"], rec["plan_stamp"] = k, float(recorded[0][k])
-                    records.append(rec)
+                assert seen is not None
+                reached[k] = seen.along
+                length = float(arc_length(seen.path)[-1])
+                bound = (math.inf if p_i.max_detour is None
+                         else p_i.max_detour * (length + 2 * margin))
+                rec = _plan_scan(i, scans[i].pose, seen.path,
+                                 witness(xy, s, i, seen.path[-1], bound), np.vstack(sensed),
+                                 margin, resolution, spacing, pad, p_i)
+                rec["plan_index"], rec["plan_stamp"] = k, float(recorded.stamps[k])
+                records.append(rec)
         elif s[-1] - s[i] < lookahead:
             skipped["end_of_log"] += 1
         else:
             start = xy[i].copy()
             end, j = chord_end(xy, s, i, lookahead)
-            if float(np.hypot(*(end - start))) < min_chord:
+            length = float(np.hypot(*(end - start)))
+            if length < min_chord:
                 skipped["short_chord"] += 1
             else:
+                # the trajectory is a witness only if the planner may return a path that long
+                admissible = p_i.max_detour is None or (
+                    lookahead <= p_i.max_detour * (length + 2 * margin))
                 records.append(_plan_scan(i, scans[i].pose, np.array([start, end]),
-                                          np.vstack([xy[i:j], end[None]]), np.vstack(sensed),
+                                          np.vstack([xy[i:j], end[None]]) if admissible
+                                          else None, np.vstack(sensed),
                                           margin, resolution, spacing, pad, p_i))
         if progress is not None:
             progress(done, len(todo))
     echo = suspect_no_echo(log_, max_range)
     if echo is not None:
-        log.warning("%s: %d returns (%.1f %%) at %.3f-%.3f m, the log's largest, look like the "
+        log.info("%s: %d returns (%.1f %%) at %.3f-%.3f m, the log's largest, look like the "
                     "laser's no-echo value; they are planned against as returns (max_range "
                     "%.2f drops them)", log_.source, echo.readings, 100 * echo.share, echo.low,
                     echo.high, echo.max_range)
@@ -486,7 +463,8 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
         "window_pad": pad, "params": params.as_dict() if params is not None else None,
         "time_budget": time_budget, "step_budget": step_budget,
-        "global_plan": "chord" if recorded is None else f"{len(recorded[1])} recorded plans",
+        "global_plan": "chord" if recorded is None else "recorded",
+        "plans": None if recorded is None else len(recorded),
     })
     summary["no_echo_suspect"] = None if echo is None else {
         "low": echo.low, "high": echo.high, "readings": echo.readings, "share": echo.share,
@@ -494,16 +472,16 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     return ReplayReport(records=records, summary=summary, log=log_)
 
 
-def _plan_scan(i: int, pose: FloatArray, chord: FloatArray, driven: FloatArray | None,
+def _plan_scan(i: int, pose: FloatArray, stale: FloatArray, driven: FloatArray | None,
                pts: FloatArray, margin: float, res: float, spacing: float, pad: float,
                p: Params) -> dict[str, Any]:
-    """Plan the stale plan ``chord`` against the returns ``pts`` with ``p`` and check it,
+    """Plan the stale plan ``stale`` against the returns ``pts`` with ``p`` and check it,
     ``driven`` the witness of feasibility (None: none known); the record of
     ``replay.jsonl``."""
-    org, shape = _window(chord, pad, res)
+    org, shape = _window(stale, pad, res)
     grid = OccupancyGrid.from_points(pts, res, origin=org, shape=shape)
     t0 = time.perf_counter()
-    result = plan(chord, grid, p)
+    result = plan(stale, grid, p)
     seconds = time.perf_counter() - t0
     tree = cKDTree(pts) if len(pts) else None
     clearance = exact_clearance(result.path, pts, spacing, tree)
@@ -518,7 +496,7 @@ def _plan_scan(i: int, pose: FloatArray, chord: FloatArray, driven: FloatArray |
     return {
         "scan": i,
         "pose": [float(v) for v in pose],
-        "global_path": chord.tolist(),
+        "global_path": stale.tolist(),
         "path": np.asarray(result.path, dtype=np.float64).tolist(),
         "status": result.status.value,
         "safe": bool(result.safe),
