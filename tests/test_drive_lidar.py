@@ -196,6 +196,34 @@ def test_lidar_does_not_see_through_the_box(tmp_path: Path) -> None:
     assert np.any(np.abs(pts[:, 0] - 6.5) < 1e-9)           # the box's face x = 6.5 is seen
 
 
+def test_sensed_grid_is_the_prior_the_returns_and_the_predictions(tmp_path: Path) -> None:
+    from rvp_pymunk.online.drive import sense_lidar, sensed_grid
+    from rvp_pymunk.online.lidar import LaserModel
+    from rvp_pymunk.online.tracking import Tracker
+
+    scene = load_scene(_scene(tmp_path, PERSON))
+    prior = scene.stale_grid
+    assert prior is not None
+    laser = LaserModel(beams=360, max_range=8.0)
+    a, b = Tracker(prior), Tracker(prior)
+    predicted = 0
+    for k in range(8):  # the person walks; both trackers see the same scans
+        t = 0.1 * k
+        grid, scan = sense_lidar(scene.grid, prior, (9.5, 2.0, 0.0), laser, scene.moving, t,
+                                 k, a)
+        again = sensed_grid(prior, scan, tracker=b, t=t)
+        assert np.array_equal(grid.points, again.points)
+        assert np.array_equal(grid.values, again.values)
+        # every sensed point is a prior cell, a return, or a prediction of the tracker
+        known = np.vstack((prior.cell_points, scan.points()))
+        assert np.array_equal(grid.points[: len(known)], known)
+        assert np.array_equal(grid.points[len(known):], b.predicted())
+        predicted += len(b.predicted())
+    assert predicted > 0, "the walking person should have been predicted"
+    assert np.array_equal(sensed_grid(prior, scan).points,
+                          np.vstack((prior.cell_points, scan.points())))
+
+
 def test_closest_approach_matches_brute_force(tmp_path: Path) -> None:
     scene = load_scene(_scene(tmp_path, PERSON))
     rep = drive(scene, speed=2.0, rate=5.0, sensor_range=4.0, lookahead=6.0, beams=180)

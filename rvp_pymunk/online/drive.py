@@ -73,7 +73,7 @@ from .replanner import Replanner
 from .tracking import Tracker
 
 __all__ = ["GOAL_TOLERANCE", "MAX_CYCLES", "NO_PROGRESS_CYCLES", "RANGE_MIN", "DriveReport",
-           "closest_approach", "drive", "register", "sense", "sense_lidar"]
+           "closest_approach", "drive", "register", "sense", "sense_lidar", "sensed_grid"]
 
 MAX_CYCLES = 10_000
 """Cap of the number of cycles of :func:`drive` (the default's and ``--max-cycles``)."""
@@ -185,14 +185,28 @@ def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
         safety checks measure to exactly those points. And the scan.
     """
     scan = laser.scan(true_grid, pose, moving, t=t, index=index)
+    return sensed_grid(prior, scan, tracker=tracker, t=t, clear_of=clear_of), scan
+
+
+def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = None,
+                t: float = 0.0, clear_of: tuple[FloatArray, float] | None = None
+                ) -> OccupancyGrid:
+    """What a vehicle knows after a real or simulated ``scan``, for
+    :meth:`Replanner.update <rvp_pymunk.online.replanner.Replanner.update>`: the stale map
+    ``prior``'s occupied cell centres (their weights) and the scan's returns (weight 1), and,
+    given a ``tracker`` (of this prior), the points it predicts for what moves, its
+    :meth:`~rvp_pymunk.online.tracking.Tracker.update` at time ``t`` (``clear_of``: the
+    vehicle's ``(xy, radius)``, which no sweep enters). On the prior's geometry, as
+    :meth:`~rvp_pymunk.OccupancyGrid.from_points`: the safety checks measure to exactly those
+    points.
+    """
     hits = scan.points()
     if tracker is not None:
         hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
     pts = np.vstack((prior.cell_points, hits))
     w = np.concatenate((prior.cell_weights, np.ones(len(hits))))
-    grid = OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
+    return OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
                                      shape=prior.shape)
-    return grid, scan
 
 
 def _segment_origin_distance(a: FloatArray, b: FloatArray) -> tuple[FloatArray, FloatArray]:
