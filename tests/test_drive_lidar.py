@@ -413,3 +413,15 @@ def test_cli_drive_time_budget_overrides_the_scene_and_is_recorded(
     assert d["time_budget"] == 1e-6 == seen[-1] and not d["collision"] and rc in (0, 1)
     assert main(["drive", str(p), "--out", str(tmp_path / "x"), "--time-budget", "0"]) == 2
     assert not (tmp_path / "x").exists()
+
+
+def test_sensed_grid_needs_the_time_with_a_tracker(tmp_path: Path) -> None:
+    from rvp_pymunk.online.drive import sense_lidar, sensed_grid
+    from rvp_pymunk.online.lidar import LaserModel
+    from rvp_pymunk.online.tracking import Tracker
+
+    scene = load_scene(_scene(tmp_path))
+    assert scene.stale_grid is not None
+    _, scan = sense_lidar(scene.grid, scene.stale_grid, (3.0, 3.0, 0.0), LaserModel(beams=90))
+    with pytest.raises(InputError, match=r"t \(the scan's time\) is required with a tracker"):
+        sensed_grid(scene.stale_grid, scan, tracker=Tracker(scene.stale_grid))

@@ -610,3 +610,24 @@ def test_cli_bad_out_is_refused_before_planning(tmp_path: Path, case: str,
     assert err.count("\n") == 1 and err.startswith(f"rvp: error: {out}: --out ")
     assert ("is not a folder" if case == "file" else "taken is a file") in err
     assert (tmp_path / "taken").read_text() == "x\n"
+
+
+def test_a_turning_robot_gets_the_shorter_witness_the_planner_may_return() -> None:
+    # out along a corridor to x = 2.3 and back: 4 m of trajectory end at x = 0.6, a chord of
+    # 0.6 m whose 4 m stretch is longer than the planner may make a path (3 (0.6 + 0.6) m);
+    # the stretch to the outbound vertex nearest the chord's end is the witness instead
+    walls = [(-5.0, 1.0, 60.0, 1.0), (-5.0, -1.0, 60.0, -1.0)]
+    angles = -math.pi + np.arange(360) * math.pi / 180
+    xs = np.r_[np.arange(0.0, 2.3, 0.25), 2.3, np.arange(2.3, -1.0, -0.25)[1:]]
+    scans = tuple(Scan(index=k, stamp=float(k), pose=np.array([x, 0.0, 0.0]),
+                       angle_min=-math.pi, angle_increment=math.pi / 180,
+                       ranges=raycast(np.array([x, 0.0, 0.0]), angles, walls),
+                       range_min=0.05, range_max=40.0) for k, x in enumerate(xs))
+    rep = replay(LaserLog("u-turn", scans), every=100, lookahead=4.0, resolution=0.1)
+    (r,) = rep.records
+    assert r["global_path"] == [[0.0, 0.0], [pytest.approx(0.6), 0.0]]
+    assert r["witness"] and r["feasible"]
+    assert r["trajectory_min_clearance"] == pytest.approx(1.0)
+    tight = replay(LaserLog("u-turn", scans), every=100, lookahead=4.0, resolution=0.1,
+                   params=Params(safety_margin=0.3, max_detour=1.0))
+    assert tight.records[0]["witness"]  # 0.75 m out, 0.15 m back: within 1.0 (0.6 + 0.6)

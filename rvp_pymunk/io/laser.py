@@ -33,24 +33,32 @@ import numpy as np
 
 from .._shared.types import BoolArray, FloatArray
 
-__all__ = ["NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_KINDS", "NO_ECHO_REPEAT", "NO_ECHO_SHARE", "LaserLog",
-           "NoEcho", "Scan", "canonical_yaw", "quaternion_to_yaw", "suspect_no_echo",
-           "yaw_to_quaternion"]
+__all__ = ["NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_CONTEXT", "NO_ECHO_KINDS", "NO_ECHO_MIN",
+           "NO_ECHO_SPIKE", "NO_ECHO_SPREAD", "LaserLog", "NoEcho", "Scan", "canonical_yaw",
+           "quaternion_to_yaw", "suspect_no_echo", "yaw_to_quaternion"]
 
-NO_ECHO_BAND = 0.1
-"""[m] :func:`suspect_no_echo` looks at the returns within this of the log's largest one."""
-NO_ECHO_SHARE = 0.001
-"""The share of all returns that band must hold (and at least 10) to be suspect."""
 NO_ECHO_KINDS = ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2")
-"""The scans :func:`suspect_no_echo` judges (:attr:`Scan.kind`): CARMEN's laser messages."""
+"""The scans :func:`suspect_no_echo` judges (:attr:`Scan.kind`): CARMEN's laser messages
+(also in a bag that ``rvp convert`` made, which keeps them)."""
+NO_ECHO_MIN = 10
+"""A no-echo code is a value written at least this many times."""
 NO_ECHO_BEAMS = 0.05
-"""...and that value must come from this share of the beams (at least 5): nothing echoes in
-many directions (the shipped logs: 58-100 % of their beams), while a geometry that repeats
-from scan to scan (a long corridor's grazing beams) gives one value in the same few."""
-NO_ECHO_REPEAT = 0.25
-"""...and the share of the band one value must hold, repeated exactly (at least 10 times):
-a laser writes its no-echo code bit for bit the same (the shipped logs: 48-100 %)."""
-
+"""...by at least this share of the beams (and 5): nothing echoes in many directions (the
+shipped logs: 58-100 % of their beams), while a geometry that repeats from scan to scan (a
+long corridor's grazing beams) gives one value in the same few."""
+NO_ECHO_SPREAD = 1.0
+"""[m] ...in scans whose poses span at least this (the diagonal of their bounding box): a
+code stays the same as the robot moves, the range of a wall does not (a robot standing still
+before a far wall repeats its ranges exactly)."""
+NO_ECHO_BAND = 0.1
+"""[m] Repeated values within this below the code are reported with it (Örebro writes four
+values within 8 mm)."""
+NO_ECHO_SPIKE = 5
+"""A code is written at least this many times as often as any value from
+:data:`NO_ECHO_CONTEXT` to :data:`NO_ECHO_BAND` below it: a spike, where the far tail of
+real, quantised ranges thins out smoothly."""
+NO_ECHO_CONTEXT = 1.0
+"""[m] See :data:`NO_ECHO_SPIKE`."""
 
 
 def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
@@ -157,12 +165,12 @@ class LaserLog:
 
 @dataclass(frozen=True)
 class NoEcho:
-    """Returns that look like a laser's no-echo value (:func:`suspect_no_echo`)."""
+    """Returns that may be a laser's no-echo value (:func:`suspect_no_echo`)."""
 
     low: float
     """The smallest of them [m]."""
     high: float
-    """The largest of them: the log's largest return [m]."""
+    """The largest of them: the repeated value they are anchored on [m]."""
     readings: int
     """How many there are."""
     share: float
@@ -176,48 +184,66 @@ class NoEcho:
 
 
 def suspect_no_echo(log: LaserLog, max_range: float | None = None) -> NoEcho | None:
-    """The returns of ``log`` (those under ``max_range``) that look like a laser's no-echo
+    """The returns of ``log`` (those under ``max_range``) that may be a laser's no-echo
     value, or None.
 
     Many lasers write a fixed value near their limit when nothing echoes (CARMEN logs keep
-    it: ``scenes/lidar/README.md``). Those readings are the log's largest, many, and the same
-    few values: suspect are the returns within :data:`NO_ECHO_BAND` of the largest, when they
-    are at least 10 and :data:`NO_ECHO_SHARE` of all, and one value among them is repeated
-    exactly in :data:`NO_ECHO_REPEAT` of them (and at least 10 times), in
-    :data:`NO_ECHO_BEAMS` of the beams (and at least 5). Only the CARMEN laser
+    it: ``scenes/lidar/README.md``). Such a code is a value written again and again, bit for
+    bit, by many beams, from wherever the robot is, with next to nothing beyond it. Suspect
+    is the largest value written at least :data:`NO_ECHO_MIN` times by at least
+    :data:`NO_ECHO_BEAMS` of the beams (and 5), in scans whose poses span at least
+    :data:`NO_ECHO_SPREAD`, when fewer returns lie beyond it than it has readings (a stray
+    far return does not hide it) and it is a spike (:data:`NO_ECHO_SPIKE`); reported with
+    it are the other values within :data:`NO_ECHO_BAND` below it written more than once. Only the CARMEN laser
     messages (:data:`NO_ECHO_KINDS`) are judged, which do not say where the laser's range
     ends: a ``sensor_msgs/LaserScan`` states its ``range_max``, and a reading below it is a
-    return by its contract. Nothing is dropped here: a return is a return until the
-    caller lowers ``max_range`` (a far wall seen from a robot standing still can look the
-    same), so ``safe`` stays measured against every reading that is planned against.
+    return by its contract.
+
+    Nothing is dropped here: a return is a return until the caller lowers ``max_range``, so
+    ``safe`` stays measured against every reading that is planned against.
 
     Examples
     --------
-    >>> r = np.r_[np.full(50, 32.763), np.linspace(1.0, 20.0, 950)]
-    >>> s = Scan(index=0, stamp=0.0, pose=np.zeros(3), angle_min=0.0,
-    ...          angle_increment=0.006, ranges=r, range_min=0.05, range_max=40.0)
-    >>> ne = suspect_no_echo(LaserLog("x", (s,)))
+    >>> r = np.r_[np.full(5, 32.763), np.linspace(1.0, 20.0, 95)]
+    >>> scans = tuple(Scan(index=k, stamp=float(k), pose=np.array([0.5 * k, 0.0, 0.0]),
+    ...               angle_min=0.0, angle_increment=0.06, ranges=np.roll(r, k),
+    ...               range_min=0.05, range_max=40.0) for k in range(4))
+    >>> ne = suspect_no_echo(LaserLog("x", scans))
     >>> ne.readings, ne.max_range
-    (50, 32.76)
-    >>> suspect_no_echo(LaserLog("x", (s,)), max_range=32.7) is None
+    (20, 32.76)
+    >>> suspect_no_echo(LaserLog("x", scans), max_range=32.7) is None
     True
     """
-    judged = [s for s in log.scans if s.kind in NO_ECHO_KINDS]
+    judged = [s for s in log.scans if s.kind in NO_ECHO_KINDS and len(s.ranges)]
     masks = [s.valid(max_range) for s in judged]
     if not any(m.any() for m in masks):
         return None
     r = np.concatenate([s.ranges[m] for s, m in zip(judged, masks, strict=True)])
-    beam = np.concatenate([np.flatnonzero(m) for m in masks])
-    top = float(r.max())
-    inband = r >= top - NO_ECHO_BAND
-    band = r[inband]
-    if len(band) < max(10, NO_ECHO_SHARE * len(r)):
+    values, counts = np.unique(r, return_counts=True)
+    repeated = np.flatnonzero(counts >= NO_ECHO_MIN)
+    if not len(repeated):
         return None
-    values, counts = np.unique(band, return_counts=True)
-    if counts.max() < max(10, NO_ECHO_REPEAT * len(band)):
-        return None  # a spread of far returns, not a code written again and again
-    beams = len(np.unique(beam[inband][band == values[np.argmax(counts)]]))
-    if beams < max(5, NO_ECHO_BEAMS * max(len(s.ranges) for s in judged)):
-        return None  # the same few beams: a geometry that repeats (a long corridor's grazing beams)
-    return NoEcho(float(band.min()), top, len(band), len(band) / len(r))
-
+    top = int(repeated[-1])  # the largest value written NO_ECHO_MIN times or more
+    code = float(values[top])
+    if int(counts[top + 1:].sum()) >= int(counts[top]):
+        return None  # many returns beyond it: a value inside the ranges, not at their end
+    context = (values >= code - NO_ECHO_CONTEXT) & (values < code - NO_ECHO_BAND)
+    if context.any() and counts[top] < NO_ECHO_SPIKE * int(counts[context].max()):
+        return None  # no spike above its neighbours: the tail of the ranges, quantised
+    beams: set[int] = set()
+    poses = []
+    for s, m in zip(judged, masks, strict=True):
+        hit = np.flatnonzero(m & (s.ranges == code))
+        if len(hit):
+            beams.update(hit.tolist())
+            poses.append(s.pose[:2])
+    width = max(len(s.ranges) for s in judged)
+    if len(beams) < max(5, NO_ECHO_BEAMS * width):
+        return None  # the same few beams: a geometry that repeats (a corridor's grazing beams)
+    span = np.ptp(np.array(poses), axis=0)
+    if float(np.hypot(*span)) < NO_ECHO_SPREAD:
+        return None  # from one place only: a robot standing still repeats a wall's range
+    near = (values >= code - NO_ECHO_BAND) & (values <= code) & (counts >= 2)
+    low = float(values[near].min())
+    n = int(counts[near].sum())
+    return NoEcho(low, code, n, n / len(r))

@@ -159,8 +159,10 @@ def _run_replay(args: argparse.Namespace) -> int:
               + ", ".join(f"{k} {v}" for k, v in s["skipped_messages"].items()))
     echo = s["no_echo_suspect"]
     if echo is not None:
-        print(f"{s['log']}: {echo['readings']} returns ({100 * echo['share']:.1f} %) at "
-              f"{echo['low']:.3f}-{echo['high']:.3f} m, the log's largest, look like the laser's "
+        at = (f"{echo['high']:.3f}" if echo["low"] == echo["high"]
+              else f"{echo['low']:.3f}-{echo['high']:.3f}")
+        print(f"{s['log']}: {echo['readings']} returns ({100 * echo['share']:.1f} %) at {at} m, "
+              f"written again and again by many beams from everywhere, may be the laser's "
               f"no-echo value; they were planned against as returns (--max-range "
               f"{echo['max_range']:.2f} drops them)")
     if args.plan_topic is not None and any(s["skipped"].values()):

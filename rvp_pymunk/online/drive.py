@@ -189,7 +189,7 @@ def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
 
 
 def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = None,
-                t: float = 0.0, clear_of: tuple[FloatArray, float] | None = None
+                t: float | None = None, clear_of: tuple[FloatArray, float] | None = None
                 ) -> OccupancyGrid:
     """What a vehicle knows after a real or simulated ``scan``, for
     :meth:`Replanner.update <rvp_pymunk.online.replanner.Replanner.update>`: the stale map
@@ -198,10 +198,12 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
     :meth:`~rvp_pymunk.online.tracking.Tracker.update` at time ``t`` (``clear_of``: the
     vehicle's ``(xy, radius)``, which no sweep enters). On the prior's geometry, as
     :meth:`~rvp_pymunk.OccupancyGrid.from_points`: the safety checks measure to exactly those
-    points.
+    points. ``t`` [s] is required with a tracker (its scans' times increase).
     """
     hits = scan.points()
     if tracker is not None:
+        if t is None:
+            raise InputError("sensed_grid: t (the scan's time) is required with a tracker")
         hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
     pts = np.vstack((prior.cell_points, hits))
     w = np.concatenate((prior.cell_weights, np.ones(len(hits))))

@@ -443,21 +443,24 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
             if length < min_chord:
                 skipped["short_chord"] += 1
             else:
-                # the trajectory is a witness only if the planner may return a path that long
-                admissible = p_i.max_detour is None or (
-                    lookahead <= p_i.max_detour * (length + 2 * margin))
-                records.append(_plan_scan(i, scans[i].pose, np.array([start, end]),
-                                          np.vstack([xy[i:j], end[None]]) if admissible
-                                          else None, np.vstack(sensed),
-                                          margin, resolution, spacing, pad, p_i))
+                # the trajectory is a witness only if the planner may return a path that long;
+                # else (the robot turned round) a shorter stretch to its nearest vertex, as
+                # with recorded plans
+                bound = (math.inf if p_i.max_detour is None
+                         else p_i.max_detour * (length + 2 * margin))
+                driven = (np.vstack([xy[i:j], end[None]]) if lookahead <= bound
+                          else witness(xy, s, i, end, bound))
+                records.append(_plan_scan(i, scans[i].pose, np.array([start, end]), driven,
+                                          np.vstack(sensed), margin, resolution, spacing, pad,
+                                          p_i))
         if progress is not None:
             progress(done, len(todo))
     echo = suspect_no_echo(log_, max_range)
     if echo is not None:
-        log.info("%s: %d returns (%.1f %%) at %.3f-%.3f m, the log's largest, look like the "
-                    "laser's no-echo value; they are planned against as returns (max_range "
-                    "%.2f drops them)", log_.source, echo.readings, 100 * echo.share, echo.low,
-                    echo.high, echo.max_range)
+        log.info("%s: %d returns (%.1f %%) at %.3f-%.3f m may be the laser's no-echo value; "
+                 "they are planned against as returns (max_range %.2f drops them)",
+                 log_.source, echo.readings, 100 * echo.share, echo.low, echo.high,
+                 echo.max_range)
     summary = _summary(records, skipped, log_, margin, {
         "every": every, "lookahead": lookahead, "margin": margin, "resolution": resolution,
         "max_range": max_range, "accumulate": accumulate, "min_chord": min_chord,
@@ -506,6 +509,7 @@ def _plan_scan(i: int, pose: FloatArray, stale: FloatArray, driven: FloatArray |
         "min_clearance": _json_float(clearance),
         "planner_min_clearance": _json_float(float(result.min_clearance)),
         "trajectory_min_clearance": _json_float(driven_clearance),
+        "witness": driven is not None,
         "false_safe": false_safe,
         "time_s": seconds,
         "iterations": int(result.iterations),
