@@ -312,3 +312,14 @@ def test_plans_with_zero_header_stamps_take_their_record_times(tmp_path: Path) -
     lg, plans = load_log_and_plans(src, "/plan")
     rep = replay(lg, lookahead=2.0, plans=plans)
     assert [r["plan_index"] for r in rep.records] == [0, 1]  # not the later plan at scan 1
+
+
+def test_a_log_without_time_cannot_take_recorded_plans() -> None:
+    lg = boxed_log()
+    timeless = LaserLog("timeless", tuple(
+        Scan(index=s.index, stamp=0.0, pose=s.pose, angle_min=s.angle_min,
+             angle_increment=s.angle_increment, ranges=s.ranges, range_min=s.range_min,
+             range_max=s.range_max) for s in lg.scans))
+    with pytest.raises(InputError, match="timeless: plans: every scan has the same stamp"):
+        replay(timeless, plans=[(0.0, BUMP)])
+    assert replay(timeless, every=10).records  # the chord needs no time

@@ -251,3 +251,10 @@ def test_a_scan_of_non_finite_geometry_is_refused_by_name(field: str) -> None:
     scan = dataclasses.replace(LASER.scan(world, (3.0, 4.0, 0.0)), **{field: math.nan})
     with pytest.raises(InputError, match="must be finite"):
         Tracker(world).update(scan, 0.0)
+
+
+def test_the_settings_are_by_name_only() -> None:
+    with pytest.raises(TypeError):
+        Tracker(_free(), 2.0)  # type: ignore[misc]
+    assert Tracker(_free(), horizon=2.0).horizon == 2.0
+    assert "tracks" not in {f for f in Tracker.__init__.__code__.co_varnames}

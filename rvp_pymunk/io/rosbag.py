@@ -594,8 +594,8 @@ def read_bag(
         rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
         hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
         stamps = [_stamp_s(m.header) for _, m in scan_msgs]
-        if len(hdr_ns) > 1 and not hdr_ns.any():
-            logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
+        zero = len(hdr_ns) > 1 and not hdr_ns.any()
+        if zero:
             hdr_ns = rec.copy()
             stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
         frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
@@ -618,6 +618,8 @@ def read_bag(
             else:
                 logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
                             STAMP_TOPIC, scan_t)
+        if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
+            logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
         if poses is None:
             edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
                      if tf else {})

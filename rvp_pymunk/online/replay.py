@@ -410,6 +410,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     recorded = RecordedPlans(plans) if plans is not None else None
     if recorded is not None:
         skipped = {"no_plan": 0, "off_plan": 0, "plan_done": 0}
+        _check_timed(log_)
     reached: dict[int, float] = {}  # the arc length reached along each plan
     todo = range(0, len(scans), every)
     for done, i in enumerate(todo, start=1):
@@ -473,6 +474,15 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         "low": echo.low, "high": echo.high, "readings": echo.readings, "share": echo.share,
         "max_range": echo.max_range}
     return ReplayReport(records=records, summary=summary, log=log_)
+
+
+def _check_timed(log_: LaserLog) -> None:
+    """That the scans' stamps can match recorded plans to them (not all one value)."""
+    scans = log_.scans
+    if len(scans) > 1 and len({sc.stamp for sc in scans}) == 1:
+        raise InputError(f"{log_.source}: plans: every scan has the same stamp "
+                         f"({scans[0].stamp}); recorded plans cannot be matched to the scans "
+                         "by time")
 
 
 def _plan_scan(i: int, pose: FloatArray, stale: FloatArray, driven: FloatArray | None,

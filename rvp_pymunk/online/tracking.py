@@ -48,7 +48,7 @@ tools/bench_tracking.py``). It uses the returns only (no ground truth) and is de
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import KW_ONLY, dataclass, field
 
 import numpy as np
 from scipy.sparse import coo_matrix
@@ -92,6 +92,7 @@ class Tracker:
     """
 
     prior: OccupancyGrid
+    _: KW_ONLY  # the settings by name only: Tracker(prior, horizon=2.0)
     link: float = 0.3
     max_speed: float = 3.0
     min_speed: float = 0.2
@@ -101,11 +102,12 @@ class Tracker:
     free_tol: float = 0.05
     min_free: int = 2
     window: int = 5
-    tracks: list[Track] = field(default_factory=list)
-    _t: float | None = None
-    _scan: Scan | None = None
-    _next_id: int = 0
-    _tree: cKDTree | None = None
+    tracks: list[Track] = field(default_factory=list, init=False)
+    """The current tracks."""
+    _t: float | None = field(default=None, init=False, repr=False)
+    _scan: Scan | None = field(default=None, init=False, repr=False)
+    _next_id: int = field(default=0, init=False, repr=False)
+    _tree: cKDTree | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         if self.explained is None:
