@@ -8,8 +8,8 @@ For every ``every``-th laser scan of the log:
   metres further along the recorded trajectory (the polyline of the scan poses); scans with
   less than ``lookahead`` metres of trajectory left, or whose chord is shorter than
   ``min_chord``, are skipped (and counted). With ``plans`` (a bag's recorded
-  ``nav_msgs/Path`` topic, ``--plan-topic``) it is instead the pose, then ``lookahead`` metres
-  of the last plan stamped at or before the scan, from where the pose joins it
+  ``nav_msgs/Path`` topic, ``--plan-topic``) it is instead the leg from the pose to the last
+  plan stamped at or before the scan, then on along that plan, ``lookahead`` metres in all
   (:mod:`rvp_pymunk.online.plans`); scans farther than ``lookahead`` from it are skipped;
 * the grid is :meth:`~rvp_pymunk.OccupancyGrid.from_points` of all the returns over a window,
   the stale plan's bounding box padded by ``max(2 m, lookahead / 2)``, so a 40 m scan does not
@@ -306,8 +306,8 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         Plan at scans ``0, every, 2 every, ...``.
     lookahead : float, optional
         Length along the recorded trajectory to the chord's end [m]; with ``plans``, the
-        length of the recorded plan taken from where the pose joins it, and the farthest the
-        pose may be from the plan.
+        stale plan's length in all (the leg from the pose to the plan included), and the
+        farthest the pose may be from the plan.
     margin : float, optional
         Safety margin [m], of the planner and of the exact checks.
     resolution : float, optional
@@ -335,8 +335,9 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         Recorded global plans (a bag's ``nav_msgs/Path`` topic, :func:`load_log_and_plans`),
         in the poses' frame. Given, the stale plan of a scan is the last plan stamped at or
         before it (:class:`~rvp_pymunk.online.plans.RecordedPlans`), seen from the pose
-        (:func:`~rvp_pymunk.online.plans.follow`: the pose, then ``lookahead`` metres of the
-        plan from its point nearest the pose, never behind the point reached at an earlier
+        (:func:`~rvp_pymunk.online.plans.follow`: the leg from the pose to the plan's point
+        nearest it, then on along the plan, ``lookahead`` metres in all; the nearest point is
+        the earliest within ``margin`` of it, never behind the point reached at an earlier
         scan of the same plan), not the chord. Skipped and counted: scans before the first
         plan or under an empty one (``no_plan``), farther than ``lookahead`` from the plan
         (``off_plan``), or with less than ``min_chord`` of it left (``plan_done``). The
