@@ -18,6 +18,7 @@ __all__ = [
     "as_path",
     "dense_count",
     "densify",
+    "drop_repeats",
     "normals_of",
     "point_segment_distance",
     "point_square_distance",
@@ -62,15 +63,22 @@ def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> Fl
     if not np.all(np.isfinite(arr)):
         bad = int(np.argwhere(~np.isfinite(arr))[0][0])
         raise InputError(f"{name}: point {bad} has a NaN or infinite coordinate")
-    if len(arr) > 1:
-        keep = np.ones(len(arr), dtype=bool)
-        keep[1:] = np.any(arr[1:] != arr[:-1], axis=1)
-        arr = arr[keep]
+    arr = drop_repeats(arr)
     if len(arr) < min_points:
         raise InputError(
             f"{name}: need at least {min_points} points, got {len(arr)} distinct"
         )
     return np.ascontiguousarray(arr)
+
+
+def drop_repeats(path: FloatArray) -> FloatArray:
+    """``path`` without its consecutive repeated points (the first of each run kept)."""
+    if len(path) < 2:
+        return path
+    keep = np.ones(len(path), dtype=bool)
+    keep[1:] = np.any(path[1:] != path[:-1], axis=1)
+    out: FloatArray = path[keep]
+    return out
 
 
 def arc_length(path: FloatArray) -> FloatArray:

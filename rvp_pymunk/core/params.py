@@ -229,6 +229,13 @@ class Params:
         """Absolute viscous damping ``b = 2 m zeta omega`` [N s/m] (paper eq. 1)."""
         return 2.0 * self.mass * self.zeta * self.omega
 
+    def detour_limit(self, length: float) -> float:
+        """The longest path that may be called safe for a global path ``length`` long [m]:
+        ``max_detour (L + 2 d_c)``, or ``inf`` without a bound."""
+        if self.max_detour is None:
+            return math.inf
+        return self.max_detour * (length + 2.0 * self.safety_margin)
+
     def as_dict(self) -> dict[str, Any]:
         """Plain dict of the fields (JSON-ready)."""
         return {f.name: getattr(self, f.name) for f in fields(self)}

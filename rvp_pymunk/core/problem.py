@@ -202,10 +202,7 @@ class Problem:
 
     def detour_limit(self) -> float:
         """The longest path that may be called safe [m]: ``max_detour (L + 2 d_c)``."""
-        p = self.params
-        if p.max_detour is None:
-            return math.inf
-        return p.max_detour * (self.length + 2.0 * p.safety_margin)
+        return self.params.detour_limit(self.length)
 
     def too_long(self, path: FloatArray) -> bool:
         """Whether ``path`` is a detour longer than :meth:`detour_limit`."""

@@ -1,4 +1,5 @@
-"""Recorded global plans (a bag's ``nav_msgs/Path`` topic) as the stale plans of a replay.
+"""The stale plans of a replay: the chord along the recorded trajectory (:func:`chord_end`),
+or a recorded global plan (a bag's ``nav_msgs/Path`` topic).
 
 :class:`RecordedPlans` says which plan is in force at a scan: the last one stamped at or
 before it. :func:`follow` sees that plan from the robot's pose, as a path-following
@@ -30,10 +31,11 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
-from ..core.geometry import arc_length
+from ..core.geometry import arc_length, drop_repeats
 from ..errors import InputError
 
-__all__ = ["SNAP", "STAMP_TOLERANCE", "RecordedPlans", "Seen", "follow", "plan_ahead", "witness"]
+__all__ = ["SNAP", "STAMP_TOLERANCE", "RecordedPlans", "Seen", "chord_end", "follow", "plan_ahead",
+           "witness"]
 
 STAMP_TOLERANCE = 1e-6
 """[s] A plan stamped this little after a scan is in force at it: a bag's header stamps
@@ -132,20 +134,11 @@ def follow(plan_xy: ArrayLike, position: ArrayLike, lookahead: float, *, after: 
         foot, along = feet[k], float(s[k] + t[k] * seg[k])
     offset = float(np.hypot(*(foot - p)))
     poly = np.vstack([foot, xy[k + 1:]])
-    ps = arc_length(poly)
     rest = max(lookahead - offset, 0.0)  # lookahead long in all, the leg to the plan included
-    j = int(np.searchsorted(ps, rest - SNAP, side="left"))
-    if j >= len(poly):
-        end, j = poly[-1], len(poly) - 1
-    elif ps[j] <= rest + SNAP:  # at a vertex (so that a stale plan followed again is itself)
-        end = poly[j]
-    else:
-        u = (rest - ps[j - 1]) / (ps[j] - ps[j - 1])
-        end = poly[j - 1] + u * (poly[j] - poly[j - 1])
-    out = np.vstack([p, poly[:j], end])
-    keep = np.ones(len(out), dtype=bool)
-    keep[1:] = np.any(out[1:] != out[:-1], axis=1)
-    return Seen(out[keep], along, offset, float(s[-1]) - along)
+    # at a vertex when within SNAP of it, so that a stale plan followed again is itself
+    end, j = chord_end(poly, arc_length(poly), 0, rest, snap=SNAP)
+    return Seen(drop_repeats(np.vstack([p, poly[:j], end])), along, offset,
+                float(s[-1]) - along)
 
 
 def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> FloatArray:
@@ -159,6 +152,29 @@ def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> Flo
     [[1.0, 0.0], [1.0, 1.0], [4.0, 1.0], [4.0, 2.0]]
     """
     return follow(plan_xy, position, lookahead).path
+
+
+def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float, *, snap: float = 0.0
+              ) -> tuple[FloatArray, int]:
+    """The point ``lookahead`` metres after vertex ``i`` along the polyline ``xy`` (arc
+    lengths ``s``), and the index ``j`` of the first vertex at or beyond it; ``j == len(xy)``
+    when the polyline is too short. A point within ``snap`` [m] of a vertex is that vertex.
+
+    Examples
+    --------
+    >>> xy = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
+    >>> end, j = chord_end(xy, arc_length(xy), 0, 2.0)
+    >>> end.tolist(), j
+    ([1.0, 1.0], 2)
+    """
+    target = s[i] + lookahead
+    j = int(np.searchsorted(s, target - snap, side="left"))
+    if j >= len(xy):
+        return xy[-1].copy(), len(xy)
+    if s[j] <= target + snap:
+        return xy[j].copy(), j
+    t = (target - s[j - 1]) / (s[j] - s[j - 1])
+    return xy[j - 1] + t * (xy[j] - xy[j - 1]), j
 
 
 def witness(xy: FloatArray, s: FloatArray, i: int, goal: FloatArray, limit: float

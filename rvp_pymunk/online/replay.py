@@ -58,7 +58,7 @@ from ..core.planner import plan
 from ..errors import InputError
 from ..io.laser import LaserLog, suspect_no_echo
 from ._replay_figures import plot_replay, write_frames
-from .plans import RecordedPlans, follow, plan_ahead, witness
+from .plans import RecordedPlans, chord_end, follow, plan_ahead, witness
 
 __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "load_log_and_plans",
            "plan_ahead", "register", "replay", "write_replay"]
@@ -107,7 +107,7 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
     """
     max_range = _check_max_range(max_range, "max_range")
     p = Path(path)
-    is_bag = (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
+    is_bag = _is_bag(p)
     if is_bag:
         from ..io.rosbag import read_laser_bag  # rosbags loads only when a bag is read
 
@@ -128,6 +128,11 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
 
 
 # -- geometry -----------------------------------------------------------------------------
+def _is_bag(p: Path) -> bool:
+    """Whether ``p`` names a ROS bag: a folder with ``metadata.yaml``, or by its suffix."""
+    return (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
+
+
 def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
                        scan_topic: str | None = None, odom_topic: str | None = None,
                        laser_frame: str | None = None,
@@ -145,8 +150,7 @@ def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
     p = Path(path)
     if not (p.exists() or p.is_symlink()):
         raise InputError(f"{path}: not found")
-    if not ((p.is_dir() and (p / "metadata.yaml").is_file())
-            or p.suffix.lower() in BAG_SUFFIXES):
+    if not _is_bag(p):
         raise InputError(f"{path}: plan_topic: recorded plans are read from ROS bags only")
     from ..io.rosbag import read_bag
 
@@ -200,28 +204,6 @@ def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
         if idx:
             best = min(best, float(point_segment_distance(pts[idx], a[k], b[k]).min()))
     return best
-
-
-def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float) -> tuple[FloatArray, int]:
-    """The point ``lookahead`` metres after vertex ``i`` along the polyline ``xy`` (arc
-    lengths ``s``), and the index ``j`` of the first vertex at or beyond it; ``j == len(xy)``
-    when the polyline is too short.
-
-    Examples
-    --------
-    >>> xy = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 2.0]])
-    >>> end, j = chord_end(xy, arc_length(xy), 0, 2.0)
-    >>> end.tolist(), j
-    ([1.0, 1.0], 2)
-    """
-    target = s[i] + lookahead
-    j = int(np.searchsorted(s, target, side="left"))
-    if j >= len(xy):
-        return xy[-1].copy(), len(xy)
-    if s[j] == target:
-        return xy[j].copy(), j
-    t = (target - s[j - 1]) / (s[j] - s[j - 1])
-    return xy[j - 1] + t * (xy[j] - xy[j - 1]), j
 
 
 def _window(path: FloatArray, pad: float, res: float) -> tuple[FloatArray, tuple[int, int]]:
@@ -428,9 +410,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
             else:
                 assert seen is not None
                 reached[k] = seen.along
-                length = float(arc_length(seen.path)[-1])
-                bound = (math.inf if p_i.max_detour is None
-                         else p_i.max_detour * (length + 2 * margin))
+                bound = p_i.detour_limit(float(arc_length(seen.path)[-1]))
                 rec = _plan_scan(i, scans[i].pose, seen.path,
                                  witness(xy, s, i, seen.path[-1], bound), np.vstack(sensed),
                                  margin, resolution, spacing, pad, p_i)
@@ -448,8 +428,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                 # the trajectory is a witness only if the planner may return a path that long;
                 # else (the robot turned round) a shorter stretch to its nearest vertex, as
                 # with recorded plans
-                bound = (math.inf if p_i.max_detour is None
-                         else p_i.max_detour * (length + 2 * margin))
+                bound = p_i.detour_limit(length)
                 driven = (np.vstack([xy[i:j], end[None]]) if lookahead <= bound
                           else witness(xy, s, i, end, bound))
                 records.append(_plan_scan(i, scans[i].pose, np.array([start, end]), driven,
