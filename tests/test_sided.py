@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import math
 from pathlib import Path
@@ -72,6 +73,36 @@ def test_sided_field_weight_label_and_push(seed: int, res: float, n: int) -> Non
     d_many = cKDTree(centres).query(many)[0]
     assert np.all(w[d_many >= (OUTER_CELLS + math.sqrt(2.0)) * res] == 0.0)
     np.testing.assert_allclose(sf.at(centres)[0], 1.0, atol=1e-9)
+
+
+@settings(max_examples=30, deadline=None)
+@given(seed=st.integers(0, 10_000), n=st.sampled_from([1, 7, 48, 49, 200]))
+def test_zone_and_weight_are_those_of_the_nearest_node_and_the_interpolation(
+        seed: int, n: int) -> None:
+    # sample's weight is the bilinear interpolation of the weight channel (map_coordinates,
+    # zero outside), and zone_of the label of the node nearest each point, in the grid or
+    # out of it: against a brute-force search over every node's position
+    grid = _random_grid(seed, 0.1)
+    fld = ObstacleField.compute(grid, **KW)
+    sf = SidedField.of(fld, grid)
+    rng = np.random.default_rng(seed)
+    x0, x1, y0, y1 = grid.extent
+    pts = rng.uniform((x0 - 2.0, y0 - 2.0), (x1 + 2.0, y1 + 2.0), size=(n, 2))
+    _, w, coords = sf.sample(pts, 1.0)
+    h, wd = sf.label.shape
+    rows, cols = np.mgrid[0:h, 0:wd]
+    node_xy = np.column_stack((fld.origin[0] + (cols.ravel() + 0.5) * fld.res,
+                               fld.origin[1] + (rows.ravel() + 0.5) * fld.res))
+    nearest = np.argmin(((pts[:, None, :] - node_xy[None]) ** 2).sum(axis=2), axis=1)
+    assert np.array_equal(sf.zone_of(coords), sf.label.ravel()[nearest])
+    # every node its own "zone": the node itself, not only its label, is the nearest one
+    numbered = dataclasses.replace(sf, label=np.arange(h * wd).reshape(h, wd))
+    assert np.array_equal(numbered.zone_of(coords), nearest)
+    rc = np.vstack(((pts[:, 1] - fld.origin[1]) / fld.res - 0.5,
+                    (pts[:, 0] - fld.origin[0]) / fld.res - 0.5))
+    want = ndimage.map_coordinates(sf.weight, rc, order=1, mode="constant", cval=0.0,
+                                   prefilter=False)
+    np.testing.assert_allclose(w, want, rtol=0.0, atol=1e-12)
 
 
 @settings(max_examples=30, deadline=None)

@@ -297,25 +297,26 @@ class ObstacleField:
         coordinates 0 and 1: the same bits as two interpolations, with one call's overhead
         (most of the cost of a short string's step).
         """
-        inv = 1.0 / self.res
         n = len(points)
-        row = (points[:, 1] - (self.origin[1] + 0.5 * self.res)) * inv
-        col = (points[:, 0] - (self.origin[0] + 0.5 * self.res)) * inv
-        out = np.empty((n, 2))
+        # (p - (o + res / 2)) / res per axis, rows (y) first
+        coords = (points[:, ::-1].T - self.node0) * (1.0 / self.res)
         if n <= STACKED_POINTS:
             c3 = np.empty((3, 2 * n))
-            c3[0, :n], c3[0, n:] = 0.0, 1.0
-            c3[1, :n], c3[1, n:] = row, row
-            c3[2, :n], c3[2, n:] = col, col
-            both = _BILINEAR(self._stacked, c3)
-            out[:, 0], out[:, 1] = both[:n], both[n:]
+            c3[0].reshape(n, 2)[:] = (0.0, 1.0)  # both components of a point side by side
+            c3[1:].reshape(2, n, 2)[:] = coords[:, :, None]
+            out: FloatArray = _BILINEAR(self._stacked, c3).reshape(n, 2)
         else:
-            c = np.empty((2, n))
-            c[0], c[1] = row, col
-            out[:, 0] = _BILINEAR(self.fx, c)
-            out[:, 1] = _BILINEAR(self.fy, c)
+            out = np.empty((n, 2))
+            out[:, 0] = _BILINEAR(self.fx, coords)
+            out[:, 1] = _BILINEAR(self.fy, coords)
         out *= scale
         return out
+
+    @functools.cached_property
+    def node0(self) -> FloatArray:
+        """The position of node ``(0, 0)``, ``(2, 1)``: its y, then its x."""
+        half = 0.5 * self.res
+        return np.array([[self.origin[1] + half], [self.origin[0] + half]])
 
     def at_nodes(self, grid: OccupancyGrid) -> FloatArray:
         """The field at the original grid's cell centres, ``(H, W, 2)`` (unit gain)."""

@@ -40,6 +40,7 @@ family). This module, 0 to 3 cells: 96.9 % and 100 %.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -76,6 +77,12 @@ class SidedField:
     beyond :data:`OUTER_CELLS`."""
     label: IntArray
     """Zone of each node, ``(H, W)``; 0 outside every zone."""
+    _last: FloatArray = dataclasses.field(init=False, repr=False, compare=False)
+    """The last node's row and column, ``(2, 1)`` (for :meth:`zone_of`)."""
+
+    def __post_init__(self) -> None:
+        h, w = self.label.shape
+        object.__setattr__(self, "_last", np.array([[h - 1.0], [w - 1.0]]))
 
     @classmethod
     def of(cls, field: ObstacleField, grid: OccupancyGrid) -> SidedField:
@@ -104,33 +111,45 @@ class SidedField:
         """``scale`` times the field at ``points`` (the same bits as
         :meth:`ObstacleField.sample`), the depth weight there (0 outside the grid), and the
         points' coordinates in nodes, ``(2, N)``, for :meth:`zone_of`."""
+        return self._sample(points, scale, None)
+
+    def _sample(self, points: FloatArray, scale: float, buf: FloatArray | None
+                ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """:meth:`sample`; ``buf`` a ``(3, 3 N)`` scratch array whose first row holds the
+        channels ``0, 1, 2`` of each point in turn (:meth:`scratch`), or None."""
         fld = self.field
-        inv = 1.0 / fld.res
         n = len(points)
-        coords = np.empty((2, n))
-        coords[0] = (points[:, 1] - (fld.origin[1] + 0.5 * fld.res)) * inv
-        coords[1] = (points[:, 0] - (fld.origin[0] + 0.5 * fld.res)) * inv
-        f = np.empty((n, 2))
+        # the same two operations on the same floats as the field's own sampling
+        coords = (points[:, ::-1].T - fld.node0) * (1.0 / fld.res)
         if n <= STACKED_POINTS:
-            c3 = np.empty((3, 3 * n))
-            c3[0, :n], c3[0, n:2 * n], c3[0, 2 * n:] = 0.0, 1.0, 2.0
-            c3[1].reshape(3, n)[:] = coords[0]
-            c3[2].reshape(3, n)[:] = coords[1]
-            out = _BILINEAR(self.stack, c3)
-            f[:, 0], f[:, 1], w = out[:n], out[n:2 * n], out[2 * n:]
+            # all three channels of a point side by side: one interpolation call
+            c3 = self.scratch(n) if buf is None else buf
+            c3[1:].reshape(2, n, 3)[:] = coords[:, :, None]
+            out = _BILINEAR(self.stack, c3).reshape(n, 3)
+            f, w = out[:, :2], out[:, 2]
         else:
+            f = np.empty((n, 2))
             f[:, 0] = _BILINEAR(fld.fx, coords)
             f[:, 1] = _BILINEAR(fld.fy, coords)
             w = _BILINEAR(self.weight, coords)
         f *= scale
         return f, w, coords
 
+    @staticmethod
+    def scratch(n: int) -> FloatArray:
+        """The scratch array of :meth:`_sample` for ``n`` points (up to
+        :data:`STACKED_POINTS`)."""
+        buf = np.empty((3, 3 * n))
+        buf[0].reshape(n, 3)[:] = (0.0, 1.0, 2.0)
+        return buf
+
     def zone_of(self, coords: FloatArray) -> IntArray:
         """Zone of the node nearest to each of ``coords`` (from :meth:`sample`)."""
-        h, w = self.label.shape
-        i = np.clip(np.rint(coords[0]), 0, h - 1).astype(np.intp)
-        j = np.clip(np.rint(coords[1]), 0, w - 1).astype(np.intp)
-        out: IntArray = self.label[i, j]
+        ij = np.rint(coords)
+        np.maximum(ij, 0.0, out=ij)  # np.clip's bounds, without its dispatch
+        np.minimum(ij, self._last, out=ij)
+        k = ij.astype(np.intp)
+        out: IntArray = self.label[k[0], k[1]]
         return out
 
     def at(self, points: FloatArray) -> tuple[FloatArray, IntArray]:
@@ -162,6 +181,8 @@ class SidedForce:
         push directions ``s n_i`` (reused while the masses and their zones are the same)."""
         self._zones: IntArray = np.zeros(0, dtype=np.intp)
         self._towards: FloatArray = np.zeros((0, 2))
+        n = len(self.normals)
+        self._scratch = SidedField.scratch(n) if n <= STACKED_POINTS else None
 
     @property
     def sides(self) -> dict[int, float]:
@@ -172,12 +193,13 @@ class SidedForce:
         if len(points) != len(self.normals):
             raise ValueError(f"SidedForce: {len(points)} points for a string of "
                              f"{len(self.normals)} movable masses (call it with all of them)")
-        f, w, coords = self.sided.sample(points, self.scale)
+        f, w, coords = self.sided._sample(points, self.scale, self._scratch)
         inside = np.flatnonzero(w)
         if not len(inside):
             return f
         zi = self.sided.zone_of(coords[:, inside])
-        if not (np.array_equal(inside, self._inside) and np.array_equal(zi, self._zones)):
+        last = self._inside
+        if len(inside) != len(last) or (inside != last).any() or (zi != self._zones).any():
             n = self.normals[inside]
             side = self._side[zi]
             if not side.all():  # a zone touched for the first time: the masses in it choose
@@ -189,7 +211,6 @@ class SidedForce:
                 side = self._side[zi]
             self._inside, self._zones, self._towards = inside, zi, side[:, None] * n
         fi = f[inside]
-        wi = w[inside, None]
         mag = np.hypot(fi[:, 0], fi[:, 1])[:, None]
-        f[inside] = fi + wi * (mag * self._towards - fi)
+        f[inside] = fi + w[inside, None] * (mag * self._towards - fi)
         return f
