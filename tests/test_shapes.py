@@ -229,3 +229,39 @@ def test_a_shape_far_larger_than_the_grid_paints_all_of_it(radius: float) -> Non
         warnings.simplefilter("error")
         out = add_shapes(grid, [Circle(center=(10.0, 5.2), radius=radius, weight=1.0)])
     assert np.all(out.values == 1.0)
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 10_000), res=st.sampled_from([0.1, 0.2]),
+       margin=st.sampled_from([0.2, 0.3]))
+def test_shapes_on_a_point_cloud_keep_the_points_and_are_checked_too(
+        seed: int, res: float, margin: float) -> None:
+    # a point-cloud grid with shapes painted on still measures to its exact points, and to
+    # the painted cells: a path flagged safe keeps the margin from both (brute force here)
+    import rvp_pymunk as rvp
+
+    rng = np.random.default_rng(seed)
+    pts = rng.uniform((2.0, 3.0), (8.0, 7.0), size=(int(rng.integers(5, 60)), 2))
+    base = OccupancyGrid.from_points(pts, res, padding=2.0)
+    circle = Circle(tuple(rng.uniform((3.0, 3.5), (7.0, 6.5))), float(rng.uniform(0.1, 0.5)))
+    grid = add_shapes(base, [circle])
+    assert grid.sensed == "points"
+    i, j = footprint(circle, shape=base.shape, resolution=res, origin=base.origin)
+    painted = base.origin + (np.column_stack((j, i)) + 0.5) * res
+    known = {tuple(p) for p in np.round(grid.points, 9)}
+    assert all(tuple(p) in known for p in np.round(pts, 9))
+    assert all(tuple(p) in known for p in np.round(painted, 9))
+    r = rvp.plan([[0.5, 5.0], [9.5, 5.0]], grid, rvp.Params(safety_margin=margin, seed=seed))
+    t = np.linspace(0.0, 1.0, 20)[None, :, None]
+    seg = (r.path[:-1, None, :] * (1 - t) + r.path[1:, None, :] * t).reshape(-1, 2)
+    obstacles = np.vstack((pts, painted))
+    d = np.sqrt(((seg[:, None, :] - obstacles[None]) ** 2).sum(axis=2)).min()
+    if r.safe:
+        assert d >= margin - 1e-9
+
+
+def test_shapes_keep_a_conservative_grid_conservative() -> None:
+    g = OccupancyGrid(np.zeros((10, 10)), resolution=0.5, cells="squares")
+    out = add_shapes(g, [Circle((2.5, 2.5), 0.4)])
+    assert out.cells == "squares" and out.sensed == "squares"
+    assert float(out.clearance([[2.25, 3.5]])[0]) == pytest.approx(0.5)

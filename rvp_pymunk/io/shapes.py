@@ -505,12 +505,28 @@ def rasterize(
 def add_shapes(grid: OccupancyGrid, shapes: Sequence[Shape] | Iterable[Shape]) -> OccupancyGrid:
     """A copy of ``grid`` with ``shapes`` painted on (cell-wise max with what is there).
 
+    The copy keeps what the safety checks measure to (:attr:`OccupancyGrid.sensed`): the
+    occupied cells' centres or squares, as ``grid``; for a grid with exact points, those
+    points and the centre of every cell a shape paints.
+
     Examples
     --------
     >>> g = OccupancyGrid([[0.0, 0.7]], resolution=1.0)
     >>> add_shapes(g, [Circle((1.5, 0.5), 0.2, weight=0.4)]).values.tolist()
     [[0.0, 0.7]]
     """
-    values = np.array(grid.values, dtype=np.float64)
-    _paint(values, shapes, grid.resolution, np.asarray(grid.origin, dtype=np.float64))
-    return OccupancyGrid(values, resolution=grid.resolution, origin=grid.origin)
+    res, org = grid.resolution, np.asarray(grid.origin, dtype=np.float64)
+    if grid.sensed != "points":
+        values = np.array(grid.values, dtype=np.float64)
+        _paint(values, shapes, res, org)
+        return OccupancyGrid(values, resolution=res, origin=org, cells=grid.cells)
+    # a grid that keeps exact points (a point cloud, a rotated ROS map): the checks measure to
+    # them, so the shapes must join them, or a path is judged against a world without the
+    # shapes' cells: each painted cell's centre becomes a point, of the shape's weight there
+    paint = np.zeros(grid.shape)
+    _paint(paint, shapes, res, org)
+    i, j = np.nonzero(paint > 0)
+    centres = org + (np.column_stack((j, i)) + 0.5) * res
+    return OccupancyGrid(np.maximum(grid.values, paint), resolution=res, origin=org,
+                         points=np.vstack((grid.points, centres)),
+                         point_weights=np.concatenate((grid.weights, paint[i, j])))
