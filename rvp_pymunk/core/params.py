@@ -96,7 +96,8 @@ class Params:
     max_iters: int = _f(8, "max iterations of Algorithm 2, at most 1000", gt=0, le=1000)
     # --- output ----------------------------------------------------------------------
     smoothing: float = _f(
-        0.02, "s [-]: spline smoothing, RMS misfit allowed as a fraction of res", ge=0
+        0.02, "s [-]: spline smoothing, RMS misfit allowed as a fraction of res, at most 100",
+        ge=0, le=100
     )
     out_spacing: float | None = _f(None, "[m]: spacing of the output points; auto h / 2", gt=0)
     # --- beyond the paper ------------------------------------------------------------
