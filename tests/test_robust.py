@@ -308,3 +308,53 @@ def test_a_non_string_kind_is_an_input_error(tmp_path: Path, table: str, key: st
     src.write_text("\n".join(lines) + "\n")
     with pytest.raises(rvp.InputError, match=rf"\.{key}: expected one of"):
         load_scene(src)
+
+
+def _wall() -> rvp.OccupancyGrid:
+    v = np.zeros((100, 100))
+    v[:, 49:51] = 1.0
+    return rvp.OccupancyGrid(v, 0.2)
+
+
+@pytest.mark.parametrize("decay", [3.0, 1e3, 1e300])
+def test_a_growing_force_whose_last_kernel_would_not_fit_is_refused(decay: float) -> None:
+    # lambda^(k-1) grows a1, a3 and the cutoff: at decay 3 the eighth iteration's kernel is
+    # 2,187 times the first's (5 GB and 25 s on this wall before; 1e3 was killed for memory)
+    with pytest.raises(rvp.ParamsError, match=r"Params\.decay: .* at iteration 8 \(max_iters\)"):
+        rvp.plan([[2.0, 10.0], [18.0, 10.0]], _wall(), rvp.Params(decay=decay, rescue=False))
+
+
+def test_a_growing_force_within_the_kernel_bound_still_plans() -> None:
+    # the bound is on the last iteration's kernel: 1.5^7 = 17 times fits; one iteration never
+    # grows, whatever the decay
+    wall = _wall()
+    path = [[2.0, 10.0], [18.0, 10.0]]
+    assert rvp.plan(path, wall, rvp.Params(decay=1.5)).iterations >= 1
+    assert rvp.plan(path, wall, rvp.Params(decay=1e300, max_iters=1, rescue=False)).steps > 0
+
+
+def test_smoothing_has_a_documented_bound() -> None:
+    # 1e300 overflowed the spline's misfit bound (a traceback from rvp run)
+    with pytest.raises(rvp.ParamsError, match="smoothing: must be <= 100"):
+        rvp.Params(smoothing=1e300)
+    assert rvp.Params(smoothing=100).smoothing == 100
+
+
+def test_a_warm_start_longer_than_any_returnable_path_is_not_used(
+        caplog: pytest.LogCaptureFixture) -> None:
+    # an initial 280 km long on an 8 m problem took 83 s and 3.5 GB; no path longer than
+    # max_detour (L + 2 d_c) may be returned, so the string starts from the global path
+    v = np.zeros((50, 50))
+    v[20:30, 20:30] = 1.0
+    grid = rvp.OccupancyGrid(v, 0.2)
+    path = [[1.0, 5.0], [9.0, 5.0]]
+    far = [[1.0, 5.0], [1e5, 1e5], [9.0, 5.0]]
+    with caplog.at_level("WARNING", logger="rvp_pymunk"):
+        r = rvp.plan(path, grid, rvp.Params(), initial=far)
+    assert "initial: 2.83e+05 m long" in caplog.text
+    plain = rvp.plan(path, grid, rvp.Params())
+    assert np.array_equal(r.path, plain.path) and r.safe
+    # a warm start within the bound is still the string's start (another path here)
+    near = [[1.0, 5.0], [5.0, 8.0], [9.0, 5.0]]
+    warm = rvp.plan(path, grid, rvp.Params(), initial=near)
+    assert warm.safe and not np.array_equal(warm.path, plain.path)

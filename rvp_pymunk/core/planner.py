@@ -503,6 +503,13 @@ def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> 
     gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
     if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
         raise InputError("initial: must start and end where global_path does")
+    length = float(arc_length(start_path)[-1])
+    if prob.too_long(start_path):
+        # no path that long may be returned, and a string laid along it costs its length
+        log.warning("initial: %.3g m long, beyond the %.3g m max_detour (L + 2 d_c) allows: "
+                    "not used, the string starts from the global path", length,
+                    prob.detour_limit())
+        return prob.global_path
     start_path = start_path.copy()
     start_path[0], start_path[-1] = first[0], first[-1]
     return start_path
@@ -536,7 +543,8 @@ def plan(
     initial : array_like, shape (K, 2), optional
         A warm start: the string starts from this path (same start and goal as
         ``global_path``) instead of from the global path; deviation is still measured from
-        ``global_path``. If it is already safe it is returned as it is.
+        ``global_path``. If it is already safe it is returned as it is. One longer than
+        ``max_detour (L + 2 d_c)`` is not used (logged): no path that long may be returned.
     model : Model, optional
         Another string or force law (:class:`~rvp_pymunk.core.problem.Model`); the pymunk
         string and the paper's law by default.
@@ -571,7 +579,7 @@ def plan(
         if not fchk.collides:
             return _safe_as_given(prob, first, fchk, params, observer, injection, model,
                                   budget, t0)
-    if initial is not None:
+    if start_path is not prob.global_path:
         warm = evenly(start_path, p.out_spacing)
         wchk = prob.check(warm)
         if not wchk.collides:
