@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from rvp_pymunk import Params, cli
+from rvp_pymunk.errors import InputError
 from rvp_pymunk.io.carmen import read_carmen
 from rvp_pymunk.io.laser import LaserLog, Scan
 from rvp_pymunk.online.replay import exact_clearance, load_log, replay, write_replay
@@ -631,3 +632,10 @@ def test_a_turning_robot_gets_the_shorter_witness_the_planner_may_return() -> No
     tight = replay(LaserLog("u-turn", scans), every=100, lookahead=4.0, resolution=0.1,
                    params=Params(safety_margin=0.3, max_detour=1.0))
     assert tight.records[0]["witness"]  # 0.75 m out, 0.15 m back: within 1.0 (0.6 + 0.6)
+
+
+@pytest.mark.parametrize("spacing", [0.0, -1.0, float("nan"), float("inf"), 1e-9])
+def test_exact_clearance_names_a_bad_spacing(spacing: float) -> None:
+    # 0 and NaN gave "negative dimensions", 1e-9 a 74 GiB MemoryError
+    with pytest.raises(InputError, match="exact_clearance: "):
+        exact_clearance([[0.0, 0.0], [100.0, 0.0]], [[5.0, 1.0]], spacing)

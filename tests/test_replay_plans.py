@@ -323,3 +323,14 @@ def test_a_log_without_time_cannot_take_recorded_plans() -> None:
     with pytest.raises(InputError, match="timeless: plans: every scan has the same stamp"):
         replay(timeless, plans=[(0.0, BUMP)])
     assert replay(timeless, every=10).records  # the chord needs no time
+
+
+@pytest.mark.parametrize("position, lookahead, what", [
+    ([float("nan"), 0.0], 5.0, "position"), ([0.0], 5.0, "position"),
+    ([0.0, 0.0], float("nan"), "lookahead"), ([0.0, 0.0], -1.0, "lookahead"),
+    ([0.0, 0.0], 0.0, "lookahead")])
+def test_plan_ahead_names_a_bad_position_or_lookahead(position: list[float], lookahead: float,
+                                                      what: str) -> None:
+    # a NaN pose raised an IndexError; a NaN or negative lookahead returned a path silently
+    with pytest.raises(InputError, match=f"plan_ahead: {what}"):
+        plan_ahead([[0.0, 1.0], [4.0, 1.0]], position, lookahead)

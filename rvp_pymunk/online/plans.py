@@ -151,7 +151,13 @@ def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> Flo
     >>> plan_ahead([[0.0, 1.0], [4.0, 1.0], [4.0, 5.0]], [1.0, 0.0], 5.0).tolist()
     [[1.0, 0.0], [1.0, 1.0], [4.0, 1.0], [4.0, 2.0]]
     """
-    return follow(plan_xy, position, lookahead).path
+    pos = np.asarray(position, dtype=np.float64).reshape(-1)
+    if pos.shape != (2,) or not np.all(np.isfinite(pos)):
+        raise InputError(f"plan_ahead: position must be two finite numbers, got {position!r}")
+    if not (isinstance(lookahead, (int, float)) and math.isfinite(lookahead) and lookahead > 0):
+        raise InputError(f"plan_ahead: lookahead must be a finite number > 0 [m], got "
+                         f"{lookahead!r}")
+    return follow(plan_xy, pos, lookahead).path
 
 
 def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float, *, snap: float = 0.0

@@ -172,6 +172,10 @@ def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
     return data.log, data.paths
 
 
+MAX_DENSE = 10_000_000
+"""Most points :func:`exact_clearance` densifies a path into."""
+
+
 def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
                     tree: cKDTree | None = None) -> float:
     """Exact minimum distance from a polyline to a point set (``inf`` with no points).
@@ -186,10 +190,17 @@ def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
     >>> exact_clearance([[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0], [12.0, 0.0]], 4.0)
     2.0
     """
+    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
+        raise InputError(f"exact_clearance: spacing must be a finite number > 0, got {spacing!r}")
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         return math.inf
     line = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if len(line) > 1:
+        count = float(np.hypot(*np.diff(line, axis=0).T).sum()) / spacing
+        if not count <= MAX_DENSE:
+            raise InputError(f"exact_clearance: the path densified at {spacing:g} m is "
+                             f"{count:.3g} points (at most {MAX_DENSE:.0e}); raise the spacing")
     kd = tree if tree is not None else cKDTree(pts)
     dense = densify(line, spacing) if len(line) > 1 else line
     d, _ = kd.query(dense)
