@@ -7,6 +7,8 @@ exact point-segment distances to every given point; for squares, a ternary searc
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
@@ -15,6 +17,7 @@ from hypothesis import strategies as st
 from rvp_pymunk import OccupancyGrid, Params, plan
 from rvp_pymunk.core.metrics import path_length
 from rvp_pymunk.core.planner import Status
+from rvp_pymunk.errors import InputError
 from rvp_pymunk.online.replanner import Replanner
 
 FAST = settings(max_examples=25, deadline=None, derandomize=True,
@@ -257,3 +260,15 @@ def test_max_detour_flags_a_long_safe_path() -> None:
     assert free.safe and path_length(free.path) > 1.2 * (4.0 + 0.6)
     tight = plan(gp, grid, Params(safety_margin=0.3, max_detour=1.2))
     assert not tight.safe and tight.status is Status.DETOUR_TOO_LONG
+
+
+@pytest.mark.parametrize("kw, what", [
+    ({"shape": (0, 5), "origin": (0.0, 0.0)}, "shape"),
+    ({"shape": (-1, -5), "origin": (0.0, 0.0)}, "shape"),
+    ({"shape": (2.5, 5), "origin": (0.0, 0.0)}, "shape"),
+    ({"padding": "1"}, "padding"), ({"padding": float("nan")}, "padding"),
+    ({"origin": (1.0,)}, "origin"), ({"origin": (0.0, float("inf"))}, "origin")])
+def test_from_points_names_a_bad_shape_origin_or_padding(kw: dict[str, Any], what: str) -> None:
+    # were: "too large" for (0, 5), raw ValueErrors and TypeErrors for the others
+    with pytest.raises(InputError, match=f"^{what}: "):
+        OccupancyGrid.from_points([[0.5, 0.5]], 0.2, **kw)

@@ -210,14 +210,27 @@ class OccupancyGrid:
         """
         res = _positive(resolution, "resolution")
         pts, w = _point_cloud(points, weights)
-        if padding < 0 or not math.isfinite(padding):
-            raise InputError(f"padding: must be >= 0, got {padding!r}")
+        if not (isinstance(padding, (int, float)) and not isinstance(padding, bool)
+                and math.isfinite(padding) and padding >= 0):
+            raise InputError(f"padding: must be a number >= 0 [m], got {padding!r}")
         if origin is None:
             if len(pts) == 0:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")
             org = np.floor((pts.min(axis=0) - padding) / res) * res
         else:
-            org = np.array(origin, dtype=np.float64).reshape(2)
+            try:
+                org = np.array(origin, dtype=np.float64).reshape(-1)
+            except (TypeError, ValueError):
+                raise InputError(f"origin: expected (x, y), got {origin!r}") from None
+            if org.shape != (2,) or not np.all(np.isfinite(org)):
+                raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
+        if shape is not None:
+            if not (isinstance(shape, (tuple, list)) and len(shape) == 2 and all(
+                    isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1
+                    for n in shape)):
+                raise InputError(f"shape: expected two whole numbers >= 1 (rows, columns), "
+                                 f"got {shape!r}")
+            shape = (int(shape[0]), int(shape[1]))
         if shape is None:
             if len(pts) == 0:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")
