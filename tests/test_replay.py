@@ -639,3 +639,21 @@ def test_exact_clearance_names_a_bad_spacing(spacing: float) -> None:
     # 0 and NaN gave "negative dimensions", 1e-9 a 74 GiB MemoryError
     with pytest.raises(InputError, match="exact_clearance: "):
         exact_clearance([[0.0, 0.0], [100.0, 0.0]], [[5.0, 1.0]], spacing)
+
+
+@pytest.mark.parametrize("option, value, words", [
+    ("--margin", "1000", "margin: 1000 m at resolution 0.05 m makes the obstacle force reach"),
+    ("--resolution", "1e-4", "resolution: 0.0001 m cells make a plan's window up to")])
+def test_cli_replay_names_a_margin_or_resolution_beyond_the_planners_bounds(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], option: str, value: str,
+        words: str) -> None:
+    # were the planner's own words (Params.field_cutoff ..., "crop the cloud"), at the first
+    # scan; now the option, before anything is planned or written
+    from rvp_pymunk.cli import main
+
+    data = Path(__file__).parent / "data"
+    out = tmp_path / "out"
+    assert main(["replay", str(data / "aces_small.log"), "--out", str(out), option, value]) == 2
+    err = capsys.readouterr().err
+    assert words in err and len(err.strip().splitlines()) == 1
+    assert not out.exists()

@@ -51,10 +51,11 @@ from scipy.spatial import cKDTree
 
 from .._shared.files import atomic_bytes, write_json
 from .._shared.types import FloatArray
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
 from ..core.params import Params
 from ..core.planner import plan
+from ..core.problem import MAX_KERNEL_CELLS
 from ..errors import InputError
 from ..io.laser import LaserLog, suspect_no_echo
 from ._replay_figures import plot_replay, write_frames
@@ -397,6 +398,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     xy = np.ascontiguousarray(log_.trajectory[:, :2])
     s = arc_length(xy)
     pad = max(2.0, lookahead / 2.0)
+    _check_window(base, margin, lookahead, pad, resolution)
     spacing = resolution / 2.0
     returns = [sc.points(max_range=max_range) for sc in scans]
     records: list[dict[str, Any]] = []
@@ -465,6 +467,21 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
         "low": echo.low, "high": echo.high, "readings": echo.readings, "share": echo.share,
         "max_range": echo.max_range}
     return ReplayReport(records=records, summary=summary, log=log_)
+
+
+def _check_window(p: Params, margin: float, lookahead: float, pad: float, res: float) -> None:
+    """That every plan's grid and force kernel are within the planner's bounds, named in
+    the options' terms before any scan is planned."""
+    side = (lookahead + 2.0 * pad) / res + 2.0  # a plan's bounding box, padded, in cells
+    if not side * side <= MAX_CELLS:
+        raise InputError(f"resolution: {res:g} m cells make a plan's window up to "
+                         f"{side:.3g} x {side:.3g} cells around a {lookahead:g} m lookahead "
+                         f"(at most {MAX_CELLS:.0e} cells); coarsen the resolution")
+    reach = p.resolve(res).field_cutoff / res
+    if not reach <= MAX_KERNEL_CELLS:
+        raise InputError(f"margin: {margin:g} m at resolution {res:g} m makes the obstacle "
+                         f"force reach {reach:.3g} cells (at most {MAX_KERNEL_CELLS}); lower "
+                         "the margin or coarsen the resolution")
 
 
 def _check_timed(log_: LaserLog) -> None:
