@@ -256,8 +256,8 @@ class String:
         buf.clear()
         pb.get_space_bodies(self.space, _PV, buf)
         raw = np.frombuffer(buf.float_buf(), dtype=np.float64)
-        rec = raw[: 4 * len(self.movable)].reshape(-1, 4)
-        return rec[:, 0:2].copy(), rec[:, 2:4].copy()
+        rec = raw[: 4 * len(self.movable)].reshape(-1, 4).copy()  # one copy: the buffer is reused
+        return rec[:, 0:2], rec[:, 2:4]
 
     def positions(self) -> FloatArray:
         """All ``N`` positions, start and goal included."""
@@ -286,7 +286,7 @@ class String:
         """
         x, v = self.state() if state is None else state
         pred = x + v * dt
-        self._force[:] = force_fn(pred).reshape(-1)
+        self._force.reshape(-1, 2)[:] = force_fn(pred)
         bufs = _BUFFERS
         if bufs.force_of is not self._force:
             bufs.force.set_float_buf(self._force)
