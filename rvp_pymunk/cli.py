@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._shared.files import staged_outputs, write_csv, write_json
+from ._shared.files import check_outputs, staged_outputs, write_csv, write_json
 from ._shared.progress import Progress
 from .core.metrics import max_curvature, path_length
 from .core.planner import Result, Status, plan
@@ -51,9 +51,17 @@ def _result_json(scene: Scene, result: Result, seconds: float) -> dict[str, Any]
     }
 
 
+RUN_OUTPUTS = ("path.csv", "plot.png", "result.json")
+"""What ``rvp run`` writes into its output folder."""
+FRAMES_OWN = ("frames/frame_*.png",)
+"""The files of an earlier run's ``frames/`` that a run writing frames replaces (the others
+there are the user's, and stay)."""
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     out = Path(args.out)
+    check_outputs(out, RUN_OUTPUTS)  # before planning: a refusal costs nothing
     t0 = time.perf_counter()
     result = plan(scene.global_path, scene.grid, scene.params)
     seconds = time.perf_counter() - t0
@@ -92,9 +100,10 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         except RuntimeError as exc:
             raise _Fail(f"--mp4: {exc}") from None
 
-    prog = Progress(scene.params.max_steps, "animate")
     out = Path(args.out)
-    with staged_outputs(out) as stage:
+    check_outputs(out, ("frames/", "animation.gif", *(("animation.mp4",) if args.mp4 else ())))
+    prog = Progress(scene.params.max_steps, "animate")
+    with staged_outputs(out, own=FRAMES_OWN) as stage:
         result, frames, gif = animate(
             scene.global_path, scene.grid, scene.params, stage, every=args.every,
             fps=args.fps, progress=prog.update, mp4=args.mp4,

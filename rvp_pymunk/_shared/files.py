@@ -3,22 +3,28 @@
 from __future__ import annotations
 
 import contextlib
+import errno
 import json
 import os
+import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterable, Iterator
 from pathlib import Path
 from typing import Any, BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ..errors import InputError
+
 __all__ = [
     "atomic_bytes",
     "atomic_path",
     "atomic_stream",
     "atomic_write",
+    "check_out_folder",
+    "check_outputs",
     "is_within",
     "staged_outputs",
     "write_csv",
@@ -61,6 +67,8 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     format from it work); when the block ends without error it is synced and renamed over
     ``target``, otherwise removed and ``target`` left as it was."""
     dest = Path(target)
+    if dest.is_dir() and not dest.is_symlink():  # named here: the rename would name the temp file
+        raise IsADirectoryError(errno.EISDIR, "is a folder, not a file to write", str(dest))
     dest.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=dest.suffix)
     os.close(fd)
@@ -107,6 +115,10 @@ def write_csv(target: str | os.PathLike[str], path: NDArray[np.float64], header:
     return atomic_bytes(target, ("\n".join(lines) + "\n").encode("utf-8"))
 
 
+_TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)")
+"""A temporary name of :func:`atomic_path` (``.stem.XXXXXXXX.suffix``)."""
+
+
 def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
     """``exc`` with its file names under the staging folder ``tmp`` mapped into ``dest``."""
     def fix(name: object) -> object:
@@ -117,6 +129,9 @@ def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
             except ValueError:
                 return name
             # a temporary name of atomic_path (".stem.XXXX.suffix") stands for its target
+            m = _TEMP_NAME.fullmatch(rel.name)
+            if m is not None:
+                rel = rel.with_name(m["stem"] + m["suffix"])
             return str(dest / rel)
         return name
 
@@ -127,12 +142,95 @@ def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
     return new
 
 
+def check_out_folder(out: Path, what: str = "--out") -> None:
+    """That the output folder ``out`` (the option ``what``) is, or can be made, a writable
+    folder; nothing is created. ``InputError`` naming ``out`` and ``what`` otherwise."""
+    if out.is_symlink() and not out.exists():
+        raise InputError(f"{out}: {what} is a broken symbolic link")
+    if out.exists():
+        if not out.is_dir():
+            raise InputError(f"{out}: {what} is a file, not a folder")
+        if not os.access(out, os.W_OK | os.X_OK):
+            raise InputError(f"{out}: {what} folder is not writable")
+        return
+    up = out.parent
+    while not (up.exists() or up.is_symlink()):
+        up = up.parent
+    if not up.is_dir():
+        raise InputError(f"{out}: {what} cannot be made: {up} is a file, not a folder")
+    if not os.access(up, os.W_OK | os.X_OK):
+        raise InputError(f"{out}: {what} cannot be made: {up} is not writable")
+
+
+def _in_the_way(final: Path, folder: bool) -> InputError | None:
+    """The error for an existing ``final`` that an output file (``folder`` False) or an output
+    folder may not replace: a folder where a file goes, anything but a folder where a folder
+    goes (a symbolic link where a file goes is replaced, the link only)."""
+    if folder:
+        if not (final.exists() or final.is_symlink()) or (final.is_dir() and not final.is_symlink()):
+            return None
+        return InputError(f"{final}: is in the way of an output folder of that name (it is not a "
+                          "folder); move it away or choose another output folder")
+    if final.is_dir() and not final.is_symlink():
+        return InputError(f"{final}: is a folder, where an output file of that name goes; move "
+                          "it away or choose another output folder")
+    return None
+
+
+def check_outputs(out: Path, names: Iterable[str], what: str = "--out") -> None:
+    """:func:`check_out_folder`, then that no output of ``names`` (paths relative to ``out``,
+    a folder's with a final ``/``) is in the way of something :func:`staged_outputs` would
+    not replace; to call before the work, so a refusal costs nothing. Nothing is created."""
+    check_out_folder(out, what)
+    for name in names:
+        err = _in_the_way(out / name.rstrip("/"), name.endswith("/"))
+        if err is not None:
+            raise err
+
+
+def _moves(tmp: Path, dest: Path) -> list[tuple[Path, Path]]:
+    """The renames that move the staged tree ``tmp`` into ``dest``: a staged folder whole
+    where ``dest`` has none of its name, else its entries one by one; ``InputError`` (and
+    nothing moved) if an existing path is in the way (:func:`_in_the_way`)."""
+    moves: list[tuple[Path, Path]] = []
+    for item in sorted(tmp.iterdir()):
+        final = dest / item.name
+        is_folder = item.is_dir() and not item.is_symlink()
+        err = _in_the_way(final, is_folder)
+        if err is not None:
+            raise err
+        if is_folder and final.is_dir():
+            moves += _moves(item, final)
+        else:
+            moves.append((item, final))
+    return moves
+
+
+def _files_of(moves: list[tuple[Path, Path]]) -> set[Path]:
+    """The final paths of every file the renames put in place."""
+    out: set[Path] = set()
+    for src, final in moves:
+        if src.is_dir() and not src.is_symlink():
+            out |= {final / p.relative_to(src) for p in src.rglob("*")}
+        else:
+            out.add(final)
+    return out
+
+
 @contextlib.contextmanager
-def staged_outputs(target: str | os.PathLike[str]) -> Iterator[Path]:
+def staged_outputs(target: str | os.PathLike[str], own: Iterable[str] = ()) -> Iterator[Path]:
     """Yield a fresh staging folder inside the output folder ``target``; a command writes
-    all its outputs there. When the block ends without error, every file and folder in it
-    is moved into ``target`` (a folder of the same name is replaced whole); otherwise none
-    is, and ``target`` keeps its old outputs. Either way the staging folder is removed.
+    all its outputs there. When the block ends without error, every file in it is moved to
+    its place under ``target``; otherwise none is, and ``target`` keeps its old outputs.
+    Either way the staging folder is removed.
+
+    Only the paths of the new outputs are replaced: a staged folder whose name exists as a
+    folder is merged into it, the other files there kept. ``own`` holds glob patterns
+    relative to ``target`` (``"frames/frame_*.png"``) of the files an earlier run of the
+    command wrote: those this run did not write again are removed (plain files only). An
+    existing folder where a file goes, or a non-folder where a folder goes, is refused with
+    an ``InputError`` naming it, before anything is moved (:func:`check_outputs` tells so
+    before the work).
 
     An ``OSError`` raised in the block names the user's path (under ``target``), not the
     staging folder.
@@ -145,10 +243,13 @@ def staged_outputs(target: str | os.PathLike[str]) -> Iterator[Path]:
             yield tmp
         except OSError as exc:
             raise _user_path(exc, tmp, dest) from None
-        for item in sorted(tmp.iterdir()):
-            final = dest / item.name
-            if final.is_dir() and not final.is_symlink():
-                shutil.rmtree(final)
-            os.replace(item, final)
+        moves = _moves(tmp, dest)
+        written = _files_of(moves)
+        for src, final in moves:
+            os.replace(src, final)
+        for pattern in own:
+            for old in sorted(dest.glob(pattern)):
+                if old not in written and old.is_file() and not old.is_symlink():
+                    old.unlink()
     finally:
         shutil.rmtree(tmp, ignore_errors=True)

@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._shared.files import staged_outputs, write_json
+from .._shared.files import check_outputs, staged_outputs, write_json
 from .._shared.types import FloatArray
 from .._shared.validate import positive_option as _positive
 from ..core.budget import check_steps
@@ -558,8 +558,11 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     budget = float(budget) if budget is not None else scene.params.time_budget
     predicting = sensor == "lidar" and not args.no_predict
     out = Path(args.out)
-    # every output or none: a failure leaves the folder's older set as it was
-    with staged_outputs(out) as stage:
+    frames = ("frames/", "drive.gif") if args.frames else ()
+    check_outputs(out, ("drive.json", "drive.png", *frames))  # before driving
+    # every output or none: a failure leaves the folder's older set as it was; an earlier
+    # run's frames are replaced by this one's, a user's files beside them stay
+    with staged_outputs(out, own=("frames/frame_*.png",) if args.frames else ()) as stage:
         recorder = None
         if args.frames:
             from ..viz.frames import DriveRecorder
