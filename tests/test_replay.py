@@ -609,8 +609,55 @@ def test_cli_bad_out_is_refused_before_planning(tmp_path: Path, case: str,
     assert cli.main(["replay", str(log), "--out", str(out)]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and err.startswith(f"rvp: error: {out}: --out ")
-    assert ("is not a folder" if case == "file" else "taken is a file") in err
+    assert ("--out is a file, not a folder" if case == "file" else "taken is a file") in err
     assert (tmp_path / "taken").read_text() == "x\n"
+
+
+def _tree(d: Path) -> dict[str, bytes | None]:
+    return {str(p.relative_to(d)): None if p.is_dir() else p.read_bytes() for p in d.rglob("*")}
+
+
+@pytest.mark.parametrize("taken", ["replay.png", "replay.jsonl", "frames/frame_00001.png"])
+def test_a_failed_replay_leaves_the_folder_as_it_was(tmp_path: Path, taken: str,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """A review: with a folder named replay.png, replay exited 2 naming a temporary file
+    (.replay.XXXX.png) with replay.jsonl and summary.json already written. Refused before
+    planning when the CLI can tell (a top-level name), else when the outputs move in; the
+    error names the path, and nothing is written."""
+    log = write_carmen(corridor_log(n=25), tmp_path / "c.log")
+    out = tmp_path / "out"
+    (out / taken).mkdir(parents=True)
+    (out / "notes.txt").write_text("mine")
+    before = _tree(out)
+    argv = ["replay", str(log), "--out", str(out), "--every", "8", "--lookahead", "4",
+            "--resolution", "0.1", "--frames"]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err == (f"rvp: error: {out / taken}: is a folder, where an output file of that name "
+                   "goes; move it away or choose another output folder\n")
+    assert _tree(out) == before
+
+
+def test_write_replay_writes_nothing_when_a_path_is_taken(tmp_path: Path) -> None:
+    from rvp_pymunk.errors import InputError
+
+    rep = replay(corridor_log(n=25), every=8, lookahead=4.0, resolution=0.1)
+    write_replay(rep, tmp_path)
+    before = _tree(tmp_path)
+    (tmp_path / "replay.gif").mkdir()
+    with pytest.raises(InputError, match=r"replay\.gif: is a folder"):
+        write_replay(rep, tmp_path, frames=True)
+    assert _tree(tmp_path) == {**before, "replay.gif": None}
+
+
+def test_replay_frames_keep_a_users_file_and_replace_old_frames(tmp_path: Path) -> None:
+    rep = replay(corridor_log(n=25), every=8, lookahead=4.0, resolution=0.1)
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "mynotes.txt").write_text("mine")
+    (tmp_path / "frames" / "frame_00999.png").write_bytes(b"an earlier run's")
+    write_replay(rep, tmp_path, frames=True)
+    assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == [
+        *(f"frame_{k:05d}.png" for k in range(len(rep.records))), "mynotes.txt"]
 
 
 def test_a_turning_robot_gets_the_shorter_witness_the_planner_may_return() -> None:
@@ -657,3 +704,20 @@ def test_cli_replay_names_a_margin_or_resolution_beyond_the_planners_bounds(
     err = capsys.readouterr().err
     assert words in err and len(err.strip().splitlines()) == 1
     assert not out.exists()
+
+
+def test_a_second_bag_replaces_the_first_and_a_users_folder_is_refused(tmp_path: Path) -> None:
+    from rvp_pymunk.errors import InputError
+
+    rep = replay(corridor_log(n=25), every=8, lookahead=4.0, resolution=0.1)
+    write_replay(rep, tmp_path, bag=True)
+    (tmp_path / "replay_bag" / "old_0.db3").write_bytes(b"an earlier bag's storage file")
+    write_replay(rep, tmp_path, bag=True)
+    assert sorted(p.name for p in (tmp_path / "replay_bag").iterdir()) == [
+        "metadata.yaml", "replay_bag.mcap"]
+    assert len(load_log(tmp_path / "replay_bag")) == len(rep.log)
+    (tmp_path / "replay_bag" / "thesis.txt").write_text("mine")
+    before = _tree(tmp_path)
+    with pytest.raises(InputError, match="replay_bag: exists and is not only a ROS 2 bag"):
+        write_replay(rep, tmp_path, bag=True)
+    assert _tree(tmp_path) == before

@@ -9,14 +9,13 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 import re
 import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._shared.files import is_within
+from .._shared.files import check_outputs, is_within
 from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import (
@@ -77,31 +76,20 @@ def _base_to_laser(text: str | None) -> tuple[float, float, float] | None:
     return (vals[0], vals[1], vals[2])
 
 
-def _check_out(out: Path, bag: bool = False) -> None:
-    """That the folder ``out`` is, or can be made, a writable folder (nothing is created);
-    with ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace."""
-    if out.is_symlink() and not out.exists():
-        raise InputError(f"{out}: --out is a broken symbolic link")
-    if out.exists():
-        if not out.is_dir():
-            raise InputError(f"{out}: --out exists and is not a folder")
-        if not os.access(out, os.W_OK | os.X_OK):
-            raise InputError(f"{out}: --out folder is not writable")
-        old = out / "replay_bag"
-        if bag and (old.exists() or old.is_symlink()):
-            from ..io.rosbag_write import is_bag_folder
+def _check_out(out: Path, *, frames: bool = False, bag: bool = False) -> None:
+    """That the folder ``out`` is, or can be made, a writable folder, and that no output path
+    in it is taken by something the replay would not replace (nothing is created); with
+    ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace."""
+    names = ["replay.jsonl", "summary.json", "replay.png"]
+    names += ["frames/", "replay.gif"] if frames else []
+    check_outputs(out, names + (["replay_bag/"] if bag else []))
+    old = out / "replay_bag"
+    if bag and (old.exists() or old.is_symlink()):
+        from ..io.rosbag_write import is_bag_folder
 
-            if not is_bag_folder(old):
-                raise InputError(f"{old}: exists and is not only a ROS 2 bag; --bag would "
-                                 "replace it (move it away or choose another --out)")
-        return
-    up = out.parent
-    while not up.exists():
-        up = up.parent
-    if not up.is_dir():
-        raise InputError(f"{out}: --out cannot be made: {up} is a file")
-    if not os.access(up, os.W_OK | os.X_OK):
-        raise InputError(f"{out}: --out cannot be made: {up} is not writable")
+        if not is_bag_folder(old):
+            raise InputError(f"{old}: exists and is not only a ROS 2 bag; --bag would "
+                             "replace it (move it away or choose another --out)")
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -123,7 +111,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         check_steps(args.step_budget, "--step-budget")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
-    _check_out(out, bag=bool(args.bag))
+    _check_out(out, frames=bool(args.frames), bag=bool(args.bag))
     if args.bag and is_within(Path(args.log), out / "replay_bag"):
         raise InputError(f"{args.log}: is the bag --bag would write ({out / 'replay_bag'}); "
                          "choose another --out")

@@ -26,7 +26,7 @@ than the planner's detour bound allows a path to be. The success rate is over fe
 by the exact check; ``false_safe`` counts plans the planner called safe that the exact check
 finds closer than the margin.
 
-Outputs (:func:`write_replay`), every file written atomically: ``replay.jsonl`` (one record per
+Outputs (:func:`write_replay`), all or none: ``replay.jsonl`` (one record per
 planned scan), ``summary.json``, ``replay.png`` and, with ``frames=True``,
 ``frames/frame_00000.png ...`` and ``replay.gif`` (drawn by :mod:`._replay_figures`, which
 imports matplotlib and PIL in its functions only).
@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from .._shared.files import atomic_bytes, write_json
+from .._shared.files import atomic_bytes, is_within, staged_outputs, write_json
 from .._shared.types import FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
@@ -566,34 +566,66 @@ def _summary(records: list[dict[str, Any]], skipped: dict[str, int], log_: Laser
 
 
 # -- outputs ------------------------------------------------------------------------------
+_FRAMES_OWN = ("frames/frame_*.png",)
+"""An earlier replay's frames, which a replay with frames replaces."""
+_BAG_OWN = tuple(f"replay_bag/{g}" for g in ("metadata.yaml", "*.mcap", "*.db3", "*.mcap-wal",
+                                              "*.mcap-shm", "*.db3-wal", "*.db3-shm"))
+"""The files of an earlier ``replay_bag/`` (a bag folder and nothing else), which a replay
+with a bag replaces."""
+
+
 def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: bool = False,
                  fps: int = 5, progress: Callable[[int, int], None] | None = None,
                  bag: bool = False) -> list[Path]:
     """Write ``replay.jsonl``, ``summary.json``, ``replay.png`` (and the frames and
-    ``replay.gif`` with ``frames=True``) into ``out``, each file atomically. With ``bag=True``
-    also ``replay_bag/``: a ROS 2 bag of the scans, the poses, and at each planned scan the
-    stale plan (``/rvp/stale_plan``) and the local path (``/rvp/local_path``) as
-    ``nav_msgs/Path``, to open in RViz2 or Foxglove. The frames, GIF and bag of an earlier
-    replay into ``out`` that this one does not write are removed (replay's own files only)."""
+    ``replay.gif`` with ``frames=True``) into ``out``: all of them or, when one fails or an
+    output path is taken by something else (a folder named ``replay.png``), none
+    (:func:`rvp_pymunk._shared.files.staged_outputs`). With ``bag=True`` also ``replay_bag/``:
+    a ROS 2 bag of the scans, the poses, and at each planned scan the stale plan
+    (``/rvp/stale_plan``) and the local path (``/rvp/local_path``) as ``nav_msgs/Path``, to
+    open in RViz2 or Foxglove; an existing ``replay_bag/`` is replaced only if it is a bag
+    folder and nothing else, and not the log replayed. The frames, GIF and bag of an earlier
+    replay into ``out`` that this one does not write are removed (replay's own files only);
+    a user's file in ``frames/`` stays."""
     d = Path(out)
-    d.mkdir(parents=True, exist_ok=True)
     if bag:
-        from ..io.rosbag_write import write_bag
+        _check_bag_target(d / "replay_bag", report.log.source)
+    own = (_FRAMES_OWN if frames else ()) + (_BAG_OWN if bag else ())
+    with staged_outputs(d, own=own) as stage:
+        if bag:
+            from ..io.rosbag_write import write_bag
 
-        stamps = {s.index: s.stamp for s in report.log.scans}
-        cycles = [{"stamp": stamps[r["scan"]], "global_path": r["global_path"], "path": r["path"]}
-                  for r in report.records]
-        bag_dir = write_bag(d / "replay_bag", report.log, cycles=cycles, overwrite=True)
-    lines = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n" for r in report.records)
-    written = [atomic_bytes(d / "replay.jsonl", lines.encode("utf-8")),
-               write_json(d / "summary.json", report.summary),
-               plot_replay(report, d / "replay.png")]
-    if frames:
-        written += write_frames(report, d, fps=fps, progress=progress)
-    if bag:
-        written.append(bag_dir)
+            stamps = {s.index: s.stamp for s in report.log.scans}
+            cycles = [{"stamp": stamps[r["scan"]], "global_path": r["global_path"],
+                       "path": r["path"]} for r in report.records]
+            write_bag(stage / "replay_bag", report.log, cycles=cycles)
+        lines = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n"
+                        for r in report.records)
+        staged = [atomic_bytes(stage / "replay.jsonl", lines.encode("utf-8")),
+                  write_json(stage / "summary.json", report.summary),
+                  plot_replay(report, stage / "replay.png")]
+        if frames:
+            staged += write_frames(report, stage, fps=fps, progress=progress)
+        if bag:
+            staged.append(stage / "replay_bag")
+        written = [d / p.relative_to(stage) for p in staged]
     _remove_stale(d, frames=frames, bag=bag, source=report.log.source)
     return written
+
+
+def _check_bag_target(old: Path, source: str) -> None:
+    """Raise unless ``old`` (``out/replay_bag``) is free, or a bag folder and nothing else
+    that is not the log being replayed (``source``)."""
+    from ..io.rosbag_write import is_bag_folder
+
+    if not (old.exists() or old.is_symlink()):
+        return
+    if is_within(Path(source), old):
+        raise InputError(f"{source}: is the bag the replay would write ({old}); choose another "
+                         "output folder")
+    if not is_bag_folder(old):
+        raise InputError(f"{old}: exists and is not only a ROS 2 bag; the bag would replace it "
+                         "(move it away or choose another output folder)")
 
 
 def _remove_stale(d: Path, *, frames: bool, bag: bool, source: str) -> None:
