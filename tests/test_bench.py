@@ -348,6 +348,49 @@ def test_dask_missing_exits_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     assert "install rvp-pymunk[distributed]" in capsys.readouterr().err
 
 
+def _tree(d: Path) -> dict[str, bytes | None]:
+    return {str(q.relative_to(d)): None if q.is_dir() else q.read_bytes() for q in d.rglob("*")}
+
+
+def test_a_bench_that_fails_before_planning_leaves_no_files(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """A review: a --dask that does not answer left run.json, an empty results.jsonl and
+    .lock (here: a missing Dask, which fails at the same point, before any record)."""
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    out = tmp_path / "new" / "run"
+    argv = ["bench", "--n", "1", "--seed", "0", "--planners", "global_path",
+            "--dask", "tcp://127.0.0.1:1", "--out", str(out)]
+    assert cli.main(argv) == 2
+    assert capsys.readouterr().err.count("\n") == 1
+    assert list(tmp_path.iterdir()) == []  # not even the folders it made
+    # a folder of the user's: it stays, with their file, and nothing else
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("mine")
+    assert cli.main([*argv[:-1], str(tmp_path / "mine")]) == 2
+    assert _tree(tmp_path / "mine") == {"notes.txt": b"mine"}
+
+
+def test_a_resumed_bench_that_fails_before_planning_leaves_the_run_as_it_was(
+        base_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Resuming with an added planner rewrites run.json: a failure before the first record
+    puts it back, or the next resume without that planner would be refused. With
+    --restart, the run moved aside comes back."""
+    d = tmp_path / "run"
+    d.mkdir()
+    for name in ("run.json", "results.jsonl", ".lock"):
+        (d / name).write_bytes((base_run / name).read_bytes())
+    before = _tree(d)
+    monkeypatch.setitem(sys.modules, "distributed", None)
+    for restart in (False, True):
+        with pytest.raises(InputError, match="needs Dask"):
+            bench.run_bench(d, n=7, seed=3, planners=[*FAST, "potential_field"], config=SMALL,
+                            report=False, dask="tcp://127.0.0.1:1", restart=restart)
+        assert _tree(d) == before
+    monkeypatch.undo()
+    bench.run_bench(d, n=6, seed=3, planners=FAST, config=SMALL, report=False)  # resumes
+    assert (d / "results.jsonl").read_bytes() == before["results.jsonl"]
+
+
 # -- the command line ---------------------------------------------------------------------
 @pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_cli_bench_writes_summary_and_report(tmp_path: Path,

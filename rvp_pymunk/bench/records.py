@@ -5,6 +5,7 @@ and ``run.json`` (the run's arguments).
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import json
 import logging
 import os
@@ -24,6 +25,7 @@ __all__ = [
     "RESULTS",
     "RUN_JSON",
     "SUMMARY",
+    "FolderLock",
     "ResultsWriter",
     "load_records",
     "lock_folder",
@@ -153,23 +155,52 @@ class ResultsWriter:
         self.fh.close()
 
 
+@dataclasses.dataclass
+class FolderLock:
+    """The lock of :func:`lock_folder`: ``created`` when this call made ``.lock``; set
+    ``discard`` to remove it again on release (a run that failed before it wrote anything)."""
+
+    path: Path
+    created: bool
+    discard: bool = False
+
+
 @contextlib.contextmanager
-def lock_folder(directory: Path) -> Iterator[None]:
-    """An exclusive lock on ``directory/.lock`` (POSIX), so two runs cannot share a folder."""
+def lock_folder(directory: Path) -> Iterator[FolderLock]:
+    """An exclusive lock on ``directory/.lock`` (POSIX), so two runs cannot share a folder.
+    A lock file removed by its holder (``discard``) is removed before it is unlocked; a run
+    that locked it meanwhile sees another file at the path, and locks that one instead."""
+    path = directory / ".lock"
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
-        yield
+        yield FolderLock(path, False)
         return
-    with open(directory / ".lock", "a") as fh:
+    for _ in range(100):
+        created = not (path.exists() or path.is_symlink())
+        fh = open(path, "a")  # closed below, after the unlock
         try:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError:
-            raise InputError(f"{directory}: another `rvp bench` is running on this folder") from None
-        try:
-            yield
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise InputError(f"{directory}: another `rvp bench` is running on this folder") from None
+            try:
+                same = os.path.samestat(os.fstat(fh.fileno()), os.stat(path))
+            except FileNotFoundError:
+                same = False
+            if not same:  # its holder removed it before we locked it: lock the new one
+                continue
+            lock = FolderLock(path, created)
+            try:
+                yield lock
+            finally:
+                if lock.discard and lock.created:
+                    path.unlink(missing_ok=True)
+                fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+            return
         finally:
-            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+            fh.close()
+    raise InputError(f"{directory}: another `rvp bench` is running on this folder")
 
 
 # =========================================================================================

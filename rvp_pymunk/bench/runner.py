@@ -26,6 +26,7 @@ At the end :func:`summarize` writes ``DIR/summary.json`` and :func:`write_report
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import functools
 import importlib
 import itertools
@@ -47,7 +48,7 @@ from typing import Any
 
 import numpy as np
 
-from .._shared.files import write_json
+from .._shared.files import atomic_bytes, write_json
 from .._shared.progress import Progress
 from .._shared.validate import integer
 from .._shared.validate import seed as valid_seed
@@ -60,6 +61,7 @@ from .records import (
     RECORD_FIELDS,
     RESULTS,
     RUN_JSON,
+    FolderLock,
     ResultsWriter,
     lock_folder,
     merge_run,
@@ -408,6 +410,64 @@ def _outputs_after_a_failure(directory: Path, report: bool) -> None:
                     directory, type(exc).__name__, exc)
 
 
+def _done(old: list[dict[str, Any]], seed: int, results: Path) -> set[tuple[int, str]]:
+    """The tasks ``(id, planner)`` the records ``old`` of ``results`` hold (all of ``seed``)."""
+    done: set[tuple[int, str]] = set()
+    for rec in old:
+        key = (int(rec.get("id", -1)), str(rec.get("planner")))
+        if rec.get("seed") != seed:
+            raise InputError(f"{results}: a record of seed {rec.get('seed')}, not {seed}")
+        if key in done:
+            log.warning("%s: duplicate record %s (kept the first)", results, key)
+        done.add(key)
+    return done
+
+
+def _folders_to_make(directory: Path) -> list[Path]:
+    """The folders ``directory.mkdir(parents=True)`` will create, deepest first."""
+    made: list[Path] = []
+    p = directory
+    while not (p.exists() or p.is_symlink()) and p != p.parent:
+        made.append(p)
+        p = p.parent
+    return made
+
+
+@dataclasses.dataclass
+class _Setup:
+    """What a bench call did to its folder before its first record, undone by :meth:`undo`
+    when it fails before it records anything (a Dask scheduler that does not answer, a bad
+    resume, Ctrl-C): the files it created go (``run.json``, an empty ``results.jsonl``, with
+    the lock file on release), ``run.json`` gets its old bytes back and a run it moved aside
+    by ``restart`` comes back. The files of a resumable run that were there before stay."""
+
+    directory: Path
+    lock: FolderLock
+    new: set[str]
+    old_run: bytes | None = None
+    aside: Path | None = None
+    undone: bool = False
+
+    def undo(self) -> None:
+        d = self.directory
+        try:
+            for name in sorted(self.new):
+                p = d / name
+                if name != RESULTS or (p.is_file() and p.stat().st_size == 0):
+                    p.unlink(missing_ok=True)
+            if self.old_run is not None and (d / RUN_JSON).read_bytes() != self.old_run:
+                atomic_bytes(d / RUN_JSON, self.old_run)
+            if self.aside is not None:
+                for p in sorted(self.aside.iterdir()):
+                    if not (d / p.name).exists():
+                        os.replace(p, d / p.name)
+                self.aside.rmdir()
+        except OSError as exc:
+            log.warning("%s: the folder could not be put back as it was (%s)", d, exc)
+            return
+        self.lock.discard = self.undone = True
+
+
 def run_bench(
     out: str | os.PathLike[str],
     *,
@@ -473,27 +533,45 @@ def run_bench(
     names = planner_list(planners)
     cfg = ScenarioConfig() if config is None else config
     directory = Path(out)
+    made = _folders_to_make(directory)
     directory.mkdir(parents=True, exist_ok=True)
+    setup: _Setup | None = None
+    try:
+        with lock_folder(directory) as lock:
+            setup = _Setup(directory, lock, {name for name in (RUN_JSON, RESULTS)
+                                             if not (directory / name).exists()})
+            return _run_in(setup, n=n, seed=seed, names=names, cfg=cfg, workers=workers,
+                           dask=dask, report=report, mp_context=mp_context, restart=restart)
+    except BaseException:
+        if setup is not None and setup.undone:
+            for folder in made:  # the folders this call made, once empty again
+                try:
+                    folder.rmdir()
+                except OSError:
+                    break
+        raise
+
+
+def _run_in(setup: _Setup, *, n: int, seed: int, names: list[str], cfg: ScenarioConfig,
+            workers: int, dask: str | None, report: bool, mp_context: str,
+            restart: bool) -> dict[str, Any]:
+    """The body of :func:`run_bench`, in its locked folder ``setup.directory``."""
+    directory = setup.directory
     run_path, results = directory / RUN_JSON, directory / RESULTS
-    with lock_folder(directory):
+    writer: ResultsWriter | None = None
+    try:
         wanted = run_args(n, seed, names, cfg)
         if restart:
-            move_run_aside(directory)
+            setup.aside = move_run_aside(directory)
+            setup.new = {name for name in (RUN_JSON, RESULTS) if not (directory / name).exists()}
         if run_path.exists():
+            setup.old_run = run_path.read_bytes()
             run = merge_run(read_run(run_path), wanted, run_path)
         elif results.exists() and results.stat().st_size > 0:
             raise InputError(f"{results}: records without {RUN_JSON}; use another --out")
         else:
             run = wanted
-        old = read_results(results, repair=True)
-        done: set[tuple[int, str]] = set()
-        for rec in old:
-            key = (int(rec.get("id", -1)), str(rec.get("planner")))
-            if rec.get("seed") != seed:
-                raise InputError(f"{results}: a record of seed {rec.get('seed')}, not {seed}")
-            if key in done:
-                log.warning("%s: duplicate record %s (kept the first)", results, key)
-            done.add(key)
+        done = _done(read_results(results, repair=True), seed, results)
         write_json(run_path, run)
         tasks = [(i, p) for i in range(n) for p in names if (i, p) not in done]
         total = n * len(names)
@@ -503,7 +581,6 @@ def run_bench(
         prog.update(total - len(tasks))
         writer = ResultsWriter(results, done, prog)
         plain = cfg.to_dict()
-        finished = False
         try:
             if not tasks:
                 pass
@@ -513,15 +590,16 @@ def run_bench(
                 _run_local(tasks, seed, plain, writer)
             else:
                 _run_pool(tasks, seed, plain, writer, workers, mp_context)
-            finished = True
         finally:
             writer.close()
             prog.close()
-            if not finished:
-                _outputs_after_a_failure(directory, report)
-        summary = summarize(directory)
-        if report:
-            write_report(directory)
+    except BaseException:
+        if writer is None or writer.written == 0:
+            setup.undo()  # nothing recorded: the folder as it was before this call
+        else:
+            _outputs_after_a_failure(directory, report)
+        raise
+    summary = summarize(directory)
+    if report:
+        write_report(directory)
     return summary
-
-
