@@ -261,6 +261,26 @@ def test_max_cycles_is_capped(tmp_path: Path, capsys: pytest.CaptureFixture[str]
         drive(load_scene(p), max_cycles=MAX_CYCLES + 1)
 
 
+# 11: the beams are bounded: 10^8 beams were OOM-killed after 40 s
+
+def test_beams_are_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    from rvp_pymunk.io.laser import MAX_BEAMS
+
+    assert MAX_BEAMS == 100_000
+    p = _write(tmp_path)
+    assert main(["drive", str(p), "--out", str(tmp_path / "o"), "--beams", "100000000"]) == 2
+    assert "--beams: must be at most 100000" in capsys.readouterr().err
+    big = _write(tmp_path, drive=f"beams = {MAX_BEAMS + 1}", name="big.toml")
+    assert main(["drive", str(big), "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert err == (f"rvp: error: {big}: [drive].beams: expected an integer in [1, 100,000], "
+                   "got 100001\n")
+    assert not (tmp_path / "o").exists()
+    with pytest.raises(InputError, match=r"beams: must be an integer in \[1, 100,000\]"):
+        LaserModel(beams=MAX_BEAMS + 1)
+    assert LaserModel(beams=MAX_BEAMS).beams == MAX_BEAMS
+
+
 def test_a_first_pose_near_the_start_of_a_loop_keeps_the_loop() -> None:
     """A review: projecting a first pose onto the whole path skipped a patrol loop whose end
     comes back near its start (progress 23.8 of 23.8), and most of an out-and-back path."""

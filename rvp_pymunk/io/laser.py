@@ -33,10 +33,14 @@ import numpy as np
 
 from .._shared.types import BoolArray, FloatArray
 
-__all__ = ["NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_CONTEXT", "NO_ECHO_KINDS", "NO_ECHO_MIN",
+__all__ = ["MAX_BEAMS", "NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_CONTEXT", "NO_ECHO_KINDS", "NO_ECHO_MIN",
            "NO_ECHO_SPIKE", "NO_ECHO_SPREAD", "LaserLog", "NoEcho", "Scan", "canonical_yaw",
            "quaternion_to_yaw", "suspect_no_echo", "yaw_to_quaternion"]
 
+MAX_BEAMS = 100_000
+"""The most beams of a simulated scan (``LaserModel``, ``rvp drive --beams``, ``[drive].beams``):
+a real planar laser has at most a few thousand per scan, and each beam costs memory in every
+cycle, so a mistyped count fails at once instead of exhausting the machine."""
 NO_ECHO_KINDS = ("FLASER", "RLASER", "ROBOTLASER1", "ROBOTLASER2")
 """The scans :func:`suspect_no_echo` judges (:attr:`Scan.kind`): CARMEN's laser messages
 (also in a bag that ``rvp convert`` made, which keeps them)."""

@@ -40,7 +40,7 @@ Format::
     speed = 1.0                      # optional [m/s], rate [Hz], sensor_range [m],
     rate = 10.0                      #   lookahead [m], time_budget [s]: all > 0
     # sensor = "lidar"               # optional: lidar | grid (see rvp_pymunk.online.drive)
-    # beams = 360                    # optional, lidar: integer >= 1
+    # beams = 360                    # optional, lidar: 1 .. 100,000
     # step_budget = 300              # optional: integration steps per plan, 1 .. 1,000,000
     # fov = 360.0                    # optional, lidar: field of view in (0, 360] degrees
 
@@ -77,6 +77,7 @@ from ..core.geometry import as_path
 from ..core.params import MAX_STEPS, Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
+from .laser import MAX_BEAMS
 from .moving import MovingCircle
 from .pointcloud import read_xy_csv
 
@@ -392,8 +393,8 @@ def _drive_keys(ctx: _Ctx, drive: Mapping[str, Any]) -> None:
         raise ctx.fail("[drive].sensor", f"expected one of {list(SENSORS)}, got "
                        f"{drive['sensor']!r}{did_you_mean(str(drive['sensor']), SENSORS)}")
     b = drive.get("beams", 1)
-    if isinstance(b, bool) or not isinstance(b, int) or b < 1:
-        raise ctx.fail("[drive].beams", f"expected an integer >= 1, got {b!r}")
+    if isinstance(b, bool) or not isinstance(b, int) or not 1 <= b <= MAX_BEAMS:
+        raise ctx.fail("[drive].beams", f"expected an integer in [1, {MAX_BEAMS:,}], got {b!r}")
     sb = drive.get("step_budget", 1)
     if isinstance(sb, bool) or not isinstance(sb, int) or not 1 <= sb <= MAX_STEPS:
         raise ctx.fail("[drive].step_budget",

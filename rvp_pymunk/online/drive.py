@@ -65,7 +65,7 @@ from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
 from ..errors import InputError
-from ..io.laser import Scan
+from ..io.laser import MAX_BEAMS, Scan
 from ..io.moving import MovingCircle
 from ..io.scenes import SENSORS, Scene, load_scene
 from .lidar import LaserModel
@@ -619,6 +619,10 @@ def _cycles(text: str) -> int:
     return _count(text, MAX_CYCLES)
 
 
+def _beams(text: str) -> int:
+    return _count(text, MAX_BEAMS)
+
+
 def _fov(text: str) -> float:
     try:
         v = float(text)
@@ -646,7 +650,8 @@ def register(sub: Any) -> None:
                         "moving obstacles, planned against as the stale map plus the scan's "
                         "points; grid: the true map's cells within sensor range (no occlusion, "
                         "no moving obstacles)")
-    d.add_argument("--beams", type=_count, default=None, help="lidar beams (default 360)")
+    d.add_argument("--beams", type=_beams, default=None,
+                   help=f"lidar beams (default 360, at most {MAX_BEAMS:,})")
     d.add_argument("--fov", type=_fov, default=None,
                    help="lidar field of view [degrees] around the heading (default 360)")
     d.add_argument("--time-budget", type=_positive, default=None, metavar="S",

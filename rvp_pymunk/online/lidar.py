@@ -47,7 +47,7 @@ from numpy.typing import ArrayLike
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
-from ..io.laser import Scan
+from ..io.laser import MAX_BEAMS, Scan
 from ..io.moving import MovingCircle
 
 __all__ = ["LaserModel", "cast_circles", "cast_grid"]
@@ -169,7 +169,7 @@ class LaserModel:
     Parameters
     ----------
     beams : int
-        Number of beams, >= 1.
+        Number of beams, in [1, :data:`~rvp_pymunk.io.laser.MAX_BEAMS`] (100,000).
     fov : float
         Field of view [rad], in (0, 2 pi]. A full circle has beams ``2 pi / beams`` apart,
         one of them at angle 0 (the heading) and the rest symmetric about it: from ``-pi``
@@ -188,8 +188,8 @@ class LaserModel:
 
     def __init__(self, beams: int = 360, fov: float = 2.0 * math.pi, max_range: float = 8.0,
                  range_min: float = 0.05, noise: float = 0.0, seed: int = 0) -> None:
-        if isinstance(beams, bool) or not isinstance(beams, int) or beams < 1:
-            raise InputError(f"beams: must be an integer >= 1, got {beams!r}")
+        if isinstance(beams, bool) or not isinstance(beams, int) or not 1 <= beams <= MAX_BEAMS:
+            raise InputError(f"beams: must be an integer in [1, {MAX_BEAMS:,}], got {beams!r}")
         if not (math.isfinite(fov) and 0 < fov <= 2.0 * math.pi + 1e-12):
             raise InputError(f"fov: must be in (0, 2 pi] radians, got {fov!r}")
         if not (max_range > 0) or math.isnan(max_range):
