@@ -335,6 +335,13 @@ def test_point_cloud_csv_with_header_and_weights(tmp_path: Path) -> None:
     assert g.values.tolist() == [[0.5, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 2.0]]
 
 
+def test_a_header_is_a_first_line_that_does_not_begin_like_a_number(tmp_path: Path) -> None:
+    path = tmp_path / "p.txt"
+    for header in ("lon lat", "X [m],Y [m]", "x_m,y_m,w"):
+        path.write_text(f"# scan\n{header}\n0.05 0.05\n")
+        assert read_point_cloud(path, resolution=0.1).values.tolist() == [[1.0]]
+
+
 def test_point_cloud_whitespace_fixed_frame(tmp_path: Path) -> None:
     path = tmp_path / "p.txt"
     path.write_text("1.0 1.0\n1.9\t0.1\n5.0 5.0\n")
@@ -497,7 +504,14 @@ def test_truncated_movingai(tmp_path: Path) -> None:
         ("1,2,1\n3,4\n", "line 2: expected 3 columns"),
         ("1,2\nx,y\n", "line 2: not a number"),
         ("1,2,-1\n", "line 1: negative weight"),
-        ("x,y\n", "empty point cloud"),
+        ("x,y\n", "no x, y rows that parse"),
+        # a review: a typo in the first row was taken as a header and the point dropped
+        ("1.0,2.o\n3,4\n", "line 1: not a number in '1.0,2.o'"),
+        ("-.5,x\n3,4\n", "line 1: not a number"),
+        ("x,y\n1.0,2.o\n", "line 2: not a number"),
+        # and a ';' file was an empty cloud
+        ("1.0;2.0\n3.0;4.0\n", "line 1: not a number in '1.0;2.0' .*not ';'"),
+        ("x;y\n", "no x, y rows that parse"),
     ],
 )
 def test_bad_csv(tmp_path: Path, text: str, what: str) -> None:

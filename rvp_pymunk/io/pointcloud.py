@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -17,10 +18,23 @@ from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_tex
 
 __all__ = ["read_point_cloud", "read_xy_csv"]
 
+_NUMBER_START = re.compile(r"[+-]?\.?\d")
+"""How a number begins: a first line whose first field begins so is data, not a header."""
+
+
+def _starts_like_a_number(field: str) -> bool:
+    try:
+        float(field)
+    except ValueError:
+        return _NUMBER_START.match(field) is not None
+    return True
+
+
 def read_xy_csv(p: Path) -> FloatArray:
     """Points of a text file, ``(N, 2)`` or ``(N, 3)`` float64: one ``x, y[, weight]`` a line,
-    separated by commas or whitespace, an optional header line first, ``#`` comments and blank
-    lines skipped. Every problem is an ``InputError`` naming the file and the line."""
+    separated by commas or whitespace, an optional header line first (one whose first field
+    does not begin like a number: ``x,y``, not ``1.0,2.o``), ``#`` comments and blank lines
+    skipped. Every problem is an ``InputError`` naming the file and the line."""
     rows: list[list[float]] = []
     ncols = 0
     seen_line = False
@@ -32,10 +46,13 @@ def read_xy_csv(p: Path) -> FloatArray:
         try:
             nums = [float(f) for f in fields]
         except ValueError:
-            if not seen_line:  # the first line may be a header such as "x,y,weight"
+            # the first line may be a header such as "x,y,weight"; a typo in a first data
+            # row ("1.0,2.o") is no header: dropping it would lose an obstacle
+            if not seen_line and not _starts_like_a_number(fields[0]):
                 seen_line = True
                 continue
-            raise fail(p, f"not a number in {line[:60]!r}", lineno) from None
+            hint = " (separate the fields by commas or whitespace, not ';')" if ";" in line else ""
+            raise fail(p, f"not a number in {line[:60]!r}{hint}", lineno) from None
         seen_line = True
         if len(nums) not in (2, 3):
             raise fail(p, f"expected 2 or 3 columns (x, y[, weight]), got {len(nums)}", lineno)
@@ -90,7 +107,8 @@ def read_point_cloud(
     ----------
     path : str or os.PathLike
         ``.npy``: an array ``(N, 2)`` or ``(N, 3)``. Anything else is text: one point a line,
-        ``x, y[, weight]`` separated by commas or whitespace, an optional header line first,
+        ``x, y[, weight]`` separated by commas or whitespace, an optional header line first
+        (whose first field does not begin like a number; a first row ``1.0,2.o`` is an error),
         ``#`` comments and blank lines skipped.
     resolution : float
         Cell size, metres.
@@ -106,7 +124,8 @@ def read_point_cloud(
     Raises
     ------
     InputError
-        Missing file, a non-number, NaN or infinity, wrong column count, a negative weight; the
+        Missing file, a non-number, NaN or infinity, wrong column count, a negative weight, a
+        text file without a data row (unless ``origin`` and ``shape`` are given); the
         message names the file and the line (or row).
     """
     p = Path(path)
@@ -122,7 +141,11 @@ def read_point_cloud(
         if len(hw) != 2 or min(hw) < 1:
             raise fail(p, f"shape: expected two positive integers, got {shape!r}")
         shp = (hw[0], hw[1])
-    data = _load_npy(p) if p.suffix.lower() == ".npy" else read_xy_csv(p)
+    npy = p.suffix.lower() == ".npy"
+    data = _load_npy(p) if npy else read_xy_csv(p)
+    if len(data) == 0 and not npy and (org is None or shp is None):
+        raise fail(p, "no x, y rows that parse (x, y[, weight] a line, separated by commas or "
+                      "whitespace): an empty cloud needs an explicit origin and shape")
     weights = data[:, 2] if data.shape[1] == 3 else None
     try:
         return OccupancyGrid.from_points(
