@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._shared.files import check_outputs, staged_outputs, write_csv, write_json
+from ._shared.files import check_out_folder, check_outputs, staged_outputs, write_csv, write_json
 from ._shared.progress import Progress
 from .core.metrics import max_curvature, path_length
 from .core.planner import Result, Status, plan
@@ -116,6 +116,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 def _cmd_figures(args: argparse.Namespace) -> int:
     from .viz.plots import make_figures
 
+    check_out_folder(Path(args.out))
     paths = make_figures(Path(args.out))
     for p in paths:
         print(p)

@@ -215,6 +215,35 @@ def test_without_overwrite_an_existing_bag_is_kept(tmp_path: Path) -> None:
     assert len(read_laser_bag(out)) == 5
 
 
+def test_an_out_under_a_file_is_refused_in_the_users_terms(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]) -> None:
+    """A review: 'rvp convert LOG afile/sub' said '.../afile: File exists', and only after
+    reading the log."""
+    def no(*_a: object, **_k: object) -> None:
+        raise AssertionError("the log was read before OUT was checked")
+
+    taken = tmp_path / "afile"
+    taken.write_text("x\n")
+    for out in (taken / "sub", taken / "sub" / "deeper"):
+        with monkeypatch.context() as m:
+            m.setattr("rvp_pymunk.io.carmen.read_carmen", no)
+            code, err = _run(["convert", str(ACES), str(out)], capsys)
+        assert code == 2
+        assert _one_line(err) == f"rvp: error: {out}: cannot be made: {taken} is a file, not a folder"
+    with pytest.raises(InputError, match="afile is a file, not a folder"):
+        write_bag(taken / "sub", _log())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile"]
+    assert taken.read_text() == "x\n"
+
+
+def test_the_cli_names_the_option_not_the_keyword(tmp_path: Path,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    out = write_bag(tmp_path / "overwrite", _log())
+    code, err = _run(["convert", str(ACES), str(out)], capsys)
+    assert code == 2
+    assert _one_line(err) == f"rvp: error: {out}: exists already (use --overwrite)"
+
+
 # -- 2. range_max clips nothing the log holds ------------------------------------------------------
 def _far_log(tmp_path: Path) -> Path:
     # beams: 45 m and 49.5 m returns, a 0.03 m reading, 81.83 m no-echo, 2 m; then 10 m ... 30 m

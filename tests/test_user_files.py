@@ -125,7 +125,10 @@ def test_out_that_is_a_file_is_refused_in_the_users_terms(
     taken.write_text("x\n")
     for argv in (["run", str(SCENES / "free_space.toml")],
                  ["animate", str(SCENES / "free_space.toml")],
-                 ["drive", str(_drive_scene(tmp_path))]):
+                 ["drive", str(_drive_scene(tmp_path))],
+                 ["bench", "--n", "1", "--seed", "0", "--planners", "global_path"],
+                 ["dataset", "--n", "1", "--seed", "0"],
+                 ["figures"]):
         assert main([*argv, "--out", str(taken)]) == 2
         err = capsys.readouterr().err
         assert err == f"rvp: error: {taken}: --out is a file, not a folder\n"

@@ -9,6 +9,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
+from .._shared.files import check_out_folder
 from .._shared.progress import Progress
 from .._shared.validate import integer
 from .._shared.validate import seed as valid_seed
@@ -42,6 +43,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     integer(args.n, "--n", low=1)
     valid_seed(args.seed, "--seed")
     cfg = _config(args)  # all validated before save() creates the folder
+    check_out_folder(Path(args.out))
     prog = Progress(args.n, "dataset")
     stats = {"feasible": 0, "collides": 0}
 
@@ -73,6 +75,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         raise InputError("--n and --seed are required (unless --report-only)")
     if args.dask is not None and args.workers is not None:
         raise InputError("--workers and --dask exclude each other")
+    check_out_folder(out)
     t0 = time.perf_counter()
     summary = run_bench(out, n=args.n, seed=args.seed, planners=args.planners,
                         config=_config(args), dask=args.dask, restart=args.restart,

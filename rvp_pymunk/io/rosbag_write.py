@@ -292,6 +292,7 @@ def write_bag(
     _check_log(log)
     checked = _check_cycles(cycles)
     _check_target(dest, overwrite)
+    _check_parent(dest)
     dest.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.name}."))
     new, old = tmp / dest.name, tmp / f"{dest.name}.old"
@@ -353,6 +354,16 @@ def _bag_folder(out: PathArg, storage: str) -> Path:
                           f"a folder, as with ros2 bag record -o NAME); use {stem}, which will "
                           f"hold {stem.name}{ext} and metadata.yaml")
     return dest
+
+
+def _check_parent(dest: Path) -> None:
+    """Raise unless the folders above ``dest`` are folders, or can be made (a file on the way
+    would fail ``mkdir`` with a bare "File exists")."""
+    up = dest.parent
+    while not (up.exists() or up.is_symlink()) and up != up.parent:
+        up = up.parent
+    if not up.is_dir():
+        raise _fail(dest, f"cannot be made: {up} is a file, not a folder")
 
 
 def _check_target(dest: Path, overwrite: bool) -> None:
@@ -429,6 +440,7 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
             what = "is the input log" if dest.is_file() else f"holds the input log {source}"
             raise _fail(dest, f"{what}; refusing to replace it")
         _check_target(dest, bool(kw.get("overwrite", False)))  # before reading a long log
+    _check_parent(dest)
     try:
         from .carmen import read_carmen
     except ModuleNotFoundError as exc:
@@ -461,8 +473,14 @@ def _sensor_range_max(log: LaserLog) -> LaserLog:
 
 
 # -- command line -------------------------------------------------------------------------------
+_OVERWRITE_WORD = re.compile(r"(?<![\w/.\\-])overwrite(?![\w/.\\-])")
+
+
 def _cmd_convert(args: argparse.Namespace) -> int:
-    out = convert(args.log, args.out, storage=args.storage, overwrite=args.overwrite)
+    try:
+        out = convert(args.log, args.out, storage=args.storage, overwrite=args.overwrite)
+    except InputError as exc:  # the library's messages name its keyword: name the option
+        raise InputError(_OVERWRITE_WORD.sub("--overwrite", str(exc))) from None
     print(f"{args.log} -> {out} ({args.storage})")
     return 0
 
