@@ -35,7 +35,7 @@ from .._shared.types import BoolArray, FloatArray
 
 __all__ = ["MAX_BEAMS", "NO_ECHO_BAND", "NO_ECHO_BEAMS", "NO_ECHO_CONTEXT", "NO_ECHO_KINDS", "NO_ECHO_MIN",
            "NO_ECHO_SPIKE", "NO_ECHO_SPREAD", "LaserLog", "NoEcho", "Scan", "canonical_yaw",
-           "quaternion_to_yaw", "suspect_no_echo", "yaw_to_quaternion"]
+           "quaternion_to_yaw", "scan_fault", "suspect_no_echo", "yaw_to_quaternion"]
 
 MAX_BEAMS = 100_000
 """The most beams of a simulated scan (``LaserModel``, ``rvp drive --beams``, ``[drive].beams``):
@@ -90,6 +90,33 @@ def canonical_yaw(yaw: float) -> float:
     elif c <= -math.pi:
         c = round(c + 2.0 * math.pi, 9)
     return c
+
+
+def scan_fault(angle_min: float, angle_increment: float, range_min: float, range_max: float,
+               beams: int) -> str | None:
+    """Why a scan of ``beams`` beams with these angles and range limits cannot be read, or None.
+
+    A return is a range ``r`` with ``range_min <= r < range_max`` and ``r > 0``
+    (:meth:`Scan.valid`): limits that leave no such ``r`` (``range_max`` 0 or NaN, ``range_min``
+    NaN or not below ``range_max``) would drop every beam, and angles that are not finite would
+    put every return nowhere. A scan of no beams loses nothing: None.
+
+    >>> scan_fault(-1.5, 0.01, 0.1, 30.0, 300) is None
+    True
+    >>> scan_fault(-1.5, 0.01, 0.1, 0.0, 300)
+    'range_min 0.1 and range_max 0 leave no range a return (one needs range_min <= r < range_max, r > 0)'
+    >>> scan_fault(float("nan"), 0.01, 0.1, 30.0, 300)
+    'angle_min nan is not a finite angle'
+    """
+    if beams < 1:
+        return None
+    for name, v in (("angle_min", angle_min), ("angle_increment", angle_increment)):
+        if not math.isfinite(v):
+            return f"{name} {v:g} is not a finite angle"
+    if not (range_min < range_max and range_max > 0):
+        return (f"range_min {range_min:g} and range_max {range_max:g} leave no range a return "
+                "(one needs range_min <= r < range_max, r > 0)")
+    return None
 
 
 @dataclass(frozen=True, eq=False)

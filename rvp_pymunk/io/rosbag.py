@@ -5,6 +5,7 @@ bare ``.db3`` / ``.mcap`` file) through the pure-Python ``rosbags`` library, no 
 needed:
 
 * ``sensor_msgs/LaserScan`` -> :class:`~rvp_pymunk.io.laser.Scan` (NaN and inf are no return);
+  a scan whose range limits hold no return or whose angles are not finite is refused;
 * the laser pose of every scan, from the first source that applies:
 
   1. ``odom_topic`` when given (``nav_msgs/Odometry``);
@@ -81,7 +82,7 @@ from ._frames import (
     _track,
     _with_offset,
 )
-from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw
+from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, scan_fault
 from .mapfile import unknown_weight as _unknown_weight
 
 __all__ = ["BagData", "read_bag", "read_laser_bag"]
@@ -477,6 +478,9 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
             raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
         amin, inc = float(m.angle_min), float(m.angle_increment)
         ranges = np.asarray(m.ranges, dtype=np.float32).astype(np.float64)
+        why = scan_fault(amin, inc, float(m.range_min), float(m.range_max), len(ranges))
+        if why is not None:
+            raise _fail(src, f"topic {topic}: scan {k}: {why}")
         if mirrored[k]:
             amin = float(np.float32(-(amin + (len(ranges) - 1) * inc)))
             ranges = ranges[::-1].copy()

@@ -1,0 +1,85 @@
+"""Bags that look readable and are not: LaserScans whose range limits hold no return or whose
+angles are not finite, bag names that the reader takes for another kind of bag, options that
+do not apply to the bag they are given with."""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import warnings
+from pathlib import Path
+from typing import Any
+
+import pytest
+from test_rosbag import bag2, odom_msg, scan_msg
+
+from rvp_pymunk.cli import main
+from rvp_pymunk.errors import InputError
+from rvp_pymunk.io.rosbag import read_bag
+
+
+def driving(path: Path, bad: dict[str, float] | None = None, at: int = 2, n: int = 5) -> Path:
+    """A foreign bag of ``n`` scans (frame ``base_link``) and their odometry; scan ``at`` with
+    the fields ``bad``."""
+    msgs: list[tuple[str, Any]] = []
+    for k in range(n):
+        m = scan_msg(1.0 + k, frame="base_link")
+        if k == at and bad:
+            m = dataclasses.replace(m, **bad)
+        msgs += [("/odom", odom_msg(1.0 + k, 0.5 * k, 0.0, 0.0)), ("/scan", m)]
+    return bag2(path, msgs)
+
+
+NAN, INF = math.nan, math.inf
+BAD_SCANS = [
+    ({"range_max": 0.0}, ["range_min 0.1 and range_max 0 leave no range a return"]),
+    ({"range_max": NAN}, ["range_max nan"]),
+    ({"range_min": 40.0}, ["range_min 40 and range_max 30"]),
+    ({"range_min": 30.0}, ["range_min 30 and range_max 30"]),
+    ({"range_min": NAN}, ["range_min nan"]),
+    ({"angle_min": NAN}, ["angle_min nan is not a finite angle"]),
+    ({"angle_min": -INF}, ["angle_min -inf is not a finite angle"]),
+    ({"angle_increment": INF}, ["angle_increment inf is not a finite angle"]),
+]
+
+
+@pytest.mark.parametrize("bad,words", BAD_SCANS, ids=[
+    "range-max-0", "range-max-nan", "min-above-max", "min-equals-max", "range-min-nan",
+    "angle-min-nan", "angle-min-inf", "increment-inf"])
+def test_a_scan_that_cannot_hold_a_return_is_refused(tmp_path: Path, bad: dict[str, float],
+                                                     words: list[str]) -> None:
+    """A review: such scans dropped every beam silently (0 points, all safe), or gave
+    "points: NaN or infinite coordinates" and a numpy RuntimeWarning."""
+    path = driving(tmp_path / "bad", bad)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputError) as err:
+            read_bag(path)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(f"{path}: topic /scan: scan 2: ")
+    for w in words:
+        assert w in msg
+
+
+def test_good_and_empty_scans_still_read(tmp_path: Path) -> None:
+    """The limits are judged on scans that have beams: an empty, zeroed LaserScan loses
+    nothing, and an infinite range_max is a laser that states no limit."""
+    empty = {"range_min": 0.0, "range_max": 0.0, "angle_min": 0.0, "angle_increment": 0.0,
+             "ranges": scan_msg(1.0).ranges[:0]}
+    back = read_bag(driving(tmp_path / "empty", empty)).log
+    assert len(back.scans) == 5 and len(back.scans[2].ranges) == 0
+    assert [len(s.points()) for s in back.scans] == [2, 2, 0, 2, 2]
+    back = read_bag(driving(tmp_path / "inf", {"range_max": INF})).log
+    assert len(back.scans[2].points()) == 2  # the inf range is still no return
+
+
+def test_cli_replay_refuses_the_scan_in_one_line(tmp_path: Path,
+                                                capsys: pytest.CaptureFixture[str]) -> None:
+    path = driving(tmp_path / "zero", {"range_max": 0.0}, at=0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["replay", str(path), "--out", str(tmp_path / "o"), "--lookahead", "1"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "Traceback" not in err
+    assert err.startswith(f"rvp: error: {path}: topic /scan: scan 0: range_min 0.1 and range_max 0")
+    assert not (tmp_path / "o").exists()
