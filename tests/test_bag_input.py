@@ -11,11 +11,12 @@ from pathlib import Path
 from typing import Any
 
 import pytest
-from test_rosbag import bag2, odom_msg, scan_msg
+from test_rosbag import bag2, make_log, odom_msg, scan_msg
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
 from rvp_pymunk.io.rosbag import read_bag
+from rvp_pymunk.io.rosbag_write import write_bag
 
 
 def driving(path: Path, bad: dict[str, float] | None = None, at: int = 2, n: int = 5) -> Path:
@@ -83,3 +84,20 @@ def test_cli_replay_refuses_the_scan_in_one_line(tmp_path: Path,
     assert err.count("\n") == 1 and "Traceback" not in err
     assert err.startswith(f"rvp: error: {path}: topic /scan: scan 0: range_min 0.1 and range_max 0")
     assert not (tmp_path / "o").exists()
+
+
+@pytest.mark.parametrize("bad,words", [
+    ({"range_max": 0.0}, "range_max 0"),
+    ({"range_min": 1.0, "range_max": 1.00000001}, "range_min 1 and range_max 1 "),
+    ({"angle_increment": NAN}, "angle_increment nan"),
+])
+def test_write_bag_refuses_a_scan_read_bag_would(tmp_path: Path, bad: dict[str, float],
+                                                 words: str) -> None:
+    """The round trip holds for what write_bag accepts: limits that are apart in float64 but
+    equal as LaserScan's float32 are refused too."""
+    lg = make_log(n=3)
+    lg = dataclasses.replace(lg, scans=tuple(dataclasses.replace(s, **bad) if s.index == 1 else s
+                                             for s in lg.scans))
+    with pytest.raises(InputError, match=rf"^made\.log: scan 1: .*{words}"):
+        write_bag(tmp_path / "run", lg)
+    assert list(tmp_path.iterdir()) == []

@@ -38,7 +38,7 @@ import numpy as np
 from .._shared.files import is_within
 from .._shared.types import FloatArray
 from ..errors import InputError
-from .laser import LaserLog, yaw_to_quaternion
+from .laser import LaserLog, scan_fault, yaw_to_quaternion
 from .rosbag import (
     _MAX_SEC,
     _NS,
@@ -118,6 +118,11 @@ def _check_log(log: LaserLog) -> None:
         if not np.all(np.isfinite(s.pose)):
             raise InputError(f"{log.source}: scan {s.index}: pose is not finite")
         vals = np.array([s.angle_min, s.angle_increment, s.range_min, s.range_max], dtype=np.float64)
+        with np.errstate(over="ignore"):
+            amin, inc, lo, hi = (float(v) for v in vals.astype(np.float32))  # as LaserScan holds them
+        why = scan_fault(amin, inc, lo, hi, len(s.ranges))
+        if why is not None:  # a scan read_bag would refuse
+            raise InputError(f"{log.source}: scan {s.index}: {why}")
         with np.errstate(over="ignore"):
             if (np.any(vals.astype(np.float32).astype(np.float64) != vals)
                     or np.any(s.ranges.astype(np.float32).astype(np.float64)[np.isfinite(s.ranges)]
