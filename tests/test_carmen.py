@@ -284,3 +284,22 @@ def test_size_cap(tmp_path: Path) -> None:
 def test_missing_file_is_oserror(tmp_path: Path) -> None:
     with pytest.raises(FileNotFoundError):
         read_carmen(tmp_path / "nope.log")
+
+
+@pytest.mark.parametrize("first", ["# CARMEN Logfile", "FLASER"], ids=["comment", "flaser"])
+@pytest.mark.parametrize("gz", [False, True], ids=["plain", "gzip"])
+def test_a_utf8_byte_order_mark_is_ignored(tmp_path: Path, first: str, gz: bool) -> None:
+    """A review: a BOM made the first line an unknown message "\\ufeff#", and a first FLASER
+    line was dropped as one."""
+    lines = [_flaser([1.0, 2.0, 3.0, 4.0], (0.5 * k, 0.0, 0.0)) for k in range(3)] + ["NEFF 30"]
+    if first != "FLASER":
+        lines.insert(0, first)
+    plain = _write(tmp_path / "plain.log", lines).read_bytes()
+    data = b"\xef\xbb\xbf" + plain
+    bom = tmp_path / ("bom.log.gz" if gz else "bom.log")
+    bom.write_bytes(gzip.compress(data) if gz else data)
+    want, got = read_carmen(tmp_path / "plain.log"), read_carmen(bom)
+    assert got.skipped == want.skipped == {"NEFF": 1}
+    assert len(got) == len(want) == 3
+    assert got.trajectory.tobytes() == want.trajectory.tobytes()
+    assert [s.ranges.tobytes() for s in got.scans] == [s.ranges.tobytes() for s in want.scans]

@@ -21,7 +21,7 @@ logger_timestamp``. :func:`read_carmen` understands
 ``PARAM``
     ``name value ...``: kept in :attr:`~rvp_pymunk.io.laser.LaserLog.params`.
 ``#`` comments and blank lines
-    ignored.
+    ignored (and a UTF-8 byte order mark at the start of the file).
 
 Every other message (``RAWLASER1..4``, which have no pose, ``TRUEPOS``, ``SYNC``, ``NEFF``
 of the scan matcher, ...) is skipped and counted in
@@ -264,7 +264,9 @@ def _lines(path: str, source: str, max_bytes: int) -> Iterator[tuple[int, str]]:
                     raise InputError(f"{source}:{lineno}: the log is larger than {max_bytes} bytes "
                                      f"uncompressed; refusing to read it (split it, or raise "
                                      f"max_bytes)")
-                yield lineno, raw.decode("utf-8", errors="replace")
+                text = raw.decode("utf-8", errors="replace")
+                # a UTF-8 byte order mark (Windows editors write one) is no part of the message
+                yield lineno, text.removeprefix("\ufeff") if lineno == 1 else text
     except (gzip.BadGzipFile, EOFError, zlib.error) as exc:
         raise InputError(f"{source}:{lineno + 1}: corrupt or truncated gzip stream ({exc})") from None
     except OSError as exc:
