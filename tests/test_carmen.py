@@ -202,6 +202,9 @@ BAD_LINES = {
                              f"1e308 2 0 1 2 0 0 0 0 0 0 {TAIL}", r"laser pose .*above 1e\+07 m"),
     "robotlaser_huge_robot": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 2.0 3.0 0 "
                               f"1 2 0 1 -3e7 0 0 0 0 0 0 {TAIL}", r"robot pose .*above 1e\+07 m"),
+    "robotlaser_max_range_below_floor": ("ROBOTLASER1 0 -1.57 3.14 1.57 0.05 0.01 0 3 1.0 2.0 3.0 0 "
+                                         f"1 2 0 1 2 0 0 0 0 0 0 {TAIL}",
+                                         r"max_range '0.05' is not above the 0.05 m floor"),
     "robotlaser_nan_range": ("ROBOTLASER1 0 -1.57 3.14 1.57 30 0.01 0 3 1.0 NaN 3.0 0 "
                              f"1 2 0 1 2 0 0 0 0 0 0 {TAIL}", r"NaN range 'NaN' at beam 1 \(field 10\)"),
 }

@@ -38,10 +38,11 @@ float32 precision and headings pass through :func:`~rvp_pymunk.io.laser.canonica
 
 Bad input raises :class:`~rvp_pymunk.errors.InputError` naming the file and the 1-based line:
 a truncated line, a beam count that does not match the ranges on the line, a non-numeric
-field, a NaN range, a NaN or infinite timestamp (``1e400`` parses as infinite), a NaN or
-infinite pose (laser, robot or odometry) or one with ``|x|`` or ``|y|`` above
-:data:`MAX_POSE_COORD` (1e7 m), a corrupt or truncated gzip stream, a file larger than
-``max_bytes`` uncompressed, or a log with no laser message at all.
+field, a NaN range, a ``ROBOTLASER`` ``max_range`` not above 0.05 m (every beam would be no
+return), a NaN or infinite timestamp (``1e400`` parses as infinite), a NaN or infinite pose
+(laser, robot or odometry) or one with ``|x|`` or ``|y|`` above :data:`MAX_POSE_COORD`
+(1e7 m), a corrupt or truncated gzip stream, a file larger than ``max_bytes`` uncompressed, or
+a log with no laser message at all.
 """
 
 from __future__ import annotations
@@ -229,6 +230,9 @@ def _robotlaser(line: _Line, index: int, max_range: float) -> Scan:
         raise line.fail(f"wrong beam count or extra fields: {len(line.tokens)} fields, expected "
                         f"{after + 14} for {n} readings and {m} remissions")
     hi = max_range if not (math.isfinite(laser_max) and laser_max > 0) else min(max_range, laser_max)
+    if _f32(hi) <= _F32_MIN_RANGE:  # would drop every beam without a word
+        raise line.fail(f"max_range {line.tokens[5]!r} is not above the {MIN_RANGE:g} m floor of "
+                        "the returns: no reading could be one")
     ranges = line.ranges(raw, 9)
     return Scan(index=index, stamp=stamp,
                 pose=np.array([pose[0], pose[1], canonical_yaw(pose[2])]),
