@@ -101,3 +101,31 @@ def test_write_bag_refuses_a_scan_read_bag_would(tmp_path: Path, bad: dict[str, 
     with pytest.raises(InputError, match=rf"^made\.log: scan 1: .*{words}"):
         write_bag(tmp_path / "run", lg)
     assert list(tmp_path.iterdir()) == []
+
+
+# -- folders: a ROS 2 bag reads, anything else is one line naming it -----------------------------
+def test_cli_replay_of_folders(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A review: ``rvp convert LOG run.bag`` made a ROS 2 bag folder ``run.bag`` that replay
+    could not open ("AnyReaderError: Could not open file 'run.bag': Is a directory")."""
+    bag = write_bag(tmp_path / "run", make_log(n=4))
+    (tmp_path / "run").rename(tmp_path / "run.bag")
+    junk = tmp_path / "junk"
+    junk.mkdir()
+    (junk / "metadata.yaml").write_text("rosbag2_bagfile_information: {}\n")
+    (tmp_path / "plain").mkdir()
+    (tmp_path / "empty.bag").mkdir()
+    for folder, words in [
+            (tmp_path / "run.bag", "a ROS 2 bag folder named like a ROS 1 bag file, which the bag "
+                                   "reader opens as one; rename the folder to run"),
+            (junk, "cannot read the bag (A metadata key is missing"),
+            (tmp_path / "plain", "a folder without metadata.yaml is neither a ROS 2 bag nor a "
+                                 "CARMEN log"),
+            (tmp_path / "empty.bag", "not a ROS 2 bag folder (no metadata.yaml)")]:
+        assert main(["replay", str(folder), "--out", str(tmp_path / "o")]) == 2
+        err = capsys.readouterr().err
+        assert err.startswith(f"rvp: error: {folder}: {words}")
+        assert err.count("\n") == 1 and "ReaderError" not in err and "Traceback" not in err
+    (tmp_path / "run.bag").rename(bag)  # the same folder, named as a ROS 2 bag: it replays
+    argv = ["replay", str(bag), "--out", str(tmp_path / "o"), "--lookahead", "20"]
+    assert main(argv) == 0
+    assert "3 scans planned" in capsys.readouterr().out  # the 4th has no chord left

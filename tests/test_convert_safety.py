@@ -298,7 +298,8 @@ def test_write_bag_keeps_range_max_as_given(tmp_path: Path) -> None:
 
 # -- 3. OUT is the bag folder, never NAME.mcap/NAME.mcap.mcap ------------------------------------
 @pytest.mark.parametrize("name,storage", [("c7.mcap", "mcap"), ("c7.db3", "sqlite3"),
-                                          ("c7.MCAP", "mcap"), ("c7.db3", "mcap")])
+                                          ("c7.MCAP", "mcap"), ("c7.db3", "mcap"),
+                                          ("c7.bag", "mcap"), ("c7.BAG", "sqlite3")])
 def test_an_out_named_like_a_bag_file_is_refused(tmp_path: Path, name: str, storage: str,
                                                  capsys: pytest.CaptureFixture[str]) -> None:
     out = tmp_path / name
@@ -308,6 +309,8 @@ def test_an_out_named_like_a_bag_file_is_refused(tmp_path: Path, name: str, stor
     ext = ".mcap" if storage == "mcap" else ".db3"
     assert line.startswith(f"rvp: error: {out}: OUT is the bag folder") and f"use {tmp_path / 'c7'}" in line
     assert f"hold c7{ext}" in line
+    if name.lower().endswith(".bag"):  # a review: run.bag was made, and replay could not open it
+        assert "a .bag is a ROS 1 bag file" in line
     assert list(tmp_path.iterdir()) == []
 
 
@@ -320,7 +323,8 @@ def test_the_bag_folder_holds_name_dot_mcap(tmp_path: Path, capsys: pytest.Captu
 def test_help_explains_out_and_overwrite(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["convert", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "ros2 bag record -o NAME" in text and "An OUT ending in .mcap or .db3 is refused" in text
+    assert "ros2 bag record -o NAME" in text
+    assert "An OUT ending in .mcap, .db3 or .bag (a ROS 1 bag file) is refused" in text
     assert "replace OUT if it is a ROS 2 bag folder" in text
 
 

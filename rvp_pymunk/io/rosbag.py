@@ -120,8 +120,11 @@ def _fail(source: PathArg, what: str) -> InputError:
 
 
 def _why(exc: BaseException) -> str:
+    """The reason of ``exc`` on one line, without the class name of rosbags' own errors."""
     text = " ".join(str(exc).split())
-    return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+    if not text or not type(exc).__module__.startswith("rosbags"):
+        text = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
+    return text
 
 
 # -- time ---------------------------------------------------------------------------------------
@@ -562,6 +565,9 @@ def read_bag(
         raise _fail(src, "bag not found")
     if src.is_dir() and not (src / "metadata.yaml").is_file():
         raise _fail(src, "not a ROS 2 bag folder (no metadata.yaml)")
+    if src.is_dir() and src.suffix == ".bag":  # rosbags opens any *.bag as a ROS 1 bag file
+        raise _fail(src, f"a ROS 2 bag folder named like a ROS 1 bag file, which the bag reader "
+                         f"opens as one; rename the folder to {src.with_suffix('').name}")
 
     chosen: dict[str, str | None] = {}
 

@@ -10,7 +10,8 @@ nothing behind. :func:`convert` turns a CARMEN log into such a bag.
 
 The target is the bag *folder*, as with ``ros2 bag record -o NAME``: ``NAME`` becomes a folder
 holding ``metadata.yaml`` and ``NAME.mcap`` (or ``NAME.db3``). A target named ``*.mcap`` or
-``*.db3`` is refused rather than made into a folder of that name. ``overwrite`` replaces only
+``*.db3`` is refused rather than made into a folder of that name, and so is ``*.bag``, the name
+of a ROS 1 bag file, which bag readers would open as one. ``overwrite`` replaces only
 an existing ROS 2 bag folder (``metadata.yaml`` and ``*.mcap`` / ``*.db3`` files with their
 ``-wal`` / ``-shm`` companions, nothing else); a file, a symbolic link, a folder with any other
 content, or (for :func:`convert`) the folder holding the input log is refused, so that nothing
@@ -265,7 +266,7 @@ def write_bag(
     ----------
     out : path-like
         The bag folder to create (``run`` makes ``run/metadata.yaml`` and ``run/run.mcap``); a
-        name ending in ``.mcap`` or ``.db3`` is refused.
+        name ending in ``.mcap``, ``.db3`` or ``.bag`` (a ROS 1 bag file) is refused.
     log : LaserLog
         The scans; stamps must be finite and >= 0.
     cycles : sequence, optional
@@ -288,7 +289,8 @@ def write_bag(
     ------
     InputError
         ``out`` exists (without ``overwrite``, or is not a bag folder), ``out`` ends in
-        ``.mcap`` / ``.db3``, a bad log or cycle; nothing is left behind and nothing is deleted.
+        ``.mcap`` / ``.db3`` / ``.bag``, a bad log or cycle; nothing is left behind and nothing
+        is deleted.
     """
     # absolute: the swap below moves dest, which may be the current folder (a relative
     # path from inside it, such as "../run", would then point elsewhere)
@@ -347,17 +349,19 @@ def write_bag(
 
 
 def _bag_folder(out: PathArg, storage: str) -> Path:
-    """``out`` as the bag folder; a ``.mcap`` / ``.db3`` name or no name at all is refused."""
+    """``out`` as the bag folder; a ``.mcap`` / ``.db3`` / ``.bag`` name or no name at all is
+    refused."""
     dest = Path(out)
     if dest.name in ("", ".", ".."):
         raise _fail(dest, "not a folder name to create the bag under")
     suffix = dest.suffix.lower()
-    if suffix in BAG_FILE_SUFFIXES.values():
+    if suffix in (*BAG_FILE_SUFFIXES.values(), ".bag"):
         stem = dest.with_suffix("")
         ext = BAG_FILE_SUFFIXES.get(str(storage).lower(), ".mcap")
-        raise _fail(dest, f"OUT is the bag folder to create, not a {suffix} file (a ROS 2 bag is "
-                          f"a folder, as with ros2 bag record -o NAME); use {stem}, which will "
-                          f"hold {stem.name}{ext} and metadata.yaml")
+        why = ("a .bag is a ROS 1 bag file, which rvp replay and other readers would open as one"
+               if suffix == ".bag" else "a ROS 2 bag is a folder, as with ros2 bag record -o NAME")
+        raise _fail(dest, f"OUT is the bag folder to create, not a {suffix} file ({why}); use "
+                          f"{stem}, which will hold {stem.name}{ext} and metadata.yaml")
     return dest
 
 
@@ -497,10 +501,11 @@ def register(sub: Any) -> None:
         description="Convert a CARMEN laser log into a ROS 2 bag folder. OUT is the folder, as "
                     "with ros2 bag record -o NAME: 'rvp convert run.log run1' makes run1/ holding "
                     "metadata.yaml and run1.mcap (run1.db3 with --storage sqlite3). An OUT ending "
-                    "in .mcap or .db3 is refused. Each LaserScan's range_max is just above the "
-                    "largest range in the log, so the bag clips nothing the log holds.")
+                    "in .mcap, .db3 or .bag (a ROS 1 bag file) is refused. Each LaserScan's "
+                    "range_max is just above the largest range in the log, so the bag clips "
+                    "nothing the log holds.")
     c.add_argument("log", metavar="LOG", help="CARMEN log (.log or .log.gz)")
-    c.add_argument("out", metavar="OUT", help="bag folder to create (not a .mcap/.db3 file name)")
+    c.add_argument("out", metavar="OUT", help="bag folder to create (not a .mcap/.db3/.bag file name)")
     c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
                    help="ROS 2 storage (default mcap)")
     c.add_argument("--overwrite", action="store_true",
