@@ -1,14 +1,18 @@
 """Poses of frames over time for the bag reader: planar (x, y, yaw) and 3-D (the transforms'
-full rotations), interpolated between samples and composed along a chain of frames."""
+full rotations), interpolated between samples and composed along a chain of frames, and the
+planar laser poses they give (upright, seen mirrored, or a tilted laser refused)."""
 
 from __future__ import annotations
 
+import math
+import os
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from .._shared.types import FloatArray
+from .._shared.types import BoolArray, FloatArray
+from ..errors import InputError
 from .laser import quaternion_to_yaw, yaw_to_quaternion
 
 
@@ -147,9 +151,47 @@ def _with_offset(track: _Track, offset: tuple[float, float, float]) -> _Track:
     return track.then(_fixed(offset, len(track.planar)))
 
 
+def _offset(src: os.PathLike[str] | str, base_to_laser: object) -> tuple[float, float, float]:
+    """``base_to_laser`` as three finite floats ``(x, y, yaw)``; ``(0, 0, 0)`` for None."""
+    if base_to_laser is None:
+        return (0.0, 0.0, 0.0)
+    what = f"{os.fspath(src)}: base_to_laser: expected"
+    try:
+        offset = tuple(float(v) for v in base_to_laser)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise InputError(f"{what} (x, y, yaw), got {base_to_laser!r}") from None
+    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
+        raise InputError(f"{what} three finite numbers, got {base_to_laser!r}")
+    return (offset[0], offset[1], offset[2])
+
+
 def _planar(p7: FloatArray) -> FloatArray:
     """``(k, 3)`` x, y, yaw of poses ``(k, 7)``: the heading of each quaternion, as the
     bag reader's ``_pose_of``."""
     return np.array([[float(r[0]), float(r[1]),
                       quaternion_to_yaw(float(r[3]), float(r[4]), float(r[5]), float(r[6]))]
                      for r in p7], dtype=np.float64).reshape(-1, 3)
+
+
+def _laser_poses(src: os.PathLike[str] | str, topic: str, frame: str, track: _Track
+                 ) -> tuple[FloatArray, BoolArray]:
+    """The planar laser poses ``(n, 3)`` of a track and which scans are seen mirrored.
+
+    A track of rotations about z alone gives its planar poses as they are. Otherwise the laser's
+    z axis decides: within :data:`LEVEL_TOLERANCE_DEG` of up, the laser is upright; of down, it
+    is upside down (its beams turn clockwise in the world: mirrored); the heading is that of the
+    laser's x axis projected on the ground plane. Any other laser is tilted: an InputError.
+    """
+    n = len(track.planar)
+    if track.level:
+        return track.planar, np.zeros(n, dtype=bool)
+    up = track.rot[:, 2, 2]  # the world z component of the laser's z axis
+    tilt = np.degrees(np.arccos(np.clip(np.abs(up), 0.0, 1.0)))
+    bad = np.nonzero(tilt > LEVEL_TOLERANCE_DEG)[0]
+    if len(bad):
+        k = int(bad[np.argmax(tilt[bad])])
+        raise InputError(f"{os.fspath(src)}: topic {topic}: laser frame {frame!r} is tilted "
+                         f"{tilt[k]:.1f} degrees from level at scan {k} (more than "
+                         f"{LEVEL_TOLERANCE_DEG:g}); a tilted 2-D laser's returns are no planar scan")
+    yaw = np.arctan2(track.rot[:, 1, 0], track.rot[:, 0, 0])
+    return np.column_stack([track.trans[:, :2], yaw]), up < 0

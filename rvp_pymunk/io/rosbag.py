@@ -76,7 +76,9 @@ from .._shared.types import BoolArray, FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 from ._frames import (
-    LEVEL_TOLERANCE_DEG,
+    LEVEL_TOLERANCE_DEG,  # noqa: F401 (the readers' bound, rosbag.LEVEL_TOLERANCE_DEG)
+    _laser_poses,
+    _offset,
     _planar,
     _Track,
     _track,
@@ -151,29 +153,6 @@ def _stamp_ns(header: Any) -> int:
 
 def _stamp_s(header: Any) -> float:
     return _seconds(int(header.stamp.sec), int(header.stamp.nanosec))
-
-
-def _laser_poses(src: Path, topic: str, frame: str, track: _Track) -> tuple[FloatArray, BoolArray]:
-    """The planar laser poses ``(n, 3)`` of a track and which scans are seen mirrored.
-
-    A track of rotations about z alone gives its planar poses as they are. Otherwise the laser's
-    z axis decides: within :data:`LEVEL_TOLERANCE_DEG` of up, the laser is upright; of down, it
-    is upside down (its beams turn clockwise in the world: mirrored); the heading is that of the
-    laser's x axis projected on the ground plane. Any other laser is tilted: an InputError.
-    """
-    n = len(track.planar)
-    if track.level:
-        return track.planar, np.zeros(n, dtype=bool)
-    up = track.rot[:, 2, 2]  # the world z component of the laser's z axis
-    tilt = np.degrees(np.arccos(np.clip(np.abs(up), 0.0, 1.0)))
-    bad = np.nonzero(tilt > LEVEL_TOLERANCE_DEG)[0]
-    if len(bad):
-        k = int(bad[np.argmax(tilt[bad])])
-        raise _fail(src, f"topic {topic}: laser frame {frame!r} is tilted {tilt[k]:.1f} degrees "
-                         f"from level at scan {k} (more than {LEVEL_TOLERANCE_DEG:g}); a tilted "
-                         "2-D laser's returns are no planar scan")
-    yaw = np.arctan2(track.rot[:, 1, 0], track.rot[:, 0, 0])
-    return np.column_stack([track.trans[:, :2], yaw]), up < 0
 
 
 def _pose_of(p: Any) -> tuple[float, float, float]:
@@ -373,19 +352,6 @@ def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
     return meta, skipped
 
 
-def _offset(src: Path, base_to_laser: object) -> tuple[float, float, float]:
-    """``base_to_laser`` as three finite floats ``(x, y, yaw)``; ``(0, 0, 0)`` for None."""
-    if base_to_laser is None:
-        return (0.0, 0.0, 0.0)
-    try:
-        offset = tuple(float(v) for v in base_to_laser)  # type: ignore[attr-defined]
-    except (TypeError, ValueError):
-        raise _fail(src, f"base_to_laser: expected (x, y, yaw), got {base_to_laser!r}") from None
-    if len(offset) != 3 or not all(math.isfinite(v) for v in offset):
-        raise _fail(src, f"base_to_laser: expected three finite numbers, got {base_to_laser!r}")
-    return (offset[0], offset[1], offset[2])
-
-
 def _path_of(src: Path, topic: str, m: Any) -> FloatArray:
     """The ``(N, 2)`` points of a ``nav_msgs/Path``; non-finite ones are refused."""
     xy = np.array([[p.pose.position.x, p.pose.position.y] for p in m.poses],
@@ -458,6 +424,27 @@ def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odo
                 track = _with_offset(track, off3)
                 no_offset(child or "?")
     return track, odometry, source
+
+
+def _own_poses(src: Path, scan_t: str, rec: NDArray[np.int64],
+               msgs: Mapping[str, list[tuple[int, Any]]]
+               ) -> tuple[FloatArray, list[float], FloatArray] | None:
+    """The poses, stamps and raw odometry of our own topics (a bag of :func:`write_bag`) for
+    the scans recorded at ``rec``; None when the bag has none that match them."""
+    own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
+    if not (own_pose and len(own_pose) == len(rec) == len(own_stamp)):
+        return None
+    if not [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
+        logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
+                       STAMP_TOPIC, scan_t)
+        return None
+    odometry = np.zeros((0, 4))
+    if msgs.get(RAW_ODOM_TOPIC):
+        raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
+        if raw.size % 4 == 0:
+            odometry = raw.reshape(-1, 4).copy()
+    return (np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64),
+            [float(m.data) for _, m in own_stamp], odometry)
 
 
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
@@ -615,19 +602,10 @@ def read_bag(
         track: _Track | None = None
         odometry = np.zeros((0, 4))
         source = ""
-        own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
-        if odom_topic is None and own_pose and len(own_pose) == len(scan_msgs) == len(own_stamp):
-            if [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
-                poses = np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64)
-                stamps = [float(m.data) for _, m in own_stamp]
-                source = "rvp"
-                if msgs.get(RAW_ODOM_TOPIC):
-                    raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
-                    if raw.size % 4 == 0:
-                        odometry = raw.reshape(-1, 4).copy()
-            else:
-                logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
-                            STAMP_TOPIC, scan_t)
+        own = None if odom_topic is not None else _own_poses(src, scan_t, rec, msgs)
+        if own is not None:
+            poses, stamps, odometry = own
+            source = "rvp"
         if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
             logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
         if poses is None:
