@@ -5,6 +5,8 @@ do not apply to the bag they are given with."""
 from __future__ import annotations
 
 import dataclasses
+import json
+import logging
 import math
 import warnings
 from pathlib import Path
@@ -129,3 +131,56 @@ def test_cli_replay_of_folders(tmp_path: Path, capsys: pytest.CaptureFixture[str
     argv = ["replay", str(bag), "--out", str(tmp_path / "o"), "--lookahead", "20"]
     assert main(argv) == 0
     assert "3 scans planned" in capsys.readouterr().out  # the 4th has no chord left
+
+
+# -- the laser's placement given where the poses are the laser's already ------------------------
+def test_laser_placement_given_for_a_bag_rvp_wrote_is_warned_about(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """A review: --laser-frame and --base-to-laser were silently ignored on a bag of
+    ``rvp convert``. Its poses (/rvp/pose) are the laser's: they stay, with a warning each."""
+    lg = make_log(n=4)
+    bag = write_bag(tmp_path / "run", lg)
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        same = read_bag(bag, laser_frame="laser")  # the scans' own frame: nothing to say
+    assert caplog.text == ""
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        back = read_bag(bag, laser_frame="front_laser", base_to_laser=(0.2, 0.1, 0.5))
+    assert back.pose_source == same.pose_source == "rvp"
+    assert back.log.trajectory.tobytes() == same.log.trajectory.tobytes() == lg.trajectory.tobytes()
+    assert "the base-to-laser offset given is not used: the poses on /rvp/pose are the laser's" in caplog.text
+    assert "the laser frame 'front_laser' given is not used" in caplog.text
+    assert "of the scans' frame 'laser'" in caplog.text
+
+
+def test_an_offset_given_for_odometry_of_the_laser_frame_is_warned_about(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """The same silence in a foreign bag: an Odometry whose child frame is the laser."""
+    msgs: list[tuple[str, Any]] = []
+    for k in range(3):
+        msgs += [("/odom", odom_msg(1.0 + k, 0.5 * k, 0.0, 0.0, child="laser")),
+                 ("/scan", scan_msg(1.0 + k))]
+    bag = bag2(tmp_path / "odo", msgs)
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        plain = read_bag(bag).log.trajectory
+    assert caplog.text == ""
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        given = read_bag(bag, base_to_laser=(0.2, 0.0, 0.0)).log.trajectory
+    assert given.tobytes() == plain.tobytes()
+    assert "the base-to-laser offset given is not used: /odom gives the laser frame 'laser'" in caplog.text
+
+
+def test_cli_replay_warns_of_the_options_not_used(tmp_path: Path, caplog: pytest.LogCaptureFixture,
+                                                  capsys: pytest.CaptureFixture[str]) -> None:
+    data = Path(__file__).parent / "data"
+    assert main(["convert", str(data / "aces_small.log"), str(tmp_path / "bag")]) == 0
+    argv = ["replay", str(tmp_path / "bag"), "--every", "3", "--lookahead", "2"]
+    assert main([*argv, "--out", str(tmp_path / "a")]) == 0
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io.rosbag"):
+        assert main([*argv, "--out", str(tmp_path / "b"), "--laser-frame", "front",
+                     "--base-to-laser", "0.2,0,0"]) == 0
+    assert "base-to-laser offset given is not used" in caplog.text
+    assert "laser frame 'front' given is not used" in caplog.text
+    a, b = ([(r["pose"], r["path"]) for r in map(json.loads, (tmp_path / d / "replay.jsonl")
+                                                    .read_text().splitlines())] for d in "ab")
+    assert a == b and len(a) > 0  # the same plans: the poses are those of the bag
+    capsys.readouterr()

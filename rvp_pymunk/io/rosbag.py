@@ -423,6 +423,9 @@ def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odo
             else:
                 track = _with_offset(track, off3)
                 no_offset(child or "?")
+        elif given:
+            logger.warning("%s: the base-to-laser offset given is not used: %s gives the laser "
+                           "frame %r", src, odom_t, frame)
     return track, odometry, source
 
 
@@ -445,6 +448,16 @@ def _own_poses(src: Path, scan_t: str, rec: NDArray[np.int64],
             odometry = raw.reshape(-1, 4).copy()
     return (np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64),
             [float(m.data) for _, m in own_stamp], odometry)
+
+
+def _placement_unused(src: Path, laser_frame: str | None, scan_frame: str, offset: bool) -> None:
+    """Warn of a laser frame or offset given for a bag of :func:`write_bag`: not used."""
+    why = f"the poses on {POSE_TOPIC} are the laser's (a bag rvp wrote)"
+    if offset:
+        logger.warning("%s: the base-to-laser offset given is not used: %s", src, why)
+    if laser_frame and laser_frame != scan_frame:
+        logger.warning("%s: the laser frame %r given is not used: %s, of the scans' frame %r",
+                       src, laser_frame, why, scan_frame)
 
 
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
@@ -514,7 +527,9 @@ def read_bag(
         The laser's fixed pose on the robot base [m, m, rad], applied when the pose source
         gives the base (a tf chain ending at a base frame, an Odometry of another child frame
         that tf does not link to the laser frame). Not given there: the laser is taken to be
-        at the base's origin, with a warning.
+        at the base's origin, with a warning. Given where the poses are the laser's (tf or an
+        Odometry of the laser frame, a bag of :func:`write_bag`), it is not used, with a
+        warning; so is a ``laser_frame`` other than the scans' in a bag of :func:`write_bag`.
     path_topic, grid_topic : str, optional
         The ``nav_msgs/Path`` and ``nav_msgs/OccupancyGrid`` topics; by default the only one
         (``/rvp/local_path`` among several in a bag of :func:`write_bag`); none is read when
@@ -595,7 +610,8 @@ def read_bag(
         if zero:
             hdr_ns = rec.copy()
             stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
-        frame = laser_frame or str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
+        scan_frame = str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
+        frame = laser_frame or scan_frame
 
         poses: FloatArray | None = None
         mirrored = np.zeros(len(scan_msgs), dtype=bool)
@@ -606,6 +622,7 @@ def read_bag(
         if own is not None:
             poses, stamps, odometry = own
             source = "rvp"
+            _placement_unused(src, laser_frame, scan_frame, base_to_laser is not None)
         if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
             logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
         if poses is None:
