@@ -335,9 +335,11 @@ def test_point_cloud_csv_with_header_and_weights(tmp_path: Path) -> None:
     assert g.values.tolist() == [[0.5, 0.0, 0.0, 0.0], [0.0, 0.0, 0.0, 2.0]]
 
 
-def test_a_header_is_a_first_line_that_does_not_begin_like_a_number(tmp_path: Path) -> None:
+def test_a_header_is_a_first_line_none_of_whose_fields_is_a_number(tmp_path: Path) -> None:
+    # also headers that begin with a digit (a review: refused for a while)
     path = tmp_path / "p.txt"
-    for header in ("lon lat", "X [m],Y [m]", "x_m,y_m,w"):
+    for header in ("lon lat", "X [m],Y [m]", "x_m,y_m,w", "1st_x,1st_y", "2d_x 2d_y",
+                   "3D-X,3D-Y,w"):
         path.write_text(f"# scan\n{header}\n0.05 0.05\n")
         assert read_point_cloud(path, resolution=0.1).values.tolist() == [[1.0]]
 

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import math
-import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,22 +17,18 @@ from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_tex
 
 __all__ = ["read_point_cloud", "read_xy_csv"]
 
-_NUMBER_START = re.compile(r"[+-]?\.?\d")
-"""How a number begins: a first line whose first field begins so is data, not a header."""
-
-
-def _starts_like_a_number(field: str) -> bool:
+def _parses(field: str) -> bool:
     try:
         float(field)
     except ValueError:
-        return _NUMBER_START.match(field) is not None
+        return False
     return True
 
 
 def read_xy_csv(p: Path) -> FloatArray:
     """Points of a text file, ``(N, 2)`` or ``(N, 3)`` float64: one ``x, y[, weight]`` a line,
-    separated by commas or whitespace, an optional header line first (one whose first field
-    does not begin like a number: ``x,y``, not ``1.0,2.o``), ``#`` comments and blank lines
+    separated by commas or whitespace, an optional header line first (one none of whose
+    fields is a number: ``x,y`` or ``1st_x,1st_y``, not ``1.0,2.o``), ``#`` comments and blank lines
     skipped. Every problem is an ``InputError`` naming the file and the line."""
     rows: list[list[float]] = []
     ncols = 0
@@ -48,7 +43,8 @@ def read_xy_csv(p: Path) -> FloatArray:
         except ValueError:
             # the first line may be a header such as "x,y,weight"; a typo in a first data
             # row ("1.0,2.o") is no header: dropping it would lose an obstacle
-            if not seen_line and not _starts_like_a_number(fields[0]):
+            semicolons = ";" in line and all(_parses(f) for f in line.replace(";", " ").split())
+            if not seen_line and not semicolons and not any(_parses(f) for f in fields):
                 seen_line = True
                 continue
             hint = " (separate the fields by commas or whitespace, not ';')" if ";" in line else ""
