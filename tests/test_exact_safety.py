@@ -272,3 +272,14 @@ def test_from_points_names_a_bad_shape_origin_or_padding(kw: dict[str, Any], wha
     # were: "too large" for (0, 5), raw ValueErrors and TypeErrors for the others
     with pytest.raises(InputError, match=f"^{what}: "):
         OccupancyGrid.from_points([[0.5, 0.5]], 0.2, **kw)
+
+
+def test_from_points_takes_numpy_numbers_for_shape_and_padding() -> None:
+    # a review: the new checks refused np.array([5, 5]) and np.float32(0.5) for a while
+    a = OccupancyGrid.from_points([[0.5, 0.5]], 0.2, origin=(0.0, 0.0), shape=np.array([5, 5]))
+    b = OccupancyGrid.from_points([[0.5, 0.5]], 0.2, origin=(0.0, 0.0), shape=(5, 5))
+    assert a.shape == b.shape == (5, 5) and np.array_equal(a.values, b.values)
+    c = OccupancyGrid.from_points([[0.5, 0.5]], 0.2, padding=np.float32(0.5))
+    assert c.shape == OccupancyGrid.from_points([[0.5, 0.5]], 0.2, padding=0.5).shape
+    with pytest.raises(InputError, match=r"^shape: "):
+        OccupancyGrid.from_points([[0.5, 0.5]], 0.2, origin=(0.0, 0.0), shape=(True, 5))

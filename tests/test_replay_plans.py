@@ -334,3 +334,11 @@ def test_plan_ahead_names_a_bad_position_or_lookahead(position: list[float], loo
     # a NaN pose raised an IndexError; a NaN or negative lookahead returned a path silently
     with pytest.raises(InputError, match=f"plan_ahead: {what}"):
         plan_ahead([[0.0, 1.0], [4.0, 1.0]], position, lookahead)
+
+
+def test_plan_ahead_and_exact_clearance_take_numpy_numbers() -> None:
+    plan_xy = [[0.0, 1.0], [4.0, 1.0]]
+    assert np.array_equal(plan_ahead(plan_xy, [0.0, 0.0], np.float32(2.0)),
+                          plan_ahead(plan_xy, [0.0, 0.0], 2.0))
+    line, pts = [[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0]]
+    assert exact_clearance(line, pts, np.float32(0.5)) == exact_clearance(line, pts, 0.5) == 2.0

@@ -14,7 +14,8 @@ import numpy as np
 
 from ..errors import InputError
 
-__all__ = ["SEED_MAX", "finite", "integer", "positive", "positive_option", "seed"]
+__all__ = ["SEED_MAX", "finite", "integer", "nonnegative", "positive", "positive_option",
+           "seed"]
 
 SEED_MAX = 2**63 - 1
 """The largest seed: seeds are integers in ``[0, 2**63 - 1]`` (they are stored as int64)."""
@@ -63,6 +64,29 @@ def positive(value: object, name: str) -> float:
         raise InputError(f"{name}: expected a number, got {value!r}") from None
     if not math.isfinite(v) or v <= 0:
         raise InputError(f"{name}: must be a positive finite number, got {value!r}")
+    return v
+
+
+def nonnegative(value: object, name: str) -> float:
+    """``value`` as a finite float ``>= 0``; strings and bools are refused.
+
+    Examples
+    --------
+    >>> nonnegative(0, "padding")
+    0.0
+    >>> nonnegative("1", "padding")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: padding: expected a number, got '1'
+    """
+    if isinstance(value, bool | str | bytes):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    if not math.isfinite(v) or v < 0:
+        raise InputError(f"{name}: must be a finite number >= 0, got {value!r}")
     return v
 
 

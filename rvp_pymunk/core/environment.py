@@ -29,14 +29,17 @@ grid see no obstacles unless exact points lie there.
 from __future__ import annotations
 
 import math
+import operator
 import os
 from functools import cached_property
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
+from .._shared.validate import nonnegative as _nonnegative
 from .._shared.validate import positive as _positive
 from ..errors import InputError
 from .geometry import densify, point_segment_distance, point_square_distance, segment_square_distance
@@ -59,6 +62,21 @@ MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
 IntArray = NDArray[np.int64]
+
+
+def _shape(shape: Any) -> tuple[int, int]:
+    """``shape`` as two whole numbers >= 1 (rows, columns): ints, numpy integers, an array."""
+    try:
+        items = list(shape)
+        if isinstance(shape, (str, bytes)) or len(items) != 2 or any(
+                isinstance(n, (bool, np.bool_)) for n in items):
+            raise TypeError
+        rows, cols = (operator.index(n) for n in items)
+    except (TypeError, ValueError):
+        rows = cols = 0
+    if rows < 1 or cols < 1:
+        raise InputError(f"shape: expected two whole numbers >= 1 (rows, columns), got {shape!r}")
+    return rows, cols
 
 
 def _point_cloud(points: ArrayLike, weights: ArrayLike | None) -> tuple[FloatArray, FloatArray]:
@@ -210,9 +228,7 @@ class OccupancyGrid:
         """
         res = _positive(resolution, "resolution")
         pts, w = _point_cloud(points, weights)
-        if not (isinstance(padding, (int, float)) and not isinstance(padding, bool)
-                and math.isfinite(padding) and padding >= 0):
-            raise InputError(f"padding: must be a number >= 0 [m], got {padding!r}")
+        padding = _nonnegative(padding, "padding")
         if origin is None:
             if len(pts) == 0:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")
@@ -225,12 +241,7 @@ class OccupancyGrid:
             if org.shape != (2,) or not np.all(np.isfinite(org)):
                 raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
         if shape is not None:
-            if not (isinstance(shape, (tuple, list)) and len(shape) == 2 and all(
-                    isinstance(n, (int, np.integer)) and not isinstance(n, bool) and n >= 1
-                    for n in shape)):
-                raise InputError(f"shape: expected two whole numbers >= 1 (rows, columns), "
-                                 f"got {shape!r}")
-            shape = (int(shape[0]), int(shape[1]))
+            shape = _shape(shape)
         if shape is None:
             if len(pts) == 0:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")

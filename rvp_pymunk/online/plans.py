@@ -31,6 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
+from .._shared.validate import positive
 from ..core.geometry import arc_length, drop_repeats
 from ..errors import InputError
 
@@ -154,10 +155,7 @@ def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> Flo
     pos = np.asarray(position, dtype=np.float64).reshape(-1)
     if pos.shape != (2,) or not np.all(np.isfinite(pos)):
         raise InputError(f"plan_ahead: position must be two finite numbers, got {position!r}")
-    if not (isinstance(lookahead, (int, float)) and math.isfinite(lookahead) and lookahead > 0):
-        raise InputError(f"plan_ahead: lookahead must be a finite number > 0 [m], got "
-                         f"{lookahead!r}")
-    return follow(plan_xy, pos, lookahead).path
+    return follow(plan_xy, pos, positive(lookahead, "plan_ahead: lookahead")).path
 
 
 def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float, *, snap: float = 0.0

@@ -51,6 +51,7 @@ from scipy.spatial import cKDTree
 
 from .._shared.files import atomic_bytes, is_within, staged_outputs, write_json
 from .._shared.types import FloatArray
+from .._shared.validate import positive
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
 from ..core.params import Params
@@ -191,8 +192,7 @@ def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
     >>> exact_clearance([[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0], [12.0, 0.0]], 4.0)
     2.0
     """
-    if not (isinstance(spacing, (int, float)) and math.isfinite(spacing) and spacing > 0):
-        raise InputError(f"exact_clearance: spacing must be a finite number > 0, got {spacing!r}")
+    spacing = positive(spacing, "exact_clearance: spacing")
     pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
     if len(pts) == 0:
         return math.inf
