@@ -12,6 +12,7 @@ import pytest
 import rvp_pymunk as rvp
 from rvp_pymunk.cli import main
 from rvp_pymunk.core.params import MAX_STEPS, MIN_STEPS_CAP
+from rvp_pymunk.core.problem import MAX_KERNEL_CELLS, Problem
 from rvp_pymunk.io.scenes import load_scene
 from rvp_pymunk.online import drive as drive_mod
 from rvp_pymunk.online.drive import MAX_CYCLES, drive
@@ -317,20 +318,35 @@ def _wall() -> rvp.OccupancyGrid:
 
 
 @pytest.mark.parametrize("decay", [3.0, 1e3, 1e300])
-def test_a_growing_force_whose_last_kernel_would_not_fit_is_refused(decay: float) -> None:
+def test_a_growing_force_stops_before_a_kernel_that_would_not_fit(
+        decay: float, caplog: pytest.LogCaptureFixture) -> None:
     # lambda^(k-1) grows a1, a3 and the cutoff: at decay 3 the eighth iteration's kernel is
-    # 2,187 times the first's (5 GB and 25 s on this wall before; 1e3 was killed for memory)
-    with pytest.raises(rvp.ParamsError, match=r"Params\.decay: .* at iteration 8 \(max_iters\)"):
-        rvp.plan([[2.0, 10.0], [18.0, 10.0]], _wall(), rvp.Params(decay=decay, rescue=False))
-
-
-def test_a_growing_force_within_the_kernel_bound_still_plans() -> None:
-    # the bound is on the last iteration's kernel: 1.5^7 = 17 times fits; one iteration never
-    # grows, whatever the decay
+    # 2,187 times the first's (5 GB and 25 s on this wall before; 1e3 was killed for memory).
+    # The loop now stops at the first iteration whose kernel would pass the bound
     wall = _wall()
-    path = [[2.0, 10.0], [18.0, 10.0]]
-    assert rvp.plan(path, wall, rvp.Params(decay=1.5)).iterations >= 1
-    assert rvp.plan(path, wall, rvp.Params(decay=1e300, max_iters=1, rescue=False)).steps > 0
+    p = rvp.Params(decay=decay, rescue=False)
+    prob = Problem([[2.0, 10.0], [18.0, 10.0]], wall, p)
+    fits = [k for k in range(1, p.max_iters + 1) if prob.kernel_fits(k)]
+    assert fits == list(range(1, len(fits) + 1)) and len(fits) < p.max_iters
+    reach = prob.params.field_cutoff * decay ** (len(fits) - 1) / wall.resolution
+    assert reach <= MAX_KERNEL_CELLS < reach * decay
+    with caplog.at_level("INFO", logger="rvp_pymunk"):
+        r = rvp.plan([[2.0, 10.0], [18.0, 10.0]], wall, p)
+    assert r.iterations <= len(fits) and not r.safe
+    assert f"iteration {len(fits) + 1}: the growing force would reach over" in caplog.text
+
+
+def test_a_growing_force_that_stops_early_is_not_refused() -> None:
+    # a review: refusing up front (as if all max_iters always ran) refused plans that end
+    # safe in a few iterations; the same problem plans as before, bit for bit
+    v = np.zeros((40, 100))
+    v[18:23, 48:53] = 1.0
+    grid = rvp.OccupancyGrid(v, resolution=0.2)
+    path = [[1.0, 4.1], [19.0, 4.1]]
+    r = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, decay=3.0))
+    assert r.safe
+    long = rvp.plan(path, grid, rvp.Params(safety_margin=0.3, decay=1.5, max_iters=20))
+    assert long.safe
 
 
 def test_smoothing_has_a_documented_bound() -> None:

@@ -30,7 +30,7 @@ from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
 from .metrics import Collision, max_curvature, signed_curvature
 from .params import Params
-from .problem import MAX_MASSES, Model, Problem, evenly, freeze
+from .problem import MAX_KERNEL_CELLS, MAX_MASSES, Model, Problem, evenly, freeze
 from .rescue import Guide, rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
 from .tighten import ROUTE_FACTOR, tighten
@@ -306,6 +306,11 @@ class _Search:
         prev: tuple[int, float] | None = None
         hand = self.handover if early and not rescue else None
         for k in range(first, iters + 1):
+            if not prob.kernel_fits(k):
+                # Params.decay > 1: this iteration's force would reach beyond the kernel bound
+                log.info("iteration %d: the growing force would reach over %d cells: stop", k,
+                         MAX_KERNEL_CELLS)
+                return False
             ps = one_pass(prob, x, iteration=k, extra_s=extra, label=len(self.history) + 1,
                           rng=self.rng, observer=self.observer, injection=self.injection,
                           budget=self.budget if hand is None else hand, sided=sided)

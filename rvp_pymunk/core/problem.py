@@ -130,17 +130,6 @@ class Problem:
                 f"{p.field_cutoff / grid.resolution:.3g} cells at resolution {grid.resolution} m "
                 f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
             )
-        if p.decay > 1.0 and p.max_iters > 1:
-            # a1, a3 and the cutoff grow by lambda^(k-1) at iteration k: the last one's
-            # kernel must fit too (in logarithms: lambda^(k-1) may overflow a float)
-            grown = (math.log(p.field_cutoff / grid.resolution)
-                     + (p.max_iters - 1) * math.log(p.decay))
-            if not grown <= math.log(MAX_KERNEL_CELLS):
-                raise ParamsError(
-                    f"Params.decay: {p.decay:g} grows the field cutoff by decay^(k-1) to "
-                    f"{math.exp(min(grown, 700.0)):.3g} cells at iteration {p.max_iters} "
-                    f"(max_iters) at resolution {grid.resolution} m (at most "
-                    f"{MAX_KERNEL_CELLS}); lower decay or max_iters")
         # the field and the rescue route only need the map around the path: on a large
         # map, work on a window (the collision check always uses the whole grid)
         pad = max(5.0, 0.5 * length) + p.field_cutoff
@@ -190,6 +179,17 @@ class Problem:
                 stiff_clearance=0.5 * p.safety_margin,
             )
         return self._fields[a1]
+
+    def kernel_fits(self, iteration: int) -> bool:
+        """Whether iteration ``iteration``'s force kernel is within :data:`MAX_KERNEL_CELLS`:
+        ``a1``, ``a3`` and the cutoff grow by ``decay^(k-1)`` at iteration ``k`` (the first
+        is checked when the problem is made). In logarithms: the power may overflow."""
+        p = self.params
+        if p.decay <= 1.0 or iteration <= 1:
+            return True
+        grown = math.log(p.field_cutoff / self.grid.resolution) + (iteration - 1) * math.log(
+            p.decay)
+        return grown <= math.log(MAX_KERNEL_CELLS)
 
     def check(self, path: FloatArray, *, exact: bool = True) -> Collision:
         """Collision ``delta_c`` of ``path`` against the whole grid the caller passed."""
