@@ -164,6 +164,27 @@ def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
     assert list((tmp_path / "o").iterdir()) == []
 
 
+def test_staged_errors_name_the_users_path_from_a_relative_target_and_nested_temps(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    # a review: with a relative --out the absolute temporary paths a writer reports (a bag
+    # written under a temporary folder of its own) were left as they were, and an InputError
+    # naming the staging folder passed through
+    import errno
+
+    from rvp_pymunk._shared.files import staged_outputs
+
+    monkeypatch.chdir(tmp_path)
+    with pytest.raises(OSError) as info, staged_outputs("o2") as stage:
+        inner = stage.resolve() / ".replay_bag.j1_d2scd" / "replay_bag" / "replay_bag.mcap"
+        raise OSError(errno.ENOSPC, "No space left on device", str(inner))
+    assert info.value.filename == str(Path("o2") / "replay_bag" / "replay_bag" /
+                                      "replay_bag.mcap")
+    with pytest.raises(rvp.InputError) as err, staged_outputs("o2") as stage:
+        raise rvp.InputError(f"{stage.resolve()}/replay_bag: cannot write the bag (x)")
+    assert str(err.value) == "o2/replay_bag: cannot write the bag (x)"
+    assert list(Path("o2").iterdir()) == []
+
+
 def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:
     assert main(["run", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())

@@ -119,20 +119,33 @@ _TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)")
 """A temporary name of :func:`atomic_path` (``.stem.XXXXXXXX.suffix``)."""
 
 
+def _user_name(name: str, tmp: Path, dest: Path) -> str:
+    """A path under the staging folder ``tmp``, as the user's path under ``dest``: each
+    temporary component of :func:`atomic_path` (``.stem.XXXXXXXX.suffix``) stands for its
+    target; ``tmp`` and ``name`` are compared as absolute paths. Other names are kept."""
+    try:
+        rel = Path(os.path.abspath(name)).relative_to(os.path.abspath(tmp))
+    except ValueError:
+        return name
+    parts = []
+    for part in rel.parts:
+        m = _TEMP_NAME.fullmatch(part)
+        parts.append(m["stem"] + m["suffix"] if m is not None else part)
+    return str(dest.joinpath(*parts))
+
+
+def _user_text(text: str, tmp: Path, dest: Path) -> str:
+    """``text`` (an error message) with every path under ``tmp`` it names made the user's."""
+    roots = sorted({str(tmp), os.path.abspath(tmp)}, key=len, reverse=True)
+    pattern = re.compile("(" + "|".join(re.escape(r) for r in roots) + r")[^\s:'\"]*")
+    return pattern.sub(lambda m: _user_name(m.group(0), tmp, dest), text)
+
+
 def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
     """``exc`` with its file names under the staging folder ``tmp`` mapped into ``dest``."""
     def fix(name: object) -> object:
         if isinstance(name, str | os.PathLike):
-            p = Path(name)
-            try:
-                rel = p.relative_to(tmp)
-            except ValueError:
-                return name
-            # a temporary name of atomic_path (".stem.XXXX.suffix") stands for its target
-            m = _TEMP_NAME.fullmatch(rel.name)
-            if m is not None:
-                rel = rel.with_name(m["stem"] + m["suffix"])
-            return str(dest / rel)
+            return _user_name(os.fspath(name), tmp, dest)
         return name
 
     new = type(exc)(exc.errno, exc.strerror or str(exc), fix(exc.filename))
@@ -243,10 +256,16 @@ def staged_outputs(target: str | os.PathLike[str], own: Iterable[str] = ()) -> I
             yield tmp
         except OSError as exc:
             raise _user_path(exc, tmp, dest) from None
+        except InputError as exc:
+            exc.args = (_user_text(str(exc), tmp, dest),)  # its own type, the user's paths
+            raise
         moves = _moves(tmp, dest)
         written = _files_of(moves)
         for src, final in moves:
-            os.replace(src, final)
+            try:
+                os.replace(src, final)  # a rename within one folder's file system
+            except OSError as exc:
+                raise _user_path(exc, tmp, dest) from None
         for pattern in own:
             for old in sorted(dest.glob(pattern)):
                 if old not in written and old.is_file() and not old.is_symlink():
