@@ -44,6 +44,16 @@ def finite(value: object, name: str) -> float:
     return v
 
 
+def _real(value: object, name: str) -> float:
+    """``value`` as a float (maybe not finite); strings and bools are refused."""
+    if isinstance(value, bool | str | bytes):
+        raise InputError(f"{name}: expected a number, got {value!r}")
+    try:
+        return float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise InputError(f"{name}: expected a number, got {value!r}") from None
+
+
 def positive(value: object, name: str) -> float:
     """``value`` as a positive finite float; strings and bools are refused.
 
@@ -56,12 +66,7 @@ def positive(value: object, name: str) -> float:
     ...
     rvp_pymunk.errors.InputError: resolution: must be a positive finite number, got 0
     """
-    if isinstance(value, bool | str | bytes):
-        raise InputError(f"{name}: expected a number, got {value!r}")
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    v = _real(value, name)
     if not math.isfinite(v) or v <= 0:
         raise InputError(f"{name}: must be a positive finite number, got {value!r}")
     return v
@@ -79,12 +84,7 @@ def nonnegative(value: object, name: str) -> float:
     ...
     rvp_pymunk.errors.InputError: padding: expected a number, got '1'
     """
-    if isinstance(value, bool | str | bytes):
-        raise InputError(f"{name}: expected a number, got {value!r}")
-    try:
-        v = float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
-        raise InputError(f"{name}: expected a number, got {value!r}") from None
+    v = _real(value, name)
     if not math.isfinite(v) or v < 0:
         raise InputError(f"{name}: must be a finite number >= 0, got {value!r}")
     return v

@@ -64,6 +64,17 @@ MAX_CELLS = 50_000_000
 IntArray = NDArray[np.int64]
 
 
+def _origin(origin: ArrayLike) -> FloatArray:
+    """``origin`` as two finite floats ``(x, y)`` (``InputError`` otherwise)."""
+    try:
+        org = np.array(origin, dtype=np.float64).reshape(-1)
+    except (TypeError, ValueError):
+        raise InputError(f"origin: expected (x, y), got {origin!r}") from None
+    if org.shape != (2,) or not np.all(np.isfinite(org)):
+        raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
+    return org
+
+
 def _shape(shape: Any) -> tuple[int, int]:
     """``shape`` as two whole numbers >= 1 (rows, columns): ints, numpy integers, an array."""
     try:
@@ -162,12 +173,7 @@ class OccupancyGrid:
         if np.any(arr < 0):
             raise InputError("grid values: negative cell values (eps must be >= 0)")
         self.resolution = _positive(resolution, "resolution")
-        try:
-            org = np.array(origin, dtype=np.float64).reshape(-1)
-        except (TypeError, ValueError):
-            raise InputError(f"origin: expected (x, y), got {origin!r}") from None
-        if org.shape != (2,) or not np.all(np.isfinite(org)):
-            raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
+        org = _origin(origin)
         far = np.abs(org) + np.array(arr.shape[::-1]) * self.resolution
         if not np.all(far <= MAX_COORD):
             raise InputError(f"origin: the grid reaches {float(far.max()):.3g} m from (0, 0), "
@@ -234,12 +240,7 @@ class OccupancyGrid:
                 raise InputError("points: empty point cloud needs an explicit origin and shape")
             org = np.floor((pts.min(axis=0) - padding) / res) * res
         else:
-            try:
-                org = np.array(origin, dtype=np.float64).reshape(-1)
-            except (TypeError, ValueError):
-                raise InputError(f"origin: expected (x, y), got {origin!r}") from None
-            if org.shape != (2,) or not np.all(np.isfinite(org)):
-                raise InputError(f"origin: expected two finite numbers (x, y), got {origin!r}")
+            org = _origin(origin)
         if shape is not None:
             shape = _shape(shape)
         if shape is None:
