@@ -339,7 +339,7 @@ def test_a_header_is_a_first_line_none_of_whose_fields_is_a_number(tmp_path: Pat
     # also headers that begin with a digit (a review: refused for a while)
     path = tmp_path / "p.txt"
     for header in ("lon lat", "X [m],Y [m]", "x_m,y_m,w", "1st_x,1st_y", "2d_x 2d_y",
-                   "3D-X,3D-Y,w"):
+                   "3D-X,3D-Y,w", "scan 3", "x,y,nan"):
         path.write_text(f"# scan\n{header}\n0.05 0.05\n")
         assert read_point_cloud(path, resolution=0.1).values.tolist() == [[1.0]]
 
@@ -509,6 +509,10 @@ def test_truncated_movingai(tmp_path: Path) -> None:
         ("x,y\n", "no x, y rows that parse"),
         # a review: a typo in the first row was taken as a header and the point dropped
         ("1.0,2.o\n3,4\n", "line 1: not a number in '1.0,2.o'"),
+        # and a first row of broken numbers is no header either (a second review)
+        ("1.o,2.o\n3,4\n", "line 1: not a number"),
+        ("0x1,0x2\n3,4\n", "line 1: not a number"),
+        ("1.0m,2.0m\n3,4\n", "line 1: not a number"),
         ("-.5,x\n3,4\n", "line 1: not a number"),
         ("x,y\n1.0,2.o\n", "line 2: not a number"),
         # and a ';' file was an empty cloud

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import re
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -25,11 +26,24 @@ def _parses(field: str) -> bool:
     return True
 
 
+_NUMBER_START = re.compile(r"[+-]?\.?\d")
+_WORD = re.compile(r"[A-Za-z_]{2}")
+
+
+def _is_header(fields: list[str]) -> bool:
+    """Whether a first line of ``fields`` is a header: its first field is no number, and
+    some field is a name: it does not begin like a number (``x``, ``scan``) or holds two
+    letters in a row (``1st_x``, ``2d_x``). A typo in a number (``1.o``, ``1.0m``, ``0x1``)
+    is none, so a broken first row is an error, not a dropped obstacle."""
+    return not _parses(fields[0]) and any(
+        _NUMBER_START.match(f) is None or _WORD.search(f) is not None for f in fields)
+
+
 def read_xy_csv(p: Path) -> FloatArray:
     """Points of a text file, ``(N, 2)`` or ``(N, 3)`` float64: one ``x, y[, weight]`` a line,
-    separated by commas or whitespace, an optional header line first (one none of whose
-    fields is a number: ``x,y`` or ``1st_x,1st_y``, not ``1.0,2.o``), ``#`` comments and blank lines
-    skipped. Every problem is an ``InputError`` naming the file and the line."""
+    separated by commas or whitespace, an optional header line first (:func:`_is_header`:
+    ``x,y`` or ``1st_x,1st_y``, not ``1.0,2.o`` or ``1.o,2.o``), ``#`` comments and blank
+    lines skipped. Every problem is an ``InputError`` naming the file and the line."""
     rows: list[list[float]] = []
     ncols = 0
     seen_line = False
@@ -43,8 +57,7 @@ def read_xy_csv(p: Path) -> FloatArray:
         except ValueError:
             # the first line may be a header such as "x,y,weight"; a typo in a first data
             # row ("1.0,2.o") is no header: dropping it would lose an obstacle
-            semicolons = ";" in line and all(_parses(f) for f in line.replace(";", " ").split())
-            if not seen_line and not semicolons and not any(_parses(f) for f in fields):
+            if not seen_line and _is_header(fields):
                 seen_line = True
                 continue
             hint = " (separate the fields by commas or whitespace, not ';')" if ";" in line else ""
@@ -104,7 +117,7 @@ def read_point_cloud(
     path : str or os.PathLike
         ``.npy``: an array ``(N, 2)`` or ``(N, 3)``. Anything else is text: one point a line,
         ``x, y[, weight]`` separated by commas or whitespace, an optional header line first
-        (whose first field does not begin like a number; a first row ``1.0,2.o`` is an error),
+        (``x,y`` or ``1st_x,1st_y``; a first row ``1.0,2.o`` or ``1.o,2.o`` is an error),
         ``#`` comments and blank lines skipped.
     resolution : float
         Cell size, metres.
