@@ -267,7 +267,10 @@ def test_max_detour_flags_a_long_safe_path() -> None:
     ({"shape": (-1, -5), "origin": (0.0, 0.0)}, "shape"),
     ({"shape": (2.5, 5), "origin": (0.0, 0.0)}, "shape"),
     ({"padding": "1"}, "padding"), ({"padding": float("nan")}, "padding"),
-    ({"origin": (1.0,)}, "origin"), ({"origin": (0.0, float("inf"))}, "origin")])
+    ({"origin": (1.0,)}, "origin"), ({"origin": (0.0, float("inf"))}, "origin"),
+    ({"padding": np.True_}, "padding"), ({"padding": 10**400}, "padding"),
+    ({"shape": {20, 10}, "origin": (0.0, 0.0)}, "shape"),
+    ({"shape": range(3, 5), "origin": (0.0, 0.0)}, "shape")])
 def test_from_points_names_a_bad_shape_origin_or_padding(kw: dict[str, Any], what: str) -> None:
     # were: "too large" for (0, 5), raw ValueErrors and TypeErrors for the others
     with pytest.raises(InputError, match=f"^{what}: "):

@@ -182,6 +182,10 @@ def test_staged_errors_name_the_users_path_from_a_relative_target_and_nested_tem
     with pytest.raises(rvp.InputError) as err, staged_outputs("o2") as stage:
         raise rvp.InputError(f"{stage.resolve()}/replay_bag: cannot write the bag (x)")
     assert str(err.value) == "o2/replay_bag: cannot write the bag (x)"
+    with pytest.raises(rvp.InputError) as err, staged_outputs("o2") as stage:
+        raise rvp.InputError(f"cannot write {stage.resolve()}/.plan.abcd1234.csv. Also "
+                             f"/mnt/{stage.name}/y is not ours")
+    assert str(err.value) == f"cannot write o2/plan.csv. Also /mnt/{stage.name}/y is not ours"
     assert list(Path("o2").iterdir()) == []
 
 
@@ -359,7 +363,7 @@ def test_a_growing_force_stops_before_a_kernel_that_would_not_fit(
 
 def test_a_growing_force_that_stops_early_is_not_refused() -> None:
     # a review: refusing up front (as if all max_iters always ran) refused plans that end
-    # safe in a few iterations; the same problem plans as before, bit for bit
+    # safe in a few iterations; they plan again
     v = np.zeros((40, 100))
     v[18:23, 48:53] = 1.0
     grid = rvp.OccupancyGrid(v, resolution=0.2)

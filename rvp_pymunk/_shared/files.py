@@ -120,25 +120,36 @@ _TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)")
 
 
 def _user_name(name: str, tmp: Path, dest: Path) -> str:
-    """A path under the staging folder ``tmp``, as the user's path under ``dest``: each
-    temporary component of :func:`atomic_path` (``.stem.XXXXXXXX.suffix``) stands for its
-    target; ``tmp`` and ``name`` are compared as absolute paths. Other names are kept."""
+    """A path under the staging folder ``tmp``, as the user's path under ``dest``: a
+    temporary name of :func:`atomic_path` (``.stem.XXXXXXXX.suffix``) stands for its target,
+    as the first component under ``tmp`` (a staged folder) or the last (a staged file);
+    ``tmp`` and ``name`` are compared as absolute paths. Other names are kept as given."""
     try:
         rel = Path(os.path.abspath(name)).relative_to(os.path.abspath(tmp))
     except ValueError:
         return name
-    parts = []
-    for part in rel.parts:
-        m = _TEMP_NAME.fullmatch(part)
-        parts.append(m["stem"] + m["suffix"] if m is not None else part)
+    parts = list(rel.parts)
+    for k in {0, len(parts) - 1} if parts else ():
+        m = _TEMP_NAME.fullmatch(parts[k])
+        if m is not None:
+            parts[k] = m["stem"] + m["suffix"]
     return str(dest.joinpath(*parts))
 
 
 def _user_text(text: str, tmp: Path, dest: Path) -> str:
-    """``text`` (an error message) with every path under ``tmp`` it names made the user's."""
+    """``text`` (an error message) with every path under ``tmp`` it names made the user's: a
+    path starts the text or follows a space, quote, parenthesis or ``=``, and ends before
+    a space, quote or colon (a full stop or comma after it is kept as it is)."""
     roots = sorted({str(tmp), os.path.abspath(tmp)}, key=len, reverse=True)
-    pattern = re.compile("(" + "|".join(re.escape(r) for r in roots) + r")[^\s:'\"]*")
-    return pattern.sub(lambda m: _user_name(m.group(0), tmp, dest), text)
+    pattern = re.compile(r"(?:^|(?<=[\s'\"(=]))(?:" + "|".join(re.escape(r) for r in roots)
+                         + r")(?:/[^\s:'\"]*)?")
+
+    def user(m: re.Match[str]) -> str:
+        path = m.group(0)
+        core = path.rstrip(".,;)")
+        return _user_name(core, tmp, dest) + path[len(core):]
+
+    return pattern.sub(user, text)
 
 
 def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
@@ -257,7 +268,8 @@ def staged_outputs(target: str | os.PathLike[str], own: Iterable[str] = ()) -> I
         except OSError as exc:
             raise _user_path(exc, tmp, dest) from None
         except InputError as exc:
-            exc.args = (_user_text(str(exc), tmp, dest),)  # its own type, the user's paths
+            if len(exc.args) == 1 and type(exc).__str__ is BaseException.__str__:
+                exc.args = (_user_text(str(exc), tmp, dest),)  # its own type, the user's paths
             raise
         moves = _moves(tmp, dest)
         written = _files_of(moves)

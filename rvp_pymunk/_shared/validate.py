@@ -46,11 +46,11 @@ def finite(value: object, name: str) -> float:
 
 def _real(value: object, name: str) -> float:
     """``value`` as a float (maybe not finite); strings and bools are refused."""
-    if isinstance(value, bool | str | bytes):
+    if isinstance(value, bool | np.bool_ | str | bytes):
         raise InputError(f"{name}: expected a number, got {value!r}")
     try:
         return float(value)  # type: ignore[arg-type]
-    except (TypeError, ValueError):
+    except (TypeError, ValueError, OverflowError):
         raise InputError(f"{name}: expected a number, got {value!r}") from None
 
 

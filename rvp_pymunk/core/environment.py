@@ -76,10 +76,13 @@ def _origin(origin: ArrayLike) -> FloatArray:
 
 
 def _shape(shape: Any) -> tuple[int, int]:
-    """``shape`` as two whole numbers >= 1 (rows, columns): ints, numpy integers, an array."""
+    """``shape`` as two whole numbers >= 1 (rows, columns): a tuple, list or array of ints
+    or numpy integers."""
     try:
+        if not isinstance(shape, tuple | list | np.ndarray):
+            raise TypeError
         items = list(shape)
-        if isinstance(shape, (str, bytes)) or len(items) != 2 or any(
+        if len(items) != 2 or any(
                 isinstance(n, (bool, np.bool_)) for n in items):
             raise TypeError
         rows, cols = (operator.index(n) for n in items)
