@@ -15,10 +15,11 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._shared.files import check_outputs, is_within
+from .._shared.files import check_outputs
 from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import (
+    _check_bag_target,
     _check_int,
     _check_max_range,
     _check_pos,
@@ -76,20 +77,15 @@ def _base_to_laser(text: str | None) -> tuple[float, float, float] | None:
     return (vals[0], vals[1], vals[2])
 
 
-def _check_out(out: Path, *, frames: bool = False, bag: bool = False) -> None:
+def _check_out(out: Path, log: str, *, frames: bool = False, bag: bool = False) -> None:
     """That the folder ``out`` is, or can be made, a writable folder, and that no output path
     in it is taken by something the replay would not replace (nothing is created); with
-    ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace."""
+    ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace, not ``log``."""
     names = ["replay.jsonl", "summary.json", "replay.png"]
     names += ["frames/", "replay.gif"] if frames else []
     check_outputs(out, names + (["replay_bag/"] if bag else []))
-    old = out / "replay_bag"
-    if bag and (old.exists() or old.is_symlink()):
-        from ..io.rosbag_write import is_bag_folder
-
-        if not is_bag_folder(old):
-            raise InputError(f"{old}: exists and is not only a ROS 2 bag; --bag would "
-                             "replace it (move it away or choose another --out)")
+    if bag:
+        _check_bag_target(out / "replay_bag", log, writer="--bag", out="--out")
 
 
 def _cmd_replay(args: argparse.Namespace) -> int:
@@ -111,10 +107,7 @@ def _run_replay(args: argparse.Namespace) -> int:
         check_steps(args.step_budget, "--step-budget")
     base_to_laser = _base_to_laser(args.base_to_laser)
     out = Path(args.out)
-    _check_out(out, frames=bool(args.frames), bag=bool(args.bag))
-    if args.bag and is_within(Path(args.log), out / "replay_bag"):
-        raise InputError(f"{args.log}: is the bag --bag would write ({out / 'replay_bag'}); "
-                         "choose another --out")
+    _check_out(out, args.log, frames=bool(args.frames), bag=bool(args.bag))
     plans = None
     if args.plan_topic is None:
         lg = load_log(args.log, scan_topic=args.scan_topic, max_range=args.max_range,

@@ -613,19 +613,21 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
     return written
 
 
-def _check_bag_target(old: Path, source: str) -> None:
+def _check_bag_target(old: Path, source: str | os.PathLike[str], *, writer: str = "the bag",
+                     out: str = "output folder") -> None:
     """Raise unless ``old`` (``out/replay_bag``) is free, or a bag folder and nothing else
-    that is not the log being replayed (``source``)."""
+    that is not the log being replayed (``source``). ``writer`` and ``out`` name the bag and
+    the output folder in the messages (the command line's ``--bag`` and ``--out``)."""
     from ..io.rosbag_write import is_bag_folder
 
     if not (old.exists() or old.is_symlink()):
         return
     if is_within(Path(source), old):
-        raise InputError(f"{source}: is the bag the replay would write ({old}); choose another "
-                         "output folder")
+        raise InputError(f"{source}: is the bag {writer} would write ({old}); choose another "
+                         f"{out}")
     if not is_bag_folder(old):
-        raise InputError(f"{old}: exists and is not only a ROS 2 bag; the bag would replace it "
-                         "(move it away or choose another output folder)")
+        raise InputError(f"{old}: exists and is not only a ROS 2 bag; {writer} would replace it "
+                         f"(move it away or choose another {out})")
 
 
 def _remove_stale(d: Path, *, frames: bool, bag: bool, source: str) -> None:
