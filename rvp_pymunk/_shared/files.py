@@ -25,6 +25,7 @@ __all__ = [
     "atomic_write",
     "check_out_folder",
     "check_outputs",
+    "existing_ancestor",
     "is_within",
     "staged_outputs",
     "write_csv",
@@ -166,6 +167,15 @@ def _user_path(exc: OSError, tmp: Path, dest: Path) -> OSError:
     return new
 
 
+def existing_ancestor(path: Path) -> Path:
+    """The nearest folder above ``path`` that exists (or is a symbolic link): where
+    ``path.mkdir(parents=True)`` starts making folders."""
+    up = path.parent
+    while not (up.exists() or up.is_symlink()) and up != up.parent:
+        up = up.parent
+    return up
+
+
 def check_out_folder(out: Path, what: str = "--out") -> None:
     """That the output folder ``out`` (the option ``what``) is, or can be made, a writable
     folder; nothing is created. ``InputError`` naming ``out`` and ``what`` otherwise."""
@@ -177,9 +187,7 @@ def check_out_folder(out: Path, what: str = "--out") -> None:
         if not os.access(out, os.W_OK | os.X_OK):
             raise InputError(f"{out}: {what} folder is not writable")
         return
-    up = out.parent
-    while not (up.exists() or up.is_symlink()):
-        up = up.parent
+    up = existing_ancestor(out)
     if not up.is_dir():
         raise InputError(f"{out}: {what} cannot be made: {up} is a file, not a folder")
     if not os.access(up, os.W_OK | os.X_OK):

@@ -36,7 +36,7 @@ from typing import Any
 
 import numpy as np
 
-from .._shared.files import is_within
+from .._shared.files import existing_ancestor, is_within
 from .._shared.types import FloatArray
 from ..errors import InputError
 from .laser import LaserLog, scan_fault, yaw_to_quaternion
@@ -368,9 +368,7 @@ def _bag_folder(out: PathArg, storage: str) -> Path:
 def _check_parent(dest: Path) -> None:
     """Raise unless the folders above ``dest`` are folders, or can be made (a file on the way
     would fail ``mkdir`` with a bare "File exists")."""
-    up = dest.parent
-    while not (up.exists() or up.is_symlink()) and up != up.parent:
-        up = up.parent
+    up = existing_ancestor(dest)
     if not up.is_dir():
         raise _fail(dest, f"cannot be made: {up} is a file, not a folder")
 
