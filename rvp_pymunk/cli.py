@@ -17,7 +17,14 @@ from typing import Any
 import numpy as np
 
 from . import __version__
-from ._shared.files import check_out_folder, check_outputs, staged_outputs, write_csv, write_json
+from ._shared.files import (
+    FRAMES_OWN,
+    check_out_folder,
+    check_outputs,
+    staged_outputs,
+    write_csv,
+    write_json,
+)
 from ._shared.progress import Progress
 from .core.metrics import max_curvature, path_length
 from .core.planner import Result, Status, plan
@@ -53,9 +60,6 @@ def _result_json(scene: Scene, result: Result, seconds: float) -> dict[str, Any]
 
 RUN_OUTPUTS = ("path.csv", "plot.png", "result.json")
 """What ``rvp run`` writes into its output folder."""
-FRAMES_OWN = ("frames/frame_*.png",)
-"""The files of an earlier run's ``frames/`` that a run writing frames replaces (the others
-there are the user's, and stay)."""
 
 
 def _cmd_run(args: argparse.Namespace) -> int:

@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 from ..errors import InputError
 
 __all__ = [
+    "FRAMES_OWN",
     "atomic_bytes",
     "atomic_path",
     "atomic_stream",
@@ -114,6 +115,12 @@ def write_csv(target: str | os.PathLike[str], path: NDArray[np.float64], header:
     """A polyline as CSV (``repr`` precision: reading it back gives the same floats)."""
     lines = [header] + [f"{x!r},{y!r}" for x, y in path.tolist()]
     return atomic_bytes(target, ("\n".join(lines) + "\n").encode("utf-8"))
+
+
+FRAMES_OWN = ("frames/frame_*.png",)
+"""The frames an earlier run of a command that dumps frames (``rvp animate``, ``rvp drive``,
+``rvp replay``) wrote, for :func:`staged_outputs`' ``own``: a run with frames replaces them,
+and the user's other files in ``frames/`` stay."""
 
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)")

@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._shared.files import check_outputs, staged_outputs, write_json
+from .._shared.files import FRAMES_OWN, check_outputs, staged_outputs, write_json
 from .._shared.types import FloatArray
 from .._shared.validate import positive_option as _positive
 from ..core.budget import check_steps
@@ -562,7 +562,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     check_outputs(out, ("drive.json", "drive.png", *frames))  # before driving
     # every output or none: a failure leaves the folder's older set as it was; an earlier
     # run's frames are replaced by this one's, a user's files beside them stay
-    with staged_outputs(out, own=("frames/frame_*.png",) if args.frames else ()) as stage:
+    with staged_outputs(out, own=FRAMES_OWN if args.frames else ()) as stage:
         recorder = None
         if args.frames:
             from ..viz.frames import DriveRecorder

@@ -49,7 +49,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 from scipy.spatial import cKDTree
 
-from .._shared.files import atomic_bytes, is_within, staged_outputs, write_json
+from .._shared.files import FRAMES_OWN, atomic_bytes, is_within, staged_outputs, write_json
 from .._shared.types import FloatArray
 from .._shared.validate import positive
 from ..core.environment import MAX_CELLS, OccupancyGrid
@@ -566,8 +566,6 @@ def _summary(records: list[dict[str, Any]], skipped: dict[str, int], log_: Laser
 
 
 # -- outputs ------------------------------------------------------------------------------
-_FRAMES_OWN = ("frames/frame_*.png",)
-"""An earlier replay's frames, which a replay with frames replaces."""
 _BAG_OWN = tuple(f"replay_bag/{g}" for g in ("metadata.yaml", "*.mcap", "*.db3", "*.mcap-wal",
                                               "*.mcap-shm", "*.db3-wal", "*.db3-shm"))
 """The files of an earlier ``replay_bag/`` (a bag folder and nothing else), which a replay
@@ -590,7 +588,7 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
     d = Path(out)
     if bag:
         _check_bag_target(d / "replay_bag", report.log.source)
-    own = (_FRAMES_OWN if frames else ()) + (_BAG_OWN if bag else ())
+    own = (FRAMES_OWN if frames else ()) + (_BAG_OWN if bag else ())
     with staged_outputs(d, own=own) as stage:
         if bag:
             from ..io.rosbag_write import write_bag
