@@ -508,12 +508,11 @@ def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> 
     gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
     if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
         raise InputError("initial: must start and end where global_path does")
-    length = float(arc_length(start_path)[-1])
     if prob.too_long(start_path):
         # no path that long may be returned, and a string laid along it costs its length
         log.warning("initial: %.3g m long, beyond the %.3g m max_detour (L + 2 d_c) allows: "
-                    "not used, the string starts from the global path", length,
-                    prob.detour_limit())
+                    "not used, the string starts from the global path",
+                    float(arc_length(start_path)[-1]), prob.detour_limit())
         return prob.global_path
     start_path = start_path.copy()
     start_path[0], start_path[-1] = first[0], first[-1]
