@@ -195,3 +195,35 @@ def _laser_poses(src: os.PathLike[str] | str, topic: str, frame: str, track: _Tr
                          f"{LEVEL_TOLERANCE_DEG:g}); a tilted 2-D laser's returns are no planar scan")
     yaw = np.arctan2(track.rot[:, 1, 0], track.rot[:, 0, 0])
     return np.column_stack([track.trans[:, :2], yaw]), up < 0
+
+
+# -- tf chains ----------------------------------------------------------------------------------
+_Samples = list[tuple[int, tuple[float, ...]]]
+_Edges = dict[str, tuple[str, _Samples]]  # child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))])
+
+
+def _series(samples: _Samples) -> tuple[NDArray[np.int64], FloatArray]:
+    samples = sorted(samples, key=lambda s: s[0])
+    return (np.array([s[0] for s in samples], dtype=np.int64),
+            np.array([s[1] for s in samples], dtype=np.float64).reshape(-1, 7))
+
+
+def _chain(edges: _Edges, frame: str) -> list[str]:
+    """The frames from the root of ``frame``'s tf tree down to ``frame`` (just ``[frame]``
+    when no transform has it as child)."""
+    chain = [frame]
+    while chain[-1] in edges and edges[chain[-1]][0] not in chain:
+        chain.append(edges[chain[-1]][0])
+    chain.reverse()  # root first
+    return chain
+
+
+def _chain_track(edges: _Edges, chain: list[str], at: NDArray[np.int64]) -> _Track:
+    """The pose of ``chain[-1]`` in ``chain[0]``'s frame at the times ``at``: the transforms
+    along the chain (at least two frames), each interpolated, composed."""
+    pose: _Track | None = None
+    for child in chain[1:]:
+        p = _track(*_series(edges[child][1]), at)
+        pose = p if pose is None else pose.then(p)
+    assert pose is not None
+    return pose

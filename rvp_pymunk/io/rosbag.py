@@ -77,6 +77,9 @@ from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 from ._frames import (
     LEVEL_TOLERANCE_DEG,  # noqa: F401 (the readers' bound, rosbag.LEVEL_TOLERANCE_DEG)
+    _chain,
+    _chain_track,
+    _Edges,
     _laser_poses,
     _offset,
     _planar,
@@ -289,10 +292,6 @@ def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float,
         raise _fail(path, f"topic {topic}: {exc}") from None
 
 
-_Samples = list[tuple[int, tuple[float, ...]]]
-_Edges = dict[str, tuple[str, _Samples]]
-
-
 def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
     """child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))]) of every transform in
     TFMessages."""
@@ -305,33 +304,6 @@ def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
                 edges[child] = (parent, [])  # a re-parented frame: the latest parent wins
             edges[child][1].append((_stamp_ns(tr.header), _pose7_of(tr.transform)))
     return edges
-
-
-def _series(samples: _Samples) -> tuple[NDArray[np.int64], FloatArray]:
-    samples = sorted(samples, key=lambda s: s[0])
-    return (np.array([s[0] for s in samples], dtype=np.int64),
-            np.array([s[1] for s in samples], dtype=np.float64).reshape(-1, 7))
-
-
-def _chain(edges: _Edges, frame: str) -> list[str]:
-    """The frames from the root of ``frame``'s tf tree down to ``frame`` (just ``[frame]``
-    when no transform has it as child)."""
-    chain = [frame]
-    while chain[-1] in edges and edges[chain[-1]][0] not in chain:
-        chain.append(edges[chain[-1]][0])
-    chain.reverse()  # root first
-    return chain
-
-
-def _chain_track(edges: _Edges, chain: list[str], at: NDArray[np.int64]) -> _Track:
-    """The pose of ``chain[-1]`` in ``chain[0]``'s frame at the times ``at``: the transforms
-    along the chain (at least two frames), each interpolated, composed."""
-    pose: _Track | None = None
-    for child in chain[1:]:
-        p = _track(*_series(edges[child][1]), at)
-        pose = p if pose is None else pose.then(p)
-    assert pose is not None
-    return pose
 
 
 def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
@@ -494,6 +466,58 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
     return scans
 
 
+def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tuple[int, Any]]],
+               scan_t: str, meta: dict[str, Any], skipped: dict[str, int], *,
+               odom_topic: str | None, chosen_odom: str | None, tf: bool,
+               laser_frame: str | None, base_to_laser: tuple[float, float, float] | None,
+               off3: tuple[float, float, float]) -> tuple[LaserLog, str]:
+    """The scans of topic ``scan_t`` with their poses, and their pose source (:func:`read_bag`)."""
+    scan_msgs = msgs[scan_t]
+    if not scan_msgs:
+        raise _fail(src, f"topic {scan_t}: no messages")
+    rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
+    hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
+    stamps = [_stamp_s(m.header) for _, m in scan_msgs]
+    zero = len(hdr_ns) > 1 and not hdr_ns.any()
+    if zero:
+        hdr_ns = rec.copy()
+        stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
+    scan_frame = str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
+    frame = laser_frame or scan_frame
+
+    poses: FloatArray | None = None
+    mirrored = np.zeros(len(scan_msgs), dtype=bool)
+    track: _Track | None = None
+    odometry = np.zeros((0, 4))
+    source = ""
+    own = None if odom_topic is not None else _own_poses(src, scan_t, rec, msgs)
+    if own is not None:
+        poses, stamps, odometry = own
+        source = "rvp"
+        _placement_unused(src, laser_frame, scan_frame, base_to_laser is not None)
+    if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
+        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
+    if poses is None:
+        edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
+                 if tf else {})
+        track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen_odom, msgs,
+                                              odom_topic is None and tf, off3,
+                                              given=base_to_laser is not None)
+    if track is not None:
+        poses, mirrored = _laser_poses(src, scan_t, frame, track)
+    if poses is None:
+        what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
+        odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
+        odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
+               else "no nav_msgs/Odometry topic")
+        raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
+
+    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
+    params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
+    return (LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
+                     params=params, skipped=skipped, pose_source=source), source)
+
+
 def read_bag(
     path: PathArg,
     *,
@@ -600,50 +624,10 @@ def read_bag(
         source = ""
         laser_log = LaserLog(source=os.fspath(src), scans=(), skipped=skipped)
     else:
-        scan_msgs = msgs[scan_t]
-        if not scan_msgs:
-            raise _fail(src, f"topic {scan_t}: no messages")
-        rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
-        hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
-        stamps = [_stamp_s(m.header) for _, m in scan_msgs]
-        zero = len(hdr_ns) > 1 and not hdr_ns.any()
-        if zero:
-            hdr_ns = rec.copy()
-            stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
-        scan_frame = str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
-        frame = laser_frame or scan_frame
-
-        poses: FloatArray | None = None
-        mirrored = np.zeros(len(scan_msgs), dtype=bool)
-        track: _Track | None = None
-        odometry = np.zeros((0, 4))
-        source = ""
-        own = None if odom_topic is not None else _own_poses(src, scan_t, rec, msgs)
-        if own is not None:
-            poses, stamps, odometry = own
-            source = "rvp"
-            _placement_unused(src, laser_frame, scan_frame, base_to_laser is not None)
-        if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
-            logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
-        if poses is None:
-            edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
-                     if tf else {})
-            track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen["odom"], msgs,
-                                                  odom_topic is None and tf, off3,
-                                                  given=base_to_laser is not None)
-        if track is not None:
-            poses, mirrored = _laser_poses(src, scan_t, frame, track)
-        if poses is None:
-            what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
-            odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
-            odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
-                   else "no nav_msgs/Odometry topic")
-            raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
-
-        read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
-        params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
-        laser_log = LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
-                             params=params, skipped=skipped, pose_source=source)
+        laser_log, source = _laser_log(src, topics, msgs, scan_t, meta, skipped,
+                                       odom_topic=odom_topic, chosen_odom=chosen["odom"], tf=tf,
+                                       laser_frame=laser_frame, base_to_laser=base_to_laser,
+                                       off3=off3)
 
     paths, path_frame = _paths(src, chosen["path"], msgs)
     grids = ([] if chosen["grid"] is None else
