@@ -18,7 +18,8 @@ from rosbags.typesys import Stores, get_typestore
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io import rosbag, rosbag_write
+from rvp_pymunk.io import _bagmsg, rosbag_write
+from rvp_pymunk.io._bag_poses import NO_POSE
 from rvp_pymunk.io.laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, yaw_to_quaternion
 from rvp_pymunk.io.rosbag import BagData, read_bag, read_laser_bag
 from rvp_pymunk.io.rosbag_write import write_bag
@@ -166,7 +167,7 @@ def test_round_trip_is_bit_exact(tmp_path: Path, storage: str, suffix: str, t0: 
     # the bare storage file reads the same
     same_scans(lg, read_laser_bag(next(out.glob(f"*{suffix}"))))
     if t0 < 1:  # the header stamps alone would not have given these bits
-        assert any(rosbag._seconds(*rosbag._to_time(s.stamp)) != s.stamp for s in lg.scans)
+        assert any(_bagmsg._seconds(*_bagmsg._to_time(s.stamp)) != s.stamp for s in lg.scans)
 
 
 def keep_topics(src: Path, dst: Path, keep: set[str]) -> Path:
@@ -214,9 +215,9 @@ def test_order_survives_stamps_that_go_back_or_repeat(tmp_path: Path) -> None:
 def test_stamp_to_time_is_monotonic_and_within_half_a_nanosecond() -> None:
     rng = np.random.default_rng(3)
     t = np.sort(np.concatenate([rng.uniform(0, 2e9, 2000), rng.uniform(0, 1, 2000), [0.0, 1.0 - 1e-12]]))
-    ns = [sec * 10**9 + nsec for sec, nsec in map(rosbag._to_time, t)]
+    ns = [sec * 10**9 + nsec for sec, nsec in map(_bagmsg._to_time, t)]
     assert all(0 <= n for n in ns) and ns == sorted(ns)
-    back = np.array([rosbag._seconds(*rosbag._to_time(v)) for v in t])
+    back = np.array([_bagmsg._seconds(*_bagmsg._to_time(v)) for v in t])
     assert np.all(np.abs(back - t) <= 0.5e-9 + 2 * np.spacing(t))
 
 
@@ -307,12 +308,15 @@ def test_odometry_is_interpolated_in_position_and_angle(tmp_path: Path) -> None:
     x, y = 0.0 + w * 2.0, 0.0 + w * 4.0
     want = (x + 0.2 * math.cos(yaw) + 0.1 * math.sin(yaw), y + 0.2 * math.sin(yaw) - 0.1 * math.cos(yaw),
             canonical_yaw(yaw + 0.5))
-    got = data.log.scans[2].pose
+    got = data.log.scans[1].pose
+    assert data.log.scans[1].index == 2
     assert got[:2] == pytest.approx(want[:2], abs=1e-12) and got[2] == want[2]
-    # at a sample exactly, and clamped before and after
+    # at a sample exactly; the scans before and after the odometry are dropped, not given
+    # the nearest end's pose (which is where the robot was not), and counted
+    assert [s.index for s in data.log.scans] == [1, 2, 3]
+    assert data.log.skipped == {NO_POSE: 2}
     yaws = [s.pose[2] for s in data.log.scans]
-    assert yaws[0] == yaws[1] == canonical_yaw(3.0 + 0.5)
-    assert yaws[3] == yaws[4] == canonical_yaw(-3.0 + 0.5)
+    assert yaws[0] == canonical_yaw(3.0 + 0.5) and yaws[2] == canonical_yaw(-3.0 + 0.5)
     assert data.log.odometry[:, 0].tolist() == [10.0, 12.0]
     # an Odometry of the laser frame itself gets no offset
     bag_l = bag2(tmp_path / "l", [("/odom", odom_msg(10.0, 1.0, 2.0, 0.25, child="laser")),

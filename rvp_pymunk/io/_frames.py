@@ -105,18 +105,27 @@ class _Track:
     """A frame's pose at the scan times, two ways: ``planar`` ``(n, 3)`` x, y, yaw (rotations
     about z only, the heading of every quaternion), and the full 3-D ``trans`` ``(n, 3)`` and
     ``rot`` ``(n, 3, 3)``. ``level``: every rotation that went into it was about z alone, so
-    ``planar`` is exact (and is used, bit for bit what it always was)."""
+    ``planar`` is exact (and is used, bit for bit what it always was). ``covered``: the times
+    at which every moving transform that went into it was interpolated between samples, not
+    held at its first or last one (a frame that never moves covers every time)."""
 
     planar: FloatArray
     trans: FloatArray
     rot: FloatArray
     level: bool
+    covered: BoolArray
 
     def then(self, b: _Track) -> _Track:
         """``self (+) b``: b expressed in self's frame."""
         return _Track(planar=_compose(self.planar, b.planar),
                       trans=self.trans + np.einsum("nij,nj->ni", self.rot, b.trans),
-                      rot=np.einsum("nij,njk->nik", self.rot, b.rot), level=self.level and b.level)
+                      rot=np.einsum("nij,njk->nik", self.rot, b.rot), level=self.level and b.level,
+                      covered=self.covered & b.covered)
+
+    def subset(self, keep: BoolArray) -> _Track:
+        """The track at the times where ``keep`` is true."""
+        return _Track(planar=self.planar[keep], trans=self.trans[keep], rot=self.rot[keep],
+                      level=self.level, covered=self.covered[keep])
 
 
 def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64]) -> _Track:
@@ -132,8 +141,11 @@ def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64]) -> 
         quat = _slerp(a[:, 3:], b[:, 3:], w)
         exact_b = w == 1.0
         trans[exact_b], quat[exact_b] = b[exact_b, :3], b[exact_b, 3:]
+    moving = bool(np.any(p7 != p7[:1]))
+    covered = ((at >= stamps[0]) & (at <= stamps[-1]) if moving
+               else np.ones(len(at), dtype=bool))
     return _Track(planar=planar, trans=trans, rot=_rotation(quat),
-                  level=not bool(np.any(p7[:, 3:5])))
+                  level=not bool(np.any(p7[:, 3:5])), covered=covered)
 
 
 def _fixed(offset: tuple[float, float, float], n: int) -> _Track:
@@ -142,7 +154,7 @@ def _fixed(offset: tuple[float, float, float], n: int) -> _Track:
     p7 = np.array([[x, y, 0.0, *yaw_to_quaternion(yaw)]])
     return _Track(planar=np.repeat(np.array([offset], dtype=np.float64), n, axis=0),
                   trans=np.repeat(p7[:, :3], n, axis=0), rot=np.repeat(_rotation(p7[:, 3:]), n, axis=0),
-                  level=True)
+                  level=True, covered=np.ones(n, dtype=bool))
 
 
 def _with_offset(track: _Track, offset: tuple[float, float, float]) -> _Track:
@@ -167,14 +179,14 @@ def _offset(src: os.PathLike[str] | str, base_to_laser: object) -> tuple[float, 
 
 def _planar(p7: FloatArray) -> FloatArray:
     """``(k, 3)`` x, y, yaw of poses ``(k, 7)``: the heading of each quaternion, as the
-    bag reader's ``_pose_of``."""
+    bag reader's ``_pose7_of`` gives them."""
     return np.array([[float(r[0]), float(r[1]),
                       quaternion_to_yaw(float(r[3]), float(r[4]), float(r[5]), float(r[6]))]
                      for r in p7], dtype=np.float64).reshape(-1, 3)
 
 
-def _laser_poses(src: os.PathLike[str] | str, topic: str, frame: str, track: _Track
-                 ) -> tuple[FloatArray, BoolArray]:
+def _laser_poses(src: os.PathLike[str] | str, topic: str, frame: str, track: _Track,
+                 index: NDArray[np.intp] | None = None) -> tuple[FloatArray, BoolArray]:
     """The planar laser poses ``(n, 3)`` of a track and which scans are seen mirrored.
 
     A track of rotations about z alone gives its planar poses as they are. Otherwise the laser's
@@ -191,7 +203,8 @@ def _laser_poses(src: os.PathLike[str] | str, topic: str, frame: str, track: _Tr
     if len(bad):
         k = int(bad[np.argmax(tilt[bad])])
         raise InputError(f"{os.fspath(src)}: topic {topic}: laser frame {frame!r} is tilted "
-                         f"{tilt[k]:.1f} degrees from level at scan {k} (more than "
+                         f"{tilt[k]:.1f} degrees from level at scan "
+                         f"{k if index is None else int(index[k])} (more than "
                          f"{LEVEL_TOLERANCE_DEG:g}); a tilted 2-D laser's returns are no planar scan")
     yaw = np.arctan2(track.rot[:, 1, 0], track.rot[:, 0, 0])
     return np.column_stack([track.trans[:, :2], yaw]), up < 0

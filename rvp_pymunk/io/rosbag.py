@@ -64,113 +64,51 @@ import json
 import logging
 import math
 import os
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import NDArray
 
 from .._shared.types import BoolArray, FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
+from ._bag_poses import NO_POSE, _Where, own_poses, placement_unused, scan_poses, tf_edges, tf_topics
+from ._bagmsg import (
+    _NS,
+    FLOAT64,
+    FLOAT64_ARRAY,
+    GRID,
+    KNOWN_TYPES,
+    LOCAL_PATH_TOPIC,
+    META_TOPIC,
+    ODOM,
+    PATH,
+    POSE2D,
+    POSE_TOPIC,
+    RAW_ODOM_TOPIC,
+    SCAN,
+    STAMP_TOPIC,
+    STRING,
+    PathArg,
+    _fail,
+    _pose7_of,
+    _seconds,
+    _stamp_ns,
+    _stamp_s,
+    _why,
+)
 from ._frames import (
     LEVEL_TOLERANCE_DEG,  # noqa: F401 (the readers' bound, rosbag.LEVEL_TOLERANCE_DEG)
-    _chain,
-    _chain_track,
-    _Edges,
-    _laser_poses,
     _offset,
-    _planar,
-    _Track,
-    _track,
-    _with_offset,
 )
-from .laser import LaserLog, Scan, canonical_yaw, quaternion_to_yaw, scan_fault
+from .laser import LaserLog, Scan, canonical_yaw, scan_fault
 from .mapfile import unknown_weight as _unknown_weight
 
 __all__ = ["BagData", "read_bag", "read_laser_bag"]
 
 logger = logging.getLogger(__name__)
-
-PathArg = str | os.PathLike[str]
-
-SCAN = "sensor_msgs/msg/LaserScan"
-ODOM = "nav_msgs/msg/Odometry"
-TF = "tf2_msgs/msg/TFMessage"
-GRID = "nav_msgs/msg/OccupancyGrid"
-PATH = "nav_msgs/msg/Path"
-POSE2D = "geometry_msgs/msg/Pose2D"
-FLOAT64 = "std_msgs/msg/Float64"
-FLOAT64_ARRAY = "std_msgs/msg/Float64MultiArray"
-STRING = "std_msgs/msg/String"
-#: The message types :func:`read_bag` understands; topics of any other type are skipped.
-KNOWN_TYPES = frozenset({SCAN, ODOM, TF, GRID, PATH, POSE2D, FLOAT64, FLOAT64_ARRAY, STRING})
-
-# Our own topics: the exact float64 pose and stamp of every scan, the raw odometry, metadata.
-POSE_TOPIC = "/rvp/pose"
-STAMP_TOPIC = "/rvp/stamp"
-RAW_ODOM_TOPIC = "/rvp/odometry"
-META_TOPIC = "/rvp/meta"
-STALE_PLAN_TOPIC = "/rvp/stale_plan"
-LOCAL_PATH_TOPIC = "/rvp/local_path"
-_BASE_FRAMES = ("base_link", "base_footprint", "base")
-_NS = 1_000_000_000
-_MAX_SEC = 2**31 - 1  # builtin_interfaces/Time.sec is an int32
-
-
-def _fail(source: PathArg, what: str) -> InputError:
-    return InputError(f"{os.fspath(source)}: {what}")
-
-
-def _why(exc: BaseException) -> str:
-    """The reason of ``exc`` on one line, without the class name of rosbags' own errors."""
-    text = " ".join(str(exc).split())
-    if not text or not type(exc).__module__.startswith("rosbags"):
-        text = f"{type(exc).__name__}: {text}" if text else type(exc).__name__
-    return text
-
-
-# -- time ---------------------------------------------------------------------------------------
-def _to_time(t: float) -> tuple[int, int]:
-    """``(sec, nanosec)`` of ``t`` seconds, nanoseconds rounded to nearest (monotonic in t).
-
-    >>> _to_time(1.5), _to_time(2.9999999999)
-    ((1, 500000000), (3, 0))
-    """
-    sec = math.floor(t)
-    nsec = round((t - sec) * 1e9)  # t - floor(t) is exact in binary floating point
-    if nsec >= _NS:
-        sec, nsec = sec + 1, nsec - _NS
-    return int(sec), int(nsec)
-
-
-def _seconds(sec: int, nanosec: int) -> float:
-    return float(sec) + float(nanosec) * 1e-9
-
-
-def _stamp_ns(header: Any) -> int:
-    return int(header.stamp.sec) * _NS + int(header.stamp.nanosec)
-
-
-def _stamp_s(header: Any) -> float:
-    return _seconds(int(header.stamp.sec), int(header.stamp.nanosec))
-
-
-def _pose_of(p: Any) -> tuple[float, float, float]:
-    """``x, y, yaw`` of a ``geometry_msgs/Pose`` or ``Transform``."""
-    pos = p.position if hasattr(p, "position") else p.translation
-    q = p.orientation if hasattr(p, "orientation") else p.rotation
-    return float(pos.x), float(pos.y), quaternion_to_yaw(float(q.x), float(q.y), float(q.z), float(q.w))
-
-
-def _pose7_of(p: Any) -> tuple[float, ...]:
-    """``x, y, z, qx, qy, qz, qw`` of a ``geometry_msgs/Pose`` or ``Transform``."""
-    pos = p.position if hasattr(p, "position") else p.translation
-    q = p.orientation if hasattr(p, "orientation") else p.rotation
-    return (float(pos.x), float(pos.y), float(pos.z), float(q.x), float(q.y), float(q.z), float(q.w))
-
 
 # -- the result -----------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
@@ -292,20 +230,6 @@ def _grid_of(path: Path, topic: str, msg: Any, unknown_w: float,
         raise _fail(path, f"topic {topic}: {exc}") from None
 
 
-def _tf_edges(msgs: Iterable[tuple[int, Any]]) -> _Edges:
-    """child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))]) of every transform in
-    TFMessages."""
-    edges: _Edges = {}
-    for _, m in msgs:
-        for tr in m.transforms:
-            child = str(tr.child_frame_id).lstrip("/")
-            parent = str(tr.header.frame_id).lstrip("/")
-            if child not in edges or edges[child][0] != parent:
-                edges[child] = (parent, [])  # a re-parented frame: the latest parent wins
-            edges[child][1].append((_stamp_ns(tr.header), _pose7_of(tr.transform)))
-    return edges
-
-
 def _meta(src: Path, topics: Mapping[str, str], counts: Mapping[str, int],
           msgs: Mapping[str, list[tuple[int, Any]]]) -> tuple[dict[str, Any], dict[str, int]]:
     """Our metadata topic (if any) and the skipped message types with their counts."""
@@ -334,107 +258,11 @@ def _path_of(src: Path, topic: str, m: Any) -> FloatArray:
     return xy
 
 
-def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64]
-                ) -> tuple[_Track, FloatArray, str]:
-    """The poses of the Odometry topic's child frame at the stamps ``at`` (interpolated), the
-    raw odometry ``(k, 4)`` and the child frame."""
-    if not om:
-        raise _fail(src, f"topic {topic}: no messages")
-    ost = np.array([_stamp_ns(m.header) for _, m in om], dtype=np.int64)
-    raw7 = np.array([_pose7_of(m.pose.pose) for _, m in om], dtype=np.float64).reshape(-1, 7)
-    order = np.argsort(ost, kind="stable")
-    ost, raw7 = ost[order], raw7[order]
-    odometry = np.column_stack([[_stamp_s(om[i][1].header) for i in order], _planar(raw7)])
-    n_out = int(((at < ost[0]) | (at > ost[-1])).sum())
-    if n_out:
-        logger.warning("%s: %d scans outside the time span of %s; their pose is the nearest end",
-                       src, n_out, topic)
-    return _track(ost, raw7, at), odometry, str(om[0][1].child_frame_id).lstrip("/")
-
-
-def _tf_or_odom(src: Path, edges: _Edges, frame: str, at: NDArray[np.int64], odom_t: str | None,
-                msgs: Mapping[str, list[tuple[int, Any]]], use_tf: bool,
-                off3: tuple[float, float, float], *, given: bool
-                ) -> tuple[_Track | None, FloatArray, str]:
-    """The laser's track from tf (when ``use_tf``) or else the Odometry topic ``odom_t``, the
-    raw odometry and the pose source; ``None`` when neither gives it."""
-    track: _Track | None = None
-    odometry, source = np.zeros((0, 4)), ""
-
-    def no_offset(base: str) -> None:
-        if not given:
-            logger.warning("%s: poses from %s: the laser %r is assumed at the origin of %r (no "
-                           "tf %s->%s, no base-to-laser offset given)", src, source, frame, base,
-                           base, frame)
-
-    if use_tf:
-        target = frame if frame in edges else next((b for b in _BASE_FRAMES if b in edges), None)
-        chain = _chain(edges, target) if target is not None else []
-        if chain and chain[0] not in _BASE_FRAMES:  # a tree rooted at the base has no world pose
-            track = _chain_track(edges, chain, at)
-            source = "tf:" + "->".join(chain)
-            if chain[-1] != frame:  # the chain ends at a base frame
-                track = _with_offset(track, off3)
-                source += f"+base_to_laser->{frame}"
-                no_offset(chain[-1])
-            elif given:
-                logger.warning("%s: the base-to-laser offset given is not used: tf gives %s",
-                               src, source[3:])
-    if track is None and odom_t is not None:
-        track, odometry, child = _odom_poses(src, odom_t, msgs[odom_t], at)
-        source = f"odom:{odom_t}"
-        if child != frame:
-            chain = _chain(edges, frame)
-            if child in chain[:-1]:  # tf gives the laser's pose on the odometry's frame
-                sub = chain[chain.index(child):]
-                track = track.then(_chain_track(edges, sub, at))
-                source += "+tf:" + "->".join(sub)
-                if given:
-                    logger.warning("%s: the base-to-laser offset given is not used: tf gives "
-                                   "%s", src, "->".join(sub))
-            else:
-                track = _with_offset(track, off3)
-                no_offset(child or "?")
-        elif given:
-            logger.warning("%s: the base-to-laser offset given is not used: %s gives the laser "
-                           "frame %r", src, odom_t, frame)
-    return track, odometry, source
-
-
-def _own_poses(src: Path, scan_t: str, rec: NDArray[np.int64],
-               msgs: Mapping[str, list[tuple[int, Any]]]
-               ) -> tuple[FloatArray, list[float], FloatArray] | None:
-    """The poses, stamps and raw odometry of our own topics (a bag of :func:`write_bag`) for
-    the scans recorded at ``rec``; None when the bag has none that match them."""
-    own_pose, own_stamp = msgs.get(POSE_TOPIC, []), msgs.get(STAMP_TOPIC, [])
-    if not (own_pose and len(own_pose) == len(rec) == len(own_stamp)):
-        return None
-    if not [t for t, _ in own_pose] == rec.tolist() == [t for t, _ in own_stamp]:
-        logger.warning("%s: topics %s and %s do not match %s; ignored", src, POSE_TOPIC,
-                       STAMP_TOPIC, scan_t)
-        return None
-    odometry = np.zeros((0, 4))
-    if msgs.get(RAW_ODOM_TOPIC):
-        raw = np.asarray(msgs[RAW_ODOM_TOPIC][-1][1].data, dtype=np.float64)
-        if raw.size % 4 == 0:
-            odometry = raw.reshape(-1, 4).copy()
-    return (np.array([[m.x, m.y, m.theta] for _, m in own_pose], dtype=np.float64),
-            [float(m.data) for _, m in own_stamp], odometry)
-
-
-def _placement_unused(src: Path, laser_frame: str | None, scan_frame: str, offset: bool) -> None:
-    """Warn of a laser frame or offset given for a bag of :func:`write_bag`: not used."""
-    why = f"the poses on {POSE_TOPIC} are the laser's (a bag rvp wrote)"
-    if offset:
-        logger.warning("%s: the base-to-laser offset given is not used: %s", src, why)
-    if laser_frame and laser_frame != scan_frame:
-        logger.warning("%s: the laser frame %r given is not used: %s, of the scans' frame %r",
-                       src, laser_frame, why, scan_frame)
-
-
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
-           stamps: list[float], meta: dict[str, Any], mirrored: BoolArray) -> list[Scan]:
-    """The :class:`Scan` of every LaserScan message, with its pose (heading canonical).
+           stamps: list[float], meta: dict[str, Any], mirrored: BoolArray, keep: BoolArray
+           ) -> list[Scan]:
+    """The :class:`Scan` of every LaserScan message to ``keep``, with its pose (heading
+    canonical) and its index among all the topic's messages.
 
     A ``mirrored`` scan (an upside-down laser) is stored as the level scan it is: its beam at
     ``theta`` in the laser frame points at ``-theta`` from the laser's x axis, so the ranges are
@@ -448,6 +276,8 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
         kinds = ["LaserScan"] * len(scan_msgs)
     scans = []
     for k, (_, m) in enumerate(scan_msgs):
+        if not keep[k]:
+            continue
         pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
         if not np.all(np.isfinite(pose)):
             raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
@@ -468,9 +298,9 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
 
 def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tuple[int, Any]]],
                scan_t: str, meta: dict[str, Any], skipped: dict[str, int], *,
-               odom_topic: str | None, chosen_odom: str | None, tf: bool,
+               odom_topic: str | None, chosen_odom: str | None, tf: bool, tf_t: list[str],
                laser_frame: str | None, base_to_laser: tuple[float, float, float] | None,
-               off3: tuple[float, float, float]) -> tuple[LaserLog, str]:
+               off3: tuple[float, float, float], root: str | None) -> tuple[LaserLog, str]:
     """The scans of topic ``scan_t`` with their poses, and their pose source (:func:`read_bag`)."""
     scan_msgs = msgs[scan_t]
     if not scan_msgs:
@@ -482,37 +312,40 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
     if zero:
         hdr_ns = rec.copy()
         stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
-    scan_frame = str(scan_msgs[0][1].header.frame_id).lstrip("/") or "laser"
-    frame = laser_frame or scan_frame
+    frames = [str(m.header.frame_id).lstrip("/") or "laser" for _, m in scan_msgs]
+    if laser_frame and len(set(frames)) > 1:
+        raise _fail(src, f"topic {scan_t}: its scans are in {len(set(frames))} laser frames "
+                         f"({', '.join(dict.fromkeys(frames))}); without laser_frame each is "
+                         "placed by its own")
 
-    poses: FloatArray | None = None
-    mirrored = np.zeros(len(scan_msgs), dtype=bool)
-    track: _Track | None = None
-    odometry = np.zeros((0, 4))
-    source = ""
-    own = None if odom_topic is not None else _own_poses(src, scan_t, rec, msgs)
+    n = len(scan_msgs)
+    covered = np.ones(n, dtype=bool)
+    own = None if odom_topic is not None else own_poses(src, scan_t, rec, msgs)
     if own is not None:
         poses, stamps, odometry = own
+        mirrored = np.zeros(n, dtype=bool)
         source = "rvp"
-        _placement_unused(src, laser_frame, scan_frame, base_to_laser is not None)
-    if zero and source != "rvp":  # our own bags keep the log's stamps, zero or not
-        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src, scan_t)
-    if poses is None:
-        edges = (_tf_edges(m for t, ty in topics.items() if ty == TF for m in msgs.get(t, []))
-                 if tf else {})
-        track, odometry, source = _tf_or_odom(src, edges, frame, hdr_ns, chosen_odom, msgs,
-                                              odom_topic is None and tf, off3,
-                                              given=base_to_laser is not None)
-    if track is not None:
-        poses, mirrored = _laser_poses(src, scan_t, frame, track)
-    if poses is None:
-        what = f"no tf chain to frame {frame!r}" if tf else "tf disabled"
-        odoms = sorted(t for t, ty in topics.items() if ty == ODOM)
-        odo = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
-               else "no nav_msgs/Odometry topic")
-        raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {odo})")
+        placement_unused(src, laser_frame, frames[0], base_to_laser is not None)
+    else:
+        if zero:  # our own bags keep the log's stamps, zero or not
+            logger.warning("%s: topic %s: every header stamp is zero; using the record times",
+                           src, scan_t)
+        where = _Where(edges=tf_edges(src, msgs, tf_t) if tf else {}, odom_t=chosen_odom,
+                       use_tf=odom_topic is None and tf, off3=off3,
+                       given=base_to_laser is not None, explicit=bool(laser_frame), root=root)
+        poses, mirrored, covered, odometry, source = scan_poses(
+            src, scan_t, [laser_frame] * n if laser_frame else frames, hdr_ns, topics, msgs,
+            where)
+        if not covered.any():
+            raise _fail(src, f"topic {scan_t}: no scan lies in the time span of its poses "
+                             f"({source}); they are not extrapolated")
+        if not covered.all():
+            skipped[NO_POSE] = int((~covered).sum())
+            logger.warning("%s: topic %s: %d of %d scans lie outside the time span of their "
+                           "poses (%s) and are dropped: poses are not extrapolated", src, scan_t,
+                           skipped[NO_POSE], n, source)
 
-    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored)
+    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored, covered)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     return (LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
                      params=params, skipped=skipped, pose_source=source), source)
@@ -596,6 +429,8 @@ def read_bag(
                          f"opens as one; rename the folder to {src.with_suffix('').name}")
 
     chosen: dict[str, str | None] = {}
+    tf_t: list[str] = []
+    laser_frame = laser_frame.lstrip("/") if laser_frame else laser_frame
 
     def choose(topics: Mapping[str, str]) -> set[str]:
         # maps and plans alone only when the bag has no LaserScan at all (several: choose)
@@ -612,24 +447,25 @@ def read_bag(
         own = {POSE_TOPIC: POSE2D, STAMP_TOPIC: FLOAT64, RAW_ODOM_TOPIC: FLOAT64_ARRAY,
                META_TOPIC: STRING}
         want |= {t for t, ty in own.items() if topics.get(t) == ty}
-        if tf:
-            want |= {t for t, ty in topics.items() if ty == TF}
+        if tf and chosen["scan"] is not None:
+            tf_t[:] = tf_topics(src, topics, chosen["scan"])
+            want |= set(tf_t)
         return want
 
     topics, counts, msgs = _read_messages(src, choose)
     scan_t = chosen["scan"]
     meta, skipped = _meta(src, topics, counts, msgs)
 
+    paths, path_frame = _paths(src, chosen["path"], msgs)
     if scan_t is None:  # maps and plans only (a nav2 recording, or scans=False)
         source = ""
         laser_log = LaserLog(source=os.fspath(src), scans=(), skipped=skipped)
     else:
         laser_log, source = _laser_log(src, topics, msgs, scan_t, meta, skipped,
                                        odom_topic=odom_topic, chosen_odom=chosen["odom"], tf=tf,
-                                       laser_frame=laser_frame, base_to_laser=base_to_laser,
-                                       off3=off3)
-
-    paths, path_frame = _paths(src, chosen["path"], msgs)
+                                       tf_t=tf_t, laser_frame=laser_frame,
+                                       base_to_laser=base_to_laser, off3=off3,
+                                       root=path_frame or None)
     grids = ([] if chosen["grid"] is None else
              [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w, lethal_cost))
               for _, m in msgs[chosen["grid"]]])

@@ -39,8 +39,7 @@ import numpy as np
 from .._shared.files import existing_ancestor, is_within
 from .._shared.types import FloatArray
 from ..errors import InputError
-from .laser import LaserLog, scan_fault, yaw_to_quaternion
-from .rosbag import (
+from ._bagmsg import (
     _MAX_SEC,
     _NS,
     FLOAT64,
@@ -62,6 +61,7 @@ from .rosbag import (
     _to_time,
     _why,
 )
+from .laser import LaserLog, scan_fault, yaw_to_quaternion
 
 __all__ = ["BAG_FILE_SUFFIXES", "convert", "register", "write_bag"]
 
