@@ -593,9 +593,9 @@ def plan(
     if budget is not None:
         search.handover = budget.part(HANDOVER)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
-    if not ok and not search.timed_out and p.rescue:
+    guide = rescue_guide(prob) if not ok and not search.timed_out and p.rescue else None
+    if guide is not None:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
-        guide = rescue_guide(prob)
         search.guide = guide
         if budget is not None and budget.spent():
             search.timed_out = True  # no budget left for the string: only the route

@@ -13,17 +13,27 @@ from __future__ import annotations
 
 import functools
 import itertools
+import math
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
 
 from .._shared.types import FloatArray
+from .geometry import densify, point_to_polyline_distance
 from .problem import Problem, evenly
 from .route import RouteMaps, clearance_route
 from .spline import fit_resample
 
-__all__ = ["GUIDE_SMOOTHING", "TIGHT_DEVIATION_WEIGHT", "Guide", "rescue_guide", "tight_route"]
+__all__ = [
+    "GUIDE_SMOOTHING",
+    "TIGHT_DEVIATION_WEIGHT",
+    "Guide",
+    "rescue_guide",
+    "skips_path",
+    "tight_route",
+    "via_points",
+]
 
 GUIDE_SMOOTHING = (0.5, 0.1, 0.0)
 """Spline smoothing tried on the route's staircase of cell centres, most first."""
@@ -50,30 +60,109 @@ class Guide:
         return self.make_anchor()
 
 
-def tight_route(prob: Problem, maps: RouteMaps | None = None) -> FloatArray:
-    """A grid route that keeps the margin at the cell centres but otherwise hugs the global
-    path: ``d_need = d_c`` and deviation weight :data:`TIGHT_DEVIATION_WEIGHT`."""
+def via_points(prob: Problem) -> list[int]:
+    """The vertices of the global path, in order, that a route must pass: one wherever the
+    path heads more than a right angle away from its heading at the last one (out and
+    back, a loop, a U-turn around a block), if it keeps the margin there. A route between
+    the ends alone would cut such a path short: from the start straight to a goal beside
+    it. A path that turns less (the usual stale plan) has none and is routed end to end.
+
+    >>> from rvp_pymunk.core.environment import OccupancyGrid
+    >>> from rvp_pymunk.core.params import Params
+    >>> grid = OccupancyGrid(np.zeros((10, 10)), 1.0)
+    >>> via_points(Problem([[1, 1], [8, 1], [8, 2], [1, 2]], grid, Params()))
+    [2]
+    """
+    gp = prob.global_path
+    seg = np.diff(gp, axis=0)
+    heading = np.arctan2(seg[:, 1], seg[:, 0])  # of the segment leaving each vertex
+    vias: list[int] = []
+    ref = heading[0]
+    for k in range(1, len(heading)):
+        if abs(math.remainder(float(heading[k] - ref), 2 * math.pi)) > math.pi / 2 + 1e-9:
+            vias.append(k)  # the path now heads back against where it headed: a via
+            ref = heading[k]
+    if not vias:
+        return vias
+    clear = prob.grid.clearance(gp[vias]) >= prob.params.safety_margin
+    return [k for k, ok in zip(vias, clear, strict=True) if ok]
+
+
+def skips_path(route: FloatArray, prob: Problem) -> bool:
+    """Whether ``route`` leaves out part of the global path: some point of the path is
+    farther from the route than twice the farthest the route strays from the path, plus
+    the margin both sides. A detour around an obstacle strays about as far as the path
+    points it passes by; a shortcut along the path itself (out and back: start and goal
+    side by side) strays little and leaves the far end of the path far behind."""
+    d_c, res = prob.params.safety_margin, prob.grid.resolution
+    gp = densify(prob.global_path, res)
+    far = float(point_to_polyline_distance(gp, route).max())
+    stray = float(point_to_polyline_distance(densify(route, res), prob.global_path).max())
+    return far > 2.0 * stray + 2.0 * d_c
+
+
+def _legs(prob: Problem, vias: list[int]) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+    """``(start, goal, reference)`` of each leg between the ends and ``vias``: the whole
+    global path when there is none."""
+    gp = prob.global_path
+    cuts = [0, *vias, len(gp) - 1]
+    legs = [(gp[i], gp[j], gp[i:j + 1]) for i, j in itertools.pairwise(cuts)]
+    return [leg for leg in legs if not np.array_equal(leg[0], leg[1])]
+
+
+def _route(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]],
+           maps: list[RouteMaps], deviation_weight: float = 0.5,
+           clearance_wanted: float | None = None) -> FloatArray:
+    """The leg routes of :func:`clearance_route` joined into one."""
     p = prob.params
-    return clearance_route(
-        prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
-        reference=prob.global_path, deviation_weight=TIGHT_DEVIATION_WEIGHT,
-        clearance_wanted=p.safety_margin, maps=maps,
-    )
+    parts = [clearance_route(prob.window, a, b, p.safety_margin, reference=ref, maps=m,
+                             deviation_weight=deviation_weight,
+                             clearance_wanted=clearance_wanted)
+             for (a, b, ref), m in zip(legs, maps, strict=True)]
+    return np.vstack([parts[0], *(r[1:] for r in parts[1:])])
 
 
-def rescue_guide(prob: Problem) -> Guide:
+def _maps(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]]
+          ) -> list[RouteMaps]:
+    return [RouteMaps(prob.window, a, b, prob.params.safety_margin) for a, b, _ in legs]
+
+
+def tight_route(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]] | None = None,
+                maps: list[RouteMaps] | None = None) -> FloatArray:
+    """A grid route that keeps the margin at the cell centres but otherwise hugs the global
+    path: ``d_need = d_c`` and deviation weight :data:`TIGHT_DEVIATION_WEIGHT`; along the
+    ``legs`` of the guide's route (end to end by default)."""
+    p = prob.params
+    legs = _legs(prob, []) if legs is None else legs
+    return _route(prob, legs, _maps(prob, legs) if maps is None else maps,
+                  deviation_weight=TIGHT_DEVIATION_WEIGHT, clearance_wanted=p.safety_margin)
+
+
+def rescue_guide(prob: Problem) -> Guide | None:
     """The smoothest version of the clearance route that keeps the margin (the route's
     spline at decreasing smoothing, then the route itself), or the smoothest one if none
-    does."""
+    does. The route runs end to end, unless that :func:`skips_path`: then through the
+    :func:`via_points`. None when there is no route that follows the path (it skips part
+    of it, or the path closes on itself, and there is no via point to pass)."""
+    legs = _legs(prob, [])
+    maps = _maps(prob, legs)
+    route = _route(prob, legs, maps) if legs else None
+    if route is None or skips_path(route, prob):
+        vias = via_points(prob)
+        if not vias:
+            return None
+        legs = _legs(prob, vias)
+        maps = _maps(prob, legs)
+        route = _route(prob, legs, maps)
+    return _guide(prob, route, legs, maps)
+
+
+def _guide(prob: Problem, route: FloatArray, legs: list[tuple[FloatArray, FloatArray, FloatArray]],
+           maps: list[RouteMaps]) -> Guide:
     p = prob.params
-    maps = RouteMaps(prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin)
-    route = clearance_route(
-        prob.window, prob.global_path[0], prob.global_path[-1], p.safety_margin,
-        reference=prob.global_path, maps=maps,
-    )
 
     def anchor() -> FloatArray:
-        return tight_route(prob, maps)
+        return tight_route(prob, legs, maps)
 
     def guides() -> Iterator[tuple[FloatArray, FloatArray]]:
         # made one by one: most plans take the first (a spline fit and a check each)

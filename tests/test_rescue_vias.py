@@ -1,0 +1,89 @@
+"""Global paths that double back or close on themselves: the rescue follows them, not a
+shortcut between their ends (a review found a crash on a loop, and an out-and-back plan
+answered by a 0.54 m path flagged safe that never left the start)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_fuzz import brute_clearance
+
+import rvp_pymunk as rvp
+from rvp_pymunk.core.geometry import densify, point_to_polyline_distance
+from rvp_pymunk.core.problem import Problem
+from rvp_pymunk.core.rescue import skips_path, via_points
+
+
+def _wall() -> rvp.OccupancyGrid:
+    v = np.zeros((50, 100))
+    v[15:35, 50] = 1.0  # a thin wall across y = 3..7 at x = 10
+    return rvp.OccupancyGrid(v, 0.2)
+
+
+def _far(path: np.ndarray, global_path: np.ndarray) -> float:
+    """How far the global path gets from ``path`` (its point left farthest behind)."""
+    return float(point_to_polyline_distance(densify(np.asarray(global_path, float), 0.05),
+                                            path).max())
+
+
+@pytest.mark.parametrize("global_path", [
+    [[1, 5], [19, 5], [1, 5]],                      # out and back to the start
+    [[1, 5], [19, 5], [1, 5.5]],                    # out and back beside it
+    [[1, 5], [19, 5], [19, 8], [1, 8], [1, 5]],     # a loop
+])
+@pytest.mark.parametrize("max_curvature", [None, 1.0])
+def test_a_path_that_doubles_back_is_followed_around_the_wall(
+        global_path: list[list[float]], max_curvature: float | None) -> None:
+    grid = _wall()
+    p = rvp.Params(safety_margin=0.3, max_curvature=max_curvature)
+    r = rvp.plan(global_path, grid, p)
+    assert r.safe and brute_clearance(r.path, grid) >= 0.3 - 1e-9
+    np.testing.assert_array_equal(r.path[[0, -1]], np.asarray(global_path, float)[[0, -1]])
+    # it goes where the global path goes: to x = 19 and back, not a shortcut
+    assert r.path[:, 0].max() > 18.0
+    assert _far(r.path, np.asarray(global_path, float)) < 3.0
+
+
+def test_the_end_to_end_route_of_an_out_and_back_path_is_found_to_skip_it() -> None:
+    gp = np.array([[1, 5], [19, 5], [1, 5.5]], float)
+    prob = Problem(gp, _wall(), rvp.Params(safety_margin=0.3))
+    assert via_points(prob) == [1]
+    assert skips_path(np.array([[1, 5], [1, 5.5]], float), prob)
+    assert not skips_path(gp, prob)
+
+
+def test_via_points_are_where_the_heading_turns_back() -> None:
+    grid = rvp.OccupancyGrid(np.zeros((40, 40)), 0.5)
+    p = rvp.Params()
+    # an L turns a right angle (no via); a U turns back (one); a zig-zag never does
+    assert via_points(Problem([[1, 1], [15, 1], [15, 15]], grid, p)) == []
+    assert via_points(Problem([[1, 1], [15, 1], [15, 5], [1, 5]], grid, p)) == [2]
+    zig = [[x, 1 + (x % 2)] for x in range(1, 19)]
+    assert via_points(Problem(zig, grid, p)) == []
+    # a full circle: a via each time the heading is more than a right angle from the last
+    t = np.linspace(0, 2 * np.pi, 73)[:-1]
+    ring = np.column_stack([10 + 5 * np.cos(t), 10 + 5 * np.sin(t)])
+    vias = via_points(Problem(ring, grid, p))
+    assert len(vias) == 3 and vias == sorted(vias)
+
+
+def test_a_via_point_inside_the_margin_is_not_used() -> None:
+    v = np.zeros((40, 40))
+    v[10, 30] = 1.0  # a cell at the U-turn's corner (x = 15.25, y = 5.25)
+    grid = rvp.OccupancyGrid(v, 0.5)
+    prob = Problem([[1, 1], [15, 1], [15, 5], [1, 5]], grid, rvp.Params(safety_margin=0.5))
+    assert via_points(prob) == []
+
+
+@settings(max_examples=80, deadline=None)
+@given(st.lists(st.tuples(st.floats(0.0, 10.0), st.floats(-4.0, 4.0)), min_size=1, max_size=6))
+def test_a_route_never_skips_a_straight_chord(inner: list[tuple[float, float]]) -> None:
+    """Any route from one end of a straight chord to the other crosses the perpendicular at
+    every chord point, no farther from it than the route strays: ``skips_path`` is never
+    true for a chord, so the rescue of a replay's chord is the end-to-end route as before."""
+    gp = np.array([[0.0, 0.0], [10.0, 0.0]])
+    prob = Problem(gp, rvp.OccupancyGrid(np.zeros((40, 60)), 0.25, (-2.0, -5.0)), rvp.Params())
+    route = np.array([[0.0, 0.0], *inner, [10.0, 0.0]])
+    assert not skips_path(route, prob)
