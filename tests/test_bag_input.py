@@ -109,7 +109,10 @@ def test_write_bag_refuses_a_scan_read_bag_would(tmp_path: Path, bad: dict[str, 
 def test_cli_replay_of_folders(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     """A review: ``rvp convert LOG run.bag`` made a ROS 2 bag folder ``run.bag`` that replay
     could not open ("AnyReaderError: Could not open file 'run.bag': Is a directory")."""
-    bag = write_bag(tmp_path / "run", make_log(n=4))
+    lg = make_log(n=4)  # one laser's scans: a rear laser's would not be replayed
+    lg = dataclasses.replace(lg, scans=tuple(dataclasses.replace(s, kind="FLASER")
+                                             for s in lg.scans))
+    bag = write_bag(tmp_path / "run", lg)
     (tmp_path / "run").rename(tmp_path / "run.bag")
     junk = tmp_path / "junk"
     junk.mkdir()

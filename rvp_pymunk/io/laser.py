@@ -27,7 +27,7 @@ Examples
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -192,6 +192,27 @@ class LaserLog:
         if not self.scans:
             return np.zeros((0, 3))
         return np.array([s.pose for s in self.scans], dtype=np.float64)
+
+
+#: CARMEN's messages of the second (rear) laser; ``FLASER`` and ``ROBOTLASER1`` are the first's.
+REAR_KINDS = ("RLASER", "ROBOTLASER2")
+#: The key of :attr:`LaserLog.skipped` counting the rear laser's scans :func:`one_laser` drops.
+REAR_SKIPPED = "RLASER/ROBOTLASER2 (the rear laser, not replayed)"
+
+
+def one_laser(log: LaserLog) -> LaserLog:
+    """The log with the scans of one laser only: the first (front) one when it also holds a
+    rear laser's (``RLASER``, ``ROBOTLASER2``). Each laser's poses are its own, so the two
+    interleaved make a trajectory that zigzags between them. The rear scans dropped are
+    counted in :attr:`LaserLog.skipped`; the scans kept keep their :attr:`Scan.index`."""
+    rear = [s.kind in REAR_KINDS for s in log.scans]
+    if not any(rear) or all(rear):
+        return log
+    n = sum(rear)
+    skipped = dict(log.skipped)
+    skipped[REAR_SKIPPED] = skipped.get(REAR_SKIPPED, 0) + n
+    return replace(log, scans=tuple(s for s, r in zip(log.scans, rear, strict=True) if not r),
+                   skipped=skipped)
 
 
 @dataclass(frozen=True)

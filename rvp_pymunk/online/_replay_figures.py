@@ -37,8 +37,10 @@ def _map_points(report: ReplayReport, limit: int = 300_000) -> FloatArray:
     return allp
 
 
-def _sensed(report: ReplayReport, i: int) -> FloatArray:
+def _sensed(report: ReplayReport, scan: int) -> FloatArray:
+    """The points planned against at the scan of index ``scan`` (:attr:`Scan.index`)."""
     o = report.summary["options"]
+    i = next(k for k, sc in enumerate(report.log.scans) if sc.index == scan)
     lo = max(0, i - int(o["accumulate"]) + 1)
     pts = [sc.points(max_range=float(o["max_range"])) for sc in report.log.scans[lo: i + 1]]
     return np.vstack(pts)

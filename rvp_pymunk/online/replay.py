@@ -58,7 +58,7 @@ from ..core.params import Params
 from ..core.planner import plan
 from ..core.problem import MAX_KERNEL_CELLS
 from ..errors import InputError
-from ..io.laser import LaserLog, suspect_no_echo
+from ..io.laser import REAR_SKIPPED, LaserLog, one_laser, suspect_no_echo
 from ._replay_figures import plot_replay, write_frames
 from .plans import RecordedPlans, chord_end, follow, plan_ahead, witness
 
@@ -392,6 +392,11 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     else:
         base = params
         margin = float(params.safety_margin)
+    log_ = one_laser(log_)
+    if REAR_SKIPPED in log_.skipped:
+        log.warning("%s: %d scans of the rear laser (RLASER, ROBOTLASER2) are not replayed; "
+                    "the front laser's are (each laser's poses are its own)", log_.source,
+                    log_.skipped[REAR_SKIPPED])
     scans = log_.scans
     if not scans:
         raise InputError(f"{log_.source}: no laser scans to replay")
@@ -410,7 +415,8 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     reached: dict[int, float] = {}  # the arc length reached along each plan
     todo = range(0, len(scans), every)
     for done, i in enumerate(todo, start=1):
-        p_i = params if params is not None else base.replace(seed=i)
+        idx = scans[i].index  # among the log's laser messages (a bag's unposed ones dropped)
+        p_i = params if params is not None else base.replace(seed=idx)
         sensed = returns[max(0, i - accumulate + 1): i + 1]
         if recorded is not None:
             k = recorded.at(scans[i].stamp)
@@ -424,7 +430,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                 assert seen is not None
                 reached[k] = seen.along
                 bound = p_i.detour_limit(float(arc_length(seen.path)[-1]))
-                rec = _plan_scan(i, scans[i].pose, seen.path,
+                rec = _plan_scan(idx, scans[i].pose, seen.path,
                                  witness(xy, s, i, seen.path[-1], bound), np.vstack(sensed),
                                  margin, resolution, spacing, pad, p_i)
                 rec["plan_index"], rec["plan_stamp"] = k, float(recorded.stamps[k])
@@ -444,7 +450,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
                 bound = p_i.detour_limit(length)
                 driven = (np.vstack([xy[i:j], end[None]]) if lookahead <= bound
                           else witness(xy, s, i, end, bound))
-                records.append(_plan_scan(i, scans[i].pose, np.array([start, end]), driven,
+                records.append(_plan_scan(idx, scans[i].pose, np.array([start, end]), driven,
                                           np.vstack(sensed), margin, resolution, spacing, pad,
                                           p_i))
         if progress is not None:
