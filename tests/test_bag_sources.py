@@ -209,3 +209,38 @@ def test_cli_laser_frame_not_in_tf_exits_2(tmp_path: Path, capsys: pytest.Captur
     assert main(["replay", str(b), "--out", str(out), "--laser-frame", "nosuch"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "--laser-frame 'nosuch'" in err[0] and not out.exists()
+
+
+def test_cli_refusals_name_the_problem(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A review's small points: each is one line, exit 2, nothing written."""
+    data = Path(__file__).parent / "data"
+    active = tmp_path / "run.bag.active"
+    active.write_bytes(b"#ROSBAG V2.0\n")
+    cases = [
+        (["replay", str(active), "--out", str(tmp_path / "o1")], "rosbag record did not close"),
+        (["convert", str(data / "aces_small" / "aces_small.mcap"), str(tmp_path / "o2")],
+         "is a ROS bag already, not a CARMEN log"),
+        (["replay", str(data / "aces_small"), "--out", str(tmp_path / "o3"), "--margin", "1000"],
+         "--margin: 1000 m"),
+    ]
+    inside = tmp_path / "bagcopy"
+    import shutil
+
+    shutil.copytree(data / "aces_small", inside)
+    cases.append((["replay", str(inside), "--out", str(inside / "out")],
+                  "inside the bag folder replayed"))
+    for argv, words in cases:
+        assert main(argv) == 2, argv
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and words in err[0], (argv, err)
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["bagcopy", "run.bag.active"]
+    assert sorted(p.name for p in inside.iterdir()) == ["aces_small.mcap", "metadata.yaml"]
+
+
+def test_an_upper_case_bag_suffix_is_read_as_a_ros1_bag(tmp_path: Path) -> None:
+    from rvp_pymunk.io.rosbag import _typestore_for
+
+    def types(name: str) -> set[str]:
+        return set(_typestore_for(Path(name)).fielddefs)
+
+    assert types("RUN.BAG") == types("run.bag") != types("run.mcap")

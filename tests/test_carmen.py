@@ -306,3 +306,22 @@ def test_a_utf8_byte_order_mark_is_ignored(tmp_path: Path, first: str, gz: bool)
     assert len(got) == len(want) == 3
     assert got.trajectory.tobytes() == want.trajectory.tobytes()
     assert [s.ranges.tobytes() for s in got.scans] == [s.ranges.tobytes() for s in want.scans]
+
+
+def test_fields_after_the_logger_timestamp_and_a_numeric_host_are_read(tmp_path: Path) -> None:
+    """CARMEN's own reader ignores fields after the logger timestamp, and a host may be
+    named by a number; both were refused ("non-numeric field 'host'", "no host field")."""
+    good = _flaser([1.0, 2.0, 3.0, 4.0], (1.0, 2.0, 0.5))
+    ref = read_carmen(_write(tmp_path / "ref.log", [good])).scans[0]
+    extra = read_carmen(_write(tmp_path / "extra.log", [good + " 7 more"])).scans[0]
+    numeric = read_carmen(_write(tmp_path / "num.log", [good.replace(" host ", " 42 ")])).scans[0]
+    for s in (extra, numeric):
+        np.testing.assert_array_equal(s.ranges, ref.ranges)
+        np.testing.assert_array_equal(s.pose, ref.pose)
+        assert s.stamp == ref.stamp
+    # a word among the numbers is still named, and a wrong count still refused
+    bad = good.replace(" 2.0 3.0 ", " 2.0 x3 ", 1)
+    with pytest.raises(InputError, match=r"non-numeric field 'x3' \(field 4\)"):
+        read_carmen(_write(tmp_path / "bad.log", [bad]))
+    with pytest.raises(InputError, match="wrong beam count"):
+        read_carmen(_write(tmp_path / "n.log", [_flaser([1.0, 2.0, 3.0, 4.0], (1.0, 2.0, 0.5), n=3)]))

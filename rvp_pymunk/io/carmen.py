@@ -178,11 +178,15 @@ def _flaser(line: _Line, index: int, max_range: float) -> Scan:
         raise line.fail(f"need at least 2 beams, got n={n}")
     rest = line.tokens[2:]
     # the host is the first non-numeric field after the numbers: n ranges, 6 pose, timestamp
+    # (or, with none, a host named by a number: then the fields are counted from n); fields
+    # after the logger timestamp are ignored, as CARMEN's own reader does
     host = next((k for k, t in enumerate(rest) if not _is_number(t)), None)
+    if host is None and len(rest) >= n + 9:
+        host = n + 7
     if host is None:
         raise line.fail(f"truncated line: {len(rest)} numbers after n={n} and no host field "
                         f"(expected {n} ranges, 6 pose values, timestamp, host, logger timestamp)")
-    if len(rest) - host > 2:
+    if host != n + 7 and len(rest) - host > 2:  # a word among the numbers, not the host
         raise line.fail(f"non-numeric field {rest[host]!r} (field {host + 2})")
     if host != n + 7:
         raise line.fail(f"wrong beam count: n={n} but the line has {host - 7} ranges "

@@ -136,7 +136,8 @@ class BagData:
 def _typestore_for(path: Path) -> Any:
     from rosbags.typesys import Stores, get_typestore
 
-    return get_typestore(Stores.ROS1_NOETIC if path.suffix == ".bag" else Stores.ROS2_HUMBLE)
+    return get_typestore(Stores.ROS1_NOETIC if path.suffix.lower() == ".bag"
+                         else Stores.ROS2_HUMBLE)
 
 
 def _pick(path: Path, topics: Mapping[str, str], msgtype: str, wanted: str | None, what: str,

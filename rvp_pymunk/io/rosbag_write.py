@@ -454,6 +454,10 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
         if exc.name != f"{__package__}.carmen":
             raise
         raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
+    source = Path(src)
+    if source.exists() and (source.suffix.lower() in (*BAG_FILE_SUFFIXES.values(), ".bag")
+            or (source / "metadata.yaml").is_file()):
+        raise _fail(src, "is a ROS bag already, not a CARMEN log: rvp replay reads it as it is")
     log = read_carmen(src, max_range=_NO_CLIP)
     return write_bag(dest, _sensor_range_max(log), **kw)
 

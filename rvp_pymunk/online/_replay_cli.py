@@ -15,7 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from .._shared.files import check_outputs
+from .._shared.files import check_outputs, is_within
 from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import (
@@ -52,6 +52,10 @@ _OPTIONS = {"scan_topic": "--scan-topic", "odom_topic": "--odom-topic",
             "step_budget": "--step-budget", "plan_topic": "--plan-topic",
             "path_topic": "--plan-topic"}
 _OPTION_WORD = re.compile(r"(?<![\w/.\\-])(" + "|".join(_OPTIONS) + r")(?![\w/.\\-])")
+#: Keywords that are also plain words ("the margin"): spelled as options only where a message
+#: names them as its subject (``margin: ...``).
+_SUBJECTS = ("margin", "resolution", "lookahead", "accumulate", "every")
+_SUBJECT_WORD = re.compile(r"(?<![\w/.\\-])(" + "|".join(_SUBJECTS) + r")(?=: )")
 
 
 def _option_terms(message: str) -> str:
@@ -60,7 +64,10 @@ def _option_terms(message: str) -> str:
 
     >>> _option_terms("/b/scan_topic.bag: 2 topics, choose one with scan_topic: /a, /b")
     '/b/scan_topic.bag: 2 topics, choose one with --scan-topic: /a, /b'
+    >>> _option_terms("margin: 1000 m makes the force reach far; lower the margin")
+    '--margin: 1000 m makes the force reach far; lower the margin'
     """
+    message = _SUBJECT_WORD.sub(lambda m: "--" + m.group(1), message)
     return _OPTION_WORD.sub(lambda m: _OPTIONS[m.group(1)], message)
 
 
@@ -79,8 +86,12 @@ def _base_to_laser(text: str | None) -> tuple[float, float, float] | None:
 
 def _check_out(out: Path, log: str, *, frames: bool = False, bag: bool = False) -> None:
     """That the folder ``out`` is, or can be made, a writable folder, and that no output path
-    in it is taken by something the replay would not replace (nothing is created); with
+    in it is taken by something the replay would not replace (nothing is created), and that
+    it is not inside the bag folder replayed; with
     ``bag``, that an existing ``out/replay_bag`` is a bag the run may replace, not ``log``."""
+    if Path(log).is_dir() and is_within(out, Path(log)):
+        raise InputError(f"--out {out}: inside the bag folder replayed ({log}); the outputs "
+                         "would become part of the bag: write them elsewhere")
     names = ["replay.jsonl", "summary.json", "replay.png"]
     names += ["frames/", "replay.gif"] if frames else []
     check_outputs(out, names + (["replay_bag/"] if bag else []))

@@ -118,6 +118,9 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
     if p.is_dir():
         raise InputError(f"{path}: a folder without metadata.yaml is neither a ROS 2 bag nor a "
                          f"CARMEN log")
+    if p.name.lower().endswith(".bag.active"):
+        raise InputError(f"{path}: a ROS 1 bag that rosbag record did not close; "
+                         "`rosbag reindex` it and name it .bag")
     given = [name for name, v in (("scan_topic", scan_topic), ("odom_topic", odom_topic),
                                   ("laser_frame", laser_frame), ("base_to_laser", base_to_laser))
              if v is not None]
