@@ -224,6 +224,30 @@ def test_tree_distance_agrees_with_all_pairs(seed: int) -> None:
     np.testing.assert_array_equal(fast, oracle)
 
 
+@pytest.mark.parametrize("seed", range(6))
+def test_a_path_far_from_a_short_polyline_is_measured_every_segment(seed: int) -> None:
+    """A diverged pass's path of 145,000 points, kilometres long, against an 11 m chord took
+    60 s (a KD-tree ball around a far point holds most of a polyline densified that finely).
+    Far points now try every segment and a chord is always tried segment by segment; the
+    distances are the same bits, and the tree is no denser than 64 points a segment."""
+    from rvp_pymunk.core import geometry
+
+    rng = np.random.default_rng(seed)
+    m = int(rng.integers(17, 300))  # more segments than FEW_SEGMENTS: the tree's branch
+    poly = np.cumsum(rng.normal(0.0, 0.5, (m, 2)), axis=0)
+    walk = np.cumsum(rng.normal(0.0, 3.0, (20_000, 2)), axis=0) + poly[m // 2]
+    pts = np.vstack([walk, poly + rng.normal(0.0, 0.01, poly.shape), [[1e5, -3e4]]])
+    np.testing.assert_array_equal(geometry._tree_distance(pts, poly),
+                                  geometry._all_pairs_distance(pts, poly))
+    assert geometry.dense_count(len(pts), poly) == 64 * (m - 1)
+    chord = poly[[0, -1]]
+    assert geometry.FEW_SEGMENTS >= 1
+    np.testing.assert_array_equal(geometry.point_to_polyline_distance(pts, chord),
+                                  geometry._all_pairs_distance(pts, chord))
+    far = geometry.PolylineIndex(poly, geometry.dense_count(len(pts), poly))
+    assert far.far > 0 and bool((np.hypot(*(pts - poly.mean(axis=0)).T) > 10 * far.far).any())
+
+
 def test_path_deviation_scales_and_keeps_small_inputs_bit_identical(
         monkeypatch: pytest.MonkeyPatch) -> None:
     from rvp_pymunk.core import geometry

@@ -194,10 +194,18 @@ cheaper from about 10,000 pairs on (0.65 against 0.83 ms at 20,000 pairs, 2.9 ag
 at 400,000 on this project's machine; it was 4,000,000)."""
 
 
+FEW_SEGMENTS = 16
+"""A polyline of at most this many segments (a replay's chord has one) is tried segment by
+segment for any number of points: ``O(N)``, where the KD-tree's ball around a point far
+from a short polyline holds a large part of its densified points (a diverged pass's 21 km
+path against an 11 m chord took 60 s; all pairs, 10 ms)."""
+
+
 def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
     """Exact distance from each point to the polyline (the cross-track error ``e(y)``).
 
-    Up to :data:`ALL_PAIRS_LIMIT` point-segment pairs every segment is tried; beyond, a
+    Up to :data:`ALL_PAIRS_LIMIT` point-segment pairs, or :data:`FEW_SEGMENTS` segments,
+    every segment is tried; beyond, a
     KD-tree over the densified polyline gives each point the few segments that can be the
     nearest (``O((N + M) log M)``), and the exact distance to those is taken.
 
@@ -211,7 +219,7 @@ def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> Floa
     polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
     if len(polyline) == 1:
         return np.asarray(np.hypot(*(points - polyline[0]).T), dtype=np.float64)
-    if len(points) * (len(polyline) - 1) > ALL_PAIRS_LIMIT:
+    if len(polyline) - 1 > FEW_SEGMENTS and len(points) * (len(polyline) - 1) > ALL_PAIRS_LIMIT:
         return _tree_distance(points, polyline)
     return _all_pairs_distance(points, polyline)
 
@@ -236,7 +244,10 @@ def _tree_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:
 def dense_count(n_points: int, polyline: FloatArray) -> int:
     """How many points :func:`_tree_distance` densifies ``polyline`` to for ``n_points``
     query points (the key of a reusable :class:`PolylineIndex`)."""
-    return min(max(n_points, len(polyline) - 1), 1_000_000)
+    segments = len(polyline) - 1
+    # no denser than 64 points a segment: a huge path (a diverged pass's) made the spacing
+    # tiny, and the tree slow to query from far away, for no fewer candidates near it
+    return min(max(n_points, segments), 64 * segments, 1_000_000)
 
 
 class PolylineIndex:
@@ -269,11 +280,29 @@ class PolylineIndex:
         self.delta_max = float((seglen / k).max())
         self.scale = 1e-12 * max(1.0, float(np.abs(dense).max()))
         self.tree = cKDTree(dense)
+        self.polyline = polyline
+        self.lo, self.hi = polyline.min(axis=0), polyline.max(axis=0)
+        # the ball of a point at d0 from a straight stretch holds about 2 sqrt(d0 / delta) of
+        # its dense points, each some ten times dearer than a segment tried in numpy: beyond
+        # this d0 every segment is tried
+        self.far = self.delta_max * (len(a) / 20.0) ** 2
 
     def distance(self, points: FloatArray) -> FloatArray:
-        """Exact distance from each of ``points`` to the polyline."""
+        """Exact distance from each of ``points`` to the polyline (the points far from it
+        against every segment, :func:`_all_pairs_distance`: the same distances)."""
+        # a point farther than ``far`` from the polyline's box is farther from the polyline
+        box = np.hypot(*np.maximum(0.0, np.maximum(self.lo - points, points - self.hi)).T)
+        far = box > self.far
+        if not far.any():
+            return self._near(points, self.tree.query(points)[0])
+        best = np.full(len(points), np.inf)
+        best[far] = _all_pairs_distance(points[far], self.polyline)
+        near = np.flatnonzero(~far)
+        best[near] = self._near(points[near], self.tree.query(points[near])[0])
+        return best
+
+    def _near(self, points: FloatArray, d0: FloatArray) -> FloatArray:
         a, b, seg, vertex, tree = self.a, self.b, self.seg, self.vertex, self.tree
-        d0, _ = tree.query(points)
         radius = d0 + 0.5 * self.delta_max
         radius = radius * (1.0 + 1e-12) + self.scale
         best = np.full(len(points), np.inf)
