@@ -166,3 +166,83 @@ def test_reroute_takes_the_best_candidate_by_its_polyline() -> None:
     rp._reroute(start, g)
     assert rp.blocked is not None
     assert rp.blocked[1] == g.polyline_clearance(rp.global_path) > 0.05
+
+
+class _Counted:
+    """Counts the clearance queries of a grid, and stops a slide that would never end."""
+
+    def __init__(self, grid: rvp.OccupancyGrid, most: int = 10_000) -> None:
+        self.grid, self.most, self.calls = grid, most, 0
+        self.clearance = grid.clearance
+
+    def __call__(self, points: object) -> object:
+        self.calls += 1
+        if self.calls > self.most:
+            raise RuntimeError("the local goal's slide does not end")
+        return self.clearance(points)
+
+
+def test_replanner_refuses_parameters_that_do_not_fit_the_grid_before_sliding(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # at 1e-9 m cells the default cutoff is 1.7e9 cells: plan() would refuse it, and the
+    # goal's slide in steps of one cell (q + 1e-9 == q at q = 1e8) must not come first
+    grid = rvp.OccupancyGrid.from_points([[1e8, 0.0]], resolution=1e-9, origin=(0.0, 0.0),
+                                         shape=(1, 1))
+    counted = _Counted(grid)
+    monkeypatch.setattr(grid, "clearance", counted)
+    rp = Replanner([[0.0, 0.0], [2e8, 0.0]], rvp.Params(safety_margin=0.3), lookahead=1e8)
+    with pytest.raises(rvp.ParamsError, match="field_cutoff"):
+        rp.update((0.0, 0.0), grid)
+    assert counted.calls == 0
+
+
+def test_replanner_slide_of_the_local_goal_ends_where_a_step_is_below_float_spacing(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # the local goal (1e8 + 10 m along) is on an obstacle and 1e-9 m cells are below the
+    # float spacing there (1.5e-8 m): sliding by one cell would never move it
+    big = 1e8
+    grid = rvp.OccupancyGrid.from_points([[big + 10.0, 0.0]], resolution=1e-9,
+                                         origin=(big + 10.0, 0.0), shape=(1, 1))
+    counted = _Counted(grid)
+    monkeypatch.setattr(grid, "clearance", counted)
+    seen: list[np.ndarray] = []
+
+    def fake_plan(ref: np.ndarray, *args: object, **kwargs: object) -> object:
+        seen.append(np.asarray(ref))
+        raise RuntimeError("planned")
+
+    monkeypatch.setattr("rvp_pymunk.online.replanner.plan", fake_plan)
+    rp = Replanner([[0.0, 0.0], [big + 20.0, 0.0]],
+                   rvp.Params(safety_margin=0.3, field_cutoff=1e-6), lookahead=10.0)
+    with pytest.raises(RuntimeError, match="planned"):
+        rp.update((big, 0.0), grid)
+    assert counted.calls < 100
+    goal = seen[0][-1]
+    # the first clear point past the obstacle, to within the (bounded) slide's step
+    assert grid.clearance(goal[None])[0] >= 0.3
+    assert big + 10.3 <= goal[0] < big + 10.3 + 1e-3 and goal[1] == 0.0
+
+
+def test_replanner_slides_the_local_goal_one_cell_at_a_time(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a wall across the path at the look-ahead: the local goal is the first point past it,
+    # in steps of one cell from the look-ahead, as a loop adding the resolution finds it
+    grid = box_grid((80, 400), 0.05, [(9.0, 11.0, 0.5, 3.5)])
+    seen: list[np.ndarray] = []
+
+    def fake_plan(ref: np.ndarray, *args: object, **kwargs: object) -> object:
+        seen.append(np.asarray(ref))
+        raise RuntimeError("planned")
+
+    monkeypatch.setattr("rvp_pymunk.online.replanner.plan", fake_plan)
+    rp = Replanner([[0.5, 2.0], [19.5, 2.0]], rvp.Params(safety_margin=0.3), lookahead=10.0)
+    with pytest.raises(RuntimeError, match="planned"):
+        rp.update((0.5, 2.0), grid)
+
+    def at(q: float) -> list[float]:
+        return [float(np.interp(q, [0.0, 19.0], [0.5, 19.5])), 2.0]
+
+    q = 10.0
+    while grid.clearance([at(q)])[0] < 0.3:
+        q = min(19.0, q + 0.05)
+    assert q > 10.5 and seen[0][-1].tolist() == at(q)

@@ -27,7 +27,7 @@ from .params import Params, Resolved
 from .sided import SidedField
 from .string import String
 
-__all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel"]
+__all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel", "check_kernel"]
 
 MAX_MASSES = 100_000
 """Most masses a string may have (and ten times as many output points)."""
@@ -93,6 +93,17 @@ class Model:
 DEFAULT_MODEL = Model()
 
 
+def check_kernel(params: Resolved, resolution: float) -> None:
+    """Refuse (:class:`~rvp_pymunk.errors.ParamsError`) resolved ``params`` whose force
+    cutoff is more than :data:`MAX_KERNEL_CELLS` cells of a grid of ``resolution`` [m]."""
+    if not params.field_cutoff / resolution <= MAX_KERNEL_CELLS:
+        raise ParamsError(
+            f"Params.field_cutoff: {params.field_cutoff:.3g} m is "
+            f"{params.field_cutoff / resolution:.3g} cells at resolution {resolution} m "
+            f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
+        )
+
+
 class Problem:
     """Validated input and the caches shared by the passes of one plan."""
 
@@ -124,12 +135,7 @@ class Problem:
                     f"global_path: {length:.3g} m long is {count:.3g} {what} at spacing "
                     f"{spacing:.3g} m (at most {most}); split the path or raise the spacing"
                 )
-        if not p.field_cutoff / grid.resolution <= MAX_KERNEL_CELLS:
-            raise ParamsError(
-                f"Params.field_cutoff: {p.field_cutoff:.3g} m is "
-                f"{p.field_cutoff / grid.resolution:.3g} cells at resolution {grid.resolution} m "
-                f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
-            )
+        check_kernel(p, grid.resolution)
         # the field and the rescue route only need the map around the path: on a large
         # map, work on a window (the collision check always uses the whole grid)
         pad = max(5.0, 0.5 * length) + p.field_cutoff

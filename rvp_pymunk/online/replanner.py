@@ -21,6 +21,7 @@ from ..core.geometry import arc_length, as_path, densify, point_to_polyline_dist
 from ..core.metrics import collision
 from ..core.params import Params
 from ..core.planner import Result, Status, plan
+from ..core.problem import check_kernel
 from ..errors import InputError
 
 __all__ = ["Replanner", "crop"]
@@ -62,6 +63,50 @@ def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float = -math.i
         q_s = float(np.clip(lo, 0.0, s[-1]))
         return q_s, float(np.hypot(*(_at(path, s, q_s) - p)))
     return float(s[k] + t[k] * length[k]), float(d[k])
+
+
+SLIDE_SAMPLES = 2**20
+"""At most about this many points of the global path are tried for a clear local goal,
+forward and as many back: the slide's step is the grid resolution, or longer on a path
+more than this many cells long."""
+
+_SLIDE_CHUNK = 64
+"""Points tried in the first clearance query of a slide; each next query tries twice as
+many (to 2**16)."""
+
+
+def _slide_step(resolution: float, length: float, total: float) -> float:
+    """The local goal's slide step [m]: the grid ``resolution``, at least ``length /
+    SLIDE_SAMPLES`` (a bounded number of tries along the ``length`` m that may be slid
+    over) and at least 4 float spacings of the arc length ``total`` (each step moves the
+    goal: ``q + step > q``)."""
+    return max(resolution, length / SLIDE_SAMPLES, 4.0 * float(np.spacing(total)))
+
+
+def _slide(path: FloatArray, s: FloatArray, sensed: OccupancyGrid, d_c: float, start: float,
+           step: float, stop: float) -> float:
+    """The first of ``start``, ``start + step``, ... (each the last plus ``step``, as a loop
+    adding it would give) whose point of ``path`` keeps ``d_c`` from ``sensed``, or the
+    first at or beyond ``stop``; forward (``step > 0``) the arc lengths are capped at
+    ``stop``. Tried in vectorised chunks; with ``|step|`` from :func:`_slide_step`, a
+    bounded number of them."""
+    q, m = start, _SLIDE_CHUNK
+    first = True
+    while True:
+        # sequential sums: the same floats as repeated ``q + step``
+        qs = np.cumsum(np.concatenate(([q], np.full(m, step))))
+        if not first:
+            qs = qs[1:]  # q itself was tried in the last chunk
+        if step > 0:
+            qs = np.minimum(qs, stop)
+            done = qs >= stop
+        else:
+            done = qs <= stop
+        pts = np.column_stack((np.interp(qs, s, path[:, 0]), np.interp(qs, s, path[:, 1])))
+        done |= sensed.clearance(pts) >= d_c
+        if np.any(done):
+            return float(qs[int(np.argmax(done))])
+        q, m, first = float(qs[-1]), min(2 * m, 2**16), False
 
 
 def _judge(result: Result, sensed: OccupancyGrid, d_c: float) -> Result:
@@ -215,16 +260,16 @@ class Replanner:
         self.progress = max(self.progress, q_s)
         s_goal = min(total, self.progress + self.lookahead)
         d_c = self.params.safety_margin
+        # parameters that do not fit the grid are refused before any work on it
+        resolved = self.params.resolve(sensed.resolution)
+        check_kernel(resolved, sensed.resolution)
+        cutoff = resolved.field_cutoff
         # the local goal must itself be clear: slide it forward (or back) along the path
-        step = sensed.resolution
         if s_goal < total:
-            q = s_goal
-            while q < total and sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
-                q = min(total, q + step)
+            step = _slide_step(sensed.resolution, total - self.progress, total)
+            q = _slide(gp, s, sensed, d_c, s_goal, step, total)
             if sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
-                q = s_goal
-                while q > self.progress and sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
-                    q -= step
+                q = _slide(gp, s, sensed, d_c, s_goal, -step, self.progress)
             s_goal = q
         goal = gp[-1] if s_goal >= total else _at(gp, s, s_goal)
         offset = float(np.hypot(*(p - _at(gp, s, self.progress))))
@@ -236,7 +281,6 @@ class Replanner:
                              "global path: the robot is there, nothing is left to plan")
         warm = self._warm(p, goal, s_goal)
         pts = np.vstack((ref, warm)) if warm is not None else ref
-        cutoff = self.params.resolve(sensed.resolution).field_cutoff
         pad = 2.0 * d_c + 4.0 + 4.0 * (cutoff or 0.0)
         window = crop(sensed, pts.min(axis=0) - pad, pts.max(axis=0) + pad)
         try:
