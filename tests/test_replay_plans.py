@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -342,3 +343,44 @@ def test_plan_ahead_and_exact_clearance_take_numpy_numbers() -> None:
                           plan_ahead(plan_xy, [0.0, 0.0], 2.0))
     line, pts = [[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0]]
     assert exact_clearance(line, pts, np.float32(0.5)) == exact_clearance(line, pts, 0.5) == 2.0
+
+
+@pytest.mark.parametrize("plan_xy, what", [
+    ([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]], r"expected shape \(N, 2\), got \(2, 3\)"),
+    ([0.0, 0.0, 1.0], r"expected shape \(N, 2\), got \(3,\)"),
+    ([[0.0, 0.0], [float("nan"), 1.0], [4.0, 0.0]], "point 1 has a NaN or infinite"),
+    ([[0.0, 0.0], [float("inf"), 0.0], [4.0, 0.0]], "point 1 has a NaN or infinite"),
+    (np.zeros((0, 2)), "need at least 1 point, got 0")])
+def test_plan_ahead_names_a_bad_plan(plan_xy: object, what: str) -> None:
+    # an (N, 3) plan was reshaped into other points and followed; NaN, inf and (3,) plans
+    # raised an IndexError or a numpy ValueError
+    with pytest.raises(InputError, match=f"plan_ahead: plan_xy: {what}"):
+        plan_ahead(plan_xy, [1.0, 0.0], 5.0)
+
+
+def test_follow_names_a_bad_plan() -> None:
+    with pytest.raises(InputError, match=r"follow: plan_xy: expected shape \(N, 2\)"):
+        follow([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]], [1.0, 0.0], 5.0)
+
+
+@pytest.mark.parametrize("path, points, what", [
+    ([[0.0, 0.0, 0.0], [4.0, 0.0, 0.0]], [[0.0, 3.9]], r"path: expected shape \(N, 2\)"),
+    ([[0.0, 0.0], [4.0, 0.0]], [[2.0, 5.0, 0.0], [0.0, 0.0, 0.0]],
+     r"points: expected shape \(N, 2\)"),
+    ([[0.0, 0.0], [float("nan"), 1.0], [4.0, 0.0]], [[2.0, 1.0]],
+     "path: point 1 has a NaN or infinite"),
+    ([[0.0, 0.0], [4.0, 0.0]], [[2.0, 1.0], [float("nan"), 0.0]],
+     "points: point 1 has a NaN or infinite"),
+    (np.zeros((0, 2)), [[2.0, 1.0]], "path: need at least 1 point, got 0"),
+    (np.zeros((0, 2)), np.zeros((0, 2)), "path: need at least 1 point, got 0")])
+def test_exact_clearance_names_a_bad_path_or_points(path: object, points: object,
+                                                    what: str) -> None:
+    # (N, 3) arrays were reshaped into other points (clearance 0.0); NaN points and an
+    # empty path raised scipy or numpy errors, a NaN vertex a message about densifying
+    with pytest.raises(InputError, match=f"exact_clearance: {what}"):
+        exact_clearance(path, points, 0.1)
+
+
+def test_exact_clearance_of_no_points_is_infinite() -> None:
+    assert exact_clearance([[0.0, 0.0], [1.0, 0.0]], [], 0.1) == math.inf
+    assert exact_clearance([[3.0, 4.0]], [[0.0, 0.0]], 0.1) == 5.0

@@ -1,9 +1,9 @@
-"""Validators of user-given numbers, one place for the checks and their messages.
+"""Validators of user-given numbers and points, one place for the checks and their messages.
 
-Each returns the value as a Python number or raises :class:`~rvp_pymunk.errors.InputError`
-(:func:`positive_option`: :class:`argparse.ArgumentTypeError`, for an ``argparse`` ``type=``)
-whose message starts with the name of the value, e.g. ``"resolution: must be finite, got nan"``.
-"""
+Each returns the value as a Python number (:func:`xy_points`: a float64 array) or raises
+:class:`~rvp_pymunk.errors.InputError` (:func:`positive_option`:
+:class:`argparse.ArgumentTypeError`, for an ``argparse`` ``type=``) whose message starts
+with the name of the value, e.g. ``"resolution: must be finite, got nan"``."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ import math
 import numpy as np
 
 from ..errors import InputError
+from .types import FloatArray
 
 __all__ = ["SEED_MAX", "finite", "integer", "nonnegative", "positive", "positive_option",
-           "seed"]
+           "seed", "xy_points"]
 
 SEED_MAX = 2**63 - 1
 """The largest seed: seeds are integers in ``[0, 2**63 - 1]`` (they are stored as int64)."""
@@ -124,6 +125,48 @@ def seed(value: object, name: str = "seed") -> int:
             or not 0 <= value <= SEED_MAX):
         raise InputError(f"{name}: expected an integer in [0, 2**63 - 1], got {value!r}")
     return int(value)
+
+
+def xy_points(value: object, name: str, *, min_points: int = 0) -> FloatArray:
+    """``value`` as a new float64 ``(N, 2)`` array of finite points, at least
+    ``min_points`` of them; booleans and complex numbers are refused, and any other shape
+    (no silent reshape: an ``(N, 3)`` array is not ``(3N / 2, 2)`` points).
+
+    Examples
+    --------
+    >>> xy_points([[0, 1], [2, 3]], "path").tolist()
+    [[0.0, 1.0], [2.0, 3.0]]
+    >>> xy_points([[0, 1, 2]], "path")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: path: expected shape (N, 2), got (1, 3)
+    >>> xy_points([[0, 1], [float("nan"), 0]], "path")
+    Traceback (most recent call last):
+    ...
+    rvp_pymunk.errors.InputError: path: point 1 has a NaN or infinite coordinate
+    """
+    try:
+        raw = np.asarray(value, dtype=object) if not isinstance(value, np.ndarray) else value
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: not an array of numbers ({exc})") from None
+    if raw.dtype == bool or (raw.dtype == object and any(
+            isinstance(v, bool | np.bool_) for v in np.ravel(raw))):
+        raise InputError(f"{name}: expected numbers, got booleans")
+    if np.iscomplexobj(raw):
+        raise InputError(f"{name}: expected real numbers, got complex ones")
+    try:
+        arr = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise InputError(f"{name}: not an array of numbers ({exc})") from None
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name}: expected shape (N, 2), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        bad = int(np.argwhere(~np.isfinite(arr))[0][0])
+        raise InputError(f"{name}: point {bad} has a NaN or infinite coordinate")
+    if len(arr) < min_points:
+        raise InputError(f"{name}: need at least {min_points} point"
+                         f"{'s' if min_points > 1 else ''}, got {len(arr)}")
+    return arr
 
 
 def positive_option(text: str) -> float:

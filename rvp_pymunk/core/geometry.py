@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
+from .._shared.validate import xy_points
 from ..errors import InputError
 
 __all__ = [
@@ -45,24 +46,7 @@ def as_path(points: ArrayLike, *, name: str = "path", min_points: int = 2) -> Fl
     >>> as_path([[0, 0], [0, 0], [1, 0]]).tolist()
     [[0.0, 0.0], [1.0, 0.0]]
     """
-    try:
-        raw = np.asarray(points, dtype=object) if not isinstance(points, np.ndarray) else points
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: not an array of numbers ({exc})") from None
-    if raw.dtype == bool or (raw.dtype == object and any(
-            isinstance(v, bool | np.bool_) for v in np.ravel(raw))):
-        raise InputError(f"{name}: expected numbers, got booleans")
-    if np.iscomplexobj(raw):
-        raise InputError(f"{name}: expected real numbers, got complex ones")
-    try:
-        arr = np.array(points, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise InputError(f"{name}: not an array of numbers ({exc})") from None
-    if arr.ndim != 2 or arr.shape[1] != 2:
-        raise InputError(f"{name}: expected shape (N, 2), got {arr.shape}")
-    if not np.all(np.isfinite(arr)):
-        bad = int(np.argwhere(~np.isfinite(arr))[0][0])
-        raise InputError(f"{name}: point {bad} has a NaN or infinite coordinate")
+    arr = xy_points(points, name)
     arr = drop_repeats(arr)
     if len(arr) < min_points:
         raise InputError(

@@ -31,7 +31,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .._shared.types import FloatArray
-from .._shared.validate import positive
+from .._shared.validate import positive, xy_points
 from ..core.geometry import arc_length, drop_repeats
 from ..errors import InputError
 
@@ -111,11 +111,28 @@ def follow(plan_xy: ArrayLike, position: ArrayLike, lookahead: float, *, after: 
     nearer, so that a plan that comes back close to itself is joined where the robot is
     along it), then on along the plan (to its end when less is left): ``lookahead`` metres in
     all, the leg from the position to ``foot`` included (so that a stale plan followed again
-    from its own start is itself); consecutive repeated points dropped."""
-    xy = np.asarray(plan_xy, dtype=np.float64).reshape(-1, 2)
-    p = np.asarray(position, dtype=np.float64).reshape(2)
-    if len(xy) == 0:
-        raise InputError("plans: an empty plan cannot be followed")
+    from its own start is itself); consecutive repeated points dropped.
+
+    Raises
+    ------
+    InputError
+        For a plan that is not a non-empty ``(N, 2)`` array of finite points, or a position
+        that is not two finite numbers.
+    """
+    return _follow(xy_points(plan_xy, "follow: plan_xy", min_points=1),
+                   _position(position, "follow: position"), lookahead, after, slack)
+
+
+def _position(position: ArrayLike, name: str) -> FloatArray:
+    pos = np.asarray(position, dtype=np.float64).reshape(-1)
+    if pos.shape != (2,) or not np.all(np.isfinite(pos)):
+        raise InputError(f"{name} must be two finite numbers, got {position!r}")
+    return pos
+
+
+def _follow(xy: FloatArray, p: FloatArray, lookahead: float, after: float, slack: float
+            ) -> Seen:
+    """:func:`follow` on a validated plan ``xy`` and position ``p``."""
     s = arc_length(xy)
     if len(xy) == 1 or s[-1] == 0.0:
         k, foot, along = len(xy) - 1, xy[-1], float(s[-1])
@@ -151,11 +168,16 @@ def plan_ahead(plan_xy: ArrayLike, position: ArrayLike, lookahead: float) -> Flo
     --------
     >>> plan_ahead([[0.0, 1.0], [4.0, 1.0], [4.0, 5.0]], [1.0, 0.0], 5.0).tolist()
     [[1.0, 0.0], [1.0, 1.0], [4.0, 1.0], [4.0, 2.0]]
+
+    Raises
+    ------
+    InputError
+        For a plan that is not a non-empty ``(N, 2)`` array of finite points, a position
+        that is not two finite numbers, or a lookahead that is not a positive number.
     """
-    pos = np.asarray(position, dtype=np.float64).reshape(-1)
-    if pos.shape != (2,) or not np.all(np.isfinite(pos)):
-        raise InputError(f"plan_ahead: position must be two finite numbers, got {position!r}")
-    return follow(plan_xy, pos, positive(lookahead, "plan_ahead: lookahead")).path
+    xy = xy_points(plan_xy, "plan_ahead: plan_xy", min_points=1)
+    pos = _position(position, "plan_ahead: position")
+    return _follow(xy, pos, positive(lookahead, "plan_ahead: lookahead"), 0.0, 0.0).path
 
 
 def chord_end(xy: FloatArray, s: FloatArray, i: int, lookahead: float, *, snap: float = 0.0

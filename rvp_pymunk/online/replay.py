@@ -51,7 +51,7 @@ from scipy.spatial import cKDTree
 
 from .._shared.files import FRAMES_OWN, atomic_bytes, is_within, staged_outputs, write_json
 from .._shared.types import FloatArray
-from .._shared.validate import positive
+from .._shared.validate import positive, xy_points
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import arc_length, densify, point_segment_distance
 from ..core.params import Params
@@ -194,12 +194,20 @@ def exact_clearance(path: ArrayLike, points: ArrayLike, spacing: float,
     --------
     >>> exact_clearance([[0.0, 0.0], [10.0, 0.0]], [[5.0, 2.0], [12.0, 0.0]], 4.0)
     2.0
+
+    Raises
+    ------
+    InputError
+        For a path that is not a non-empty ``(N, 2)`` array of finite points, points that
+        are not an ``(M, 2)`` one (empty: ``inf``), a spacing that is not a positive number,
+        or a path too long to densify at it.
     """
     spacing = positive(spacing, "exact_clearance: spacing")
-    pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)
-    if len(pts) == 0:
+    line = xy_points(path, "exact_clearance: path", min_points=1)
+    if (points.size == 0 if isinstance(points, np.ndarray)
+            else isinstance(points, list | tuple) and not points):  # [] as well as (0, 2)
         return math.inf
-    line = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    pts = xy_points(points, "exact_clearance: points")
     if len(line) > 1:
         count = float(np.hypot(*np.diff(line, axis=0).T).sum()) / spacing
         if not count <= MAX_DENSE:
