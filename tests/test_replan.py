@@ -246,3 +246,19 @@ def test_replanner_slides_the_local_goal_one_cell_at_a_time(
     while grid.clearance([at(q)])[0] < 0.3:
         q = min(19.0, q + 0.05)
     assert q > 10.5 and seen[0][-1].tolist() == at(q)
+
+
+@pytest.mark.parametrize("frame", [(0.0, 0.0), (500000.0, 5000000.0)])
+def test_replanner_near_its_goal_decides_the_same_in_any_frame(
+        frame: tuple[float, float]) -> None:
+    # "the pose is the local goal" was within 1e-9 of the largest coordinate: 5 mm at UTM
+    # northings, where a pose 3 mm short was refused and it planned near the origin
+    x0, y0 = frame
+    grid = rvp.OccupancyGrid(np.zeros((100, 400)), 0.05, origin=(x0 - 1.0, y0 - 2.5))
+    rp = Replanner([[x0, y0], [x0 + 10.0, y0]], rvp.Params(safety_margin=0.3), lookahead=8.0)
+    rp.update((x0, y0), grid)
+    r = rp.update((x0 + 10.0 - 0.003, y0), grid)
+    assert r.safe and r.path[0].tolist() == [x0 + 10.0 - 0.003, y0]
+    assert r.path[-1].tolist() == [x0 + 10.0, y0]
+    with pytest.raises(rvp.InputError, match="is the local goal itself"):
+        rp.update((x0 + 10.0, y0), grid)

@@ -423,3 +423,26 @@ def test_a_warm_start_longer_than_any_returnable_path_is_not_used(
     near = [[1.0, 5.0], [5.0, 8.0], [9.0, 5.0]]
     warm = rvp.plan(path, grid, rvp.Params(), initial=near)
     assert warm.safe and not np.array_equal(warm.path, plain.path)
+
+
+UTM = (500000.0, 5000000.0)
+"""A map frame far from its origin: UTM easting and northing [m]."""
+
+
+@pytest.mark.parametrize("frame", [(0.0, 0.0), UTM])
+def test_a_warm_start_off_the_start_is_judged_the_same_in_any_frame(
+        frame: tuple[float, float]) -> None:
+    # the tolerance was 1e-6 of the largest coordinate: 3 m off was refused near the
+    # origin and taken at UTM northings (its start silently moved 3 m), 5e-5 m the opposite
+    x0, y0 = frame
+    v = np.zeros((100, 200))
+    v[45:55, 55:65] = 1.0  # a 1 m box on the global path, around (x0 + 5, y0)
+    grid = rvp.OccupancyGrid(v, 0.1, (x0 - 1.0, y0 - 5.0))
+    path = np.array([[x0, y0], [x0 + 10.0, y0]])
+    far = [[x0, y0 + 3.0], [x0 + 5.0, y0 + 3.0], [x0 + 10.0, y0]]
+    with pytest.raises(rvp.InputError, match="initial: must start and end where global_path"):
+        rvp.plan(path, grid, rvp.Params(), initial=far)
+    near = [[x0, y0 + 5e-5], [x0 + 5.0, y0 + 2.0], [x0 + 10.0, y0]]  # 1/2000 of a cell
+    r = rvp.plan(path, grid, rvp.Params(), initial=near)
+    assert r.safe and r.path[0].tolist() == [x0, y0] and r.path[-1].tolist() == [x0 + 10, y0]
+    assert float(np.abs(r.path[:, 1] - y0).max()) > 1.0  # the warm start, round the box

@@ -46,6 +46,14 @@ plan needs a safe path by its deadline first, and the rescue needs time of its o
 grid route takes about 20 ms on a laser scan's window of 0.05 m cells (docs/performance.md).
 Without a budget, or when the loop ends sooner, nothing changes."""
 
+WARM_END_TOLERANCE = 1e-3
+"""[cells] A warm start (``plan(initial=...)``) may start and end this far from the global
+path's ends, in grid cells; its ends are then moved onto them. A fraction of a cell: a
+move the grid cannot resolve, yet far above the rounding of coordinates in any frame
+(about 1e-9 m at UTM northings), so the same warm start is accepted or refused in a local
+frame and in a map frame far from its origin (a tolerance relative to the coordinates was
+5 m at UTM northings)."""
+
 
 class Status(enum.Enum):
     """How a plan ended. The string value is what the command line and JSON show."""
@@ -506,8 +514,10 @@ def _start_path(prob: Problem, initial: ArrayLike | None, first: FloatArray) -> 
         return prob.global_path
     start_path = as_path(initial, name="initial")
     gap = max(np.hypot(*(start_path[0] - first[0])), np.hypot(*(start_path[-1] - first[-1])))
-    if gap > 1e-6 * max(1.0, float(np.abs(first).max())):
-        raise InputError("initial: must start and end where global_path does")
+    most = WARM_END_TOLERANCE * prob.grid.resolution
+    if not gap <= most:
+        raise InputError(f"initial: must start and end where global_path does (within "
+                         f"{most:.3g} m), an end is {gap:.3g} m away")
     if prob.too_long(start_path):
         # no path that long may be returned, and a string laid along it costs its length
         log.warning("initial: %.3g m long, beyond the %.3g m max_detour (L + 2 d_c) allows: "

@@ -65,6 +65,13 @@ def _project(path: FloatArray, s: FloatArray, p: FloatArray, lo: float = -math.i
     return float(s[k] + t[k] * length[k]), float(d[k])
 
 
+AT_GOAL = 1e-6
+"""[cells] A pose this near every point of its local problem (in grid cells) is the local
+goal itself: nothing is left to plan. Relative to the grid, not to the coordinates (that
+was 5 mm at UTM northings, 1e-9 m near the origin), so the decision is the same in any
+frame: far below anything the grid resolves, far above the rounding of coordinates in any
+frame (about 1e-9 m at UTM northings)."""
+
 SLIDE_SAMPLES = 2**20
 """At most about this many points of the global path are tried for a clear local goal,
 forward and as many back: the slide's step is the grid resolution, or longer on a path
@@ -276,7 +283,7 @@ class Replanner:
         s_join = min(s_goal, self.progress + max(2.0 * offset, 1e-3))
         inner = gp[(s > s_join) & (s < s_goal)]
         ref = np.vstack((p, inner, goal))
-        if not np.any(np.hypot(*(ref[1:] - p).T) > 1e-9 * max(1.0, float(np.abs(p).max()))):
+        if not np.any(np.hypot(*(ref[1:] - p).T) > AT_GOAL * sensed.resolution):
             raise InputError(f"pose: {p.tolist()} is the local goal itself, the end of the "
                              "global path: the robot is there, nothing is left to plan")
         warm = self._warm(p, goal, s_goal)
