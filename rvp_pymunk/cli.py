@@ -20,6 +20,7 @@ from . import __version__
 from ._shared.files import (
     FRAMES_OWN,
     check_out_folder,
+    check_out_name,
     check_outputs,
     staged_outputs,
     write_csv,
@@ -176,6 +177,14 @@ def _extra_commands(sub: Any) -> None:
         m.register(sub)
 
 
+def _check_out(args: argparse.Namespace) -> None:
+    """Refuse an empty output folder or file (``--out ""``, or the ``OUT`` a command names
+    in ``out_option``) before any command does any work: it would be the current folder."""
+    out = getattr(args, "out", None)
+    if isinstance(out, str):
+        check_out_name(out, getattr(args, "out_option", "--out"))
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point: ``rvp COMMAND ...``; returns the exit code."""
     parser = build_parser()
@@ -188,6 +197,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         format="%(levelname)s %(name)s: %(message)s",
     )
     try:
+        _check_out(args)
         return int(args.func(args))
     except (RVPError, _Fail) as exc:
         print(f"rvp: error: {exc}", file=sys.stderr)

@@ -168,3 +168,42 @@ def test_animate_mp4(tmp_path: Path, capsys: pytest.CaptureFixture[str],
     assert code == 0
     mp4 = (tmp_path / "b" / "animation.mp4").read_bytes()
     assert len(mp4) > 1000 and mp4[4:8] == b"ftyp"
+
+
+DATA = Path(__file__).parent / "data"
+
+
+def _tree(folder: Path) -> dict[str, tuple[bool, bytes, int]]:
+    """Every file and folder under ``folder``: is it a folder, its bytes, its mtime."""
+    return {str(p.relative_to(folder)): (p.is_dir(), b"" if p.is_dir() else p.read_bytes(),
+                                          p.stat().st_mtime_ns) for p in folder.rglob("*")}
+
+
+@pytest.mark.parametrize("out", ["", "   ", "\t"], ids=["empty", "spaces", "tab"])
+@pytest.mark.parametrize("argv, option", [
+    pytest.param(["run", str(SCENES / "one_obstacle.toml"), "--out"], "--out", id="run"),
+    pytest.param(["animate", str(SCENES / "one_obstacle.toml"), "--out"], "--out",
+                 id="animate"),
+    pytest.param(["figures", "--out"], "--out", id="figures"),
+    pytest.param(["dataset", "--n", "1", "--seed", "1", "--out"], "--out", id="dataset"),
+    pytest.param(["bench", "--n", "1", "--seed", "1", "--planners", "rvp", "--out"], "--out",
+                 id="bench"),
+    pytest.param(["drive", str(SCENES / "drive_depot.toml"), "--out"], "--out", id="drive"),
+    pytest.param(["replay", str(DATA / "aces_small.log"), "--every", "50", "--frames",
+                  "--bag", "--out"], "--out", id="replay"),
+    pytest.param(["convert", str(DATA / "aces_small.log")], "OUT", id="convert")])
+def test_an_empty_output_is_refused_before_any_work(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+        argv: list[str], option: str, out: str) -> None:
+    # an empty --out was the current folder: rvp replay LOG --out "" replayed into it and
+    # replaced its earlier frames/, replay.gif and replay_bag/
+    (tmp_path / "frames").mkdir()
+    (tmp_path / "frames" / "frame_0000.png").write_bytes(b"earlier")
+    (tmp_path / "replay.gif").write_bytes(b"earlier")
+    (tmp_path / "result.json").write_text("{}")
+    before = _tree(tmp_path)
+    monkeypatch.chdir(tmp_path)
+    assert main([*argv, out]) == 2
+    err = capsys.readouterr().err
+    assert err == f"rvp: error: {option}: must name an output folder, got {out!r}\n"
+    assert _tree(tmp_path) == before

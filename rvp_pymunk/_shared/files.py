@@ -25,6 +25,7 @@ __all__ = [
     "atomic_stream",
     "atomic_write",
     "check_out_folder",
+    "check_out_name",
     "check_outputs",
     "existing_ancestor",
     "is_within",
@@ -181,6 +182,14 @@ def existing_ancestor(path: Path) -> Path:
     while not (up.exists() or up.is_symlink()) and up != up.parent:
         up = up.parent
     return up
+
+
+def check_out_name(text: str, what: str = "--out") -> None:
+    """That the output folder or file ``text`` given as the option ``what`` names one:
+    ``InputError`` naming ``what`` if it is empty or only white space (``Path("")`` is the
+    current folder, whose earlier outputs a command would replace)."""
+    if not text.strip():
+        raise InputError(f"{what}: must name an output folder, got {text!r}")
 
 
 def check_out_folder(out: Path, what: str = "--out") -> None:

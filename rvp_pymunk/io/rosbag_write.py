@@ -514,4 +514,4 @@ def register(sub: Any) -> None:
                    help="replace OUT if it is a ROS 2 bag folder (metadata.yaml and *.mcap / "
                         "*.db3 files only, not holding LOG); any other OUT is refused, and the "
                         "old bag is removed only once the new one is in place")
-    c.set_defaults(func=_cmd_convert)
+    c.set_defaults(func=_cmd_convert, out_option="OUT")  # the name rvp's check of it uses
