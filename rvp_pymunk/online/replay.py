@@ -403,11 +403,7 @@ def replay(log_: LaserLog, *, every: int = 1, lookahead: float = 8.0, margin: fl
     else:
         base = params
         margin = float(params.safety_margin)
-    log_ = one_laser(log_)
-    if REAR_SKIPPED in log_.skipped:
-        log.warning("%s: %d scans of the rear laser (RLASER, ROBOTLASER2) are not replayed; "
-                    "the front laser's are (each laser's poses are its own)", log_.source,
-                    log_.skipped[REAR_SKIPPED])
+    log_ = _front_laser(log_)
     scans = log_.scans
     if not scans:
         raise InputError(f"{log_.source}: no laser scans to replay")
@@ -499,6 +495,16 @@ def _check_window(p: Params, margin: float, lookahead: float, pad: float, res: f
         raise InputError(f"margin: {margin:g} m at resolution {res:g} m makes the obstacle "
                          f"force reach {reach:.3g} cells (at most {MAX_KERNEL_CELLS}); lower "
                          "the margin or coarsen the resolution")
+
+
+def _front_laser(log_: LaserLog) -> LaserLog:
+    """:func:`~rvp_pymunk.io.laser.one_laser`, saying so when a rear laser's scans go."""
+    front = one_laser(log_)
+    if front is not log_:
+        log.warning("%s: %d scans of the rear laser (RLASER, ROBOTLASER2) are not replayed; "
+                    "the front laser's are (each laser's poses are its own)", log_.source,
+                    front.skipped[REAR_SKIPPED] - log_.skipped.get(REAR_SKIPPED, 0))
+    return front
 
 
 def _check_timed(log_: LaserLog) -> None:
