@@ -446,3 +446,13 @@ def test_a_warm_start_off_the_start_is_judged_the_same_in_any_frame(
     r = rvp.plan(path, grid, rvp.Params(), initial=near)
     assert r.safe and r.path[0].tolist() == [x0, y0] and r.path[-1].tolist() == [x0 + 10, y0]
     assert float(np.abs(r.path[:, 1] - y0).max()) > 1.0  # the warm start, round the box
+
+
+def test_a_path_too_long_for_its_grid_to_check_is_refused_by_name() -> None:
+    """A review's 1e8 m path on 1e-9 m cells reached the collision check and asked for
+    153 GiB; the check's samples (res / 2 apart) are bounded up front, with a named error."""
+    g = rvp.OccupancyGrid.from_points([[0.5, 1.0]], resolution=1e-7, origin=(0, 0), shape=(1, 1))
+    with pytest.raises(rvp.InputError, match=r"collision-check points .* coarsen the grid"):
+        rvp.plan([[0, 0], [1, 0]], g, rvp.Params(field_cutoff=1e-5))
+    g = rvp.OccupancyGrid.from_points([[0.5, 1.0]], resolution=1e-6, origin=(0, 0), shape=(1, 1))
+    assert rvp.plan([[0, 0], [1, 0]], g, rvp.Params(field_cutoff=1e-5)).safe  # 2e6: fine

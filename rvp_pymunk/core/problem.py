@@ -93,6 +93,12 @@ class Model:
 DEFAULT_MODEL = Model()
 
 
+MAX_CHECK_POINTS = 10_000_000
+"""The most points the collision check may sample a global path at (``res / 2`` apart):
+a 500 km path at 0.1 m cells; beyond, its arrays alone would take gigabytes (a review's
+1e8 m path on 1e-9 m cells asked for 153 GiB)."""
+
+
 def check_kernel(params: Resolved, resolution: float) -> None:
     """Refuse (:class:`~rvp_pymunk.errors.ParamsError`) resolved ``params`` whose force
     cutoff is more than :data:`MAX_KERNEL_CELLS` cells of a grid of ``resolution`` [m]."""
@@ -127,13 +133,16 @@ class Problem:
         length = float(arc_length(self.global_path)[-1])
         self.length = length
         """Length ``L`` of the global path [m]."""
-        for what, spacing, most in (("masses", p.spacing, MAX_MASSES),
-                                    ("output points", p.out_spacing, 10 * MAX_MASSES)):
+        for what, spacing, most, fix in (
+                ("masses", p.spacing, MAX_MASSES, "raise the spacing"),
+                ("output points", p.out_spacing, 10 * MAX_MASSES, "raise the spacing"),
+                ("collision-check points", 0.5 * grid.resolution, MAX_CHECK_POINTS,
+                 "coarsen the grid")):
             count = length / spacing
             if not count <= most:
                 raise InputError(
                     f"global_path: {length:.3g} m long is {count:.3g} {what} at spacing "
-                    f"{spacing:.3g} m (at most {most}); split the path or raise the spacing"
+                    f"{spacing:.3g} m (at most {most}); split the path or {fix}"
                 )
         check_kernel(p, grid.resolution)
         # the field and the rescue route only need the map around the path: on a large
