@@ -290,11 +290,7 @@ class Replanner:
         pts = np.vstack((ref, warm)) if warm is not None else ref
         pad = 2.0 * d_c + 4.0 + 4.0 * (cutoff or 0.0)
         window = crop(sensed, pts.min(axis=0) - pad, pts.max(axis=0) + pad)
-        try:
-            result = plan(ref, window, self.params, initial=warm)
-        except InputError:
-            # a degenerate local problem (pose on the goal): nothing to plan
-            result = plan(np.vstack((p, gp[-1])), window, self.params)
+        result = plan(ref, window, self.params, initial=warm)
         result = _judge(result, sensed, d_c)
         self.last = np.array(result.path)
         self._last_goal_s = s_goal
