@@ -13,7 +13,7 @@ from test_fuzz import brute_clearance
 import rvp_pymunk as rvp
 from rvp_pymunk.core.geometry import densify, point_to_polyline_distance
 from rvp_pymunk.core.problem import Problem
-from rvp_pymunk.core.rescue import skips_path, via_points
+from rvp_pymunk.core.rescue import MAX_VIAS, rescue_guide, skips_path, via_points
 
 
 def _wall() -> rvp.OccupancyGrid:
@@ -87,3 +87,39 @@ def test_a_route_never_skips_a_straight_chord(inner: list[tuple[float, float]]) 
     prob = Problem(gp, rvp.OccupancyGrid(np.zeros((40, 60)), 0.25, (-2.0, -5.0)), rvp.Params())
     route = np.array([[0.0, 0.0], *inner, [10.0, 0.0]])
     assert not skips_path(route, prob)
+
+
+def test_a_via_point_left_out_never_lets_a_shortcut_through() -> None:
+    """A second review: three lanes with a U-turn vertex inside the margin; the via there
+    was left out and the route through the others skipped two lanes, flagged safe. The
+    legged route is checked again: no rescue then, and what is returned follows the path
+    (or is not called safe)."""
+    v = np.zeros((50, 100))
+    v[12:38, 50] = 1.0
+    v[25, 95] = 1.0  # 0.14 m from the U-turn vertex (19, 5)
+    grid = rvp.OccupancyGrid(v, 0.2)
+    gp = np.array([[1, 3], [19, 3], [19, 5], [1, 5], [1, 7], [19, 7]], float)
+    p = rvp.Params(safety_margin=0.3)
+    prob = Problem(gp, grid, p)
+    assert via_points(prob) == [4]
+    r = rvp.plan(gp, grid, p)
+    assert not (r.safe and skips_path(r.path, prob))
+    if r.safe:
+        assert brute_clearance(r.path, grid) >= 0.3 - 1e-9
+
+
+def test_jitter_below_the_margin_makes_no_via_and_too_many_vias_no_rescue() -> None:
+    grid = rvp.OccupancyGrid(np.zeros((50, 100)), 0.2)
+    p = rvp.Params(safety_margin=0.3)
+    x = np.linspace(1, 19, 4000)
+    xs = x + np.where(np.arange(len(x)) % 2, 0.02, -0.02)  # every step back and forth
+    gp = np.vstack([np.c_[xs, np.full(len(x), 5.0)], np.c_[xs[::-1], np.full(len(x), 5.5)]])
+    assert len(via_points(Problem(gp, grid, p))) == 1
+    # a zig-zag whose legs turn 67 degrees (kept by the simplification: 1 m > the margin)
+    zig = np.array([[1 + 3.0 * k, 5 + 1.0 * (k % 2)] for k in range(6)])
+    back = np.vstack([zig, zig[::-1] + np.array([0.0, 2.5])])  # then a real reversal
+    assert via_points(Problem(back, grid, p)) == [len(zig)]  # where it heads back
+    # a path that reverses more often than MAX_VIAS: no rescue at all
+    many = np.array([[1.0 + 18.0 * (k % 2), 1.0 + 0.12 * k] for k in range(MAX_VIAS + 6)])
+    assert len(via_points(Problem(many, grid, p))) > MAX_VIAS
+    assert rescue_guide(Problem(many, grid, p)) is None

@@ -20,13 +20,14 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .._shared.types import FloatArray
-from .geometry import densify, point_to_polyline_distance
+from .geometry import densify, point_segment_distance, point_to_polyline_distance
 from .problem import Problem, evenly
 from .route import RouteMaps, clearance_route
 from .spline import fit_resample
 
 __all__ = [
     "GUIDE_SMOOTHING",
+    "MAX_VIAS",
     "TIGHT_DEVIATION_WEIGHT",
     "Guide",
     "rescue_guide",
@@ -60,12 +61,36 @@ class Guide:
         return self.make_anchor()
 
 
+MAX_VIAS = 32
+"""A global path that needs more via points than this (it reverses every few margins, after
+its jitter below the margin is smoothed away) gets no rescue: each via is a leg to route."""
+
+
+def _simplified(path: FloatArray, tolerance: float) -> list[int]:
+    """The vertices of ``path`` that Douglas-Peucker keeps at ``tolerance`` [m]: the first,
+    the last, and the corners; wiggles within the tolerance go."""
+    keep = [0, len(path) - 1]
+    todo = [(0, len(path) - 1)]
+    while todo:
+        i, j = todo.pop()
+        if j <= i + 1:
+            continue
+        d = point_segment_distance(path[i + 1:j], path[i], path[j])
+        k = int(np.argmax(d))
+        if d[k] > tolerance:
+            keep.append(i + 1 + k)
+            todo += [(i, i + 1 + k), (i + 1 + k, j)]
+    return sorted(keep)
+
+
 def via_points(prob: Problem) -> list[int]:
     """The vertices of the global path, in order, that a route must pass: one wherever the
     path heads more than a right angle away from its heading at the last one (out and
     back, a loop, a U-turn around a block), if it keeps the margin there. A route between
     the ends alone would cut such a path short: from the start straight to a goal beside
     it. A path that turns less (the usual stale plan) has none and is routed end to end.
+    The headings are those of the path simplified to the margin (Douglas-Peucker), so that
+    jitter below it makes no via.
 
     >>> from rvp_pymunk.core.environment import OccupancyGrid
     >>> from rvp_pymunk.core.params import Params
@@ -74,13 +99,14 @@ def via_points(prob: Problem) -> list[int]:
     [2]
     """
     gp = prob.global_path
-    seg = np.diff(gp, axis=0)
-    heading = np.arctan2(seg[:, 1], seg[:, 0])  # of the segment leaving each vertex
+    corners = _simplified(gp, prob.params.safety_margin)
+    seg = np.diff(gp[corners], axis=0)
+    heading = np.arctan2(seg[:, 1], seg[:, 0])  # of the segment leaving each corner
     vias: list[int] = []
     ref = heading[0]
     for k in range(1, len(heading)):
         if abs(math.remainder(float(heading[k] - ref), 2 * math.pi)) > math.pi / 2 + 1e-9:
-            vias.append(k)  # the path now heads back against where it headed: a via
+            vias.append(corners[k])  # the path now heads back against where it headed
             ref = heading[k]
     if not vias:
         return vias
@@ -101,34 +127,41 @@ def skips_path(route: FloatArray, prob: Problem) -> bool:
     return far > 2.0 * stray + 2.0 * d_c
 
 
-def _legs(prob: Problem, vias: list[int]) -> list[tuple[FloatArray, FloatArray, FloatArray]]:
+_Leg = tuple[FloatArray, FloatArray, FloatArray]
+
+
+def _legs(prob: Problem, vias: list[int]) -> list[_Leg]:
     """``(start, goal, reference)`` of each leg between the ends and ``vias``: the whole
-    global path when there is none."""
+    global path when there is none, else the leg's own part of it (the route of a loop's
+    last side would hug its first)."""
     gp = prob.global_path
     cuts = [0, *vias, len(gp) - 1]
-    legs = [(gp[i], gp[j], gp[i:j + 1]) for i, j in itertools.pairwise(cuts)]
+    legs = [(gp[i], gp[j], gp if not vias else gp[i:j + 1]) for i, j in itertools.pairwise(cuts)]
     return [leg for leg in legs if not np.array_equal(leg[0], leg[1])]
 
 
-def _route(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]],
-           maps: list[RouteMaps], deviation_weight: float = 0.5,
+def _route(prob: Problem, legs: list[_Leg], maps: RouteMaps, deviation_weight: float = 0.5,
            clearance_wanted: float | None = None) -> FloatArray:
     """The leg routes of :func:`clearance_route` joined into one."""
     p = prob.params
-    parts = [clearance_route(prob.window, a, b, p.safety_margin, reference=ref, maps=m,
+    parts = [clearance_route(prob.window, a, b, p.safety_margin, reference=ref, maps=maps,
                              deviation_weight=deviation_weight,
                              clearance_wanted=clearance_wanted)
-             for (a, b, ref), m in zip(legs, maps, strict=True)]
+             for a, b, ref in legs]
     return np.vstack([parts[0], *(r[1:] for r in parts[1:])])
 
 
-def _maps(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]]
-          ) -> list[RouteMaps]:
-    return [RouteMaps(prob.window, a, b, prob.params.safety_margin) for a, b, _ in legs]
+def _maps(prob: Problem, legs: list[_Leg]) -> RouteMaps:
+    """The maps of the route: of its ends alone (the end-to-end route, as it always was),
+    or of the global path's box, shared by every leg."""
+    gp = prob.global_path
+    if len(legs) == 1:
+        return RouteMaps(prob.window, legs[0][0], legs[0][1], prob.params.safety_margin)
+    return RouteMaps(prob.window, gp.min(axis=0), gp.max(axis=0), prob.params.safety_margin)
 
 
-def tight_route(prob: Problem, legs: list[tuple[FloatArray, FloatArray, FloatArray]] | None = None,
-                maps: list[RouteMaps] | None = None) -> FloatArray:
+def tight_route(prob: Problem, legs: list[_Leg] | None = None,
+                maps: RouteMaps | None = None) -> FloatArray:
     """A grid route that keeps the margin at the cell centres but otherwise hugs the global
     path: ``d_need = d_c`` and deviation weight :data:`TIGHT_DEVIATION_WEIGHT`; along the
     ``legs`` of the guide's route (end to end by default)."""
@@ -142,23 +175,26 @@ def rescue_guide(prob: Problem) -> Guide | None:
     """The smoothest version of the clearance route that keeps the margin (the route's
     spline at decreasing smoothing, then the route itself), or the smoothest one if none
     does. The route runs end to end, unless that :func:`skips_path`: then through the
-    :func:`via_points`. None when there is no route that follows the path (it skips part
-    of it, or the path closes on itself, and there is no via point to pass)."""
+    :func:`via_points`. None when no route follows the path: it skips part of it even
+    through its via points (one inside the margin, left out), there are none or more than
+    :data:`MAX_VIAS`, or the path closes on itself."""
     legs = _legs(prob, [])
-    maps = _maps(prob, legs)
-    route = _route(prob, legs, maps) if legs else None
+    maps = _maps(prob, legs) if legs else None
+    route = _route(prob, legs, maps) if maps is not None else None
     if route is None or skips_path(route, prob):
         vias = via_points(prob)
-        if not vias:
+        if not vias or len(vias) > MAX_VIAS:
             return None
         legs = _legs(prob, vias)
         maps = _maps(prob, legs)
         route = _route(prob, legs, maps)
+        if skips_path(route, prob):
+            return None
+    assert maps is not None
     return _guide(prob, route, legs, maps)
 
 
-def _guide(prob: Problem, route: FloatArray, legs: list[tuple[FloatArray, FloatArray, FloatArray]],
-           maps: list[RouteMaps]) -> Guide:
+def _guide(prob: Problem, route: FloatArray, legs: list[_Leg], maps: RouteMaps) -> Guide:
     p = prob.params
 
     def anchor() -> FloatArray:

@@ -76,6 +76,7 @@ class RouteMaps:
                          ).astype(int)
         values = np.pad(grid.values, ((pad_lo[1], pad_hi[1]), (pad_lo[0], pad_hi[0])))
         self.key = (grid, start.tobytes(), goal.tobytes(), safety_margin)
+        self.box = (np.minimum(start, goal), np.maximum(start, goal))
         self.big = OccupancyGrid(values, res, grid.origin - pad_lo * res)
         self.clr = clearance_map(self.big)
         self._dist: tuple[bytes, FloatArray] | None = None
@@ -86,6 +87,18 @@ class RouteMaps:
         if self._dist is None or self._dist[0] != key:
             self._dist = (key, _distance_to(self.big, reference))
         return self._dist[1]
+
+    def serves(self, grid: OccupancyGrid, start: FloatArray, goal: FloatArray,
+               safety_margin: float) -> bool:
+        """Whether these maps serve a route from ``start`` to ``goal``: made for them, or
+        for a box that holds both (one set of maps for every leg of a route), on ``grid``
+        with ``safety_margin``."""
+        if self.key[0] is not grid or self.key[3] != safety_margin:
+            return False
+        if self.key[1:3] == (start.tobytes(), goal.tobytes()):
+            return True
+        lo, hi = self.box
+        return bool(np.all(lo <= np.minimum(start, goal)) and np.all(np.maximum(start, goal) <= hi))
 
 
 def clearance_route(
@@ -104,11 +117,11 @@ def clearance_route(
 
     ``clearance_wanted`` is ``d_need`` [m], ``safety_margin + res`` by default. The grid is
     extended to contain both endpoints (the outside is free). ``maps``: the
-    :class:`RouteMaps` of these ``grid, start, goal, safety_margin``, shared between routes.
+    :class:`RouteMaps` of these ``grid, start, goal, safety_margin`` (or of a box holding
+    both), shared between routes.
     """
     res = grid.resolution
-    if maps is None or maps.key[0] is not grid or maps.key[1:] != (
-            start.tobytes(), goal.tobytes(), safety_margin):
+    if maps is None or not maps.serves(grid, start, goal, safety_margin):
         maps = RouteMaps(grid, start, goal, safety_margin)
     big, clr = maps.big, maps.clr
     need = safety_margin + res if clearance_wanted is None else clearance_wanted
