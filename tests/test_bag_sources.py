@@ -72,14 +72,39 @@ def test_scans_outside_the_time_span_of_a_moving_transform_are_dropped(
     assert [r["scan"] for r in rep.records] == [2, 3, 4]
 
 
-def test_a_transform_that_never_moves_is_not_extrapolated_it_holds(tmp_path: Path) -> None:
-    """A static transform (one sample, or the same one again and again) holds at any time."""
+def test_a_static_transform_holds_at_any_time_with_its_latest_value(tmp_path: Path) -> None:
+    """/tf_static holds at every time, its latest value winning (tf2's rule: a republished
+    calibration replaces the old one, it is not interpolated between the two). On /tf the
+    same transform, even repeated unchanged, holds only between its first and last stamp
+    (tf2 does not extrapolate it; odometry that stops may be a robot that went on)."""
+    static = [("/tf_static", tf((5.0, "map", "laser", (2.0, 1.0, 0.0), Z))),
+              ("/tf_static", tf((6.0, "map", "laser", (2.5, 1.0, 0.0), Z)))]
+    scans = [("/scan", scan(t)) for t in (1.0, 5.5, 9.0)]
+    lg = read_bag(bag(tmp_path / "held", static + scans)).log
+    assert [s.index for s in lg.scans] == [0, 1, 2] and NO_POSE not in lg.skipped
+    assert [s.pose[0] for s in lg.scans] == [2.5, 2.5, 2.5]
+    same = [("/tf", tf((t, "map", "laser", (2.0, 1.0, 0.0), Z))) for t in (5.0, 6.0)]
+    lg = read_bag(bag(tmp_path / "tf", same + scans)).log
+    assert [s.index for s in lg.scans] == [1] and lg.skipped[NO_POSE] == 2
+
+
+def test_zero_stamped_transforms_take_their_record_times(tmp_path: Path) -> None:
     msgs: list[tuple[str, Any]] = [
-        ("/tf", tf((5.0, "map", "laser", (2.0, 1.0, 0.0), Z))),
-        ("/tf", tf((6.0, "map", "laser", (2.0, 1.0, 0.0), Z)))]
-    msgs += [("/scan", scan(t)) for t in (1.0, 9.0)]
-    lg = read_bag(bag(tmp_path / "held", msgs)).log
-    assert [s.index for s in lg.scans] == [0, 1] and NO_POSE not in lg.skipped
+        ("/tf", tf((0.0, "map", "laser", (float(t), 0.0, 0.0), Z))) for t in (1, 2, 3)]
+    msgs += [("/scan", scan(t)) for t in (1.5, 2.5)]
+    b = tmp_path / "zero"
+    from rosbags.rosbag2 import Writer as Writer2
+    from test_rosbag import TS2
+
+    with Writer2(b, version=9) as w:
+        conns: dict[str, Any] = {}
+        for k, (topic, m) in enumerate(msgs):
+            if topic not in conns:
+                conns[topic] = w.add_connection(topic, m.__msgtype__, typestore=TS2)
+            t = (1, 2, 3)[k] if topic == "/tf" else (1.5, 2.5)[k - 3]
+            w.write(conns[topic], int(t * 1e9), TS2.serialize_cdr(m, m.__msgtype__))
+    lg = read_bag(b).log
+    assert [s.pose[0] for s in lg.scans] == pytest.approx([1.5, 2.5])
 
 
 def test_no_scan_in_the_time_span_is_an_error(tmp_path: Path) -> None:
@@ -134,9 +159,9 @@ def test_a_quaternion_is_normalised_and_a_zero_one_refused(tmp_path: Path) -> No
                     x=k * q[0], y=k * q[1], z=k * q[2], w=k * q[3])))])
 
     q90 = (0.0, 0.0, math.sin(math.pi / 4), math.cos(math.pi / 4))
-    b = bag(tmp_path / "q", [("/tf", scaled_tf(0.0, 2.0, q90)), ("/scan", scan(1.0))])
+    b = bag(tmp_path / "q", [("/tf_static", scaled_tf(0.0, 2.0, q90)), ("/scan", scan(1.0))])
     assert read_bag(b).log.scans[0].pose[2] == pytest.approx(math.pi / 2, abs=1e-9)
-    b0 = bag(tmp_path / "q0", [("/tf", scaled_tf(0.0, 0.0, q90)), ("/scan", scan(1.0))])
+    b0 = bag(tmp_path / "q0", [("/tf_static", scaled_tf(0.0, 0.0, q90)), ("/scan", scan(1.0))])
     with pytest.raises(InputError, match="transform map->laser is no pose"):
         read_bag(b0)
 
@@ -244,3 +269,44 @@ def test_an_upper_case_bag_suffix_is_read_as_a_ros1_bag(tmp_path: Path) -> None:
         return set(_typestore_for(Path(name)).fielddefs)
 
     assert types("RUN.BAG") == types("run.bag") != types("run.mcap")
+
+
+def test_second_review_bag_layouts(tmp_path: Path) -> None:
+    """Front and rear lasers placed through Odometry are one world; scans not namespaced
+    beside one robot's namespaced tf read it; the poses' frame changes only for a plan topic
+    named, and never to a base frame; tf=False with a laser frame and Odometry reads (with a
+    warning); a laser frame tf does not know, among several, is refused."""
+    st = [("/tf_static", tf((0.0, "base_link", "laser_front", (0.3, 0.0, 0.0), Z),
+                            (0.0, "base_link", "laser_rear", (-0.3, 0.0, 0.0), (0.0, 0.0, math.pi))))]
+    odo = [("/odom", odom(t, (t, 0.0, 0.0), Z)) for t in (1.0, 2.0, 3.0)]
+    sc = [("/scan", scan(1.5, "laser_front")), ("/scan", scan(1.6, "laser_rear"))]
+    lg = read_bag(bag(tmp_path / "c1", st + odo + sc)).log
+    assert [round(s.pose[0], 9) for s in lg.scans] == [1.8, 1.3]
+
+    ns = [("/tf_static", tf((0.0, "base_link", "laser", (0.3, 0.0, 0.0), Z)))]
+    ns += [("/robot1/tf", tf((t, "map", "base_link", (t, 0.0, 0.0), Z))) for t in (1.0, 2.0)]
+    lg = read_bag(bag(tmp_path / "c2", [*ns, ("/scan", scan(1.5))])).log
+    assert lg.scans[0].pose[0] == pytest.approx(1.8)
+
+    def path_in(frame: str) -> Any:
+        ps = [T2["geometry_msgs/msg/PoseStamped"](header=_hdr(1.0, frame), pose=T2["geometry_msgs/msg/Pose"](
+            position=T2["geometry_msgs/msg/Point"](x=x, y=0.0, z=0.0),
+            orientation=T2["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+            for x in (0.0, 1.0)]
+        return T2["nav_msgs/msg/Path"](header=_hdr(1.0, frame), poses=ps)
+
+    ch = [("/tf_static", tf((0.0, "base_link", "laser", Z, Z)))]
+    ch += [("/tf", tf((t, "map", "odom", (100.0, 0.0, 0.0), Z), (t, "odom", "base_link", (t, 0.0, 0.0), Z)))
+           for t in (1.0, 2.0)]
+    b = bag(tmp_path / "c8", [*ch, ("/local_plan", path_in("odom")), ("/scan", scan(1.5))])
+    assert read_bag(b).log.scans[0].pose[0] == pytest.approx(101.5)  # not named: map
+    assert read_bag(b, path_topic="/local_plan").log.scans[0].pose[0] == pytest.approx(1.5)
+    b = bag(tmp_path / "c16", [*ch, ("/p", path_in("base_link")), ("/scan", scan(1.5))])
+    assert read_bag(b, path_topic="/p").log.scans[0].pose[0] == pytest.approx(101.5)
+
+    lg = read_bag(bag(tmp_path / "c19", [*odo, ("/scan", scan(1.5))]), tf=False,
+                  laser_frame="laser").log
+    assert lg.scans[0].pose[0] == pytest.approx(1.5)
+    one = [("/tf_static", tf((0.0, "base_link", "laser_front", (0.3, 0.0, 0.0), Z)))]
+    with pytest.raises(InputError, match="no tf transform places 'laser_rear'"):
+        read_bag(bag(tmp_path / "c20", one + odo + sc))

@@ -325,3 +325,11 @@ def test_fields_after_the_logger_timestamp_and_a_numeric_host_are_read(tmp_path:
         read_carmen(_write(tmp_path / "bad.log", [bad]))
     with pytest.raises(InputError, match="wrong beam count"):
         read_carmen(_write(tmp_path / "n.log", [_flaser([1.0, 2.0, 3.0, 4.0], (1.0, 2.0, 0.5), n=3)]))
+
+
+def test_a_numeric_host_does_not_hide_a_wrong_beam_count(tmp_path: Path) -> None:
+    """A second review: with the host a number, n = 3 over four ranges was read, the fourth
+    range taken for x (a scan placed in the wrong world)."""
+    line = _flaser([1.0, 2.0, 3.0, 4.0], (10.0, 20.0, 0.5), n=3).replace(" host ", " 7 ")
+    with pytest.raises(InputError, match="truncated line|wrong beam count"):
+        read_carmen(_write(tmp_path / "n.log", [line]))

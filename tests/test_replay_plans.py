@@ -299,7 +299,7 @@ def test_plans_with_zero_header_stamps_take_their_record_times(tmp_path: Path) -
 
     first, second = np.array([[0.0, 0.0], [3.0, 0.0]]), np.array([[0.0, 0.0], [0.0, 3.0]])
     src = tmp_path / "zero"
-    msgs = [("/tf", tf((1.0, "map", "laser", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))), 1.0),
+    msgs = [("/tf_static", tf((1.0, "map", "laser", (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))), 1.0),
             ("/plan", path_msg(0.0, "map", first), 0.5), ("/scan", scan(1.0), 1.0),
             ("/plan", path_msg(0.0, "map", second), 1.5), ("/scan", scan(2.0), 2.0)]
     with Writer2(src, version=9) as w:

@@ -47,28 +47,41 @@ def _namespace(topic: str) -> str:
 def tf_topics(src: Path, topics: Mapping[str, str], scan_t: str) -> list[str]:
     """The tf topics that can place the scans of ``scan_t``: those in its namespace or one above
     it (``/robot1/scan``: ``/robot1/tf``, ``/robot1/tf_static``, ``/tf``), not another robot's
-    (``/robot2/tf``); all of them when they are all of one namespace that is none of these."""
+    (``/robot2/tf``); all of them when the scans are not namespaced and the other tf topics
+    are all of one namespace (one robot whose tf is namespaced and its scans are not)."""
     have = sorted(t for t, ty in topics.items() if ty == TF)
     ns = _namespace(scan_t)
     mine = [t for t in have if _namespace(t) in ("", ns) or ns.startswith(_namespace(t) + "/")]
-    if not mine and len({_namespace(t) for t in have}) == 1:
-        mine = have
+    if not ns and len({_namespace(t) for t in have if t not in mine}) == 1:
+        mine = have  # scans not namespaced beside one robot's namespaced tf
     if len(mine) < len(have):
         logger.info("%s: tf of %s from %s; %s left out (another namespace)", src, scan_t,
                     ", ".join(mine) or "no topic", ", ".join(t for t in have if t not in mine))
     return mine
 
 
-def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[str]) -> _Edges:
+def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[str]
+             ) -> tuple[_Edges, frozenset[str]]:
     """child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))]) of every transform on the tf
-    ``topics``. A frame on topics of two namespaces (a robot's own ``/robot1/tf`` and ``/tf``)
-    is taken from the deeper one, with a warning; a transform that is no pose is refused."""
+    ``topics``, and the static frames: those on ``tf_static`` topics only, which hold at
+    every time with their latest value (as tf2's do). A frame on topics of two namespaces (a
+    robot's own ``/robot1/tf`` and ``/tf``) is taken from the deeper one, with a warning; a
+    topic whose stamps are all zero is timed by its record times (as the scans are); a
+    transform that is no pose is refused."""
     edges: _Edges = {}
     depth: dict[str, int] = {}
+    dynamic: set[str] = set()
     for topic in sorted(topics, key=lambda t: -_namespace(t).count("/")):
         d = _namespace(topic).count("/")
         shadowed: set[str] = set()
-        for _, m in msgs.get(topic, []):
+        static = topic.rstrip("/").endswith("tf_static")
+        stamped = [(ts, m) for ts, m in msgs.get(topic, [])]
+        zero = len(stamped) > 1 and not static and not any(
+            _stamp_ns(tr.header) for _, m in stamped for tr in m.transforms)
+        if zero:
+            logger.warning("%s: topic %s: every transform's stamp is zero; using the record "
+                           "times", src, topic)
+        for ts, m in stamped:
             for tr in m.transforms:
                 child = str(tr.child_frame_id).lstrip("/")
                 parent = str(tr.header.frame_id).lstrip("/")
@@ -81,11 +94,15 @@ def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[
                                      f"({', '.join(f'{v:g}' for v in p7)})")
                 if child not in edges or edges[child][0] != parent:
                     edges[child] = (parent, [])  # a re-parented frame: the latest parent wins
-                edges[child][1].append((_stamp_ns(tr.header), p7))
+                if static and child not in dynamic:  # the latest value of a static one
+                    edges[child][1][:] = [(_stamp_ns(tr.header), p7)]
+                else:
+                    dynamic.add(child)
+                    edges[child][1].append((ts if zero else _stamp_ns(tr.header), p7))
         if shadowed:
             logger.warning("%s: topic %s: frames %s are on a tf topic of a deeper namespace too; "
                            "that one is used", src, topic, ", ".join(sorted(shadowed)))
-    return edges
+    return edges, frozenset(set(edges) - dynamic)
 
 
 def _odom_poses(src: Path, topic: str, om: list[tuple[int, Any]], at: NDArray[np.int64]
@@ -112,6 +129,7 @@ class _Where:
     """How to place one laser frame's scans (see :func:`read_bag`)."""
 
     edges: _Edges
+    static: frozenset[str]  # the frames of static transforms
     odom_t: str | None  # the Odometry topic to fall back on
     use_tf: bool
     off3: tuple[float, float, float]
@@ -130,7 +148,7 @@ def _tf_or_odom(src: Path, frame: str, at: NDArray[np.int64],
     odometry, source = np.zeros((0, 4)), ""
     odom_child = (str(msgs[odom_t][0][1].child_frame_id).lstrip("/")
                   if odom_t is not None and msgs.get(odom_t) else None)
-    if w.explicit and frame not in edges and frame != odom_child and not w.given:
+    if w.explicit and w.use_tf and frame not in edges and frame != odom_child and not w.given:
         known = sorted(edges) or ["none"]
         raise _fail(src, f"laser_frame {frame!r}: no tf transform has it as child frame "
                          f"(tf frames: {', '.join(known[:12])})"
@@ -145,18 +163,19 @@ def _tf_or_odom(src: Path, frame: str, at: NDArray[np.int64],
     if w.use_tf:
         target = frame if frame in edges else next((b for b in _BASE_FRAMES if b in edges), None)
         chain = _chain(edges, target) if target is not None else []
-        if w.root is not None and w.root in chain[:-1]:
-            chain = chain[chain.index(w.root):]
+        if (w.root is not None and w.root in chain[:-1] and w.root not in _BASE_FRAMES
+                and w.root != odom_child):
+            chain = chain[chain.index(w.root):]  # the poses in the plans' frame
         # a tree rooted at the base, or at the frame an Odometry tracks, has no world pose;
         # nor has a chain of fixed transforms only when an Odometry topic is there to move it
         world = bool(chain) and chain[0] not in _BASE_FRAMES and chain[0] != odom_child
-        if world and odom_child is not None and not any(
-                len({p for _, p in edges[c][1]}) > 1 for c in chain[1:]):
+        if world and odom_child is not None and all(
+                c in w.static or len({p for _, p in edges[c][1]}) == 1 for c in chain[1:]):
             logger.warning("%s: tf %s holds fixed transforms only; the poses are taken from %s",
                            src, "->".join(chain), odom_t)
             world = False
         if world:
-            track = _chain_track(edges, chain, at)
+            track = _chain_track(edges, chain, at, w.static)
             source = "tf:" + "->".join(chain)
             if chain[-1] != frame:  # the chain ends at a base frame
                 track = _with_offset(track, w.off3)
@@ -172,7 +191,7 @@ def _tf_or_odom(src: Path, frame: str, at: NDArray[np.int64],
             chain = _chain(edges, frame)
             if child in chain[:-1]:  # tf gives the laser's pose on the odometry's frame
                 sub = chain[chain.index(child):]
-                track = track.then(_chain_track(edges, sub, at))
+                track = track.then(_chain_track(edges, sub, at, w.static))
                 source += "+tf:" + "->".join(sub)
                 if w.given:
                     logger.warning("%s: the base-to-laser offset given is not used: tf gives "
@@ -197,8 +216,14 @@ def scan_poses(src: Path, scan_t: str, frames: list[str], at: NDArray[np.int64],
     poses, mirrored = np.zeros((n, 3)), np.zeros(n, dtype=bool)
     covered = np.zeros(n, dtype=bool)
     odometry, sources = np.zeros((0, 4)), []
+    several = len(set(frames)) > 1
     for frame in dict.fromkeys(frames):
         idx = np.flatnonzero(np.array(frames) == frame)
+        if several and frame not in w.edges:
+            # one base_to_laser (or the base's origin) cannot place two lasers
+            raise _fail(src, f"topic {scan_t}: its scans are in laser frames "
+                             f"{', '.join(dict.fromkeys(frames))}, and no tf transform places "
+                             f"{frame!r}")
         track, odo, source = _tf_or_odom(src, frame, at[idx], msgs, w)
         if track is None:
             what = f"no tf chain to frame {frame!r}" if w.use_tf else "tf disabled"
@@ -206,11 +231,14 @@ def scan_poses(src: Path, scan_t: str, frames: list[str], at: NDArray[np.int64],
             have = (f"nav_msgs/Odometry topics {', '.join(odoms)}: give odom_topic" if odoms
                     else "no nav_msgs/Odometry topic")
             raise _fail(src, f"topic {scan_t}: no pose source (no {POSE_TOPIC}, {what}, {have})")
-        poses[idx], mirrored[idx] = _laser_poses(src, scan_t, frame, track, idx)
-        covered[idx] = track.covered
+        keep = track.covered  # a scan without a pose is not judged level or tilted
+        covered[idx] = keep
+        poses[idx[keep]], mirrored[idx[keep]] = _laser_poses(src, scan_t, frame,
+                                                             track.subset(keep), idx[keep])
         odometry = odo if len(odo) else odometry
         sources.append(source)
-    roots = {s.split(":", 1)[1].split("->", 1)[0] if s.startswith("tf:") else s for s in sources}
+    roots = {s.split(":", 1)[1].split("->", 1)[0] if s.startswith("tf:") else s.split("+")[0]
+             for s in sources}
     if len(roots) > 1:
         raise _fail(src, f"topic {scan_t}: its laser frames {', '.join(dict.fromkeys(frames))} "
                          f"are placed in different worlds ({'; '.join(sources)})")

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Collection
 from dataclasses import dataclass
 
 import numpy as np
@@ -106,8 +107,8 @@ class _Track:
     about z only, the heading of every quaternion), and the full 3-D ``trans`` ``(n, 3)`` and
     ``rot`` ``(n, 3, 3)``. ``level``: every rotation that went into it was about z alone, so
     ``planar`` is exact (and is used, bit for bit what it always was). ``covered``: the times
-    at which every moving transform that went into it was interpolated between samples, not
-    held at its first or last one (a frame that never moves covers every time)."""
+    at which every transform that went into it was interpolated between samples, not held at
+    its first or last one (a static transform covers every time)."""
 
     planar: FloatArray
     trans: FloatArray
@@ -128,9 +129,12 @@ class _Track:
                       level=self.level, covered=self.covered[keep])
 
 
-def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64]) -> _Track:
+def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64], *,
+           timeless: bool = False) -> _Track:
     """The :class:`_Track` at the times ``at`` of samples ``(k, 7)`` (x, y, z, qx, qy, qz, qw)
-    taken at ``stamps``: interpolated linearly in position, along the shorter arc in rotation."""
+    taken at ``stamps``: interpolated linearly in position, along the shorter arc in rotation.
+    It covers the times within the samples' span, or every time when ``timeless`` (a static
+    transform)."""
     planar = _interpolate(stamps, _planar(p7), at)
     if len(stamps) == 1:
         trans, quat = np.repeat(p7[:1, :3], len(at), axis=0), np.repeat(p7[:1, 3:], len(at), axis=0)
@@ -141,9 +145,8 @@ def _track(stamps: NDArray[np.int64], p7: FloatArray, at: NDArray[np.int64]) -> 
         quat = _slerp(a[:, 3:], b[:, 3:], w)
         exact_b = w == 1.0
         trans[exact_b], quat[exact_b] = b[exact_b, :3], b[exact_b, 3:]
-    moving = bool(np.any(p7 != p7[:1]))
-    covered = ((at >= stamps[0]) & (at <= stamps[-1]) if moving
-               else np.ones(len(at), dtype=bool))
+    covered = (np.ones(len(at), dtype=bool) if timeless
+               else (at >= stamps[0]) & (at <= stamps[-1]))
     return _Track(planar=planar, trans=trans, rot=_rotation(quat),
                   level=not bool(np.any(p7[:, 3:5])), covered=covered)
 
@@ -231,12 +234,14 @@ def _chain(edges: _Edges, frame: str) -> list[str]:
     return chain
 
 
-def _chain_track(edges: _Edges, chain: list[str], at: NDArray[np.int64]) -> _Track:
+def _chain_track(edges: _Edges, chain: list[str], at: NDArray[np.int64],
+                 static: Collection[str] = ()) -> _Track:
     """The pose of ``chain[-1]`` in ``chain[0]``'s frame at the times ``at``: the transforms
-    along the chain (at least two frames), each interpolated, composed."""
+    along the chain (at least two frames), each interpolated, composed; those of the
+    ``static`` frames hold at every time."""
     pose: _Track | None = None
     for child in chain[1:]:
-        p = _track(*_series(edges[child][1]), at)
+        p = _track(*_series(edges[child][1]), at, timeless=child in static)
         pose = p if pose is None else pose.then(p)
     assert pose is not None
     return pose

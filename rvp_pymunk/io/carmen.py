@@ -178,10 +178,10 @@ def _flaser(line: _Line, index: int, max_range: float) -> Scan:
         raise line.fail(f"need at least 2 beams, got n={n}")
     rest = line.tokens[2:]
     # the host is the first non-numeric field after the numbers: n ranges, 6 pose, timestamp
-    # (or, with none, a host named by a number: then the fields are counted from n); fields
-    # after the logger timestamp are ignored, as CARMEN's own reader does
+    # (or, with none, a host named by a number: then the line must hold exactly the fields
+    # n calls for); fields after the logger timestamp are ignored, as CARMEN's own reader does
     host = next((k for k, t in enumerate(rest) if not _is_number(t)), None)
-    if host is None and len(rest) >= n + 9:
+    if host is None and len(rest) == n + 9:  # exactly: else a wrong n would pass unseen
         host = n + 7
     if host is None:
         raise line.fail(f"truncated line: {len(rest)} numbers after n={n} and no host field "

@@ -331,7 +331,8 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
         if zero:  # our own bags keep the log's stamps, zero or not
             logger.warning("%s: topic %s: every header stamp is zero; using the record times",
                            src, scan_t)
-        where = _Where(edges=tf_edges(src, msgs, tf_t) if tf else {}, odom_t=chosen_odom,
+        edges, static = tf_edges(src, msgs, tf_t) if tf else ({}, frozenset())
+        where = _Where(edges=edges, static=static, odom_t=chosen_odom,
                        use_tf=odom_topic is None and tf, off3=off3,
                        given=base_to_laser is not None, explicit=bool(laser_frame), root=root)
         poses, mirrored, covered, odometry, source = scan_poses(
@@ -339,7 +340,8 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
             where)
         if not covered.any():
             raise _fail(src, f"topic {scan_t}: no scan lies in the time span of its poses "
-                             f"({source}); they are not extrapolated")
+                             f"({source}): a transform on /tf, or an Odometry, gives a pose "
+                             "only between its first and last stamp; it is not extrapolated")
         if not covered.all():
             skipped[NO_POSE] = int((~covered).sum())
             logger.warning("%s: topic %s: %d of %d scans lie outside the time span of their "
@@ -466,7 +468,7 @@ def read_bag(
                                        odom_topic=odom_topic, chosen_odom=chosen["odom"], tf=tf,
                                        tf_t=tf_t, laser_frame=laser_frame,
                                        base_to_laser=base_to_laser, off3=off3,
-                                       root=path_frame or None)
+                                       root=(path_frame or None) if path_topic else None)
     grids = ([] if chosen["grid"] is None else
              [(_stamp_s(m.header), _grid_of(src, chosen["grid"], m, unknown_w, lethal_cost))
               for _, m in msgs[chosen["grid"]]])

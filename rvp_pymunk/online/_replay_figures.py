@@ -4,6 +4,7 @@ imported by the drawing functions only."""
 
 from __future__ import annotations
 
+import bisect
 import math
 import os
 from collections.abc import Callable
@@ -40,7 +41,7 @@ def _map_points(report: ReplayReport, limit: int = 300_000) -> FloatArray:
 def _sensed(report: ReplayReport, scan: int) -> FloatArray:
     """The points planned against at the scan of index ``scan`` (:attr:`Scan.index`)."""
     o = report.summary["options"]
-    i = next(k for k, sc in enumerate(report.log.scans) if sc.index == scan)
+    i = bisect.bisect_left(report.log.scans, scan, key=lambda sc: sc.index)  # in index order
     lo = max(0, i - int(o["accumulate"]) + 1)
     pts = [sc.points(max_range=float(o["max_range"])) for sc in report.log.scans[lo: i + 1]]
     return np.vstack(pts)
