@@ -456,3 +456,17 @@ def test_a_path_too_long_for_its_grid_to_check_is_refused_by_name() -> None:
         rvp.plan([[0, 0], [1, 0]], g, rvp.Params(field_cutoff=1e-5))
     g = rvp.OccupancyGrid.from_points([[0.5, 1.0]], resolution=1e-6, origin=(0, 0), shape=(1, 1))
     assert rvp.plan([[0, 0], [1, 0]], g, rvp.Params(field_cutoff=1e-5)).safe  # 2e6: fine
+
+
+def test_the_number_of_scenarios_is_bounded(tmp_path: Path, capsys: pytest.CaptureFixture[str]
+                                            ) -> None:
+    """A review's `rvp bench --n 99999999999` built its task list up front and took 24 GB
+    before the kernel killed it; `--n` is now at most MAX_SCENARIOS, refused up front."""
+    from rvp_pymunk.bench.scenario import MAX_SCENARIOS
+
+    for cmd in ("bench", "dataset"):
+        argv = [cmd, "--n", str(MAX_SCENARIOS + 1), "--seed", "1", "--out", str(tmp_path / cmd)]
+        assert main(argv) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and f"--n: expected an integer <= {MAX_SCENARIOS:,}" in err[0]
+        assert not (tmp_path / cmd).exists()

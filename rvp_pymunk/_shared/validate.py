@@ -91,8 +91,8 @@ def nonnegative(value: object, name: str) -> float:
     return v
 
 
-def integer(value: object, name: str, *, low: int = 0) -> int:
-    """``value`` as an int ``>= low``; bools, floats and strings are refused.
+def integer(value: object, name: str, *, low: int = 0, high: int | None = None) -> int:
+    """``value`` as an int ``>= low`` (and ``<= high``); bools, floats and strings are refused.
 
     Examples
     --------
@@ -105,6 +105,8 @@ def integer(value: object, name: str, *, low: int = 0) -> int:
     """
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
         raise InputError(f"{name}: expected an integer >= {low}, got {value!r}")
+    if high is not None and value > high:
+        raise InputError(f"{name}: expected an integer <= {high:,}, got {value!r}")
     return int(value)
 
 

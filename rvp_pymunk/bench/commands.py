@@ -19,7 +19,7 @@ from .planners import PLANNERS
 from .records import REPORT, SUMMARY
 from .report import summarize, summary_table, write_report
 from .runner import run_bench
-from .scenario import ALL_KINDS
+from .scenario import ALL_KINDS, MAX_SCENARIOS
 
 __all__ = ["register"]
 
@@ -40,7 +40,7 @@ def _config(args: argparse.Namespace) -> ScenarioConfig:
 
 
 def _cmd_dataset(args: argparse.Namespace) -> int:
-    integer(args.n, "--n", low=1)
+    integer(args.n, "--n", low=1, high=MAX_SCENARIOS)
     valid_seed(args.seed, "--seed")
     cfg = _config(args)  # all validated before save() creates the folder
     check_out_folder(Path(args.out))
@@ -73,6 +73,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         return 0
     if args.n is None or args.seed is None:
         raise InputError("--n and --seed are required (unless --report-only)")
+    integer(args.n, "--n", low=1, high=MAX_SCENARIOS)
     if args.dask is not None and args.workers is not None:
         raise InputError("--workers and --dask exclude each other")
     check_out_folder(out)

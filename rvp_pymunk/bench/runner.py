@@ -72,6 +72,7 @@ from .records import (
     run_args,
 )
 from .report import summarize, write_report
+from .scenario import MAX_SCENARIOS
 from .verify import dense_samples, verify
 
 __all__ = ["run_bench", "run_task"]
@@ -527,8 +528,8 @@ def run_bench(
     records whenever the run ends: normally, and also when it ends by an error or Ctrl-C
     after records were written (the original exception then propagates).
     """
-    for name, v, low in (("n", n, 1), ("workers", workers, 1)):
-        integer(v, name, low=low)
+    integer(n, "n", low=1, high=MAX_SCENARIOS)
+    integer(workers, "workers", low=1)
     valid_seed(seed)
     names = planner_list(planners)
     cfg = ScenarioConfig() if config is None else config

@@ -21,6 +21,11 @@ ALL_KINDS = ("tree", "bush", "rock", "log", "wall")
 """The obstacle kinds of the generator; :attr:`ScenarioConfig.kinds` picks among them."""
 
 
+MAX_SCENARIOS = 100_000
+"""The most scenarios ``rvp dataset`` and ``rvp bench`` take: ten times the paper's 10,000. A
+typo of more (99999999999) built its task list up front and took the machine's memory."""
+
+
 # =========================================================================================
 # configuration
 # =========================================================================================
