@@ -66,7 +66,7 @@ RUN_OUTPUTS = ("path.csv", "plot.png", "result.json")
 def _cmd_run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     out = Path(args.out)
-    check_outputs(out, RUN_OUTPUTS)  # before planning: a refusal costs nothing
+    check_outputs(out, RUN_OUTPUTS, inputs=scene.inputs)  # before planning: costs nothing
     t0 = time.perf_counter()
     result = plan(scene.global_path, scene.grid, scene.params)
     seconds = time.perf_counter() - t0
@@ -106,7 +106,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
             raise _Fail(f"--mp4: {exc}") from None
 
     out = Path(args.out)
-    check_outputs(out, ("frames/", "animation.gif", *(("animation.mp4",) if args.mp4 else ())))
+    check_outputs(out, ("frames/", "animation.gif", *(("animation.mp4",) if args.mp4 else ())),
+                  inputs=scene.inputs)
     prog = Progress(scene.params.max_steps, "animate")
     with staged_outputs(out, own=FRAMES_OWN) as stage:
         result, frames, gif = animate(

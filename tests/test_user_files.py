@@ -148,3 +148,22 @@ def test_errors_name_the_target_not_a_temporary_file(tmp_path: Path) -> None:
     with pytest.raises(OSError) as info2, staged_outputs(tmp_path / "o") as stage:
         raise OSError(28, "No space left on device", str(stage / ".replay.ab_3xy9z.png"))
     assert info2.value.filename == str(tmp_path / "o" / "replay.png")
+
+
+def test_an_output_never_replaces_a_file_the_scene_reads(tmp_path: Path,
+                                                         capsys: pytest.CaptureFixture[str]
+                                                         ) -> None:
+    """A review: a scene whose path file is path.csv, run with --out its own folder, had
+    path.csv replaced by the output path, and the next run planned a different problem."""
+    (tmp_path / "path.csv").write_text("x,y\n1.0,5.0\n19.0,5.0\n")
+    (tmp_path / "s.toml").write_text(
+        '[environment]\nkind = "shapes"\nextent = [0.0, 20.0, 0.0, 10.0]\nresolution = 0.2\n'
+        '[[environment.shapes]]\ntype = "circle"\ncenter = [10.0, 5.2]\nradius = 1.0\n'
+        '[path]\nfile = "path.csv"\n')
+    before = (tmp_path / "path.csv").read_bytes()
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "which this command reads" in err[0] and "path.csv" in err[0]
+    assert (tmp_path / "path.csv").read_bytes() == before
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["path.csv", "s.toml"]
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 0

@@ -225,11 +225,21 @@ def _in_the_way(final: Path, folder: bool) -> InputError | None:
     return None
 
 
-def check_outputs(out: Path, names: Iterable[str], what: str = "--out") -> None:
+def check_outputs(out: Path, names: Iterable[str], what: str = "--out",
+                  inputs: Iterable[Path] = ()) -> None:
     """:func:`check_out_folder`, then that no output of ``names`` (paths relative to ``out``,
     a folder's with a final ``/``) is in the way of something :func:`staged_outputs` would
-    not replace; to call before the work, so a refusal costs nothing. Nothing is created."""
+    not replace, nor is (or holds) one of the ``inputs`` the command reads (a scene's path
+    file named ``path.csv``); to call before the work, so a refusal costs nothing. Nothing
+    is created."""
     check_out_folder(out, what)
+    names = list(names)
+    for name in names:
+        final = out / name.rstrip("/")
+        for source in inputs:
+            if is_within(source, final):
+                raise InputError(f"{what} {out}: the output {final} would replace {source}, "
+                                 "which this command reads; write elsewhere")
     for name in names:
         err = _in_the_way(out / name.rstrip("/"), name.endswith("/"))
         if err is not None:

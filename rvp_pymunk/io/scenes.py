@@ -128,11 +128,14 @@ class Scene:
     drive: Mapping[str, Any] | None = None
     moving: tuple[MovingCircle, ...] = ()
     """The moving obstacles of ``[[drive.moving]]`` (not in :attr:`grid`)."""
+    inputs: tuple[Path, ...] = ()
+    """The scene file and every file it names (resolved): no output may replace them."""
 
 
 class _Ctx:
     def __init__(self, source: Path) -> None:
         self.source = source
+        self.inputs: list[Path] = [source.resolve()]
 
     def fail(self, where: str, what: str) -> InputError:
         return InputError(f"{self.source}: {where}: {what}")
@@ -189,6 +192,7 @@ class _Ctx:
         p = (self.source.parent / v).resolve()
         if not p.is_file():
             raise self.fail(f"{where}.file", f"no such file: {v}")
+        self.inputs.append(p)
         return p
 
 
@@ -475,4 +479,4 @@ def load_scene(path: str | Path) -> Scene:
     desc = doc.get("description", "")
     if not isinstance(name, str) or not isinstance(desc, str):
         raise ctx.fail("name", "name and description must be strings")
-    return Scene(name, desc, src, grid, gpath, params, stale, drive, moving)
+    return Scene(name, desc, src, grid, gpath, params, stale, drive, moving, tuple(ctx.inputs))

@@ -559,7 +559,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     predicting = sensor == "lidar" and not args.no_predict
     out = Path(args.out)
     frames = ("frames/", "drive.gif") if args.frames else ()
-    check_outputs(out, ("drive.json", "drive.png", *frames))  # before driving
+    check_outputs(out, ("drive.json", "drive.png", *frames), inputs=scene.inputs)
     # every output or none: a failure leaves the folder's older set as it was; an earlier
     # run's frames are replaced by this one's, a user's files beside them stay
     with staged_outputs(out, own=FRAMES_OWN if args.frames else ()) as stage:
