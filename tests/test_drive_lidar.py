@@ -286,6 +286,23 @@ def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
     assert LASER in colours and MOVING in colours
 
 
+def test_drive_frames_are_the_same_bits_on_every_run(tmp_path: Path) -> None:
+    """A review: two identical drives gave different frames and GIFs, each frame printing
+    its plan's wall time; they print the plan's steps now."""
+    pytest.importorskip("pygame")
+    from rvp_pymunk.viz.frames import DriveRecorder
+
+    scene = load_scene(_scene(tmp_path, PERSON))
+    shots = []
+    for k in range(2):
+        rec = DriveRecorder(scene.grid, scene.global_path, tmp_path / f"f{k}", sensor_range=8.0,
+                            every=1)
+        drive(scene, speed=2.0, rate=5.0, sensor_range=8.0, lookahead=6.0, beams=90,
+              max_cycles=3, on_cycle=rec, on_scan=rec.on_scan)
+        shots.append([f.read_bytes() for f in rec.finish()])
+    assert len(shots[0]) >= 3 and shots[0] == shots[1]
+
+
 def test_frames_draw_the_predicted_sweep(tmp_path: Path) -> None:
     pygame = pytest.importorskip("pygame")
     from rvp_pymunk.viz.frames import PREDICTED, DriveRecorder

@@ -537,7 +537,8 @@ class DriveRecorder(FrameRecorder):
         pygame.draw.lines(surf, MASS, False, [_ipt(p) for p in self.to_pixels(np.asarray(result.path))], 2)
         pygame.draw.circle(surf, TEXT, _ipt(c), 6)
         self._endpoints(surf)
-        self._text(surf, f"cycle {cycle}  {result.status.value}  plan {result.time_s * 1e3:.0f} ms")
+        # the plan's steps, not its wall time: the same frames on every run and machine
+        self._text(surf, f"cycle {cycle}  {result.status.value}  {result.steps} steps")
         self._save(surf)
 
     def finish(self, result: Result | FloatArray | None = None) -> list[Path]:
