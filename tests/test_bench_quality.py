@@ -226,3 +226,16 @@ def test_summary_is_rewritten_when_a_run_is_interrupted(
     summary = json.loads((d / "summary.json").read_text())
     assert summary["records"] == 2 and summary["planners"]["boom"]["n"] == 2
     assert (d / "report.md").exists()
+
+
+def test_curvature_ignores_points_within_rounding_of_each_other() -> None:
+    """A review's report gave an elastic band's curvature p95 as 5.31e+15 1/m: its
+    polyline had runs of points 4.4e-16 m apart, whose heading is noise."""
+    from rvp_pymunk.bench.quality import curvature_p95, curvatures
+
+    line = np.column_stack([np.linspace(0.0, 10.0, 41), np.zeros(41)])
+    noisy = np.insert(line, 20, line[20] + [4.4e-16, -4.4e-16], axis=0)
+    assert curvatures(line).max() == 0.0 and curvatures(noisy).max() < 1e-9
+    assert curvature_p95(noisy) < 1e-9
+    bend = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    assert curvatures(bend).tolist() == pytest.approx([np.pi / 2])

@@ -24,7 +24,8 @@ def curvatures(path: ArrayLike) -> FloatArray:
     At point ``i`` (``0 < i < M - 1``) it is the turning angle between the segments
     ``(i-1, i)`` and ``(i, i+1)`` divided by their mean length, as
     :func:`rvp_pymunk.core.metrics.max_curvature` defines it (whose value is the maximum
-    of this array). Points whose adjacent segments both have length 0 are left out.
+    of this array). A point within 1e-9 of the scale of the path from the one before it is
+    that point (left out).
 
     Parameters
     ----------
@@ -44,6 +45,13 @@ def curvatures(path: ArrayLike) -> FloatArray:
     []
     """
     p = np.asarray(path, dtype=np.float64).reshape(-1, 2)
+    if len(p) < 3:
+        return np.zeros(0)
+    # points within rounding of the one before are that point (a baseline's polyline had
+    # runs 4e-16 m apart, whose heading is noise: a curvature of 5e15 1/m in the report)
+    tol = 1e-9 * max(1.0, float(np.abs(p).max()))
+    step = np.hypot(*np.diff(p, axis=0).T)
+    p = p[np.concatenate(([True], step > tol))]
     if len(p) < 3:
         return np.zeros(0)
     d = np.diff(p, axis=0)
