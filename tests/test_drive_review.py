@@ -314,3 +314,22 @@ def test_an_update_at_the_goal_says_so() -> None:
     with pytest.raises(InputError, match="is the local goal itself, the end of the global"):
         rp.update((29.0, 5.0), grid)
     assert rp.update((28.5, 5.0), grid).safe  # just short of it: a plan as usual
+
+
+def test_a_cycle_that_drives_beyond_what_was_sensed_is_warned_about(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """A review drove 30 m per cycle with 8 m of sensor range: the vehicle followed a path
+    checked against nothing it had seen and collided (the report said so). It is warned."""
+    import logging
+
+    from rvp_pymunk.io.scenes import load_scene
+    from rvp_pymunk.online.drive import drive
+
+    scene = load_scene(Path(__file__).parent.parent / "scenes" / "drive_depot.toml")
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.online.drive"):
+        drive(scene, speed=30.0, rate=1.0, sensor_range=8.0, max_cycles=1)
+    assert "into what it has not sensed" in caplog.text
+    caplog.clear()
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.online.drive"):
+        drive(scene, speed=1.0, rate=10.0, sensor_range=8.0, max_cycles=1)
+    assert "not sensed" not in caplog.text

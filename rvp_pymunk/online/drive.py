@@ -380,6 +380,11 @@ def drive(
     d_c = scene.params.safety_margin
     goal = gpath[-1]
     step = speed / rate
+    if step > min(sensor_range, lookahead) - d_c:
+        log.warning("drive: each cycle drives %.3g m (speed / rate), as far as the sensor range "
+                    "(%.3g m) or the lookahead (%.3g m), less the margin: the vehicle follows "
+                    "its path into what it has not sensed; raise the rate", step, sensor_range,
+                    lookahead)
     if max_cycles is None:
         need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
         max_cycles = int(min(need, float(MAX_CYCLES)))
