@@ -238,3 +238,36 @@ def test_works_without_display(monkeypatch, tmp_path) -> None:
     assert "Hello from the pygame community" not in out.stdout
     assert sorted(p.name for p in (tmp_path / "frames").iterdir()) == [
         "frame_00000.png", "frame_00001.png"]
+
+
+def test_a_long_gif_is_subsampled_and_decoded_one_frame_at_a_time(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: the GIF decoded every frame at once (3.4 MB each: 17 GB for a 10,000-cycle
+    drive). Frames are now read one by one, and beyond MAX_GIF_FRAMES every k-th is kept,
+    shown k times as long; the last is always there."""
+    from PIL import Image
+
+    from rvp_pymunk.viz import frames as fr
+
+    paths = []
+    for k in range(12):
+        p = tmp_path / f"frame_{k:05d}.png"
+        Image.new("RGB", (8, 6), (20 * k, 0, 0)).save(p)
+        paths.append(p)
+    monkeypatch.setattr(fr, "MAX_GIF_FRAMES", 5)
+    gif = fr.write_gif(paths, tmp_path / "a.gif", fps=10.0, hold_last=0.0)
+    with Image.open(gif) as im:
+        n = im.n_frames
+        reds = []
+        durations = []
+        for i in range(n):
+            im.seek(i)
+            reds.append(im.convert("RGB").getpixel((0, 0))[0])
+            durations.append(im.info["duration"])
+    assert n == 5 and reds == [0, 60, 120, 180, 220]  # frames 0, 3, 6, 9 and the last, 11
+    assert durations == [300] * 5
+    Image.new("RGB", (9, 6)).save(paths[3])
+    monkeypatch.setattr(fr, "MAX_GIF_FRAMES", 1000)
+    with pytest.raises(ValueError, match="differ in size"):
+        fr.write_gif(paths, tmp_path / "b.gif")
+    assert not (tmp_path / "b.gif").exists()

@@ -37,7 +37,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -312,6 +312,11 @@ def _along(pts: FloatArray, s0: FloatArray, s: float) -> FloatArray:
 
 
 # ---------------------------------------------------------------------------------------
+MAX_GIF_FRAMES = 1000
+"""The most frames a GIF takes (50 s at 20 fps): Pillow keeps every frame's delta until the
+file is written, about half a megabyte each here; all the PNG frames are kept."""
+
+
 def write_gif(
     frames: Sequence[str | os.PathLike[str]],
     gif_path: str | os.PathLike[str],
@@ -348,20 +353,31 @@ def write_gif(
         raise ValueError("write_gif: no frames")
     if not (fps > 0 and math.isfinite(fps)):
         raise ValueError(f"fps: must be a positive number, got {fps!r}")
-    images = []
-    for f in frames:
-        with Image.open(f) as im:
-            images.append(im.convert("RGB"))
-    if len({im.size for im in images}) != 1:
-        raise ValueError("write_gif: frames differ in size")
-    ms = max(10, round(1000.0 / fps))
-    durations = [ms] * len(images)
+    stride = math.ceil(len(frames) / MAX_GIF_FRAMES)
+    if stride > 1:  # every stride-th frame (and the last), each shown stride times as long
+        log.info("%s: %d frames, every %d-th in the GIF (at most %d)", gif_path, len(frames),
+                 stride, MAX_GIF_FRAMES)
+        frames = [*frames[:-1:stride], frames[-1]]
+    with Image.open(frames[0]) as im:
+        first = im.convert("RGB")
+
+    def rest() -> Iterator[Any]:
+        # one frame decoded at a time: Pillow keeps only each one's palette delta (all of
+        # them decoded at once took 3.4 MB a frame, 17 GB for 5,000 drive frames)
+        for f in frames[1:]:
+            with Image.open(f) as im:
+                if im.size != first.size:
+                    raise ValueError("write_gif: frames differ in size")
+                yield im.convert("RGB")
+
+    ms = max(10, round(1000.0 * stride / fps))
+    durations = [ms] * len(frames)
     durations[-1] = max(ms, round(1000.0 * hold_last))
     out = Path(gif_path)
     with atomic_path(out) as tmp:
-        images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                       duration=durations, loop=0)
-    log.info("wrote %s (%d frames)", out, len(images))
+        first.save(tmp, format="GIF", save_all=True, append_images=rest(), duration=durations,
+                   loop=0)
+    log.info("wrote %s (%d frames)", out, len(frames))
     return out
 
 
