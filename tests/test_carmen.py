@@ -331,5 +331,5 @@ def test_a_numeric_host_does_not_hide_a_wrong_beam_count(tmp_path: Path) -> None
     """A second review: with the host a number, n = 3 over four ranges was read, the fourth
     range taken for x (a scan placed in the wrong world)."""
     line = _flaser([1.0, 2.0, 3.0, 4.0], (10.0, 20.0, 0.5), n=3).replace(" host ", " 7 ")
-    with pytest.raises(InputError, match="truncated line|wrong beam count"):
+    with pytest.raises(InputError, match=r"truncated line|wrong beam count"):
         read_carmen(_write(tmp_path / "n.log", [line]))
