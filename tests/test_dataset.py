@@ -345,3 +345,44 @@ def test_paper_like_family_has_trees_and_bushes_only() -> None:
 def test_kinds_must_be_known(bad: object) -> None:
     with pytest.raises(InputError, match="kinds"):
         ScenarioConfig(kinds=bad)  # type: ignore[arg-type]
+
+
+def test_cli_dataset_refuses_a_folder_of_another_seed_or_config(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A review: seed 9, then seed 10, then another resolution into one folder mixed them."""
+    from rvp_pymunk import cli
+
+    small = ["--map-size", "6", "6", "--clutter", "0", "2"]
+    out = tmp_path / "ds"
+    assert cli.main(["dataset", "--n", "3", "--seed", "9", *small, "--out", str(out)]) == 0
+    capsys.readouterr()
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    assert cli.main(["dataset", "--n", "2", "--seed", "10", *small, "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out}:" in err and "seed 9, not 10" in err
+    assert cli.main(["dataset", "--n", "2", "--seed", "9", *small, "--resolution", "0.5",
+                     "--out", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and f"{out}:" in err and "differs in resolution" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # nothing written
+    back = load(out)
+    assert isinstance(back, list) and {(s.seed, s.grid.resolution) for s in back} == {(9, 0.2)}
+    # the same seed and configuration may rewrite or add ids
+    assert cli.main(["dataset", "--n", "2", "--seed", "9", *small, "--out", str(out)]) == 0
+    assert "2 scenarios (seed 9)" in capsys.readouterr().out
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+    assert cli.main(["dataset", "--n", "4", "--seed", "9", *small, "--out", str(out)]) == 0
+    assert [s.id for s in load(out)] == [0, 1, 2, 3]  # type: ignore[union-attr]
+
+
+def test_cli_dataset_refuses_a_stray_scenario_file_of_another_seed(tmp_path: Path) -> None:
+    """A file the index does not list still counts: it is in the folder."""
+    from rvp_pymunk import cli
+
+    cfg = ScenarioConfig(map_size=(6.0, 6.0), clutter=(0, 2))
+    save([scenario(5, seed=1, config=cfg)], tmp_path)
+    (tmp_path / "index.json").unlink()
+    argv = ["dataset", "--n", "1", "--seed", "2", "--map-size", "6", "6", "--clutter", "0", "2",
+            "--out", str(tmp_path)]
+    assert cli.main(argv) == 2
+    assert not (tmp_path / "index.json").exists()

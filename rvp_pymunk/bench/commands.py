@@ -4,6 +4,7 @@
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from collections.abc import Iterator
 from pathlib import Path
@@ -16,10 +17,11 @@ from .._shared.validate import seed as valid_seed
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
-from .records import REPORT, SUMMARY
+from .records import REPORT, SUMMARY, config_diff
 from .report import summarize, summary_table, write_report
 from .runner import run_bench
 from .scenario import ALL_KINDS, MAX_SCENARIOS
+from .scenario_files import held
 
 __all__ = ["register"]
 
@@ -43,7 +45,9 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     integer(args.n, "--n", low=1, high=MAX_SCENARIOS)
     valid_seed(args.seed, "--seed")
     cfg = _config(args)  # all validated before save() creates the folder
-    check_out_folder(Path(args.out))
+    out = Path(args.out)
+    check_out_folder(out)
+    _check_dataset_folder(out, args.seed, cfg)
     prog = Progress(args.n, "dataset")
     stats = {"feasible": 0, "collides": 0}
 
@@ -55,12 +59,31 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
             prog.update(i + 1)
             yield s
 
-    index = save(scenarios(), args.out)
+    index = save(scenarios(), out)
     prog.close()
-    print(f"{args.n} scenarios (seed {args.seed}) -> {index.parent}: "
+    total = len(list(out.glob("scenario_*.npz")))  # all of this seed and configuration
+    held_note = f" (the folder holds {total})" if total > args.n else ""
+    print(f"{args.n} scenarios (seed {args.seed}) -> {index.parent}{held_note}: "
           f"feasible {100 * stats['feasible'] / args.n:.1f} %, "
           f"global path collides {100 * stats['collides'] / args.n:.1f} %")
     return 0
+
+
+def _check_dataset_folder(out: Path, seed: int, cfg: ScenarioConfig) -> None:
+    """Refuse a folder that holds scenarios of another seed or configuration, as
+    ``rvp bench`` refuses to resume one (scenario ``i`` depends only on ``(seed, i,
+    config)``, so the same seed and configuration may add or rewrite ids; anything else
+    would mix two benchmarks in one folder)."""
+    have = held(out)
+    want = cfg.to_dict()
+    for old_seed, old_cfg in sorted(have):
+        if old_seed != seed:
+            raise InputError(f"{out}: this folder holds scenarios of seed {old_seed}, not "
+                             f"{seed}; use another --out")
+        if json.loads(old_cfg) != want:
+            raise InputError(f"{out}: this folder holds scenarios of another configuration "
+                             f"(differs in {config_diff(json.loads(old_cfg), want)}); "
+                             "use another --out")
 
 
 def _cmd_bench(args: argparse.Namespace) -> int:
@@ -104,7 +127,12 @@ def _add_config_args(p: argparse.ArgumentParser) -> None:
 
 def register(sub: Any) -> None:
     """Add the ``dataset`` and ``bench`` commands to the ``rvp`` subparsers ``sub``."""
-    d = sub.add_parser("dataset", help="write seeded benchmark scenarios (.npz) to a folder")
+    d = sub.add_parser(
+        "dataset", help="write seeded benchmark scenarios (.npz) to a folder",
+        epilog="A folder that already holds scenarios must hold them of the same --seed and "
+               "generator knobs (else exit 2, nothing written): ids 0 .. N-1 are rewritten "
+               "(with the same bits) and the others kept. For another seed or configuration "
+               "use another --out.")
     d.add_argument("--n", type=int, required=True, help="number of scenarios")
     d.add_argument("--seed", type=int, required=True, help="benchmark seed, an integer in [0, 2**63 - 1]")
     d.add_argument("--out", required=True, help="output folder")

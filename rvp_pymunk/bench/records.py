@@ -27,6 +27,7 @@ __all__ = [
     "SUMMARY",
     "FolderLock",
     "ResultsWriter",
+    "config_diff",
     "load_records",
     "lock_folder",
     "merge_run",
@@ -226,6 +227,11 @@ def read_run(path: Path) -> dict[str, Any]:
     return run
 
 
+def config_diff(old: dict[str, Any], new: dict[str, Any]) -> str:
+    """The fields in which two :meth:`ScenarioConfig.to_dict` differ, comma-separated."""
+    return ", ".join(sorted(k for k in set(old) | set(new) if old.get(k) != new.get(k)))
+
+
 def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str, Any]:
     """The resume rule: same seed and config; planners may be added; ``n`` may change (a
     smaller ``n`` keeps every record but summarises only the ids below it)."""
@@ -233,10 +239,9 @@ def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str
         raise InputError(f"{where}: this folder holds seed {old['seed']}, not {new['seed']}; "
                          "use another --out")
     if old["config"] != new["config"]:
-        diff = sorted(k for k in set(old["config"]) | set(new["config"])
-                      if old["config"].get(k) != new["config"].get(k))
         raise InputError(f"{where}: this folder holds another scenario configuration "
-                         f"(differs in {', '.join(diff)}); use another --out")
+                         f"(differs in {config_diff(old['config'], new['config'])}); "
+                         "use another --out")
     if new["n"] < old["n"]:
         log.warning("%s: n lowered from %d to %d: the records of ids >= %d are kept but left "
                     "out of the summary", where, old["n"], new["n"], new["n"])

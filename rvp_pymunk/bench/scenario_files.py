@@ -30,7 +30,9 @@ family               str, ()         ``"arc"``, ``"sine"`` or ``"waypoints"``
 
 ``index.json`` is ``{"format": "rvp-scenarios", "version": 1, "scenarios": [...]}``, one entry
 per scenario file (``id``, ``seed``, ``file`` and the difficulty fields), sorted by ``id``.
-Saving into a directory that already has an index merges the entries (same ``id`` replaced).
+Saving into a directory that already has an index merges the entries (same ``id`` replaced);
+``rvp dataset`` refuses a folder whose scenarios are of another seed or configuration
+(:func:`held`).
 """
 
 from __future__ import annotations
@@ -55,7 +57,7 @@ from .scenario import FAMILIES, Scenario, ScenarioConfig
 
 logger = logging.getLogger(__name__)
 
-__all__ = ["load", "save"]
+__all__ = ["held", "load", "save"]
 
 _FORMAT = "rvp-scenario"
 _INDEX_FORMAT = "rvp-scenarios"
@@ -240,6 +242,35 @@ def _load_file(path: Path) -> Scenario:
         family=fields_["family"],
         config=cfg,
     )
+
+
+def held(directory: str | os.PathLike[str]) -> dict[tuple[int, str], int]:
+    """What the scenario files of ``directory`` are of: ``{(seed, config JSON): count}``.
+
+    Every ``scenario_*.npz`` counts, listed in ``index.json`` or not (a file the index
+    forgot is still in the folder). Only the ``seed`` and ``config`` keys are read. Empty
+    for a folder without scenario files, or no folder.
+
+    Raises
+    ------
+    InputError
+        Naming the file, for one that is not a readable scenario file.
+    """
+    out: dict[tuple[int, str], int] = {}
+    d = Path(directory)
+    if not d.is_dir():
+        return out
+    for f in sorted(d.glob("scenario_*.npz")):
+        try:
+            with np.load(f, allow_pickle=False) as data:
+                key = (_scalar(data, "seed", int, f), _scalar(data, "config", str, f))
+            cfg = json.dumps(json.loads(key[1]), sort_keys=True)
+        except InputError:
+            raise
+        except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile) as exc:
+            raise InputError(f"{f}: not a readable scenario file ({exc})") from None
+        out[key[0], cfg] = out.get((key[0], cfg), 0) + 1
+    return out
 
 
 def load(path_or_directory: str | os.PathLike[str]) -> Scenario | list[Scenario]:
