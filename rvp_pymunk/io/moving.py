@@ -22,9 +22,19 @@ from collections.abc import Sequence
 import numpy as np
 
 from .._shared.types import FloatArray
+from ..core.environment import MAX_COORD
 from ..errors import InputError
 
-__all__ = ["MovingCircle"]
+__all__ = ["MAX_LAPS", "MAX_SPEED", "MovingCircle"]
+
+MAX_SPEED = 1e3
+"""The fastest a moving obstacle may go [m/s]: three times the speed of sound, far above any
+person or ground vehicle (the fastest cars stay below 150 m/s). Far beyond it the centre's
+arithmetic overflows (a review's velocity of 1e300 m/s made NaN positions)."""
+MAX_LAPS = 1_000_000
+"""The most laps of a waypoint loop :meth:`MovingCircle.breakpoints` lists in one interval
+(one breakpoint per waypoint and lap): a loop lapped more often over a drive is refused
+when the scene is loaded (:meth:`MovingCircle.laps`)."""
 
 
 class MovingCircle:
@@ -49,15 +59,18 @@ class MovingCircle:
     ------
     InputError
         Unless exactly one of ``velocity`` (with ``start``) and ``waypoints`` (with
-        ``speed``) is given, for a non-positive radius or speed, or non-finite numbers.
+        ``speed``) is given, for a non-positive radius or speed, non-finite numbers, a speed
+        above :data:`MAX_SPEED`, or a radius or coordinate beyond
+        :data:`~rvp_pymunk.core.environment.MAX_COORD` (the reach of a grid). The message
+        starts with the argument's name.
     """
 
     def __init__(self, radius: float, *, start: Sequence[float] | None = None,
                  velocity: Sequence[float] | None = None,
                  waypoints: Sequence[Sequence[float]] | None = None,
                  speed: float | None = None, loop: bool = False, name: str = "") -> None:
-        if not (math.isfinite(radius) and radius > 0):
-            raise InputError(f"radius: must be > 0, got {radius!r}")
+        if not (math.isfinite(radius) and 0 < radius <= MAX_COORD):
+            raise InputError(f"radius: must be in (0, {MAX_COORD:g}] m, got {radius!r}")
         self.radius = float(radius)
         self.name = name
         self.loop = bool(loop)
@@ -70,9 +83,10 @@ class MovingCircle:
             v = np.asarray(velocity, dtype=np.float64).reshape(-1)
             if st.shape != (2,) or v.shape != (2,) or not np.all(np.isfinite(np.r_[st, v])):
                 raise InputError("start, velocity: expected two finite numbers each")
+            _within("start", st)
+            self.speed = _speed("velocity", float(np.hypot(*v)))
             self.start, self.velocity = st, v
             self.waypoints: FloatArray | None = None
-            self.speed = float(np.hypot(*v))
             return
         if start is not None:
             raise InputError("start: only with velocity (waypoints start at their first point)")
@@ -81,6 +95,8 @@ class MovingCircle:
             raise InputError("waypoints: expected at least 2 finite [x, y] points")
         if speed is None or not (math.isfinite(speed) and speed > 0):
             raise InputError(f"speed: must be > 0, got {speed!r}")
+        _within("waypoints", wp)
+        _speed("speed", float(speed))
         if self.loop:
             wp = np.vstack((wp, wp[:1]))
         seg = np.hypot(*np.diff(wp, axis=0).T)
@@ -102,6 +118,12 @@ class MovingCircle:
         return np.array([np.interp(s, self._s, self.waypoints[:, 0]),
                          np.interp(s, self._s, self.waypoints[:, 1])])
 
+    def laps(self, duration: float) -> float:
+        """How many times a waypoint loop is lapped in ``duration`` [s] (0 unless ``loop``)."""
+        if self.waypoints is None or not self.loop:
+            return 0.0
+        return self.speed * float(duration) / float(self._s[-1])
+
     def breakpoints(self, t0: float, t1: float) -> FloatArray:
         """The times in the open interval ``(t0, t1)`` where the centre's velocity changes,
         sorted: its arrivals at the waypoints (and at the last one, where it stops), and
@@ -114,8 +136,8 @@ class MovingCircle:
         if self.loop:
             lo = max(0, math.floor(max(t0, 0.0) / period))
             hi = math.floor(t1 / period) + 1
-            if hi - lo > 1_000_000:
-                raise InputError("breakpoints: more than 1e6 laps in the interval")
+            if hi - lo > MAX_LAPS:
+                raise InputError(f"breakpoints: more than {MAX_LAPS:.0e} laps in the interval")
             laps = np.arange(lo, hi + 1, dtype=np.float64)
             times = (laps[:, None] * period + arrive[None, :-1]).ravel()
         else:
@@ -135,3 +157,18 @@ class MovingCircle:
                if self.waypoints is not None else
                f"start={self.start.tolist()}, velocity={self.velocity.tolist()}")
         return f"MovingCircle(radius={self.radius:g}, {how})"
+
+
+def _within(name: str, xy: FloatArray) -> None:
+    """Refuse coordinates beyond ``MAX_COORD`` (no grid reaches them)."""
+    if np.abs(xy).max() > MAX_COORD:
+        raise InputError(f"{name}: coordinates must be within +-{MAX_COORD:g} m (the reach of "
+                         f"a grid), got {np.abs(xy).max():.3g}")
+
+
+def _speed(name: str, v: float) -> float:
+    """``v`` if at most ``MAX_SPEED``, else an :class:`InputError` naming ``name``."""
+    if not v <= MAX_SPEED:
+        raise InputError(f"{name}: a speed of {v:.3g} m/s is above {MAX_SPEED:g} m/s (far above "
+                         "any person or vehicle)")
+    return v

@@ -54,6 +54,11 @@ Format::
     # loop = true                    #   optional: round the waypoints again and again
     # name = "person"                # optional, for reports
 
+A moving obstacle's speed is at most :data:`~rvp_pymunk.io.moving.MAX_SPEED` (1000 m/s),
+its coordinates within ``MAX_COORD`` (1e9 m), and a loop may be lapped at most
+:data:`~rvp_pymunk.io.moving.MAX_LAPS` (1e6) times in the longest drive at the scene's rate
+(10,000 cycles).
+
 A scene file is at most :data:`MAX_SCENE_BYTES` (16 MiB); a larger one (or an endless one
 such as ``/dev/zero``) is refused after reading that much.
 """
@@ -78,10 +83,10 @@ from ..core.params import MAX_STEPS, Params
 from ..errors import InputError, RVPError
 from . import maps, shapes
 from .laser import MAX_BEAMS
-from .moving import MovingCircle
+from .moving import MAX_LAPS, MovingCircle
 from .pointcloud import read_xy_csv
 
-__all__ = ["MAX_SCENE_BYTES", "SENSORS", "Scene", "load_scene"]
+__all__ = ["MAX_CYCLES", "MAX_SCENE_BYTES", "SENSORS", "Scene", "load_scene"]
 
 
 
@@ -108,6 +113,10 @@ _PATH = {"points", "file"}
 _DRIVE = {"start", "goal", "speed", "rate", "sensor_range", "lookahead", "time_budget", "moving",
           "sensor", "beams", "fov", "step_budget"}
 _MOVING = {"shape", "radius", "start", "velocity", "waypoints", "speed", "loop", "name"}
+MAX_CYCLES = 10_000
+"""Cap of the number of cycles of :func:`rvp_pymunk.online.drive.drive` (the default's and
+``--max-cycles``); here since a scene's waypoint loops are checked against the longest
+drive."""
 SENSORS = ("lidar", "grid")
 """What ``rvp drive`` senses with; ``[drive].sensor`` and ``--sensor``."""
 
@@ -348,8 +357,8 @@ def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, par
     return global_plan(known, start, goal, clearance=1.5 * d_c)
 
 
-def _moving(ctx: _Ctx, raw: Any) -> tuple[MovingCircle, ...]:
-    """The ``[[drive.moving]]`` obstacles."""
+def _moving(ctx: _Ctx, raw: Any, rate: float) -> tuple[MovingCircle, ...]:
+    """The ``[[drive.moving]]`` obstacles of a drive at ``rate`` [Hz]."""
     if not isinstance(raw, list):
         raise ctx.fail("[drive].moving", "expected an array of tables [[drive.moving]]")
     out = []
@@ -372,20 +381,38 @@ def _moving(ctx: _Ctx, raw: Any) -> tuple[MovingCircle, ...]:
             for bad in ("speed", "loop"):
                 if bad in t:
                     raise ctx.fail(f"{w}.{bad}", "only with 'waypoints'")
-            out.append(MovingCircle(r, start=ctx.vector(t, "start", w, 2),
-                                    velocity=ctx.vector(t, "velocity", w, 2), name=name))
-            continue
-        if "start" in t:
-            raise ctx.fail(f"{w}.start", "only with 'velocity' (waypoints start at the first)")
-        wps = t["waypoints"]
-        if not isinstance(wps, list) or len(wps) < 2:
-            raise ctx.fail(f"{w}.waypoints", "need at least 2 [x, y] points")
-        pts = [ctx.vector({"waypoints": v}, "waypoints", w, 2) for v in wps]
-        if all(p == pts[0] for p in pts):
-            raise ctx.fail(f"{w}.waypoints", "all points are the same")
-        out.append(MovingCircle(r, waypoints=pts, speed=ctx.number(t, "speed", w, positive=True),
-                                loop=_flag(ctx, t, "loop", w), name=name))
+            kw: dict[str, Any] = {"start": ctx.vector(t, "start", w, 2),
+                                  "velocity": ctx.vector(t, "velocity", w, 2)}
+        else:
+            if "start" in t:
+                raise ctx.fail(f"{w}.start", "only with 'velocity' (waypoints start at the first)")
+            wps = t["waypoints"]
+            if not isinstance(wps, list) or len(wps) < 2:
+                raise ctx.fail(f"{w}.waypoints", "need at least 2 [x, y] points")
+            pts = [ctx.vector({"waypoints": v}, "waypoints", w, 2) for v in wps]
+            if all(p == pts[0] for p in pts):
+                raise ctx.fail(f"{w}.waypoints", "all points are the same")
+            kw = {"waypoints": pts, "speed": ctx.number(t, "speed", w, positive=True),
+                  "loop": _flag(ctx, t, "loop", w)}
+        try:
+            out.append(MovingCircle(r, name=name, **kw))
+        except InputError as exc:  # its message starts with the argument, a key of ours
+            key, _, what = str(exc).partition(": ")
+            raise ctx.fail(f"{w}.{key}", what) from None
+        _check_laps(ctx, out[-1], w, rate)
     return tuple(out)
+
+
+def _check_laps(ctx: _Ctx, m: MovingCircle, where: str, rate: float) -> None:
+    """Refuse a waypoint loop lapped more than ``MAX_LAPS`` times in the longest drive at
+    ``rate`` (``MAX_CYCLES`` cycles): its breakpoints could not be listed after the drive."""
+    duration = MAX_CYCLES / rate
+    if m.laps(duration) + 1 >= MAX_LAPS:
+        length = m.speed * duration / m.laps(duration)
+        raise ctx.fail(where, f"a loop of {length:.3g} m at {m.speed:g} m/s is lapped "
+                              f"{m.laps(duration):.3g} times in the longest drive at {rate:g} Hz "
+                              f"({MAX_CYCLES:,} cycles, {duration:g} s), more than {MAX_LAPS:.0e}; "
+                              "lengthen the loop or slow it down")
 
 
 def _drive_keys(ctx: _Ctx, drive: Mapping[str, Any]) -> None:
@@ -470,7 +497,8 @@ def load_scene(path: str | Path) -> Scene:
             raise ctx.fail("[drive]", "expected a table")
         ctx.keys(drive, _DRIVE, "[drive]")
         _drive_keys(ctx, drive)
-    moving = _moving(ctx, drive.get("moving", [])) if drive is not None else ()
+    moving = (_moving(ctx, drive.get("moving", []), float(drive.get("rate", 10.0)))
+              if drive is not None else ())
     if "path" in doc or drive is None or "start" not in drive:
         gpath = _path(ctx, ctx.table(doc, "path", ""))
     else:

@@ -66,17 +66,14 @@ from ..core.geometry import arc_length, densify
 from ..core.planner import Result
 from ..errors import InputError
 from ..io.laser import MAX_BEAMS, Scan
-from ..io.moving import MovingCircle
-from ..io.scenes import SENSORS, Scene, load_scene
+from ..io.moving import MAX_LAPS, MovingCircle
+from ..io.scenes import MAX_CYCLES, SENSORS, Scene, load_scene
 from .lidar import LaserModel
 from .replanner import Replanner
 from .tracking import Tracker
 
 __all__ = ["GOAL_TOLERANCE", "MAX_CYCLES", "NO_PROGRESS_CYCLES", "RANGE_MIN", "DriveReport",
            "closest_approach", "drive", "register", "sense", "sense_lidar", "sensed_grid"]
-
-MAX_CYCLES = 10_000
-"""Cap of the number of cycles of :func:`drive` (the default's and ``--max-cycles``)."""
 
 GOAL_TOLERANCE = 0.01
 """The vehicle has reached the goal when it is within this distance of it [m]. A cycle's
@@ -388,6 +385,7 @@ def drive(
     if max_cycles is None:
         need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
         max_cycles = int(min(need, float(MAX_CYCLES)))
+    _check_laps(scene, movers, max_cycles / rate)
     rp = Replanner(gpath, scene.params, lookahead=lookahead, time_budget=time_budget)
     tracker = Tracker(prior) if laser is not None and predict else None
     pose = gpath[0].copy()
@@ -488,6 +486,18 @@ def _check_args(scene: Scene, movers: tuple[MovingCircle, ...], sensor: str,
         if c < d_c:
             raise InputError(f"{scene.source}: [drive].{name} {pt.tolist()} is {c:.3f} m from "
                              f"the true map's obstacles, closer than the {d_c:g} m margin")
+
+
+def _check_laps(scene: Scene, movers: tuple[MovingCircle, ...], duration: float) -> None:
+    """Refuse a waypoint loop lapped more than ``MAX_LAPS`` times in ``duration`` [s] (the
+    scene checked its rate; a lower ``rate`` makes a longer drive): its closest approach
+    could not be computed after the drive."""
+    for k, m in enumerate(movers):
+        if m.laps(duration) + 1 >= MAX_LAPS:
+            where = f"[drive].moving[{k}]" if movers == scene.moving else f"moving[{k}]"
+            raise InputError(f"{scene.source}: {where}: its loop is lapped {m.laps(duration):.3g} "
+                             f"times in a drive of {duration:g} s, more than {MAX_LAPS:.0e}; "
+                             "raise the rate or lower max_cycles")
 
 
 def _report(scene: Scene, rp: Replanner, movers: tuple[MovingCircle, ...],

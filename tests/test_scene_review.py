@@ -1,0 +1,78 @@
+"""A review's scenes that loaded but failed late, silently or without naming the key."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rvp_pymunk as rvp
+from rvp_pymunk.io.moving import MAX_SPEED, MovingCircle
+from rvp_pymunk.scenes import load_scene
+
+ENV = ('[environment]\nkind = "shapes"\nextent = [0.0, 20.0, 0.0, 10.0]\nresolution = 0.2\n'
+       '[[environment.shapes]]\ntype = "circle"\ncenter = [10.0, 5.0]\nradius = 1.0\n')
+DRIVE = "[drive]\nstart = [2.0, 5.0]\ngoal = [18.0, 5.0]\n"
+MOVER = "[[drive.moving]]\nradius = 0.3\n"
+
+
+def _load_fails(tmp_path: Path, text: str, message: str) -> str:
+    p = tmp_path / "s.toml"
+    p.write_text(text)
+    with pytest.raises(rvp.InputError, match=message) as info:
+        load_scene(p)
+    msg = str(info.value)
+    assert msg.startswith(f"{p}: ") and "\n" not in msg
+    return msg
+
+
+@pytest.mark.parametrize(
+    ("mover", "message"),
+    [
+        ("start = [5.0, 5.0]\nvelocity = [1e300, 1e300]\n",
+         r"\[drive\]\.moving\[0\]\.velocity: a speed of 1\.41e\+300 m/s is above 1000 m/s"),
+        ("waypoints = [[5.0, 8.0], [5.0, 2.0]]\nspeed = 1e154\n",
+         r"\[drive\]\.moving\[0\]\.speed: a speed of 1e\+154 m/s is above"),
+        ("waypoints = [[5.0, 8.0], [5e10, 2.0]]\nspeed = 1.0\n",
+         r"\[drive\]\.moving\[0\]\.waypoints: coordinates must be within \+-1e\+09 m"),
+        ("start = [-2e9, 5.0]\nvelocity = [1.0, 0.0]\n",
+         r"\[drive\]\.moving\[0\]\.start: coordinates must be within"),
+        # 1 um round at 10 m/s: "more than 1e6 laps" came only after the whole drive
+        ("waypoints = [[5.0, 8.0], [5.000001, 8.0]]\nspeed = 10.0\nloop = true\n",
+         r"\[drive\]\.moving\[0\]: a loop of 2e-06 m at 10 m/s is lapped 5e\+09 times"),
+    ],
+)
+def test_a_mover_out_of_bounds_is_refused_at_load_naming_the_key(
+        tmp_path: Path, mover: str, message: str) -> None:
+    _load_fails(tmp_path, ENV + DRIVE + MOVER + mover, message)
+
+
+def test_the_loop_bound_is_the_longest_drive_at_the_scenes_rate(tmp_path: Path) -> None:
+    """A 1 cm loop (2 cm round) at 2 m/s: 1e5 laps in 1,000 s at 10 Hz, 1e7 at 0.1 Hz."""
+    mover = MOVER + "waypoints = [[5.0, 8.0], [5.01, 8.0]]\nspeed = 2.0\nloop = true\n"
+    p = tmp_path / "ok.toml"
+    p.write_text(ENV + DRIVE + mover)
+    (m,) = load_scene(p).moving
+    assert m.laps(1000.0) == pytest.approx(1e5)
+    _load_fails(tmp_path, ENV + DRIVE + "rate = 0.1\n" + mover, r"lapped 1e\+07 times")
+
+
+def test_drive_refuses_a_loop_its_rate_laps_too_often_before_driving(tmp_path: Path) -> None:
+    from rvp_pymunk.online.drive import drive
+
+    p = tmp_path / "ok.toml"
+    p.write_text(ENV + DRIVE + MOVER + "waypoints = [[5.0, 8.0], [5.01, 8.0]]\nspeed = 2.0\n"
+                 "loop = true\n")
+    scene = load_scene(p)
+    with pytest.raises(rvp.InputError, match=r"\[drive\]\.moving\[0\]: its loop is lapped "
+                                             r"1e\+07 times in a drive of 100000 s"):
+        drive(scene, rate=0.1, max_cycles=10_000)
+
+
+def test_moving_circle_bounds_its_speed() -> None:
+    ok = MovingCircle(0.3, start=(0.0, 0.0), velocity=(MAX_SPEED, 0.0))
+    assert ok.position(2.0).tolist() == [2 * MAX_SPEED, 0.0]
+    with pytest.raises(rvp.InputError, match=r"^velocity: "):
+        MovingCircle(0.3, start=(0.0, 0.0), velocity=(MAX_SPEED, 1.0))
+    assert np.isfinite(ok.position(1e6)).all()
