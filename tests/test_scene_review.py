@@ -76,3 +76,28 @@ def test_moving_circle_bounds_its_speed() -> None:
     with pytest.raises(rvp.InputError, match=r"^velocity: "):
         MovingCircle(0.3, start=(0.0, 0.0), velocity=(MAX_SPEED, 1.0))
     assert np.isfinite(ok.position(1e6)).all()
+
+
+PATH = "[path]\npoints = [[1.0, 2.0], [19.0, 2.0]]\n"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        (ENV + PATH + DRIVE,
+         r": \[path\], \[drive\]\.start/goal: give either \[path\] or \[drive\] start and goal"),
+        (ENV + PATH + "[drive]\ngoal = [18.0, 8.0]\n", r": \[path\], \[drive\]\.goal: give either"),
+        (ENV + "[drive]\ngoal = [18.0, 8.0]\n", r": \[drive\]\.goal: without \[drive\]\.start"),
+        (ENV + "[drive]\nstart = [2.0, 8.0]\n", r": \[drive\]\.start: without \[drive\]\.goal"),
+    ],
+)
+def test_path_and_drive_ends_are_one_or_the_other(tmp_path: Path, text: str, message: str
+                                                  ) -> None:
+    """A review: [path] won and [drive] start/goal (or a lone goal) were dropped silently."""
+    _load_fails(tmp_path, text, message)
+
+
+def test_a_drive_table_without_ends_still_takes_the_path(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text(ENV + PATH + "[drive]\nspeed = 2.0\n")
+    assert load_scene(p).global_path[[0, -1]].tolist() == [[1.0, 2.0], [19.0, 2.0]]

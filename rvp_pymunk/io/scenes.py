@@ -34,7 +34,7 @@ Format::
     [params]                         # any field of rvp_pymunk.Params
     safety_margin = 0.3
 
-    [drive]                          # drive scenes (``rvp drive``); instead of [path]:
+    [drive]                          # drive scenes (``rvp drive``); instead of [path] (not both):
     start = [2.0, 8.0]               # the global path is planned on the stale map
     goal = [28.0, 3.0]               #   (without the added shapes) from start to goal
     speed = 1.0                      # optional [m/s], rate [Hz], sensor_range [m],
@@ -357,6 +357,20 @@ def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, par
     return global_plan(known, start, goal, clearance=1.5 * d_c)
 
 
+def _path_given(ctx: _Ctx, doc: Mapping[str, Any], drive: Mapping[str, Any] | None) -> bool:
+    """Whether the global path is ``[path]`` (else it is planned from ``[drive]`` start and
+    goal); one of the two, each complete: either alone would be dropped silently."""
+    ends = [k for k in ("start", "goal") if drive is not None and k in drive]
+    if ends and "path" in doc:
+        raise ctx.fail(f"[path], [drive].{'/'.join(ends)}", "give either [path] or [drive] "
+                       "start and goal (the global path is planned from them), not both")
+    if len(ends) == 1:
+        other = "goal" if ends[0] == "start" else "start"
+        raise ctx.fail(f"[drive].{ends[0]}", f"without [drive].{other} (the global path is "
+                       "planned from start to goal; or give [path] instead)")
+    return not ends
+
+
 def _moving(ctx: _Ctx, raw: Any, rate: float) -> tuple[MovingCircle, ...]:
     """The ``[[drive.moving]]`` obstacles of a drive at ``rate`` [Hz]."""
     if not isinstance(raw, list):
@@ -499,7 +513,7 @@ def load_scene(path: str | Path) -> Scene:
         _drive_keys(ctx, drive)
     moving = (_moving(ctx, drive.get("moving", []), float(drive.get("rate", 10.0)))
               if drive is not None else ())
-    if "path" in doc or drive is None or "start" not in drive:
+    if drive is None or _path_given(ctx, doc, drive):
         gpath = _path(ctx, ctx.table(doc, "path", ""))
     else:
         gpath = _planned_path(ctx, drive, stale if stale is not None else grid, params)
