@@ -101,3 +101,9 @@ def test_a_drive_table_without_ends_still_takes_the_path(tmp_path: Path) -> None
     p = tmp_path / "s.toml"
     p.write_text(ENV + PATH + "[drive]\nspeed = 2.0\n")
     assert load_scene(p).global_path[[0, -1]].tolist() == [[1.0, 2.0], [19.0, 2.0]]
+
+
+def test_drive_start_equal_to_goal_names_the_file_and_drive(tmp_path: Path) -> None:
+    """A review: 'start/goal: need at least 2 points, got 1 distinct', without the file."""
+    _load_fails(tmp_path, ENV + "[drive]\nstart = [2.0, 5.0]\ngoal = [2.0, 5.0]\n",
+                r": \[drive\]\.goal: \[2\.0, 5\.0\] is the same point as \[drive\]\.start")
