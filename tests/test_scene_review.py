@@ -107,3 +107,11 @@ def test_drive_start_equal_to_goal_names_the_file_and_drive(tmp_path: Path) -> N
     """A review: 'start/goal: need at least 2 points, got 1 distinct', without the file."""
     _load_fails(tmp_path, ENV + "[drive]\nstart = [2.0, 5.0]\ngoal = [2.0, 5.0]\n",
                 r": \[drive\]\.goal: \[2\.0, 5\.0\] is the same point as \[drive\]\.start")
+
+
+@pytest.mark.parametrize(("text", "key"), [("seed = -5\n" + ENV + PATH, ": seed: must be >= 0"),
+                                           (ENV + PATH + "[params]\nseed = -5\n",
+                                            r": \[params\]\.seed: must be >= 0")])
+def test_a_bad_seed_names_the_key_it_came_from(tmp_path: Path, text: str, key: str) -> None:
+    """A review: a top-level seed = -5 was reported as [params].seed."""
+    _load_fails(tmp_path, text, key)

@@ -467,7 +467,10 @@ def _params(ctx: _Ctx, t: Mapping[str, Any], seed: Any) -> Params:
         return Params(**kw)
     except RVPError as exc:
         msg = str(exc).removeprefix("Params.")
-        raise ctx.fail("[params]." + msg.split(":", 1)[0], msg.split(": ", 1)[-1]) from None
+        field = msg.split(":", 1)[0]
+        # the top-level seed overrides [params].seed: a bad one is the top-level key's
+        key = "seed" if field == "seed" and seed is not None else "[params]." + field
+        raise ctx.fail(key, msg.split(": ", 1)[-1]) from None
 
 
 MAX_SCENE_BYTES = 16 * 1024 * 1024
