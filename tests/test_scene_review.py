@@ -115,3 +115,20 @@ def test_drive_start_equal_to_goal_names_the_file_and_drive(tmp_path: Path) -> N
 def test_a_bad_seed_names_the_key_it_came_from(tmp_path: Path, text: str, key: str) -> None:
     """A review: a top-level seed = -5 was reported as [params].seed."""
     _load_fails(tmp_path, text, key)
+
+
+@pytest.mark.parametrize("vertices", ["[[5.0, 5.0], [10.0, 5.0], [15.0, 5.0]]",
+                                      "[[0.1, 0.1], [0.2, 0.2], [0.3, 0.3], [0.2, 0.2]]",
+                                      "[[3.0, 3.0], [3.0, 3.0], [3.0, 3.0]]"])
+def test_a_polygon_of_collinear_vertices_is_refused_naming_the_shape(
+        tmp_path: Path, vertices: str) -> None:
+    """A review: collinear vertices loaded and silently painted no obstacle."""
+    shape = f'[[environment.shapes]]\ntype = "polygon"\nvertices = {vertices}\n'
+    _load_fails(tmp_path, ENV + shape + PATH,
+                r": \[environment\]\.shapes\[1\]\.vertices: all on one line \(zero area\)")
+
+
+def test_a_thin_polygon_is_still_a_polygon() -> None:
+    from rvp_pymunk.shapes import Polygon
+
+    assert Polygon([(0.0, 0.0), (10.0, 0.0), (5.0, 1e-6)]).area == pytest.approx(5e-6)

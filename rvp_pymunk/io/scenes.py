@@ -228,7 +228,11 @@ def _shape(ctx: _Ctx, t: Any, where: str) -> shapes.Shape:
             if not isinstance(vs, list) or len(vs) < 3:
                 raise ctx.fail(f"{where}.vertices", "need at least 3 [x, y] vertices")
             pts = [tuple(ctx.vector({"vertices": v}, "vertices", where, 2)) for v in vs]
-            return shapes.Polygon(tuple((p[0], p[1]) for p in pts), w)
+            try:
+                return shapes.Polygon(tuple((p[0], p[1]) for p in pts), w)
+            except InputError as exc:
+                msg = str(exc).removeprefix("Polygon.vertices: ")
+                raise ctx.fail(f"{where}.vertices", msg) from None
         c = ctx.vector(t, "center", where, 2)
         lobes = t.get("lobes", 5)
         seed = t.get("seed", 0)

@@ -220,7 +220,8 @@ class Polygon:
     Parameters
     ----------
     vertices : sequence of (float, float)
-        At least three vertices [m], in order; the polygon closes itself.
+        At least three vertices [m], in order, not all on one line; the polygon closes
+        itself.
     weight : float
         Obstacle weight ``eps`` [-], > 0.
 
@@ -248,6 +249,10 @@ class Polygon:
             raise InputError("Polygon.vertices: NaN or infinite coordinate")
         if len(arr) < 3:
             raise InputError(f"Polygon.vertices: need at least 3 vertices, got {len(arr)}")
+        sv = np.linalg.svd(arr - arr.mean(axis=0), compute_uv=False)
+        if not sv[1] > 1e-12 * sv[0]:  # relative to its size: rounding of collinear points
+            raise InputError("Polygon.vertices: all on one line (zero area), it would paint "
+                             "no obstacle")
         verts = tuple((float(x), float(y)) for x, y in arr)
         object.__setattr__(self, "vertices", verts)
         object.__setattr__(self, "weight", _positive(self.weight, "Polygon", "weight"))
