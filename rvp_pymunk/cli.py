@@ -63,8 +63,17 @@ RUN_OUTPUTS = ("path.csv", "plot.png", "result.json")
 """What ``rvp run`` writes into its output folder."""
 
 
+def _static_only(scene: Scene, command: str) -> None:
+    """Warn that ``command`` plans on the static map: the scene's movers are not in it."""
+    if scene.moving:
+        log.warning("%s: rvp %s plans against the static map only and ignores its %d moving "
+                    "obstacle(s) ([[drive.moving]]); rvp drive runs them", scene.source,
+                    command, len(scene.moving))
+
+
 def _cmd_run(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
+    _static_only(scene, "run")
     out = Path(args.out)
     check_outputs(out, RUN_OUTPUTS, inputs=scene.inputs)  # before planning: costs nothing
     t0 = time.perf_counter()
@@ -97,6 +106,7 @@ def _cmd_animate(args: argparse.Namespace) -> int:
     if args.fps < 1:
         raise _Fail("--fps: must be >= 1")
     scene = load_scene(args.scene)
+    _static_only(scene, "animate")
     from .viz.frames import _require_ffmpeg, animate
 
     if args.mp4:

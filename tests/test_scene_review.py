@@ -132,3 +132,21 @@ def test_a_thin_polygon_is_still_a_polygon() -> None:
     from rvp_pymunk.shapes import Polygon
 
     assert Polygon([(0.0, 0.0), (10.0, 0.0), (5.0, 1e-6)]).area == pytest.approx(5e-6)
+
+
+SCENES = Path(__file__).parent.parent / "scenes"
+
+
+@pytest.mark.parametrize(("scene", "warned"), [("drive_depot_person", True), ("one_obstacle", False)])
+def test_run_warns_that_it_ignores_the_moving_obstacles(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture, scene: str, warned: bool) -> None:
+    """A review: rvp run on a scene with a person crossing said 'safe', nothing of the person."""
+    import logging
+
+    from rvp_pymunk import cli
+
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk"):
+        assert cli.main(["run", str(SCENES / f"{scene}.toml"), "--out", str(tmp_path)]) == 0
+    said = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
+    assert any("rvp run plans against the static map only and ignores its 1 moving obstacle"
+               in m and "rvp drive runs them" in m for m in said) == warned
