@@ -150,3 +150,12 @@ def test_run_warns_that_it_ignores_the_moving_obstacles(
     said = [r.getMessage() for r in caplog.records if r.levelno == logging.WARNING]
     assert any("rvp run plans against the static map only and ignores its 1 moving obstacle"
                in m and "rvp drive runs them" in m for m in said) == warned
+
+
+def test_a_kernel_too_wide_for_the_margin_names_the_margin(tmp_path: Path) -> None:
+    """A review: safety_margin = 100 was told to lower obstacle_radius, decay or spacing."""
+    grid = rvp.OccupancyGrid(np.zeros((50, 100)), 0.2)
+    with pytest.raises(rvp.RVPError, match=r"^Params\.field_cutoff: .* lower field_cutoff or "
+                                           r"what it derives from: safety_margin, ") as info:
+        rvp.plan([[1.0, 5.0], [19.0, 5.0]], grid, rvp.Params(safety_margin=100.0))
+    assert "\n" not in str(info.value)

@@ -106,7 +106,8 @@ def check_kernel(params: Resolved, resolution: float) -> None:
         raise ParamsError(
             f"Params.field_cutoff: {params.field_cutoff:.3g} m is "
             f"{params.field_cutoff / resolution:.3g} cells at resolution {resolution} m "
-            f"(at most {MAX_KERNEL_CELLS}); lower obstacle_radius, obstacle_decay or spacing"
+            f"(at most {MAX_KERNEL_CELLS}); lower field_cutoff or what it derives from: "
+            "safety_margin, obstacle_radius, obstacle_decay or spacing"
         )
 
 
