@@ -19,7 +19,6 @@ import numpy as np
 from . import __version__
 from ._shared.files import (
     FRAMES_OWN,
-    check_out_folder,
     check_out_name,
     check_outputs,
     staged_outputs,
@@ -130,9 +129,9 @@ def _cmd_animate(args: argparse.Namespace) -> int:
 
 
 def _cmd_figures(args: argparse.Namespace) -> int:
-    from .viz.plots import make_figures
+    from .viz.plots import FIGURES, make_figures
 
-    check_out_folder(Path(args.out))
+    check_outputs(Path(args.out), [name for name, _ in FIGURES])  # before drawing
     paths = make_figures(Path(args.out))
     for p in paths:
         print(p)

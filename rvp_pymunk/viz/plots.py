@@ -25,17 +25,20 @@ Examples
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import math
 import os
-from collections.abc import Callable
+import signal
+import threading
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from .._shared.files import atomic_path
+from .._shared.files import atomic_path, staged_outputs
 from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.field import force_profile
@@ -563,6 +566,10 @@ def make_figures(
 ) -> list[Path]:
     """Write every figure into ``out_dir`` (created if needed); returns their paths.
 
+    All of them or none: they are drawn into a staging folder inside ``out_dir`` and moved
+    into place together at the end, so an error or Ctrl-C leaves the earlier figures there
+    untouched (see :func:`~rvp_pymunk._shared.files.staged_outputs`).
+
     Parameters
     ----------
     out_dir : path-like
@@ -572,11 +579,43 @@ def make_figures(
         progress bar's ``update``.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for k, (name, make) in enumerate(FIGURES, start=1):
-        log.info("figure %d/%d: %s", k, len(FIGURES), name)
-        paths.append(make(out / name))
-        if progress is not None:
-            progress(k)
-    return paths
+    # all of them or none: they are drawn in a staging folder and moved in at the end, so
+    # an error or Ctrl-C leaves the folder's earlier figures as they were
+    with staged_outputs(out) as stage, _interrupts_kept() as check:
+        for k, (name, make) in enumerate(FIGURES, start=1):
+            log.info("figure %d/%d: %s", k, len(FIGURES), name)
+            make(stage / name)
+            check()
+            if progress is not None:
+                progress(k)
+    return [out / name for name, _ in FIGURES]
+
+
+@contextlib.contextmanager
+def _interrupts_kept() -> Iterator[Callable[[], None]]:
+    """While inside, Ctrl-C (SIGINT) raises ``KeyboardInterrupt`` as Python's default
+    handler does, and is remembered: one that Python swallowed (raised inside a finaliser or
+    a weak reference's callback, as matplotlib's under garbage collection, which only prints
+    "Exception ignored in ...") is raised again by the yielded check and when the block
+    ends. Outside the main thread, or with another handler installed, nothing changes."""
+    hit: list[bool] = []
+
+    def check() -> None:
+        if hit:
+            raise KeyboardInterrupt
+
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGINT) is not signal.default_int_handler):
+        yield check
+        return
+
+    def handler(_sig: int, _frame: object) -> None:
+        hit.append(True)
+        raise KeyboardInterrupt
+
+    old = signal.signal(signal.SIGINT, handler)
+    try:
+        yield check
+    finally:
+        signal.signal(signal.SIGINT, old)
+    check()
