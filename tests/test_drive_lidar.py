@@ -316,21 +316,20 @@ velocity = [0.0, 1.5]
 """))
     prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
 
-    def colours_of(predict: bool) -> set[tuple[int, ...]]:
+    def drawn(predict: bool) -> bool:
+        """Whether a frame of the drive shows the predicted sweep's colour."""
         out = tmp_path / ("p" if predict else "n")
         rec = DriveRecorder(scene.grid, scene.global_path, out, sensor_range=4.0, every=1,
                             prior=prior)
         drive(scene, speed=2.0, rate=5.0, sensor_range=4.0, lookahead=6.0, beams=360,
               max_cycles=12, on_cycle=rec, on_scan=rec.on_scan, predict=predict)
-        seen: set[tuple[int, ...]] = set()
-        for f in rec.finish()[:-1]:
-            img = pygame.surfarray.array3d(pygame.image.load(str(f)))
-            seen |= {tuple(int(x) for x in c) for c in np.unique(img.reshape(-1, 3), axis=0)}
-        return seen
+        return any(bool(np.all(pygame.surfarray.array3d(pygame.image.load(str(f)))
+                               == np.array(PREDICTED), axis=-1).any())
+                   for f in rec.finish()[:-1])
 
     # the walker is tracked within the first cycles: its sweep is drawn, and only then
-    assert PREDICTED in colours_of(True)
-    assert PREDICTED not in colours_of(False)
+    assert drawn(True)
+    assert not drawn(False)
 
 
 def test_grid_sensor_frames_draw_no_predictions(tmp_path: Path) -> None:
