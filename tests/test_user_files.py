@@ -183,3 +183,23 @@ def test_a_run_without_frames_removes_an_earlier_runs_frames(tmp_path: Path) -> 
     assert not (out / "drive.gif").exists() and not list((out / "frames").glob("frame_*.png"))
     assert (out / "frames" / "notes.txt").read_text() == "mine\n"
     assert (out / "drive.json").is_file()
+
+
+def test_the_image_a_ros_map_names_is_an_input_too(tmp_path: Path,
+                                                   capsys: pytest.CaptureFixture[str]) -> None:
+    """A map whose image is plot.png, run with --out its own folder, would have had its image
+    replaced by the plot (found by the last review of Scene.inputs)."""
+    import numpy as np
+
+    import rvp_pymunk as rvp
+    from rvp_pymunk.io.rosmap import write_ros_yaml
+
+    write_ros_yaml(rvp.OccupancyGrid(np.zeros((20, 40)), 0.1), tmp_path / "m.yaml",
+                   image=tmp_path / "plot.png")
+    (tmp_path / "s.toml").write_text(
+        '[environment]\nkind = "ros_yaml"\nfile = "m.yaml"\n[path]\npoints = [[0.5, 1.0], [3.5, 1.0]]\n')
+    before = (tmp_path / "plot.png").read_bytes()
+    assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path)]) == 2
+    assert "which this command reads" in capsys.readouterr().err
+    assert (tmp_path / "plot.png").read_bytes() == before
+

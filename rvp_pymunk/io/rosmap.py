@@ -19,7 +19,7 @@ from ..core.environment import OccupancyGrid
 from .image import MODES, check_params, image_grid
 from .mapfile import PathArg, Unknown, fail, number, read_text, unknown_weight
 
-__all__ = ["read_ros_yaml", "write_ros_yaml"]
+__all__ = ["read_ros_yaml", "ros_yaml_image", "write_ros_yaml"]
 
 # -- the YAML file, read by PyYAML ---------------------------------------------------------
 # A map_server file is a flat mapping of scalars and lists of scalars. It is parsed by PyYAML's
@@ -156,6 +156,23 @@ def _yaml_bool_or_int(doc: _Doc, key: str, path: Path) -> bool:
     raise fail(path, f"key '{key}': expected 0, 1, true or false, got {value!r}", line)
 
 
+def _image_of(doc: _Doc, yaml_path: Path) -> Path:
+    """The image file the map's YAML names (relative to the YAML's folder)."""
+    line, image = _require(doc, "image", yaml_path)
+    if not isinstance(image, str):
+        what = "a list" if isinstance(image, list) else repr(image)
+        raise fail(yaml_path, f"key 'image': expected a file name, got {what}", line)
+    if not image:
+        raise fail(yaml_path, "key 'image' is empty", line)
+    image_path = Path(image)
+    return image_path if image_path.is_absolute() else yaml_path.parent / image_path
+
+
+def ros_yaml_image(path: PathArg) -> Path:
+    """The image file a ROS map_server YAML names (as :func:`read_ros_yaml` reads it)."""
+    return _image_of(_parse_yaml(Path(path)), Path(path))
+
+
 def read_ros_yaml(path: PathArg, *, unknown: Unknown = "occupied") -> OccupancyGrid:
     """Read a ROS map_server map: the YAML file and the image it names.
 
@@ -221,15 +238,7 @@ def read_ros_yaml(path: PathArg, *, unknown: Unknown = "occupied") -> OccupancyG
     unknown_w = unknown_weight(unknown, yaml_path)
     doc = _parse_yaml(yaml_path)
 
-    line, image = _require(doc, "image", yaml_path)
-    if not isinstance(image, str):
-        what = "a list" if isinstance(image, list) else repr(image)
-        raise fail(yaml_path, f"key 'image': expected a file name, got {what}", line)
-    if not image:
-        raise fail(yaml_path, "key 'image' is empty", line)
-    image_path = Path(image)
-    if not image_path.is_absolute():
-        image_path = yaml_path.parent / image_path
+    image_path = _image_of(doc, yaml_path)
 
     resolution = _yaml_float(doc, "resolution", yaml_path)
     line, org = _require(doc, "origin", yaml_path)

@@ -85,6 +85,7 @@ from . import maps, shapes
 from .laser import MAX_BEAMS
 from .moving import MAX_LAPS, MovingCircle
 from .pointcloud import read_xy_csv
+from .rosmap import ros_yaml_image
 
 __all__ = ["MAX_CYCLES", "MAX_SCENE_BYTES", "SENSORS", "Scene", "load_scene"]
 
@@ -269,7 +270,9 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
             shape = (max(1, round((y1 - y0) / res)), max(1, round((x1 - x0) / res)))
             base = OccupancyGrid(np.zeros(shape), res, (x0, y0))
         elif kind == "ros_yaml":
-            base = maps.read_ros_yaml(ctx.file(env, w), unknown=env.get("unknown", "occupied"))
+            yaml_path = ctx.file(env, w)
+            base = maps.read_ros_yaml(yaml_path, unknown=env.get("unknown", "occupied"))
+            ctx.inputs.append(ros_yaml_image(yaml_path).resolve())  # its image is read too
         elif kind == "image":
             res = ctx.number(env, "resolution", w, positive=True)
             org = ctx.vector(env, "origin", w, (2, 3)) if "origin" in env else [0.0, 0.0]
