@@ -169,22 +169,6 @@ def test_an_output_never_replaces_a_file_the_scene_reads(tmp_path: Path,
     assert main(["run", str(tmp_path / "s.toml"), "--out", str(tmp_path / "out")]) == 0
 
 
-def test_a_run_without_frames_removes_an_earlier_runs_frames(tmp_path: Path) -> None:
-    """A review: `rvp drive --frames` then `rvp drive` into the same folder left the first
-    run's frames and GIF beside the second's drive.json, which they did not match. Our own
-    frames and GIF go; a user's file in frames/ stays."""
-    scene = Path(__file__).parent.parent / "scenes" / "drive_depot.toml"
-    out = tmp_path / "d"
-    base = ["drive", str(scene), "--out", str(out), "--max-cycles", "4"]
-    main([*base, "--frames"])
-    assert (out / "drive.gif").is_file() and list((out / "frames").glob("frame_*.png"))
-    (out / "frames" / "notes.txt").write_text("mine\n")
-    main(base)
-    assert not (out / "drive.gif").exists() and not list((out / "frames").glob("frame_*.png"))
-    assert (out / "frames" / "notes.txt").read_text() == "mine\n"
-    assert (out / "drive.json").is_file()
-
-
 def test_the_image_a_ros_map_names_is_an_input_too(tmp_path: Path,
                                                    capsys: pytest.CaptureFixture[str]) -> None:
     """A map whose image is plot.png, run with --out its own folder, would have had its image

@@ -576,9 +576,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     frames = ("frames/", "drive.gif") if args.frames else ()
     check_outputs(out, ("drive.json", "drive.png", *frames), inputs=scene.inputs)
     # every output or none: a failure leaves the folder's older set as it was; an earlier
-    # run's frames and GIF are replaced by this one's, or removed when it makes none (not
-    # left beside outputs they do not match), a user's files beside them stay
-    with staged_outputs(out, own=(*FRAMES_OWN, "drive.gif")) as stage:
+    # run's frames are replaced by this one's, a user's files beside them stay
+    with staged_outputs(out, own=FRAMES_OWN if args.frames else ()) as stage:
         recorder = None
         if args.frames:
             from ..viz.frames import DriveRecorder

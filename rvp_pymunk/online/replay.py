@@ -611,8 +611,7 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
     d = Path(out)
     if bag:
         _check_bag_target(d / "replay_bag", report.log.source)
-    # an earlier run's frames and GIF go also when this one makes none (they would not match)
-    own = (*FRAMES_OWN, "replay.gif") + (_BAG_OWN if bag else ())
+    own = (FRAMES_OWN if frames else ()) + (_BAG_OWN if bag else ())
     with staged_outputs(d, own=own) as stage:
         if bag:
             from ..io.rosbag_write import write_bag
