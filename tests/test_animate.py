@@ -240,34 +240,34 @@ def test_works_without_display(monkeypatch, tmp_path) -> None:
         "frame_00000.png", "frame_00001.png"]
 
 
-def test_a_long_gif_is_subsampled_and_decoded_one_frame_at_a_time(
+def test_a_long_gif_keeps_at_most_max_frames_each_as_long_as_it_stands_for(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
-    """A review: the GIF decoded every frame at once (3.4 MB each: 17 GB for a 10,000-cycle
-    drive). Frames are now read one by one, and beyond MAX_GIF_FRAMES every k-th is kept,
-    shown k times as long; the last is always there."""
+    """A review: GIFs decoded every frame at once (3.4 MB each: 17 GB for a 10,000-cycle
+    drive). Beyond MAX_GIF_FRAMES that many are kept, spread evenly with the first and the
+    last, never more (a later review: 2,000 frames gave 1,001), each shown as long as the
+    frames it stands for (the total duration is that of the source)."""
     from PIL import Image
 
-    from rvp_pymunk.viz import frames as fr
+    from rvp_pymunk.viz import gif as g
 
     paths = []
     for k in range(12):
         p = tmp_path / f"frame_{k:05d}.png"
         Image.new("RGB", (8, 6), (20 * k, 0, 0)).save(p)
         paths.append(p)
-    monkeypatch.setattr(fr, "MAX_GIF_FRAMES", 5)
-    gif = fr.write_gif(paths, tmp_path / "a.gif", fps=10.0, hold_last=0.0)
-    with Image.open(gif) as im:
-        n = im.n_frames
-        reds = []
-        durations = []
-        for i in range(n):
-            im.seek(i)
-            reds.append(im.convert("RGB").getpixel((0, 0))[0])
-            durations.append(im.info["duration"])
-    assert n == 5 and reds == [0, 60, 120, 180, 220]  # frames 0, 3, 6, 9 and the last, 11
-    assert durations == [300] * 5
+    monkeypatch.setattr(g, "MAX_GIF_FRAMES", 5)
+    for n, want in ((12, [0, 3, 6, 8, 11]), (10, [0, 2, 4, 7, 9]), (5, [0, 1, 2, 3, 4])):
+        out = g.write_gif(paths[:n], tmp_path / f"a{n}.gif", fps=10.0, hold_last=0.0)
+        with Image.open(out) as im:
+            reds, durations = [], []
+            for i in range(im.n_frames):
+                im.seek(i)
+                reds.append(im.convert("RGB").getpixel((0, 0))[0])
+                durations.append(im.info["duration"])
+        assert reds == [20 * k for k in want] and len(reds) <= 5
+        assert sum(durations) == 100 * n  # 100 ms a source frame at 10 fps
     Image.new("RGB", (9, 6)).save(paths[3])
-    monkeypatch.setattr(fr, "MAX_GIF_FRAMES", 1000)
+    monkeypatch.setattr(g, "MAX_GIF_FRAMES", 1000)
     with pytest.raises(ValueError, match="differ in size"):
-        fr.write_gif(paths, tmp_path / "b.gif")
+        g.write_gif(paths, tmp_path / "b.gif")
     assert not (tmp_path / "b.gif").exists()

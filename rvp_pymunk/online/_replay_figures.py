@@ -138,7 +138,6 @@ def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int 
                  progress: Callable[[int, int], None] | None = None) -> list[Path]:
     """``out/frames/frame_00000.png ...`` (one per planned scan: the map, the current scan,
     the chord and the reshaped path around the robot) and ``out/replay.gif``."""
-    from PIL import Image
 
     d = Path(out) / "frames"
     d.mkdir(parents=True, exist_ok=True)
@@ -167,14 +166,10 @@ def write_frames(report: ReplayReport, out: str | os.PathLike[str], *, fps: int 
         if progress is not None:
             progress(k + 1, len(report.records))
     gif = Path(out) / "replay.gif"
-    if paths:
-        images = []
-        for f in paths:
-            with Image.open(f) as im:
-                images.append(im.convert("RGB").convert("P", palette=Image.Palette.ADAPTIVE))
-        with atomic_path(gif) as tmp:
-            images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:],
-                           duration=int(1000 / max(1, fps)), loop=0)
+    if paths:  # decoded one at a time, at most MAX_GIF_FRAMES of them (viz.gif)
+        from ..viz.gif import write_gif
+
+        write_gif(paths, gif, fps=max(1, fps), hold_last=0.0, adaptive=True)
         paths.append(gif)
     return paths
 

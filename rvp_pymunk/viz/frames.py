@@ -37,7 +37,7 @@ from __future__ import annotations
 import logging
 import math
 import os
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -52,6 +52,7 @@ from ..core.params import Params
 from ..core.planner import Result, plan
 from ..core.reshape import Frame
 from ..io.laser import Scan
+from .gif import MAX_GIF_FRAMES, write_gif  # noqa: F401 (re-exported: frames.write_gif)
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
@@ -312,75 +313,6 @@ def _along(pts: FloatArray, s0: FloatArray, s: float) -> FloatArray:
 
 
 # ---------------------------------------------------------------------------------------
-MAX_GIF_FRAMES = 1000
-"""The most frames a GIF takes (50 s at 20 fps): Pillow keeps every frame's delta until the
-file is written, about half a megabyte each here; all the PNG frames are kept."""
-
-
-def write_gif(
-    frames: Sequence[str | os.PathLike[str]],
-    gif_path: str | os.PathLike[str],
-    *,
-    fps: float = 20.0,
-    hold_last: float = 1.0,
-) -> Path:
-    """Assemble PNG frames into an animated GIF (looping), written atomically.
-
-    Parameters
-    ----------
-    frames : sequence of path-like
-        The PNG files, in order; all the same size.
-    gif_path : path-like
-        The GIF to write.
-    fps : float
-        Frames per second (GIF stores durations in 10 ms units).
-    hold_last : float
-        The last frame stays at least this long [s].
-
-    Returns
-    -------
-    Path
-        ``gif_path``.
-
-    Notes
-    -----
-    Pillow merges consecutive frames that are pixel-identical into one (adding up their
-    durations); frames of a :class:`FrameRecorder` always differ (their step text does).
-    """
-    from PIL import Image
-
-    if not frames:
-        raise ValueError("write_gif: no frames")
-    if not (fps > 0 and math.isfinite(fps)):
-        raise ValueError(f"fps: must be a positive number, got {fps!r}")
-    stride = math.ceil(len(frames) / MAX_GIF_FRAMES)
-    if stride > 1:  # every stride-th frame (and the last), each shown stride times as long
-        log.info("%s: %d frames, every %d-th in the GIF (at most %d)", gif_path, len(frames),
-                 stride, MAX_GIF_FRAMES)
-        frames = [*frames[:-1:stride], frames[-1]]
-    with Image.open(frames[0]) as im:
-        first = im.convert("RGB")
-
-    def rest() -> Iterator[Any]:
-        # one frame decoded at a time: Pillow keeps only each one's palette delta (all of
-        # them decoded at once took 3.4 MB a frame, 17 GB for 5,000 drive frames)
-        for f in frames[1:]:
-            with Image.open(f) as im:
-                if im.size != first.size:
-                    raise ValueError("write_gif: frames differ in size")
-                yield im.convert("RGB")
-
-    ms = max(10, round(1000.0 * stride / fps))
-    durations = [ms] * len(frames)
-    durations[-1] = max(ms, round(1000.0 * hold_last))
-    out = Path(gif_path)
-    with atomic_path(out) as tmp:
-        first.save(tmp, format="GIF", save_all=True, append_images=rest(), duration=durations,
-                   loop=0)
-    log.info("wrote %s (%d frames)", out, len(frames))
-    return out
-
-
 def _require_ffmpeg() -> Any:
     """The ``imageio_ffmpeg`` module, or a clear ``RuntimeError``."""
     try:
