@@ -286,15 +286,23 @@ def test_frames_draw_the_mover_and_the_returns(tmp_path: Path) -> None:
     assert LASER in colours and MOVING in colours
 
 
-def test_drive_frames_are_the_same_bits_on_every_run(tmp_path: Path) -> None:
+def test_drive_frames_are_the_same_bits_on_every_run(tmp_path: Path,
+                                                    monkeypatch: pytest.MonkeyPatch) -> None:
     """A review: two identical drives gave different frames and GIFs, each frame printing
-    its plan's wall time; they print the plan's steps now."""
+    its plan's wall time; they print the plan's steps now. The second run's clock runs ten
+    times as fast: its frames are still the same bits."""
     pytest.importorskip("pygame")
+    import time as time_mod
+
+    from rvp_pymunk.core import planner as planner_mod
     from rvp_pymunk.viz.frames import DriveRecorder
 
     scene = load_scene(_scene(tmp_path, PERSON))
     shots = []
+    real = time_mod.perf_counter
     for k in range(2):
+        if k == 1:
+            monkeypatch.setattr(planner_mod.time, "perf_counter", lambda: 10.0 * real())
         rec = DriveRecorder(scene.grid, scene.global_path, tmp_path / f"f{k}", sensor_range=8.0,
                             every=1)
         drive(scene, speed=2.0, rate=5.0, sensor_range=8.0, lookahead=6.0, beams=90,
