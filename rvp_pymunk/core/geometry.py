@@ -20,6 +20,7 @@ __all__ = [
     "dense_count",
     "densify",
     "drop_repeats",
+    "every_segment",
     "normals_of",
     "point_segment_distance",
     "point_square_distance",
@@ -203,9 +204,17 @@ def point_to_polyline_distance(points: FloatArray, polyline: FloatArray) -> Floa
     polyline = np.asarray(polyline, dtype=np.float64).reshape(-1, 2)
     if len(polyline) == 1:
         return np.asarray(np.hypot(*(points - polyline[0]).T), dtype=np.float64)
-    if len(polyline) - 1 > FEW_SEGMENTS and len(points) * (len(polyline) - 1) > ALL_PAIRS_LIMIT:
-        return _tree_distance(points, polyline)
-    return _all_pairs_distance(points, polyline)
+    if every_segment(len(points), polyline):
+        return _all_pairs_distance(points, polyline)
+    return _tree_distance(points, polyline)
+
+
+def every_segment(n_points: int, polyline: FloatArray) -> bool:
+    """Whether :func:`point_to_polyline_distance` tries every segment for ``n_points``
+    points (up to :data:`ALL_PAIRS_LIMIT` pairs or :data:`FEW_SEGMENTS` segments), rather
+    than a KD-tree's candidates; the one rule for it and for the planner's deviation."""
+    segments = len(polyline) - 1
+    return segments <= FEW_SEGMENTS or n_points * segments <= ALL_PAIRS_LIMIT
 
 
 def _all_pairs_distance(points: FloatArray, polyline: FloatArray) -> FloatArray:

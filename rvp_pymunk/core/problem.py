@@ -21,7 +21,7 @@ from ..errors import InputError, ParamsError
 from .environment import OccupancyGrid
 from .field import ObstacleField
 from .forcelaw import LawFactory, PaperLaw
-from .geometry import ALL_PAIRS_LIMIT, FEW_SEGMENTS, PolylineIndex, arc_length, as_path, dense_count, resample
+from .geometry import PolylineIndex, arc_length, as_path, dense_count, every_segment, resample
 from .metrics import Collision, collision, path_deviation
 from .params import Params, Resolved
 from .sided import SidedField
@@ -217,7 +217,7 @@ class Problem:
         candidate (:class:`~rvp_pymunk.core.geometry.PolylineIndex`)."""
         pts = np.asarray(path, dtype=np.float64).reshape(-1, 2)
         gp = self.global_path
-        if len(pts) * (len(gp) - 1) <= ALL_PAIRS_LIMIT or len(gp) - 1 <= FEW_SEGMENTS:
+        if every_segment(len(pts), gp):
             return path_deviation(pts, gp)
         key = dense_count(len(pts), gp)
         index = self._indexes.get(key)
