@@ -233,15 +233,13 @@ def check_outputs(out: Path, names: Iterable[str], what: str = "--out",
     file named ``path.csv``); to call before the work, so a refusal costs nothing. Nothing
     is created."""
     check_out_folder(out, what)
-    names = list(names)
     for name in names:
         final = out / name.rstrip("/")
         for source in inputs:
             if is_within(source, final):
                 raise InputError(f"{what} {out}: the output {final} would replace {source}, "
                                  "which this command reads; write elsewhere")
-    for name in names:
-        err = _in_the_way(out / name.rstrip("/"), name.endswith("/"))
+        err = _in_the_way(final, name.endswith("/"))
         if err is not None:
             raise err
 
