@@ -75,7 +75,7 @@ def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[
         d = _namespace(topic).count("/")
         shadowed: set[str] = set()
         static = topic.rstrip("/").endswith("tf_static")
-        stamped = [(ts, m) for ts, m in msgs.get(topic, [])]
+        stamped = msgs.get(topic, [])
         zero = len(stamped) > 1 and not static and not any(
             _stamp_ns(tr.header) for _, m in stamped for tr in m.transforms)
         if zero:
