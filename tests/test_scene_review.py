@@ -134,6 +134,33 @@ def test_a_thin_polygon_is_still_a_polygon() -> None:
     assert Polygon([(0.0, 0.0), (10.0, 0.0), (5.0, 1e-6)]).area == pytest.approx(5e-6)
 
 
+@pytest.mark.parametrize(
+    ("shape", "why"),
+    [
+        ('type = "circle"\ncenter = [100.0, 5.0]\nradius = 1.0\n', "lies outside the grid"),
+        ('type = "circle"\ncenter = [10.0, 5.0]\nradius = 0.05\n',
+         r"covers no cell centre at 0\.2 m cells"),
+        ('type = "polygon"\nvertices = [[5.0, 4.0], [6.0, 4.0], [6.0, 6.0], [6.0, 4.0]]\n',
+         r"covers no cell centre at 0\.2 m cells"),
+    ],
+)
+def test_a_shape_that_marks_no_cell_is_refused_naming_it(
+        tmp_path: Path, shape: str, why: str) -> None:
+    """A review: a circle beyond the extent, one smaller than a cell between the centres and
+    a polygon folded onto itself marked no cell, so a path through them was called safe."""
+    _load_fails(tmp_path, ENV + "[[environment.shapes]]\n" + shape + PATH,
+                rf": \[environment\]\.shapes\[1\]: {why}")
+
+
+def test_a_shape_that_marks_a_cell_loads(tmp_path: Path) -> None:
+    """The refusal is about no cell at all: a small circle over one centre is kept."""
+    p = tmp_path / "s.toml"
+    p.write_text(ENV + '[[environment.shapes]]\ntype = "circle"\ncenter = [10.1, 2.1]\n'
+                 'radius = 0.05\n' + PATH)
+    grid = load_scene(p).grid
+    assert grid.values[10, 50] > 0 and np.count_nonzero(grid.values[:20]) == 1
+
+
 SCENES = Path(__file__).parent.parent / "scenes"
 
 

@@ -23,6 +23,7 @@ Format::
     # crop = [x0, x1, y0, y1]        # any kind: keep only this window [m]
 
     [[environment.shapes]]           # any kind: obstacles added on top (the new ones)
+                                     # each must cover a cell centre of the grid
     type = "circle"                  # circle | box | polygon | blob
     center = [10.0, 5.0]
     radius = 1.0
@@ -306,7 +307,30 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
     objs = [_shape(ctx, t, f"{w}.shapes[{k}]") for k, t in enumerate(raw)]
     if not objs:
         return base, None
+    for k, obj in enumerate(objs):
+        _marks_a_cell(ctx, obj, base, f"{w}.shapes[{k}]")
     return shapes.add_shapes(base, objs), base
+
+
+def _marks_a_cell(ctx: _Ctx, obj: shapes.Shape, grid: OccupancyGrid, where: str) -> None:
+    """Refuse a shape that marks no cell of ``grid`` (a cell is marked when its centre is
+    inside): the planner and its checks would not know it, and a path through it would be
+    called safe."""
+    i, _ = shapes.footprint(obj, shape=grid.shape, resolution=grid.resolution,
+                            origin=grid.origin)
+    if len(i):
+        return
+    x0, x1, y0, y1 = obj.bounds()
+    gx0, gy0 = grid.origin
+    h, w = grid.shape
+    gx1, gy1 = gx0 + w * grid.resolution, gy0 + h * grid.resolution
+    if x1 < gx0 or x0 > gx1 or y1 < gy0 or y0 > gy1:
+        why = (f"lies outside the grid (x {gx0:g} to {gx1:g}, y {gy0:g} to {gy1:g} m), "
+               "so it would mark no cell")
+    else:
+        why = (f"covers no cell centre at {grid.resolution:g} m cells, so it would mark no "
+               "cell; make it larger or the cells smaller")
+    raise ctx.fail(where, why)
 
 
 def _flag(ctx: _Ctx, t: Mapping[str, Any], key: str, where: str) -> bool:
