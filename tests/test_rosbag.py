@@ -201,6 +201,26 @@ def test_standard_topics_alone_give_the_same_poses_and_order(tmp_path: Path, kee
         assert canonical_yaw(quaternion_to_yaw(*yaw_to_quaternion(float(s.pose[2])))) == s.pose[2]
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_metadata_is_what_ros2_bag_of_humble_and_later_parses(tmp_path: Path, storage: str) -> None:
+    """A review: the metadata was version 9, whose offered_qos_profiles is a YAML list; the
+    rosbag2 of Humble and Iron reads that field as a string ("yaml-cpp: bad conversion", ros2
+    bag info and play refuse the bag, ros2/rosbag2#2013). Version 8 keeps the string, which
+    every later rosbag2 still reads."""
+    import yaml
+
+    out = write_bag(tmp_path / "run", make_log(n=3), cycles=[
+        {"stamp": 1_119_000_000.5, "global_path": [[0.0, 0.0], [1.0, 0.0]],
+         "path": [[0.0, 0.0], [1.0, 0.0]]}], storage=storage)
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert info["version"] == 8 and info["storage_identifier"] == storage
+    topics = [t["topic_metadata"] for t in info["topics_with_message_count"]]
+    assert {t["name"] for t in topics} >= {"/scan", "/odom", "/tf", "/rvp/local_path"}
+    assert all(isinstance(t["offered_qos_profiles"], str) for t in topics)
+    assert all(isinstance(t["type_description_hash"], str) for t in topics)
+    same_scans(make_log(n=3), read_laser_bag(out))
+
+
 def test_order_survives_stamps_that_go_back_or_repeat(tmp_path: Path) -> None:
     base = make_log(n=4)
     stamps = [5.0, 2.0, 2.0, 7.25]

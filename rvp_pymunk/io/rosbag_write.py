@@ -32,7 +32,7 @@ import shutil
 import tempfile
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 
@@ -69,6 +69,10 @@ logger = logging.getLogger(__name__)
 
 BAG_FILE_SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
 """The file suffix of each storage, for the file inside the bag folder."""
+_METADATA_VERSION: Literal[8] = 8
+"""The rosbag2 metadata version written: 9 stores ``offered_qos_profiles`` as a YAML list, which
+the ``ros2 bag`` of Humble and Iron cannot parse (they read a string); 8 keeps the string, and
+every later rosbag2 reads it."""
 _BAG_ENTRY = re.compile(r".+\.(?:mcap|db3)(?:-wal|-shm)?")
 """Names besides ``metadata.yaml`` that a ROS 2 bag folder holds (storage files, SQLite's
 write-ahead log and shared memory)."""
@@ -158,7 +162,7 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
         return Pose(position=Point(x=x, y=y, z=0.0), orientation=quat(yaw))
 
     cov = np.zeros(36, dtype=np.float64)
-    with Writer(bag_dir, version=9, storage_plugin=plugin) as w:
+    with Writer(bag_dir, version=_METADATA_VERSION, storage_plugin=plugin) as w:
         conn = {topic: w.add_connection(topic, ty, typestore=ts) for topic, ty in (
             ("/scan", SCAN), ("/odom", ODOM), ("/tf", TF), (POSE_TOPIC, POSE2D),
             (STAMP_TOPIC, FLOAT64), (META_TOPIC, STRING))}
@@ -260,7 +264,8 @@ def write_bag(
     (``std_msgs/Float64MultiArray``, the raw odometry, when the log has some) and, with
     ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``, frame ``map``).
     Header stamps are the scan's seconds rounded to the nanosecond; record times increase
-    strictly so that the scan order survives any reader.
+    strictly so that the scan order survives any reader. The metadata is rosbag2's version 8,
+    which ``ros2 bag`` of Humble and of every later distribution reads.
 
     Parameters
     ----------
