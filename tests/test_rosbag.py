@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import sys
@@ -279,6 +280,22 @@ def test_values_that_are_not_float32_are_reported(tmp_path: Path, caplog: pytest
         back = read_laser_bag(write_bag(tmp_path / "b", lg))
     assert "not float32" in caplog.text
     assert back.scans[0].ranges.tolist() == [float(np.float32(1 / 3))] * 3
+
+
+def test_scans_of_one_stamp_are_reported(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """A review: Örebro's and freiburg-campus's logs stamp every scan 0, and their bags were
+    written without a word: every message at 0 s (record times a nanosecond apart), which ros2
+    bag play sends at once and in which tf keeps only the first map -> laser transform."""
+    base = make_log(n=3)
+    lg = LaserLog("zero.log", tuple(dataclasses.replace(s, stamp=0.0) for s in base.scans))
+    with caplog.at_level(logging.WARNING):
+        back = read_laser_bag(write_bag(tmp_path / "zero", lg))
+    assert "all 3 scans have one stamp (0 s)" in caplog.text and "ros2 bag play" in caplog.text
+    assert [s.stamp for s in back.scans] == [0.0] * 3  # the log as it is, bit for bit
+    caplog.clear()
+    with caplog.at_level(logging.WARNING):
+        write_bag(tmp_path / "timed", base)
+    assert "one stamp" not in caplog.text
 
 
 # -- overwriting and leftovers --------------------------------------------------------------------

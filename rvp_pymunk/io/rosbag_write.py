@@ -136,6 +136,11 @@ def _check_log(log: LaserLog) -> None:
     if rounded:
         logger.warning("%s: %d scans have values that are not float32; LaserScan rounds them",
                     log.source, rounded)
+    if len(log.scans) > 1 and len({s.stamp for s in log.scans}) == 1:  # a log with no times
+        logger.warning("%s: all %d scans have one stamp (%.9g s): the bag's messages lie within "
+                       "%d ns, which ros2 bag play sends at once, and tf keeps only the first "
+                       "map -> laser transform of a stamp", log.source, len(log.scans),
+                       log.scans[0].stamp, len(log.scans) - 1)
 
 
 def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArray, FloatArray]],
