@@ -184,12 +184,17 @@ def keep_topics(src: Path, dst: Path, keep: set[str]) -> Path:
 
 
 @pytest.mark.parametrize("keep,source", [({"/scan", "/odom"}, "odom:/odom"),
-                                         ({"/scan", "/tf"}, "tf:map->laser")])
+                                         ({"/scan", "/tf"}, "tf:map->laser; tf:map->rear_laser")])
 def test_standard_topics_alone_give_the_same_poses_and_order(tmp_path: Path, keep: set[str],
                                                              source: str) -> None:
     """Without our exact topics (Odometry or tf only): poses bit-exact thanks to canonical_yaw,
-    stamps within a nanosecond, order and pose lookup unchanged."""
+    stamps within a nanosecond, order and pose lookup unchanged. The Odometry holds each
+    laser's pose under its own child frame, one body a topic for a reader of it alone: a log of
+    one laser there; tf places the front and the rear laser's scans apart."""
     lg = make_log(n=20)
+    if "/odom" in keep:
+        lg = dataclasses.replace(lg, scans=tuple(dataclasses.replace(s, kind="FLASER")
+                                                 for s in lg.scans))
     bag = keep_topics(write_bag(tmp_path / "run", lg), tmp_path / "std", keep)
     back = read_bag(bag)
     assert back.pose_source == source and set(back.topics) == keep
@@ -220,6 +225,33 @@ def test_metadata_is_what_ros2_bag_of_humble_and_later_parses(tmp_path: Path, st
     assert all(isinstance(t["offered_qos_profiles"], str) for t in topics)
     assert all(isinstance(t["type_description_hash"], str) for t in topics)
     same_scans(make_log(n=3), read_laser_bag(out))
+
+
+def test_a_rear_laser_has_its_own_frame(tmp_path: Path, caplog: pytest.LogCaptureFixture) -> None:
+    """A review: the front and the rear laser of a CARMEN log (FLASER and RLASER) were both
+    written in frame ``laser``, one map -> laser transform jumping between them; tf (and a
+    reader of the standard topics) then placed a scan at the other laser's pose when the two
+    share a stamp. Each laser now has its own frame."""
+    base = make_log(n=4)
+    kinds, stamps = ["FLASER", "RLASER", "FLASER", "RLASER"], [10.0, 10.0, 11.0, 11.0]
+    lg = LaserLog("two.log", tuple(dataclasses.replace(s, kind=k, stamp=t) for s, k, t in
+                                   zip(base.scans, kinds, stamps, strict=True)))
+    bag = write_bag(tmp_path / "run", lg)
+    std = read_bag(keep_topics(bag, tmp_path / "std", {"/scan", "/tf"}))  # as tf places them
+    assert std.log.trajectory.tobytes() == lg.trajectory.tobytes()
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as r:
+        frames: dict[str, list[Any]] = {
+            c.topic: [r.deserialize(raw, c.msgtype) for _, _, raw in r.messages([c])]
+            for c in r.connections if c.topic in ("/scan", "/tf", "/odom")}
+    want = ["laser", "rear_laser", "laser", "rear_laser"]
+    assert [m.header.frame_id for m in frames["/scan"]] == want
+    assert [m.transforms[0].child_frame_id for m in frames["/tf"]] == want
+    assert [m.child_frame_id for m in frames["/odom"]] == want
+    with caplog.at_level(logging.WARNING):  # our own bag: the laser frame given is not used
+        same_scans(lg, read_laser_bag(bag, laser_frame="front"))
+    assert "laser frame 'front' given is not used" in caplog.text
 
 
 def test_order_survives_stamps_that_go_back_or_repeat(tmp_path: Path) -> None:

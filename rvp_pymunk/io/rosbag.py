@@ -314,14 +314,13 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
         hdr_ns = rec.copy()
         stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
     frames = [str(m.header.frame_id).lstrip("/") or "laser" for _, m in scan_msgs]
-    if laser_frame and len(set(frames)) > 1:
-        raise _fail(src, f"topic {scan_t}: its scans are in {len(set(frames))} laser frames "
-                         f"({', '.join(dict.fromkeys(frames))}); without laser_frame each is "
-                         "placed by its own")
-
     n = len(scan_msgs)
     covered = np.ones(n, dtype=bool)
     own = None if odom_topic is not None else own_poses(src, scan_t, rec, msgs)
+    if laser_frame and len(set(frames)) > 1 and own is None:  # our own bags need no frame
+        raise _fail(src, f"topic {scan_t}: its scans are in {len(set(frames))} laser frames "
+                         f"({', '.join(dict.fromkeys(frames))}); without laser_frame each is "
+                         "placed by its own")
     if own is not None:
         poses, stamps, odometry = own
         mirrored = np.zeros(n, dtype=bool)

@@ -2,11 +2,12 @@
 as a bag that RViz2 and Foxglove open, and ``rvp convert LOG OUT``.
 
 :func:`write_bag` writes ``/scan`` (``sensor_msgs/LaserScan``), ``/odom`` (``nav_msgs/Odometry``),
-``/tf`` (map -> laser), the exact pose topics ``/rvp/pose`` and ``/rvp/stamp`` from which
-:func:`rvp_pymunk.io.rosbag.read_bag` gets back the same log bit for bit, and, with ``cycles``,
-``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``) at each cycle's stamp. The bag is
-built in a temporary folder beside the target and renamed into place, so a failure leaves
-nothing behind. :func:`convert` turns a CARMEN log into such a bag.
+``/tf`` (map -> laser, map -> rear_laser for a rear laser's scans), the exact pose topics
+``/rvp/pose`` and ``/rvp/stamp`` from which :func:`rvp_pymunk.io.rosbag.read_bag` gets back
+the same log bit for bit, and, with ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path``
+(``nav_msgs/Path``) at each cycle's stamp. The bag is built in a temporary folder beside the
+target and renamed into place, so a failure leaves nothing behind. :func:`convert` turns a
+CARMEN log into such a bag.
 
 The target is the bag *folder*, as with ``ros2 bag record -o NAME``: ``NAME`` becomes a folder
 holding ``metadata.yaml`` and ``NAME.mcap`` (or ``NAME.db3``). A target named ``*.mcap`` or
@@ -61,7 +62,7 @@ from ._bagmsg import (
     _to_time,
     _why,
 )
-from .laser import LaserLog, scan_fault, yaw_to_quaternion
+from .laser import REAR_KINDS, LaserLog, scan_fault, yaw_to_quaternion
 
 __all__ = ["BAG_FILE_SUFFIXES", "convert", "register", "write_bag"]
 
@@ -69,6 +70,8 @@ logger = logging.getLogger(__name__)
 
 BAG_FILE_SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
 """The file suffix of each storage, for the file inside the bag folder."""
+LASER_FRAME, REAR_FRAME = "laser", "rear_laser"
+"""The tf frames of the scans: a rear laser's (``RLASER``, ``ROBOTLASER2``) and any other's."""
 _METADATA_VERSION: Literal[8] = 8
 """The rosbag2 metadata version written: 9 stores ``offered_qos_profiles`` as a YAML list, which
 the ``ros2 bag`` of Humble and Iron cannot parse (they read a string); 8 keeps the string, and
@@ -201,23 +204,24 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
                 logger.debug("scan %d: record time moved after the previous one", s.index)
             prev = rec
             x, y, th = (float(v) for v in s.pose)
+            frame = REAR_FRAME if s.kind in REAR_KINDS else LASER_FRAME  # each laser its own
             n = len(s.ranges)
             amin, inc = np.float32(s.angle_min), np.float32(s.angle_increment)
             put("/scan", rec, T[SCAN](
-                header=header(s.stamp, "laser"), angle_min=float(amin),
+                header=header(s.stamp, frame), angle_min=float(amin),
                 angle_max=float(amin + np.float32(max(n - 1, 0)) * inc), angle_increment=float(inc),
                 time_increment=0.0, scan_time=0.0, range_min=float(np.float32(s.range_min)),
                 range_max=float(np.float32(s.range_max)),
                 ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
             put("/odom", rec, T[ODOM](
-                header=header(s.stamp, "map"), child_frame_id="laser",
+                header=header(s.stamp, "map"), child_frame_id=frame,
                 pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(x, y, th), covariance=cov),
                 twist=T["geometry_msgs/msg/TwistWithCovariance"](
                     twist=T["geometry_msgs/msg/Twist"](linear=Vector3(x=0.0, y=0.0, z=0.0),
                                                        angular=Vector3(x=0.0, y=0.0, z=0.0)),
                     covariance=cov)))
             put("/tf", rec, T[TF](transforms=[T["geometry_msgs/msg/TransformStamped"](
-                header=header(s.stamp, "map"), child_frame_id="laser",
+                header=header(s.stamp, "map"), child_frame_id=frame,
                 transform=T["geometry_msgs/msg/Transform"](
                     translation=Vector3(x=x, y=y, z=0.0), rotation=quat(th)))]))
             put(POSE_TOPIC, rec, T[POSE2D](x=x, y=y, theta=th))
@@ -261,9 +265,10 @@ def write_bag(
 ) -> Path:
     """Write a :class:`LaserLog` as a ROS 2 bag folder, atomically.
 
-    Topics: ``/scan`` (``sensor_msgs/LaserScan``, frame ``laser``), ``/odom``
-    (``nav_msgs/Odometry`` of the laser pose, frame ``map``, child ``laser``), ``/tf``
-    (``map -> laser``), ``/rvp/pose`` (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
+    Topics: ``/scan`` (``sensor_msgs/LaserScan``, frame ``laser``, or ``rear_laser`` for a
+    rear laser's scans, ``RLASER`` / ``ROBOTLASER2``), ``/odom`` (``nav_msgs/Odometry`` of the
+    laser pose, frame ``map``, child the scan's frame), ``/tf`` (``map -> laser`` or
+    ``map -> rear_laser``), ``/rvp/pose`` (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
     ``/rvp/stamp`` (``std_msgs/Float64``: the float seconds of the scan), ``/rvp/meta``
     (``std_msgs/String``, JSON: params, skipped counts, message kinds), ``/rvp/odometry``
     (``std_msgs/Float64MultiArray``, the raw odometry, when the log has some) and, with
