@@ -582,6 +582,26 @@ def test_yaml_numbers_and_booleans_read_as_nav2_reads_them(
     assert g.resolution == expected_res and g.values.tolist() == expected
 
 
+@pytest.mark.parametrize(
+    ("key", "value"),
+    [
+        ("resolution", "0_5"),  # Python's float() reads 5.0; yaml-cpp refuses it
+        ("resolution", "1_0e-1"),
+        ("occupied_thresh", "0_65"),
+        ("origin", "[1_0, 0, 0]"),
+    ],
+)
+def test_yaml_numbers_only_in_the_decimal_spelling_yaml_cpp_reads(
+    tmp_path: Path, key: str, value: str
+) -> None:
+    """A review: ``resolution: 0_5`` loaded as a 5 m map (Python's float() takes digit
+    separators), where nav2 refuses the file."""
+    path = one_row_map(tmp_path, [0, 254], **{key: value})
+    with pytest.raises(InputError, match=f"key '{key}': expected a number") as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value)
+
+
 def test_duplicate_yaml_key_names_both_lines(tmp_path: Path) -> None:
     path = tmp_path / "dup.yaml"
     path.write_text("image: m.pgm\nresolution: 0.1\nimage: n.pgm\n")

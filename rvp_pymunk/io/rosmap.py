@@ -25,9 +25,10 @@ __all__ = ["read_ros_yaml", "ros_yaml_image", "write_ros_yaml"]
 # A map_server file is a flat mapping of scalars and lists of scalars. It is parsed by PyYAML's
 # safe loader with two changes, so that a file reads as nav2 (yaml-cpp) and the reader before
 # PyYAML read it:
-# * numbers stay text (the int, float and timestamp resolvers are off) and are converted with
-#   Python's float(), as yaml-cpp converts text to a double: ``1e3`` (a string in YAML 1.1),
-#   ``010`` (octal 8 in YAML 1.1) and ``'0.25'`` all read as the decimal they spell;
+# * numbers stay text (the int, float and timestamp resolvers are off) and are converted as
+#   yaml-cpp converts text to a double: ``1e3`` (a string in YAML 1.1), ``010`` (octal 8 in
+#   YAML 1.1) and ``'0.25'`` all read as the decimal they spell, and only decimal ASCII text
+#   is a number (``0_5``, which Python's float() reads as 5, is refused, as by yaml-cpp);
 # * a key given twice is an error naming both lines, not "the last one wins".
 # YAML 1.1 booleans (true/false, yes/no, on/off in lower, Capital or UPPER case) become bools;
 # ``negate`` takes them and the ints, and also y/n (yaml-cpp spellings), which stay text.
@@ -132,11 +133,23 @@ def _require(doc: _Doc, key: str, path: Path) -> tuple[int, _Value]:
     return line, value
 
 
+# yaml-cpp converts text with a C++ stream: decimal ASCII digits only. Python's float() also
+# takes digit separators and non-ASCII digits ("0_5" is 5.0), which would misread a map.
+_DECIMAL = re.compile(r"[-+]?(?:[0-9]+\.?[0-9]*|\.[0-9]+)(?:[eE][-+]?[0-9]+)?")
+_NOT_FINITE = re.compile(r"[-+]?(?:inf|infinity|nan)", re.IGNORECASE)  # refused by number()
+
+
+def _yaml_number(value: object, what: str, path: Path, line: int) -> float:
+    if isinstance(value, str) and not (_DECIMAL.fullmatch(value) or _NOT_FINITE.fullmatch(value)):
+        raise fail(path, f"{what}: expected a number, got {value!r}", line)
+    return number(value, what, path, line)
+
+
 def _yaml_float(doc: _Doc, key: str, path: Path) -> float:
     line, value = _require(doc, key, path)
     if isinstance(value, list):
         raise fail(path, f"key '{key}': expected a number, got a list", line)
-    return number(value, f"key '{key}'", path, line)
+    return _yaml_number(value, f"key '{key}'", path, line)
 
 
 def _yaml_bool_or_int(doc: _Doc, key: str, path: Path) -> bool:
@@ -145,7 +158,7 @@ def _yaml_bool_or_int(doc: _Doc, key: str, path: Path) -> bool:
     if isinstance(value, bool):
         return value
     if isinstance(value, str):
-        if re.fullmatch(r"[-+]?\d+", value):
+        if re.fullmatch(r"[-+]?[0-9]+", value):
             return int(value) != 0
         low = value.lower()
         if value in (low, low.capitalize(), low.upper()):
@@ -245,7 +258,7 @@ def read_ros_yaml(path: PathArg, *, unknown: Unknown = "occupied") -> OccupancyG
     if not isinstance(org, list) or len(org) != 3:
         got = f"{len(org)} elements" if isinstance(org, list) else repr(org)
         raise fail(yaml_path, f"key 'origin': expected a list [x, y, yaw], got {got}", line)
-    x0, y0, yaw = (number(v, "key 'origin'", yaml_path, line) for v in org)
+    x0, y0, yaw = (_yaml_number(v, "key 'origin'", yaml_path, line) for v in org)
     free_thresh = _yaml_float(doc, "free_thresh", yaml_path)
     occupied_thresh = _yaml_float(doc, "occupied_thresh", yaml_path)
     mode = "trinary"
