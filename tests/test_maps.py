@@ -178,6 +178,21 @@ def test_scale_mode_transparent_is_unknown(tmp_path: Path) -> None:
     assert read_ros_yaml(path, unknown="free").values.tolist() == [[0.62, 0.0, 0.0]]
 
 
+def test_transparent_value_of_a_16_bit_grey_png_is_transparent(tmp_path: Path) -> None:
+    """A review: a 16-bit grey PNG's tRNS entry (GraphicsMagick: matte) was ignored, so its
+    transparent white read as free; 8-bit grey PNGs were right."""
+    Image.fromarray(np.array([[0, 65535, 32896]], np.uint16)).save(
+        tmp_path / "g.png", transparency=65535
+    )
+    path = write_yaml(tmp_path / "g.yaml", "g.png", mode="scale")
+    assert read_ros_yaml(path, unknown=0.3).values.tolist() == [[1.0, 0.3, 0.62]]
+    # trinary averages the alpha in: transparent white is p = 0.25, not below free_thresh 0.25
+    trinary = write_yaml(tmp_path / "t.yaml", "g.png")
+    assert read_ros_yaml(trinary, unknown=0.3).values.tolist() == [[1.0, 0.3, 0.3]]
+    Image.fromarray(np.array([[0, 255, 128]], np.uint8)).save(tmp_path / "g.png", transparency=255)
+    assert read_ros_yaml(path, unknown=0.3).values.tolist() == [[1.0, 0.3, 0.62]]
+
+
 def test_raw_mode(tmp_path: Path) -> None:
     # the value itself: 0..100 is the weight v/100, above is unknown; negate is ignored
     path = one_row_map(tmp_path, [0, 50, 100, 101, 255], mode="raw", negate=1)

@@ -37,18 +37,24 @@ made for this many pixels, not for the whole image (which took about 64 bytes a 
 @dataclass(frozen=True)
 class _Pixels:
     """An image's pixels as read, in their own integer type: ``data`` is ``(H, W)`` grey
-    16-bit-or-wider quanta (``grey``), or ``(H, W, 3|4)`` 8-bit channels (RGB, RGBA)."""
+    16-bit-or-wider quanta (``grey``; ``transparent``: the grey value a PNG's ``tRNS`` entry
+    makes transparent, or None), or ``(H, W, 3|4)`` 8-bit channels (RGB, RGBA)."""
 
     data: np.ndarray
     grey: bool
     has_alpha: bool
+    transparent: int | None = None
 
     def quanta(self, r0: int, r1: int) -> tuple[FloatArray, FloatArray | None]:
         """Rows ``r0:r1`` as 16-bit quanta: colour ``(h, W, 3)`` and alpha ``(h, W)`` or None,
         float64 (the values of the whole image's conversion, element by element)."""
         if self.grey:
-            g = np.clip(np.asarray(self.data[r0:r1], dtype=np.float64), 0.0, _QUANTUM_MAX)
-            return np.repeat(g[:, :, None], 3, axis=2), None
+            raw = self.data[r0:r1]
+            g = np.clip(np.asarray(raw, dtype=np.float64), 0.0, _QUANTUM_MAX)
+            alpha = None
+            if self.transparent is not None:
+                alpha = np.where(raw == self.transparent, 0.0, _QUANTUM_MAX)
+            return np.repeat(g[:, :, None], 3, axis=2), alpha
         # 8-bit values v become the quanta v * 257 exactly (ScaleCharToQuantum)
         arr = np.asarray(self.data[r0:r1], dtype=np.float64) * 257.0
         return arr[:, :, :3], (arr[:, :, 3] if self.has_alpha else None)
@@ -69,7 +75,10 @@ def _read_pixels(image_path: Path, source: PathArg) -> _Pixels:
             img.load()
             mode = img.mode
             if mode.startswith("I;16") or mode == "I":
-                px = _Pixels(np.asarray(img), grey=True, has_alpha=False)
+                trns = img.info.get("transparency")
+                trns = trns if isinstance(trns, int) else None
+                px = _Pixels(np.asarray(img), grey=True, has_alpha=trns is not None,
+                             transparent=trns)
                 if px.data.ndim != 2 or px.data.shape[0] < 1 or px.data.shape[1] < 1:
                     raise ValueError("empty")
                 return px
