@@ -1,6 +1,7 @@
-"""Map images decoded as nav2_map_server's ``map_io`` does (trinary, scale and raw modes,
+"""Map images decoded as nav2 Humble's ``map_io`` does (trinary, scale and raw modes,
 ``negate``, channel averaging, alpha): :func:`read_image`, and the decoding that
-:func:`~rvp_pymunk.io.rosmap.read_ros_yaml` shares.
+:func:`~rvp_pymunk.io.rosmap.read_ros_yaml` shares (see there for where nav2 Jazzy and later
+differ).
 """
 
 from __future__ import annotations
@@ -28,7 +29,7 @@ _QUANTUM_MAX = 65535.0
 MODES = ("trinary", "scale", "raw")
 
 
-# -- image decoding (nav2 map_io) --------------------------------------------------------------
+# -- image decoding (nav2 Humble's map_io) -----------------------------------------------------
 CHUNK_CELLS = 1 << 18
 """Pixels decoded at a time (:func:`image_grid`): the float64 temporaries of nav2's rule are
 made for this many pixels, not for the whole image (which took about 64 bytes a pixel)."""
@@ -114,7 +115,7 @@ def _decode(
     free_thresh: float,
     unknown: float,
 ) -> FloatArray:
-    """nav2 map_io's per-pixel rule, vectorised; returns weights in image row order."""
+    """nav2 Humble map_io's per-pixel rule, vectorised; returns weights in image row order."""
     if mode == "trinary":
         total = colour.sum(axis=2)
         count = 3

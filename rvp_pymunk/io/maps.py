@@ -3,7 +3,7 @@
 Formats, one module each (this module re-exports their readers):
 
 * **ROS map_server YAML + image** (:mod:`~rvp_pymunk.io.rosmap`: :func:`read_ros_yaml`,
-  :func:`write_ros_yaml`), decoded exactly as nav2_map_server's ``map_io`` does (trinary,
+  :func:`write_ros_yaml`), decoded exactly as nav2 Humble's ``map_io`` does (trinary,
   scale and raw modes, ``negate``, channel averaging, alpha);
 * a **plain image** read the same way with thresholds given in Python
   (:mod:`~rvp_pymunk.io.image`: :func:`read_image`);

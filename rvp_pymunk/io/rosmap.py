@@ -196,21 +196,28 @@ def read_ros_yaml(path: PathArg, *, unknown: Unknown = "occupied") -> OccupancyG
     ``scale`` or ``raw``, any case). Other keys are ignored. Beyond nav2, the thresholds must lie
     in ``[0, 1]`` with ``free_thresh <= occupied_thresh`` (strictly less in ``scale`` mode).
 
-    Each pixel is decoded with ``map_io``'s arithmetic (channels as the 16-bit quanta of the
-    GraphicsMagick nav2 links, an 8-bit value ``v`` being ``257 v``): ``shade``
+    Each pixel is decoded with the arithmetic of nav2 Humble's ``map_io`` (and ROS 1
+    map_server's rule; channels as the 16-bit quanta of the GraphicsMagick nav2 links, an
+    8-bit value ``v`` being ``257 v``): ``shade``
     is the mean of the red, green and blue channels in ``[0, 1]`` (in ``trinary`` mode an alpha
     channel, opaque = 1, is averaged in too) and ``p = 1 - shade`` (``shade`` with ``negate``).
 
     * ``trinary``: ``p > occupied_thresh`` is occupied (weight 1), ``p < free_thresh`` free
-      (weight 0), anything else unknown; both comparisons are strict, as in ``map_io``.
+      (weight 0), anything else unknown; both comparisons are strict, as in Humble's
+      ``map_io``.
     * ``scale``: as trinary, but a pixel between the thresholds gets the soft weight
       ``rint(100 (p - free_thresh) / (occupied_thresh - free_thresh)) / 100``; a pixel that is
       not fully opaque is unknown.
     * ``raw``: the grey value ``v`` (0..255) itself: ``0 <= v <= 100`` is the weight
       ``v / 100``, anything above (255 is ROS's unknown) is unknown; ``negate`` is ignored.
 
+    nav2 from Jazzy 1.3.7 on (Kilted, Rolling) decodes differently: ``p >= occupied_thresh``
+    and ``p <= free_thresh`` in float32, colour greyed by luminance, and in ``trinary`` mode
+    too every pixel not fully opaque unknown. The two agree on opaque grey images except at a
+    pixel exactly on a threshold (or a rounding tie in ``scale`` mode).
+
     The first image row is the top of the map; rows are flipped so that row 0 lies at the
-    origin.
+    origin. A nonzero yaw is applied (see Returns); nav2's costmaps and AMCL ignore it.
 
     Parameters
     ----------
