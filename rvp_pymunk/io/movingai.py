@@ -116,17 +116,17 @@ def read_movingai(
     rows = [ln.rstrip() for ln in lines[n:]]
     while rows and not rows[-1]:
         rows.pop()
+    for r, row in enumerate(rows[:h]):  # first: a blank or short line is not "extra data"
+        if len(row) != w:
+            raise fail(
+                p, f"map row {r} has {len(row)} characters, expected width {w}", first_row_line + r
+            )
     if len(rows) < h:
         raise fail(
             p, f"expected {h} map rows after the 'map' line, found {len(rows)} (truncated file?)"
         )
     if len(rows) > h:
         raise fail(p, f"extra data after the {h} map rows", first_row_line + h)
-    for r, row in enumerate(rows):
-        if len(row) != w:
-            raise fail(
-                p, f"map row {r} has {len(row)} characters, expected width {w}", first_row_line + r
-            )
     try:
         grid = np.frombuffer("".join(rows).encode("ascii"), dtype=np.uint8).reshape(h, w)
     except UnicodeEncodeError as exc:
