@@ -441,7 +441,6 @@ def test_bad_yaml_value(tmp_path: Path, key: str, value: str) -> None:
     "text",
     [
         "image: m.pgm\nimage: n.pgm\n",  # duplicate key
-        "map:\n  image: m.pgm\n",  # nested
         "image: m.pgm\norigin: [0, [1], 2]\n",  # nested list
         "image: m.pgm\norigin: [0, 1, 2\n",  # unterminated
         "image: 'm.pgm\n",  # unterminated quote
@@ -454,6 +453,20 @@ def test_bad_yaml_syntax(tmp_path: Path, text: str) -> None:
     with pytest.raises(InputError, match="line") as err:
         read_ros_yaml(path)
     assert str(path) in str(err.value)
+
+
+def test_keys_map_server_does_not_read_are_ignored_even_nested(tmp_path: Path) -> None:
+    """A review: an extra nested key (metadata of another tool) made the file an error, where
+    nav2 reads the keys it knows and ignores the rest."""
+    path = one_row_map(tmp_path, [0, 254])
+    text = path.read_text()
+    path.write_text(text + "meta:\n  tool: x\n  sizes: [[1, 2], [3, ~]]\nnotes: [1, ~]\n")
+    assert read_ros_yaml(path).values.tolist() == [[1.0, 0.0]]
+    nested = tmp_path / "nested.yaml"
+    nested.write_text("map:\n  image: m.pgm\n")
+    with pytest.raises(InputError, match="missing required key 'image'") as err:
+        read_ros_yaml(nested)
+    assert str(nested) in str(err.value)
 
 
 def test_missing_yaml_file(tmp_path: Path) -> None:

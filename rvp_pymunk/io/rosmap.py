@@ -32,7 +32,11 @@ __all__ = ["read_ros_yaml", "ros_yaml_image", "write_ros_yaml"]
 # * a key given twice is an error naming both lines, not "the last one wins".
 # YAML 1.1 booleans (true/false, yes/no, on/off in lower, Capital or UPPER case) become bools;
 # ``negate`` takes them and the ints, and also y/n (yaml-cpp spellings), which stay text.
-# Nested mappings and nested lists are refused: no map_server key has one.
+# Nested mappings and nested lists are refused in the keys map_server reads (none has one);
+# other keys are ignored, nested or not, as nav2 ignores them.
+_KEYS = frozenset(
+    {"image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh", "mode"}
+)
 
 _NO_NUMBERS = frozenset(
     {"tag:yaml.org,2002:int", "tag:yaml.org,2002:float", "tag:yaml.org,2002:timestamp"}
@@ -94,6 +98,8 @@ def _parse_yaml(path: Path) -> _Doc:
         for key_node, value_node in root.value:
             line = key_node.start_mark.line + 1
             lines.setdefault(str(key_node.value), line)
+            if not isinstance(key_node, yaml.ScalarNode) or key_node.value not in _KEYS:
+                continue
             items = value_node.value if isinstance(value_node, yaml.SequenceNode) else []
             if isinstance(value_node, yaml.MappingNode) or any(
                 not isinstance(item, yaml.ScalarNode) for item in items
@@ -115,7 +121,7 @@ def _parse_yaml(path: Path) -> _Doc:
         loader.dispose()
     doc: _Doc = {}
     for key, value in data.items():
-        if isinstance(key, str):
+        if isinstance(key, str) and key in _KEYS:
             line = lines.get(key, 0)
             if isinstance(value, list) and any(v is None for v in value):
                 raise fail(path, f"key '{key}': null list item", line)
