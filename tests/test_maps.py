@@ -548,6 +548,9 @@ def test_truncated_movingai(tmp_path: Path) -> None:
         # and a ';' file was an empty cloud
         ("1.0;2.0\n3.0;4.0\n", "line 1: not a number in '1.0;2.0' .*not ';'"),
         ("x;y\n", "no x, y rows that parse"),
+        # a review: float() reads "1_5" as 15, so a typo moved a point 13.5 m
+        ("1_5,2\n3,4\n", "line 1: not a number in '1_5,2'"),
+        ("x,y\n1,2\n3,4_0\n", "line 3: not a number"),
     ],
 )
 def test_bad_csv(tmp_path: Path, text: str, what: str) -> None:

@@ -18,6 +18,13 @@ from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_tex
 
 __all__ = ["read_point_cloud", "read_xy_csv"]
 
+def _float(field: str) -> float:
+    """float(), less the digit separators and non-ASCII digits it also reads ("1_5" is 15)."""
+    if not field.isascii() or "_" in field:
+        raise ValueError(field)
+    return float(field)
+
+
 def _parses(field: str) -> bool:
     try:
         float(field)
@@ -53,7 +60,7 @@ def read_xy_csv(p: Path) -> FloatArray:
             continue
         fields = [f.strip() for f in line.split(",")] if "," in line else line.split()
         try:
-            nums = [float(f) for f in fields]
+            nums = [_float(f) for f in fields]
         except ValueError:
             # the first line may be a header such as "x,y,weight"; a typo in a first data
             # row ("1.0,2.o") is no header: dropping it would lose an obstacle
