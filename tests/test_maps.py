@@ -404,6 +404,25 @@ def test_yaml_syntax_variants(tmp_path: Path) -> None:
     assert g.origin.tolist() == [-1.5, 2.0] and g.resolution == 0.25
 
 
+def test_tabs_between_tokens_read_as_yaml_cpp_reads_them(tmp_path: Path) -> None:
+    """A review: ``resolution:\t0.5``, a trailing tab or a tab before a comment made the file an
+    error (PyYAML takes only spaces there), where YAML and yaml-cpp (nav2) read it."""
+    write_pgm(tmp_path / "m.pgm", [[0, 254]])
+    path = tmp_path / "t.yaml"
+    path.write_text(
+        "image:\tm.pgm\t\nresolution:\t0.25\t# m\norigin: [1.0,\t2.0, 0.0]\nnegate: 0\n"
+        "occupied_thresh: 0.65\nfree_thresh:\t\t0.25\n"
+    )
+    g = read_ros_yaml(path)
+    assert g.values.tolist() == [[1.0, 0.0]] and g.resolution == 0.25
+    assert g.origin.tolist() == [1.0, 2.0]
+    indented = tmp_path / "i.yaml"
+    indented.write_text("image: m.pgm\n\tresolution: 0.25\n")  # a tab as indentation: no
+    with pytest.raises(InputError, match="line 2") as err:
+        read_ros_yaml(indented)
+    assert str(indented) in str(err.value)
+
+
 # -- bad input ---------------------------------------------------------------------------------
 KEYS = ["image", "resolution", "origin", "negate", "occupied_thresh", "free_thresh"]
 

@@ -56,6 +56,26 @@ class _MapLoader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no type
 
     yaml_implicit_resolvers = _resolvers_without_numbers()
 
+    def scan_to_next_token(self) -> None:
+        """PyYAML's, but a tab past a line's indentation is blank, as YAML and yaml-cpp have
+        it (``key:\tvalue``, a trailing tab, a tab before a comment); PyYAML takes spaces only."""
+        if self.index == 0 and self.peek() == "\ufeff":
+            self.forward()
+        while True:
+            while self.peek() == " " or (self.peek() == "\t" and self._past_indentation()):
+                self.forward()
+            if self.peek() == "#":
+                while self.peek() not in "\0\r\n\x85\u2028\u2029":
+                    self.forward()
+            if not self.scan_line_break():
+                return
+            if not self.flow_level:
+                self.allow_simple_key = True
+
+    def _past_indentation(self) -> bool:
+        line: str = self.buffer[max(0, self.pointer - self.column) : self.pointer]
+        return line.strip(" \t") != ""
+
     def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
         seen: dict[Any, int] = {}
         for key_node, _ in node.value:
