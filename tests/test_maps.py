@@ -599,6 +599,19 @@ def test_corrupt_npy(tmp_path: Path) -> None:
     assert str(path) in str(err.value)
 
 
+@pytest.mark.parametrize("origin", ["12", b"12", "123"])
+def test_an_origin_of_text_is_no_pair_of_numbers(tmp_path: Path, origin: object) -> None:
+    """A review: origin="12" read as (1, 2) and b"12" as (49, 50), character by character."""
+    write_pgm(tmp_path / "m.pgm", [[0, 254]])
+    (tmp_path / "m.map").write_text("type octile\nheight 1\nwidth 2\nmap\n@.\n")
+    (tmp_path / "m.csv").write_text("0.5,0.5\n")
+    for reader, name in ((read_image, "m.pgm"), (read_movingai, "m.map"),
+                         (read_point_cloud, "m.csv")):
+        with pytest.raises(InputError, match="origin") as err:
+            reader(tmp_path / name, resolution=1.0, origin=origin)  # type: ignore[operator]
+        assert str(tmp_path / name) in str(err.value)
+
+
 @pytest.mark.parametrize(
     ("name", "kw", "what"),
     [

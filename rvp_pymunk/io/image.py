@@ -270,6 +270,8 @@ def read_image(
     unknown_w = unknown_weight(unknown, image_path)
     res = number(resolution, "resolution", image_path)
     try:
+        if isinstance(origin, str | bytes):  # not its characters, one by one
+            raise TypeError
         org = [float(v) for v in origin]
     except (TypeError, ValueError):
         raise fail(image_path, f"origin: expected (x, y[, yaw]), got {origin!r}") from None

@@ -102,6 +102,8 @@ def number(value: object, name: str, source: PathArg, line: int | None = None) -
 
 def origin_xy(origin: object, source: PathArg) -> tuple[float, float]:
     try:
+        if isinstance(origin, str | bytes):  # not its characters, one by one
+            raise TypeError
         vals = [float(v) for v in origin]  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise fail(source, f"origin: expected (x, y), got {origin!r}") from None
