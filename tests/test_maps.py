@@ -702,6 +702,26 @@ def test_a_map_larger_than_max_cells_is_refused_before_it_is_decoded(
 
 
 
+def test_a_map_past_pillows_bomb_limits_is_refused_in_one_message(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: a 10,000^2 PNG printed Pillow's DecompressionBombWarning (two more stderr
+    lines) before the 'too large' error, and a 20,000^2 one a 'DOS attack' error."""
+    import warnings
+
+    from rvp_pymunk.io import image
+
+    write_pgm(tmp_path / "m.pgm", [[254] * 10] * 10)
+    monkeypatch.setattr(image, "MAX_CELLS", 99)
+    monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 60)  # warns above 60, refuses above 120
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(InputError, match=r"m\.pgm is 10 x 10 pixels, too large"):
+            read_image(tmp_path / "m.pgm", resolution=1.0)
+        monkeypatch.setattr(Image, "MAX_IMAGE_PIXELS", 40)
+        with pytest.raises(InputError, match=r"m\.pgm is over 80 pixels, too large"):
+            read_image(tmp_path / "m.pgm", resolution=1.0)
+
+
 def test_a_point_cloud_is_not_held_to_the_map_text_limit(
         tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     """A review: the map-text limit refused a 78 MB point cloud (its size is points, not

@@ -9,6 +9,7 @@ from __future__ import annotations
 import logging
 import math
 import os
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -68,7 +69,12 @@ def _read_pixels(image_path: Path, source: PathArg) -> _Pixels:
     if not image_path.exists():
         raise fail(source, f"image file not found: {os.fspath(image_path)}")
     try:
-        with Image.open(image_path) as img:
+        # Pillow warns of a large image as a "bomb" (and refuses one past twice its limit):
+        # the size is checked here, against MAX_CELLS, below Pillow's limit
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = Image.open(image_path)
+        with img:
             w, h = img.size  # from the header, before any pixel is decoded
             if w * h > MAX_CELLS:
                 raise fail(source, f"image {os.fspath(image_path)} is {w} x {h} pixels, too "
@@ -89,6 +95,10 @@ def _read_pixels(image_path: Path, source: PathArg) -> _Pixels:
             arr = np.asarray(img.convert("RGBA" if has_alpha else "RGB"))
     except InputError:
         raise
+    except Image.DecompressionBombError:
+        raise fail(source, f"image {os.fspath(image_path)} is over "
+                           f"{2 * (Image.MAX_IMAGE_PIXELS or 0):.3g} pixels, too large "
+                           f"(at most {MAX_CELLS:.0e} cells)") from None
     except Exception as exc:  # Pillow raises many types for broken files
         raise fail(
             source, f"cannot read image {os.fspath(image_path)} ({type(exc).__name__}: {exc})"
