@@ -240,7 +240,7 @@ def read_ros_yaml(path: PathArg, *, unknown: Unknown = "occupied") -> OccupancyG
     nav2 from Jazzy 1.3.7 on (Kilted, Rolling) decodes differently: ``p >= occupied_thresh``
     and ``p <= free_thresh`` in float32, colour greyed by luminance, and in ``trinary`` mode
     too every pixel not fully opaque unknown. The two agree on opaque grey images except at a
-    pixel exactly on a threshold (or a rounding tie in ``scale`` mode).
+    pixel on a threshold (to float32 precision) or a rounding tie in ``scale`` mode.
 
     The first image row is the top of the map; rows are flipped so that row 0 lies at the
     origin. A nonzero yaw is applied (see Returns); nav2's costmaps and AMCL ignore it.
