@@ -488,6 +488,23 @@ def test_keys_map_server_does_not_read_are_ignored_even_nested(tmp_path: Path) -
     assert str(nested) in str(err.value)
 
 
+@pytest.mark.parametrize(("text", "line"), [
+    ("image: m.pgm\x07\nresolution: 0.5\n", 1),
+    ("image: m.pgm\nresolution: 0.5\x00\n", 2),
+    ("# \x1b[31m red\nimage: m.pgm\n", 1),
+])
+def test_a_control_character_in_the_yaml_is_one_line_naming_it(
+    tmp_path: Path, text: str, line: int
+) -> None:
+    """A review: PyYAML's reader refused a control character before the parse, outside the
+    error handling: a traceback (exit 1) from ``rvp run``."""
+    path = tmp_path / "c.yaml"
+    path.write_bytes(text.encode())
+    with pytest.raises(InputError, match=f"line {line}: .*character #x00") as err:
+        read_ros_yaml(path)
+    assert str(path) in str(err.value) and "\n" not in str(err.value)
+
+
 def test_missing_yaml_file(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="not found") as err:
         read_ros_yaml(tmp_path / "absent.yaml")

@@ -107,7 +107,11 @@ def _reads_as_text(s: str) -> bool:
 def _parse_yaml(path: Path) -> _Doc:
     """Parse a flat map_server YAML file: ``{key: (line number, value)}``."""
     text = read_text(path)
-    loader = _MapLoader(text)
+    try:
+        loader = _MapLoader(text)  # its reader refuses control characters at once
+    except yaml.reader.ReaderError as exc:
+        line = text.count("\n", 0, exc.position) + 1
+        raise fail(path, f"character #x{exc.character:04x} is not allowed in YAML", line) from None
     try:
         root = loader.get_single_node()
         if root is None:
@@ -136,7 +140,7 @@ def _parse_yaml(path: Path) -> _Doc:
         what = "; ".join(s for s in (exc.context, exc.problem) if s) or "invalid YAML"
         raise fail(path, what, mark.line + 1 if mark is not None else None) from None
     except yaml.YAMLError as exc:
-        raise fail(path, f"invalid YAML ({exc})") from None
+        raise fail(path, f"invalid YAML ({' '.join(str(exc).split())})") from None
     finally:
         loader.dispose()
     doc: _Doc = {}
