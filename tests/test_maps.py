@@ -410,7 +410,7 @@ def test_tabs_between_tokens_read_as_yaml_cpp_reads_them(tmp_path: Path) -> None
     write_pgm(tmp_path / "m.pgm", [[0, 254]])
     path = tmp_path / "t.yaml"
     path.write_text(
-        "image:\tm.pgm\t\nresolution:\t0.25\t# m\norigin: [1.0,\t2.0, 0.0]\nnegate: 0\n"
+        "image:\tm.pgm\t\nresolution:\t0.25\t# m\norigin: [1.0,\t2.0,\n\t0.0]\nnegate: 0\n"
         "occupied_thresh: 0.65\nfree_thresh:\t\t0.25\n"
     )
     g = read_ros_yaml(path)

@@ -57,12 +57,15 @@ class _MapLoader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no type
     yaml_implicit_resolvers = _resolvers_without_numbers()
 
     def scan_to_next_token(self) -> None:
-        """PyYAML's, but a tab past a line's indentation is blank, as YAML and yaml-cpp have
-        it (``key:\tvalue``, a trailing tab, a tab before a comment); PyYAML takes spaces only."""
+        """PyYAML's, but a tab past a line's indentation (or inside ``[...]``) is blank, as YAML
+        and yaml-cpp have it (``key:\tvalue``, a trailing tab, a tab before a comment); PyYAML
+        takes spaces only."""
         if self.index == 0 and self.peek() == "\ufeff":
             self.forward()
         while True:
-            while self.peek() == " " or (self.peek() == "\t" and self._past_indentation()):
+            while self.peek() == " " or (
+                self.peek() == "\t" and (self.flow_level or self._past_indentation())
+            ):
                 self.forward()
             if self.peek() == "#":
                 while self.peek() not in "\0\r\n\x85\u2028\u2029":
