@@ -60,6 +60,9 @@ GOOD_PATH = "[path]\npoints = [[1, 1], [9, 9]]\n"
          r"shapes\[0\].radius: missing"),
         (GOOD_ENV + '[[environment.shapes]]\ntype = "circel"\n' + GOOD_PATH, "did you mean 'circle'"),
         (GOOD_ENV + "[path]\nfile = 'nope.csv'\n", r"\[path\].file: no such file"),
+        # a review: a NUL in a file name was a ValueError traceback from Path.resolve()
+        ('[environment]\nkind = "ros_yaml"\nfile = "a\\u0000b.yaml"\n' + GOOD_PATH,
+         r"\[environment\].file: expected a file name, got 'a\\x00b.yaml'"),
         ("colour = 1\n" + GOOD_ENV + GOOD_PATH, "colour: unknown key"),
         (GOOD_ENV.replace("[0, 10, 0, 10]", "[0, 1e300, 0, 10]") + GOOD_PATH,
          r"\[environment\].extent: a grid of .* is too large"),

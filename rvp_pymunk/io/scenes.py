@@ -198,7 +198,7 @@ class _Ctx:
         if "file" not in t:
             raise self.fail(f"{where}.file", "missing")
         v = t["file"]
-        if not isinstance(v, str) or not v:
+        if not isinstance(v, str) or not v or "\0" in v:  # no file name holds a NUL
             raise self.fail(f"{where}.file", f"expected a file name, got {v!r}")
         p = (self.source.parent / v).resolve()
         if not p.is_file():
