@@ -447,13 +447,14 @@ def test_missing_key(tmp_path: Path, key: str) -> None:
         ("occupied_thresh", "1.5"),
         ("free_thresh", "[0.2]"),
         ("image", '""'),
+        ("image", '"m\\0.pgm"'),  # a review: a NUL went into the message as it is
     ],
 )
 def test_bad_yaml_value(tmp_path: Path, key: str, value: str) -> None:
     path = one_row_map(tmp_path, [0], **{key: value})
     with pytest.raises(InputError) as err:
         read_ros_yaml(path)
-    assert str(path) in str(err.value) and key in str(err.value)
+    assert str(path) in str(err.value) and key in str(err.value) and "\0" not in str(err.value)
 
 
 @pytest.mark.parametrize(

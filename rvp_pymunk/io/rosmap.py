@@ -210,6 +210,8 @@ def _image_of(doc: _Doc, yaml_path: Path) -> Path:
         raise fail(yaml_path, f"key 'image': expected a file name, got {what}", line)
     if not image:
         raise fail(yaml_path, "key 'image' is empty", line)
+    if "\0" in image:  # a YAML "\0" escape; no file name holds one
+        raise fail(yaml_path, f"key 'image': expected a file name, got {image!r}", line)
     image_path = Path(image)
     return image_path if image_path.is_absolute() else yaml_path.parent / image_path
 
