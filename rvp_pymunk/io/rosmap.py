@@ -23,13 +23,14 @@ __all__ = ["read_ros_yaml", "ros_yaml_image", "write_ros_yaml"]
 
 # -- the YAML file, read by PyYAML ---------------------------------------------------------
 # A map_server file is a flat mapping of scalars and lists of scalars. It is parsed by PyYAML's
-# safe loader with two changes, so that a file reads as nav2 (yaml-cpp) and the reader before
+# safe loader with these changes, so that a file reads as nav2 (yaml-cpp) and the reader before
 # PyYAML read it:
 # * numbers stay text (the int, float and timestamp resolvers are off) and are converted as
 #   yaml-cpp converts text to a double: ``1e3`` (a string in YAML 1.1), ``010`` (octal 8 in
 #   YAML 1.1) and ``'0.25'`` all read as the decimal they spell, and only decimal ASCII text
 #   is a number (``0_5``, which Python's float() reads as 5, is refused, as by yaml-cpp);
-# * a key given twice is an error naming both lines, not "the last one wins".
+# * a key given twice is an error naming both lines, not "the last one wins";
+# * a tab between tokens is blank (``key:\tvalue``), as in YAML and yaml-cpp.
 # YAML 1.1 booleans (true/false, yes/no, on/off in lower, Capital or UPPER case) become bools;
 # ``negate`` takes them and the ints, and also y/n (yaml-cpp spellings), which stay text.
 # Nested mappings and nested lists are refused in the keys map_server reads (none has one);
