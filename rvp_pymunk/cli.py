@@ -26,6 +26,7 @@ from ._shared.files import (
     write_json,
 )
 from ._shared.progress import Progress
+from ._shared.validate import integer_option
 from .core.metrics import max_curvature, path_length
 from .core.planner import Result, Status, plan
 from .errors import RVPError
@@ -162,8 +163,8 @@ def build_parser() -> argparse.ArgumentParser:
     a = sub.add_parser("animate", help="headless frame dump of the string while it reshapes")
     a.add_argument("scene", help="scene file (TOML)")
     a.add_argument("--out", required=True, help="output folder")
-    a.add_argument("--every", type=int, default=5, help="keep every K-th step (default 5)")
-    a.add_argument("--fps", type=int, default=20, help="GIF frame rate (default 20)")
+    a.add_argument("--every", type=integer_option, default=5, help="keep every K-th step (default 5)")
+    a.add_argument("--fps", type=integer_option, default=20, help="GIF frame rate (default 20)")
     a.add_argument("--mp4", action="store_true",
                    help="also write animation.mp4 (pip install rvp-pymunk[video])")
     a.set_defaults(func=_cmd_animate)

@@ -15,8 +15,8 @@ import numpy as np
 from ..errors import InputError
 from .types import FloatArray
 
-__all__ = ["SEED_MAX", "finite", "integer", "nonnegative", "positive", "positive_option",
-           "seed", "xy_points"]
+__all__ = ["SEED_MAX", "finite", "integer", "integer_option", "nonnegative", "number_option",
+           "positive", "positive_option", "seed", "xy_points"]
 
 SEED_MAX = 2**63 - 1
 """The largest seed: seeds are integers in ``[0, 2**63 - 1]`` (they are stored as int64)."""
@@ -171,12 +171,46 @@ def xy_points(value: object, name: str, *, min_points: int = 0) -> FloatArray:
     return arr
 
 
-def positive_option(text: str) -> float:
-    """An ``argparse`` ``type=`` for a positive finite number given on the command line."""
+def _decimal(text: str, what: str) -> str:
+    """``text``, if it spells a number in ASCII without digit separators: Python's ``float``
+    and ``int`` also read ``"0_3"`` (as 3) and non-ASCII digits, which would misread an
+    option without a word."""
+    if not text.isascii() or "_" in text:
+        raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
+    return text
+
+
+def number_option(text: str) -> float:
+    """An ``argparse`` ``type=`` for a number given on the command line (its range is
+    checked where it is used).
+
+    Examples
+    --------
+    >>> number_option("0.3"), number_option("1e3")
+    (0.3, 1000.0)
+    >>> number_option("0_3")
+    Traceback (most recent call last):
+    ...
+    argparse.ArgumentTypeError: expected a number, got '0_3'
+    """
     try:
-        v = float(text)
+        return float(_decimal(text, "a number"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+
+
+def integer_option(text: str) -> int:
+    """An ``argparse`` ``type=`` for an integer given on the command line, in decimal ASCII
+    (its range is checked where it is used)."""
+    try:
+        return int(_decimal(text, "an integer"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+
+
+def positive_option(text: str) -> float:
+    """An ``argparse`` ``type=`` for a positive finite number given on the command line."""
+    v = number_option(text)
     if not (math.isfinite(v) and v > 0):
         raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
     return v

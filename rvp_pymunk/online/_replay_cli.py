@@ -16,6 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from .._shared.files import check_outputs, is_within
+from .._shared.validate import integer_option, number_option
 from ..core.budget import check_steps
 from ..errors import InputError
 from .replay import (
@@ -172,20 +173,20 @@ def add_command(sub: Any) -> None:
     r = sub.add_parser("replay", help="replay a real laser log through the planner, scan by scan")
     r.add_argument("log", help="CARMEN log (.log, .log.gz) or ROS bag (folder, .bag, .mcap, .db3)")
     r.add_argument("--out", required=True, help="output folder")
-    r.add_argument("--every", type=int, default=1, help="plan at every K-th scan (default 1)")
-    r.add_argument("--lookahead", type=float, default=8.0,
+    r.add_argument("--every", type=integer_option, default=1, help="plan at every K-th scan (default 1)")
+    r.add_argument("--lookahead", type=number_option, default=8.0,
                    help="chord length along the recorded trajectory, or of the recorded plan "
                         "with --plan-topic [m] (default 8)")
-    r.add_argument("--margin", type=float, default=0.3, help="safety margin [m] (default 0.3)")
-    r.add_argument("--resolution", type=float, default=0.05, help="grid cell size [m] (default 0.05)")
-    r.add_argument("--max-range", type=float, default=40.0,
+    r.add_argument("--margin", type=number_option, default=0.3, help="safety margin [m] (default 0.3)")
+    r.add_argument("--resolution", type=number_option, default=0.05, help="grid cell size [m] (default 0.05)")
+    r.add_argument("--max-range", type=number_option, default=40.0,
                    help="ranges at or beyond are no return [m] (default 40)")
-    r.add_argument("--accumulate", type=int, default=1,
+    r.add_argument("--accumulate", type=integer_option, default=1,
                    help="sense the union of the last N scans (default 1)")
-    r.add_argument("--time-budget", type=float, default=None, metavar="S",
+    r.add_argument("--time-budget", type=number_option, default=None, metavar="S",
                    help="bound each plan's wall time [s]: the best path found by then is "
                         "returned, safe or not (default: none)")
-    r.add_argument("--step-budget", type=int, default=None, metavar="N",
+    r.add_argument("--step-budget", type=integer_option, default=None, metavar="N",
                    help="bound each plan's work in integration steps, over all its passes: as "
                         "--time-budget, but the same paths on any machine (default: none)")
     r.add_argument("--frames", action="store_true", help="also write frames/ and replay.gif")

@@ -59,6 +59,7 @@ from numpy.typing import ArrayLike
 
 from .._shared.files import FRAMES_OWN, check_outputs, staged_outputs, write_json
 from .._shared.types import FloatArray
+from .._shared.validate import integer_option, number_option
 from .._shared.validate import positive_option as _positive
 from ..core.budget import check_steps
 from ..core.environment import OccupancyGrid
@@ -619,10 +620,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
 
 
 def _count(text: str, most: int | None = None) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer, got {text!r}") from None
+    v = integer_option(text)
     if v < 1:
         raise argparse.ArgumentTypeError(f"must be >= 1, got {text!r}")
     if most is not None and v > most:
@@ -639,10 +637,7 @@ def _beams(text: str) -> int:
 
 
 def _fov(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number of degrees, got {text!r}") from None
+    v = number_option(text)
     if not (0 < v <= 360):
         raise argparse.ArgumentTypeError(f"must be in (0, 360] degrees, got {text!r}")
     return v
