@@ -48,9 +48,9 @@ def test_verify_agrees_with_brute_force() -> None:
     for _ in range(20):
         path = rng.uniform(0.0, 10.0, size=(4, 2))
         ok, clr = bench.verify(path, grid, 0.5)
-        truth = dense_clearance(path, grid, 0.02)  # same sampling density, brute force
-        assert clr == pytest.approx(truth, abs=0.011)  # sampling offsets: <= res/20 apart
-        assert clr >= grid.polyline_clearance(path) - 1e-12  # samples never beat the exact
+        truth = dense_clearance(path, grid, 0.02)  # sampled, brute force: never below
+        assert truth - 0.011 <= clr <= truth + 1e-12  # sampling misses <= res/20
+        assert clr == pytest.approx(grid.polyline_clearance(path), abs=1e-12)  # exact
         assert ok == (clr >= 0.5 - 1e-9)
 
 
@@ -60,6 +60,20 @@ def test_verify_catches_a_collision_between_vertices() -> None:
     ok, clr = bench.verify(np.array([[1.0, 5.0], [9.0, 5.0]]), grid, 0.3)
     assert not ok
     assert clr < 0.11
+
+
+def test_verify_is_exact_between_samples() -> None:
+    """A segment that passes a cell centre closer than the margin, the closest point falling
+    between two of the densified samples, is not verified (the sampled check said yes)."""
+    from rvp_pymunk.core.environment import OccupancyGrid
+
+    v = np.zeros((3, 3))
+    v[1, 1] = 1.0  # one obstacle cell, centre (1.5, 1.5)
+    grid = OccupancyGrid(v, resolution=1.0)
+    path = np.array([[0.05, 1.6], [3.0, 1.6]])  # 0.1 m from the centre; samples every 0.098 m
+    ok, clr = bench.verify(path, grid, 0.102)
+    assert clr == pytest.approx(0.1, abs=1e-12)
+    assert not ok
 
 
 def test_verify_empty_grid() -> None:
@@ -89,7 +103,7 @@ def test_records_have_every_field(base_run: Path) -> None:
             assert r["in_grid"] is True  # the generator keeps it inside the map
         if r["clearance_dense"] is not None:
             assert r["verified"] == (r["clearance_dense"] >= r["safety_margin"] - 1e-9)
-            assert r["clearance_dense"] >= r["clearance_exact"] - 1e-12
+            assert r["clearance_dense"] == pytest.approx(r["clearance_exact"], abs=1e-12)
     # some global paths of these scenarios collide: the check is not vacuous
     assert any(r["planner"] == "global_path" and not r["verified"] for r in recs)
 

@@ -386,7 +386,7 @@ def _write_report_text(d: Path, summary: dict[str, Any], run: dict[str, Any] | N
         f"(seed {', '.join(map(str, summary['seeds']))}), {summary['feasible']} certified "
         f"feasible, {summary['path_collides']} whose global path collides.",
         "",
-        "Success = the returned path is verified collision-free by the benchmark's own dense "
+        "Success = the returned path is verified collision-free by the benchmark's own exact "
         "check (the paper's !delta_c). *feasible*: over the certified-feasible scenarios; "
         "*global path collides*: over the scenarios where the input path is in collision. "
         "*left grid*: paths that leave the sensed grid (nothing is known there, so the check "

@@ -28,15 +28,27 @@ def dense_samples(path: FloatArray, spacing: float) -> FloatArray:
     return np.vstack((out, path[-1:]))
 
 
-def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[bool, float]:
-    """Independent dense collision check of a path: ``(verified, min clearance)``.
+def _segment_distance(a: FloatArray, b: FloatArray, c: FloatArray) -> FloatArray:
+    """Exact distance from each segment ``a[k] b[k]`` to the point ``c[k]`` (written here,
+    apart from the planner's geometry, on purpose)."""
+    ab = b - a
+    ll = (ab**2).sum(axis=1)
+    t = np.clip(((c - a) * ab).sum(axis=1) / np.where(ll > 0, ll, 1.0), 0.0, 1.0)
+    out: FloatArray = np.hypot(*(a + t[:, None] * ab - c).T)
+    return out
 
-    The polyline is densified to a spacing of at most ``res / 10`` and the distance from
-    every point to the nearest obstacle cell centre (``values > 0``; centres from the grid
-    convention of ``docs/design.md``, in a :class:`scipy.spatial.cKDTree` built here) is taken.
-    ``verified`` iff that minimum is ``>= safety_margin - 1e-9``. None of the planner's own
-    checks is used. Sampling can miss at most ``res / 20`` of clearance between samples;
-    the exact polyline clearance is recorded beside it.
+
+def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[bool, float]:
+    """Independent exact collision check of a path: ``(verified, min clearance)``.
+
+    The exact minimum distance from the polyline (its segments, not only sampled points) to
+    the nearest obstacle cell centre (``values > 0``; centres from the grid convention of
+    ``docs/design.md``, in a :class:`scipy.spatial.cKDTree` built here) is taken: the path is
+    densified to pieces of at most ``res / 10``, each piece's midpoint distance bounds the
+    minimum, and the pieces that can reach below that bound are measured exactly to every
+    centre near them. ``verified`` iff that minimum is ``>= safety_margin - 1e-9``. None of
+    the planner's own checks is used (``grid.polyline_clearance``, the planner's, is
+    recorded beside it as a cross-check).
 
     Parameters
     ----------
@@ -50,9 +62,9 @@ def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[
     Returns
     -------
     verified : bool
-        The densified path keeps the margin.
+        The path keeps the margin.
     clearance : float
-        Its minimum clearance [m] (``inf`` on an empty grid).
+        Its exact minimum clearance [m] (``inf`` on an empty grid).
 
     Examples
     --------
@@ -68,8 +80,23 @@ def verify(path: ArrayLike, grid: OccupancyGrid, safety_margin: float) -> tuple[
         return True, math.inf
     res = float(grid.resolution)
     centres = np.asarray(grid.origin, dtype=np.float64) + (np.column_stack((j, i)) + 0.5) * res
-    d, _ = cKDTree(centres).query(dense_samples(p, res / 10.0))
-    clr = float(np.min(d))
+    tree = cKDTree(centres)
+    pts = dense_samples(p, res / 10.0)
+    if len(pts) < 2:
+        d, _ = tree.query(pts)
+        clr = float(np.min(d))
+        return bool(clr >= safety_margin - 1e-9), clr
+    a, b = pts[:-1], pts[1:]
+    mid = 0.5 * (a + b)
+    half = 0.5 * np.hypot(*(b - a).T)
+    dmid, _ = tree.query(mid)
+    ub = float(np.min(dmid))  # a midpoint lies on its piece: the minimum is at most this
+    # a piece is no closer than dmid - half to any centre: only those below ub can hold the
+    # minimum, and the centres that can are within ub + half of its midpoint
+    near = np.flatnonzero(dmid - half <= ub + 1e-9 * max(1.0, ub))
+    lists = tree.query_ball_point(mid[near], ub + half[near] + 1e-9 * max(1.0, ub))
+    seg = np.repeat(near, [len(x) for x in lists])
+    idx = np.fromiter((c for x in lists for c in x), dtype=np.int64, count=len(seg))
+    d = _segment_distance(a[seg], b[seg], centres[idx])
+    clr = min(ub, float(d.min())) if len(d) else ub
     return bool(clr >= safety_margin - 1e-9), clr
-
-
