@@ -213,6 +213,20 @@ def test_resume_with_other_arguments_exits_2(
     assert (tmp_path / "results.jsonl").read_bytes() == before
 
 
+def test_resume_by_another_version_is_refused(base_run: Path, tmp_path: Path) -> None:
+    """Records of two versions of the planners would be summarised as one run, and
+    run.json would then name only the newer version: refused, the folder left as it was."""
+    for name in ("run.json", "results.jsonl"):
+        (tmp_path / name).write_bytes((base_run / name).read_bytes())
+    run = json.loads((tmp_path / "run.json").read_text())
+    run["rvp_version"] = "0.0.1"
+    (tmp_path / "run.json").write_text(json.dumps(run))
+    before = {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()}
+    with pytest.raises(InputError, match=r"rvp-pymunk 0\.0\.1"):
+        bench.run_bench(tmp_path, n=7, seed=3, planners=FAST, config=SMALL, report=False)
+    assert {p.name: p.read_bytes() for p in tmp_path.iterdir() if p.is_file()} == before
+
+
 def test_records_without_run_json_are_refused(base_run: Path, tmp_path: Path) -> None:
     (tmp_path / "results.jsonl").write_bytes((base_run / "results.jsonl").read_bytes())
     with pytest.raises(InputError, match=r"without run\.json"):

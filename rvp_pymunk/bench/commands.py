@@ -141,10 +141,11 @@ def register(sub: Any) -> None:
 
     b = sub.add_parser(
         "bench", help="run the planners on seeded scenarios (resumable)",
-        epilog="A folder that holds a run is resumed: --seed, the generator knobs and --kinds "
-               "must be the same (else exit 2), planners may be added, --n may grow or shrink "
-               "(a smaller --n summarises ids < N only and keeps the other records). To start "
-               "over with other arguments use --restart (the old files move to "
+        epilog="A folder that holds a run is resumed: --seed, the generator knobs, --kinds "
+               "and the package version must be the same (else exit 2), planners may be "
+               "added, --n may grow or shrink (a smaller --n summarises ids < N only and "
+               "keeps the other records). To start over with other arguments use --restart "
+               "(the old files move to "
                "DIR/previous-K/) or another --out. summary.json and report.md are rewritten "
                "whenever a run ends, also by an error or Ctrl-C. Exit codes: 0 done, 2 bad "
                "input, 130 Ctrl-C.")

@@ -233,11 +233,16 @@ def config_diff(old: dict[str, Any], new: dict[str, Any]) -> str:
 
 
 def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str, Any]:
-    """The resume rule: same seed and config; planners may be added; ``n`` may change (a
-    smaller ``n`` keeps every record but summarises only the ids below it)."""
+    """The resume rule: same seed, config and package version; planners may be added;
+    ``n`` may change (a smaller ``n`` keeps every record but summarises only the ids below
+    it)."""
     if old["seed"] != new["seed"]:
         raise InputError(f"{where}: this folder holds seed {old['seed']}, not {new['seed']}; "
                          "use another --out")
+    if old.get("rvp_version") != new["rvp_version"]:
+        raise InputError(f"{where}: this folder holds records of rvp-pymunk "
+                         f"{old.get('rvp_version')}, not {new['rvp_version']}; use --restart "
+                         "or another --out")
     if old["config"] != new["config"]:
         raise InputError(f"{where}: this folder holds another scenario configuration "
                          f"(differs in {config_diff(old['config'], new['config'])}); "
@@ -250,7 +255,7 @@ def merge_run(old: dict[str, Any], new: dict[str, Any], where: Path) -> dict[str
         raise InputError(f"{where}: --planners must include the folder's planners "
                          f"{','.join(old['planners'])} (missing {','.join(missing)})")
     planners = list(old["planners"]) + [p for p in new["planners"] if p not in old["planners"]]
-    return {**old, "n": new["n"], "planners": planners, "rvp_version": new["rvp_version"]}
+    return {**old, "n": new["n"], "planners": planners}
 
 
 RUN_FILES = (RUN_JSON, RESULTS, SUMMARY, REPORT, "success_by_difficulty.png", "deviation.png",
