@@ -199,6 +199,9 @@ def test_feasible_rejects_bad_input() -> None:
         ({"safety_margin": -0.1}, "safety_margin"),
         ({"on_path_fraction": 1.2}, "on_path_fraction"),
         ({"sample_spacing": (0.0, 1.0)}, "sample_spacing"),
+        # huge: a typo would draw a billion objects, or a 3.2 GB grid, in every task
+        ({"clutter": (5, 1_000_000_000)}, "clutter"),
+        ({"map_size": (1000.0, 1000.0), "resolution": 0.05}, "cells"),
     ],
 )
 def test_bad_config_raises(kwargs: dict[str, object], message: str) -> None:

@@ -11,7 +11,7 @@ import numpy as np
 
 from .._shared.types import FloatArray
 from .._shared.validate import finite
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
 
 __all__ = ["FAMILIES", "Scenario", "ScenarioConfig"]
@@ -20,6 +20,10 @@ FAMILIES = ("arc", "sine", "waypoints")
 ALL_KINDS = ("tree", "bush", "rock", "log", "wall")
 """The obstacle kinds of the generator; :attr:`ScenarioConfig.kinds` picks among them."""
 
+
+MAX_CLUTTER = 10_000
+"""The most objects a scenario draws (:attr:`ScenarioConfig.clutter`): 10,000 take about
+3 s to paint; a typo of a billion hung every task."""
 
 MAX_SCENARIOS = 100_000
 """The most scenarios ``rvp dataset`` and ``rvp bench`` take: ten times the paper's 10,000. A
@@ -49,9 +53,13 @@ class ScenarioConfig:
     rvp_pymunk.errors.InputError: ScenarioConfig.resolution: must be in [0.05, 0.5], got 1.0
     """
 
-    map_size: tuple[float, float] = _f((20.0, 20.0), "(width, height) of the map [m], >= 4")
+    map_size: tuple[float, float] = _f(
+        (20.0, 20.0), "(width, height) of the map [m], in [4, 1000], at most 5e7 cells"
+    )
     resolution: float = _f(0.2, "res [m]: cell size of the grid, in [0.05, 0.5]")
-    clutter: tuple[int, int] = _f((5, 25), "number of objects (besides a wall), int range")
+    clutter: tuple[int, int] = _f(
+        (5, 25), "number of objects (besides a wall), int range within [0, 10,000]"
+    )
     curvature: tuple[float, float] = _f(
         (0.0, 1.0), "curvature level c [-] of the global path, range within [0, 1]"
     )
@@ -82,9 +90,15 @@ class ScenarioConfig:
         if not 0.05 <= res <= 0.5:
             raise InputError(f"{name}.resolution: must be in [0.05, 0.5], got {self.resolution!r}")
         object.__setattr__(self, "resolution", res)
+        rows, cols = self.grid_shape
+        if rows * cols > MAX_CELLS:
+            raise InputError(f"{name}: a {w:g} m x {h:g} m map of {res:g} m cells is "
+                             f"{rows * cols:,} cells (at most {MAX_CELLS:,}); coarsen the "
+                             "resolution or shrink the map")
         lo, hi = _pair(self.clutter, f"{name}.clutter", int)
-        if lo < 0:
-            raise InputError(f"{name}.clutter: must be >= 0, got {self.clutter!r}")
+        if lo < 0 or hi > MAX_CLUTTER:
+            raise InputError(f"{name}.clutter: must be within [0, {MAX_CLUTTER:,}], "
+                             f"got {self.clutter!r}")
         object.__setattr__(self, "clutter", (lo, hi))
         c = _pair(self.curvature, f"{name}.curvature", float)
         if c[0] < 0 or c[1] > 1:
