@@ -133,6 +133,21 @@ def test_summary_agrees_with_jsonl(base_run: Path) -> None:
     assert summary["planners"]["global_path"]["success_rate"] < 1.0
 
 
+def test_the_summary_of_an_interrupted_run_says_it_is_incomplete(
+    base_run: Path, tmp_path: Path
+) -> None:
+    """After Ctrl-C the summary and report are written from the records so far: they must
+    say how many of run.json's tasks are missing, not pass for the finished run."""
+    assert bench.summarize(base_run, write=False)["missing_tasks"] == 0
+    (tmp_path / "run.json").write_bytes((base_run / "run.json").read_bytes())
+    lines = (base_run / "results.jsonl").read_bytes().splitlines(keepends=True)
+    (tmp_path / "results.jsonl").write_bytes(b"".join(lines[:7]))
+    summary = bench.summarize(tmp_path)
+    assert summary["tasks"] == 12 and summary["missing_tasks"] == 5
+    text = (bench.write_report(tmp_path, plots=False)).read_text()
+    assert "incomplete: 7 of 12 tasks recorded" in text
+
+
 # -- resume -------------------------------------------------------------------------------
 def test_resume_after_a_kill(base_run: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     d = tmp_path / "run"

@@ -92,6 +92,9 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         summary = summarize(out)
         write_report(out)
         print(summary_table(summary), end="")
+        if summary["missing_tasks"]:
+            print(f"incomplete: {summary['missing_tasks']} of {summary['tasks']} tasks not "
+                  "recorded yet (rerun the bench command to finish)")
         print(f"-> {out / SUMMARY}, {out / REPORT}")
         return 0
     if args.n is None or args.seed is None:

@@ -130,6 +130,17 @@ def _records_in_run(d: Path) -> list[dict[str, Any]]:
     return records
 
 
+def _completeness(d: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """``tasks``, the ``n x planners`` of ``d/run.json``, and ``missing_tasks``, those without
+    a record (a run ended by Ctrl-C or an error); both ``None`` without a ``run.json``."""
+    if not (d / RUN_JSON).exists():
+        return {"tasks": None, "missing_tasks": None}
+    run = read_run(d / RUN_JSON)
+    want = {(i, str(p)) for i in range(int(run["n"])) for p in run["planners"]}
+    have = {(int(r["id"]), str(r.get("planner"))) for r in records}
+    return {"tasks": len(want), "missing_tasks": len(want - have)}
+
+
 def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[str, Any]:
     """Statistics per planner from ``directory/results.jsonl`` alone; ``summary.json``.
 
@@ -153,7 +164,8 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         "median_time_s", "p99_time_s", "median_deviation", "median_deviation_ratio",
         "p90_deviation_ratio", "n_deviation_ratio", "median_max_curvature",
         "p95_max_curvature", "errors", ...}}, "n_scenarios", "feasible", "path_collides",
-        "records", "seeds", "deviation_reference"}`` (rates are ``None`` over no scenario).
+        "records", "seeds", "deviation_reference", "tasks", "missing_tasks"}`` (rates are
+        ``None`` over no scenario; ``missing_tasks`` > 0: an interrupted run, resume it).
     """
     d = Path(directory)
     records = _records_in_run(d)
@@ -173,6 +185,7 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         "records": len(records),
         "seeds": sorted({int(r["seed"]) for r in records}),
         "deviation_reference": REFERENCE if reference is not None else None,
+        **_completeness(d, records),
     }
     if write:
         write_json(d / SUMMARY, summary)
@@ -376,6 +389,16 @@ def write_report(directory: str | os.PathLike[str], *, plots: bool = True) -> Pa
     return path
 
 
+def _incomplete_note(summary: dict[str, Any]) -> list[str]:
+    """The warning lines of a report of a run with tasks still to compute (none otherwise)."""
+    missing, tasks = summary.get("missing_tasks"), summary.get("tasks")
+    if not missing:
+        return []
+    return [f"**This run is incomplete: {tasks - missing} of {tasks} tasks recorded** "
+            "(interrupted, or ended by an error); the planners' figures may be over different "
+            "scenarios. Run the same `rvp bench` command again to finish it.", ""]
+
+
 def _write_report_text(d: Path, summary: dict[str, Any], run: dict[str, Any] | None,
                        plots: list[tuple[str, Path]]) -> Path:
     """``report.md`` itself, linking the ``plots`` drawn."""
@@ -394,6 +417,7 @@ def _write_report_text(d: Path, summary: dict[str, Any], run: dict[str, Any] | N
         "planner samples its path; the MSE (mean over the path densified to res/10) does not. "
         f"The paper reports {100 * PAPER_SUCCESS:.1f} % for RVP over 10,000 scenarios.",
         "",
+        *_incomplete_note(summary),
         summary_table(summary),
         "",
         _ratio_note(summary),
