@@ -479,6 +479,21 @@ def test_cli_bench_bad_input_exits_2(tmp_path: Path, argv: list[str],
     assert not (tmp_path / "o" / "results.jsonl").exists()
 
 
+@pytest.mark.parametrize("name", ["summary.json", "report.md", "results.jsonl", ".lock"])
+def test_cli_bench_refuses_a_folder_in_the_way_before_planning(
+    tmp_path: Path, name: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A folder where an output file goes: exit 2 with one line before any task runs (the
+    summary's was found only after every task had been computed)."""
+    (tmp_path / name).mkdir()
+    argv = ["bench", "--n", "1", "--seed", "0", "--planners", "global_path", "--out",
+            str(tmp_path)]
+    assert cli.main(argv) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rvp: error:") and name in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == [name]
+
+
 def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
     assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 2
 

@@ -10,14 +10,14 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._shared.files import check_out_folder
+from .._shared.files import check_out_folder, check_outputs
 from .._shared.progress import Progress
 from .._shared.validate import integer
 from .._shared.validate import seed as valid_seed
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
-from .records import REPORT, SUMMARY, config_diff
+from .records import REPORT, RUN_FILES, SUMMARY, config_diff
 from .report import summarize, summary_table, write_report
 from .runner import run_bench
 from .scenario import ALL_KINDS, MAX_SCENARIOS
@@ -102,7 +102,8 @@ def _cmd_bench(args: argparse.Namespace) -> int:
     integer(args.n, "--n", low=1, high=MAX_SCENARIOS)
     if args.dask is not None and args.workers is not None:
         raise InputError("--workers and --dask exclude each other")
-    check_out_folder(out)
+    # a folder where an output file goes fails now, not after every task has run
+    check_outputs(out, (".lock",) if args.restart else (".lock", *RUN_FILES))
     t0 = time.perf_counter()
     summary = run_bench(out, n=args.n, seed=args.seed, planners=args.planners,
                         config=_config(args), dask=args.dask, restart=args.restart,

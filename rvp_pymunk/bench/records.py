@@ -23,6 +23,7 @@ __all__ = [
     "RECORD_FIELDS",
     "REPORT",
     "RESULTS",
+    "RUN_FILES",
     "RUN_JSON",
     "SUMMARY",
     "FolderLock",
