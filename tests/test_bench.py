@@ -310,6 +310,32 @@ def test_a_path_leaving_the_grid_is_flagged(tmp_path: Path, monkeypatch: pytest.
     assert summary["planners"]["global_path"]["left_grid"] == 0
 
 
+def _rounding_kink(s: Scenario) -> BaselineResult:
+    """The global path with a point 1e-13 m after its second one, off to the side: a heading
+    of pure rounding noise (a baseline's polylines had such runs)."""
+    p = np.array(s.global_path, dtype=np.float64)
+    q = np.insert(p, 2, p[1] + [0.0, 1e-13], axis=0)
+    return BaselineResult(q, False, "unsafe", 0, 0, 0.0)
+
+
+def test_max_curvature_leaves_out_rounding_noise_like_its_p95() -> None:
+    """The record's max_curvature is the maximum of the curvatures its curvature_p95 is the
+    95th percentile of (bench.quality.curvatures): a point within rounding of the one
+    before it is that point, not a sharp turn (here 14 1/m on a path of 0.05 1/m)."""
+    from rvp_pymunk.bench import quality
+
+    bench.PLANNERS["_rounding_kink"] = _rounding_kink
+    try:
+        rec = bench.run_task(3, 0, "_rounding_kink", SMALL.to_dict())
+    finally:
+        del bench.PLANNERS["_rounding_kink"]
+    s = scenario(0, 3, SMALL)
+    k = quality.curvatures(_rounding_kink(s).path)
+    assert rec["error"] is None
+    assert rec["max_curvature"] == pytest.approx(float(k.max()), rel=1e-12)
+    assert rec["max_curvature"] < 1.0
+
+
 def _die(s: Scenario) -> BaselineResult:
     if s.id == 1:
         os._exit(3)  # a crash in native code: the worker process dies

@@ -23,9 +23,10 @@ def curvatures(path: ArrayLike) -> FloatArray:
 
     At point ``i`` (``0 < i < M - 1``) it is the turning angle between the segments
     ``(i-1, i)`` and ``(i, i+1)`` divided by their mean length, as
-    :func:`rvp_pymunk.core.metrics.max_curvature` defines it (whose value is the maximum
-    of this array). A point within 1e-9 of the scale of the path from the one before it is
-    that point (left out).
+    :func:`rvp_pymunk.core.metrics.max_curvature` defines it. A point within 1e-9 of the
+    scale of the path from the one before it is that point (left out), so the maximum of
+    this array is ``max_curvature`` of the path without such points; a record's
+    ``max_curvature`` and ``curvature_p95`` are both taken from this array.
 
     Parameters
     ----------

@@ -52,11 +52,11 @@ from .._shared.files import atomic_bytes, write_json
 from .._shared.progress import Progress
 from .._shared.validate import integer
 from .._shared.validate import seed as valid_seed
-from ..core.metrics import cross_track_error, max_curvature, path_deviation, path_length
+from ..core.metrics import cross_track_error, path_deviation, path_length
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, scenario
 from .planners import PLANNERS, PlanLike
-from .quality import curvature_p95, msd
+from .quality import curvatures, msd
 from .records import (
     RECORD_FIELDS,
     RESULTS,
@@ -124,6 +124,7 @@ def _measure(s: Scenario, res: PlanLike, seconds: float) -> dict[str, Any]:
     safe = bool(res.safe)
     status = getattr(res.status, "value", res.status)
     rescued = getattr(res, "rescued", None)
+    kappa = curvatures(path)  # one definition for both: points within rounding are one
     return {
         "status": str(status),
         "safe": safe,
@@ -137,8 +138,8 @@ def _measure(s: Scenario, res: PlanLike, seconds: float) -> dict[str, Any]:
         "deviation": path_deviation(path, gp),
         "mse_cross_track": float(np.mean(e**2)),
         "length_ratio": path_length(path) / path_length(gp),
-        "max_curvature": float(max_curvature(path)),
-        "curvature_p95": curvature_p95(path),
+        "max_curvature": float(kappa.max()) if len(kappa) else 0.0,
+        "curvature_p95": float(np.percentile(kappa, 95)) if len(kappa) else 0.0,
         "msd": msd(path, gp),
         "n_points": len(path),
         "steps": int(res.steps),
