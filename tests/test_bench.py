@@ -488,6 +488,7 @@ def test_cli_bench_writes_summary_and_report(tmp_path: Path,
     [
         ["--planners", "rvp,nope"],
         ["--workers", "0"],
+        ["--workers", "100000"],  # a typo: one process per task in flight, the memory gone
         ["--n", "0"],
         ["--workers", "2", "--dask", "tcp://127.0.0.1:1"],
         ["--resolution", "5"],

@@ -159,7 +159,8 @@ def register(sub: Any) -> None:
     b.add_argument("--seed", type=int, default=None, help="benchmark seed, an integer in [0, 2**63 - 1]")
     b.add_argument("--planners", default=None,
                    help=f"comma-separated planners (default all: {','.join(PLANNERS)})")
-    b.add_argument("--workers", type=int, default=None, help="local worker processes (default 1)")
+    b.add_argument("--workers", type=int, default=None,
+                   help="local worker processes (default 1, at most 4 per core)")
     b.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run on a Dask scheduler, e.g. tcp://host:8786")
     b.add_argument("--out", required=True, help="output folder (resumed if it holds a run)")

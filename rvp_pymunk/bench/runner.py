@@ -498,7 +498,8 @@ def run_bench(
     config : ScenarioConfig, optional
         Scenario generator knobs (default ``ScenarioConfig()``).
     workers : int
-        ``1``: in this process; ``K > 1``: a pool of ``K`` worker processes.
+        ``1``: in this process; ``K > 1``: a pool of ``K`` worker processes, at most 4 per
+        core of this machine (more machines: ``dask``).
     dask : str, optional
         Address of a Dask scheduler (``tcp://host:8786``); overrides ``workers``.
     report : bool
@@ -530,7 +531,8 @@ def run_bench(
     after records were written (the original exception then propagates).
     """
     integer(n, "n", low=1, high=MAX_SCENARIOS)
-    integer(workers, "workers", low=1)
+    # 4 per core: beyond, processes only cost memory (each holds numpy, scipy, pymunk)
+    integer(workers, "workers", low=1, high=4 * (os.cpu_count() or 1))
     valid_seed(seed)
     names = planner_list(planners)
     cfg = ScenarioConfig() if config is None else config
