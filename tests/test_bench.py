@@ -417,6 +417,78 @@ def test_dask_missing_exits_2(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
     assert "install rvp-pymunk[distributed]" in capsys.readouterr().err
 
 
+class _FakeDask:
+    """A ``distributed`` stand-in whose scheduler is lost after ``keep`` results: the
+    futures submitted after that come back ``cancelled``, as distributed's do."""
+
+    def __init__(self, keep: int, broken: str) -> None:
+        self.keep = keep
+        fake = self
+
+        class Future:
+            def __init__(self, key: int, value: Any) -> None:
+                self.key, self.value = key, value
+                lost = key >= fake.keep and broken == "cancelled"
+                self.status = "cancelled" if lost else "finished"
+
+            def result(self) -> Any:
+                if self.status == "cancelled":
+                    raise RuntimeError(f"{self.key} cancelled for reason: "
+                                       "scheduler-connection-lost.")
+                if self.key >= fake.keep:  # "reset": the transfer of the result breaks
+                    raise ConnectionResetError(104, "Connection reset by peer")
+                return self.value
+
+            def exception(self) -> None:
+                return None
+
+            def release(self) -> None:
+                pass
+
+        class Client:
+            def __init__(self, address: str, timeout: float) -> None:
+                self.count = 0
+
+            def nthreads(self) -> dict[str, int]:
+                return {"w": 1}
+
+            def submit(self, fn: Any, *args: Any, pure: bool) -> Future:
+                self.count += 1
+                return Future(self.count - 1, fn(*args))
+
+            def close(self) -> None:
+                pass
+
+        class AsCompleted(list[Any]):
+            def add(self, f: Any) -> None:
+                self.append(f)
+
+            def __iter__(self) -> Any:
+                while self:
+                    yield self.pop(0)
+
+        self.Client, self.as_completed = Client, AsCompleted
+
+
+@pytest.mark.parametrize("broken", ["cancelled", "reset"])
+def test_a_lost_dask_scheduler_exits_2_and_keeps_the_records(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str],
+    broken: str
+) -> None:
+    """The scheduler dies mid-run: one line and exit 2 (it was a traceback and exit 1, or
+    an empty file name and a socket's repr), the records that came back kept, the summary
+    saying the run is incomplete."""
+    monkeypatch.setitem(sys.modules, "distributed", _FakeDask(keep=2, broken=broken))
+    code = cli.main(["bench", "--n", "3", "--seed", "0", "--planners", "global_path",
+                     "--dask", "tcp://127.0.0.1:1", "--out", str(tmp_path)])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert err.startswith("rvp: error: --dask tcp://127.0.0.1:1: the cluster was lost")
+    assert "resume" in err and err.count("\n") == 1
+    assert len(records(tmp_path)) == 2
+    assert json.loads((tmp_path / "summary.json").read_text())["missing_tasks"] == 1
+
+
 def _tree(d: Path) -> dict[str, bytes | None]:
     return {str(q.relative_to(d)): None if q.is_dir() else q.read_bytes() for q in d.rglob("*")}
 

@@ -41,7 +41,7 @@ import time
 import traceback
 from collections import deque
 from collections.abc import Callable, Iterable, Iterator, Sequence
-from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, CancelledError, Future, ProcessPoolExecutor, wait
 from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
@@ -350,6 +350,12 @@ def _run_pool(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit, 
             _close(one, now=False)
 
 
+def _lost(address: str, what: str) -> InputError:
+    """The one-line error of a run whose Dask cluster went away."""
+    return InputError(f"--dask {address}: the cluster was lost ({what}); the records so far "
+                      "are kept: run the same command again to resume")
+
+
 def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
               address: str) -> None:
     """Run ``tasks`` on the Dask cluster at ``address``, results streamed back with
@@ -385,8 +391,14 @@ def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
                     raise err
                 log.warning("scenario %d, %s: %s: %s", t[0], t[1], type(err).__name__, err)
                 emit(_crash_record(seed, t, config, f"{type(err).__name__}: {err}"))
+            elif fut.status != "finished":  # cancelled or lost: the cluster, not the task
+                raise _lost(address, f"task {t[0]}/{t[1]} came back {fut.status}")
             else:
-                emit(fut.result())
+                try:
+                    rec = fut.result()
+                except (OSError, CancelledError) as exc:  # the result's transfer broke
+                    raise _lost(address, f"{type(exc).__name__}: {exc}") from None
+                emit(rec)
             fut.release()
             nxt = next(todo, None)
             if nxt is not None:
