@@ -336,6 +336,29 @@ def test_max_curvature_leaves_out_rounding_noise_like_its_p95() -> None:
     assert rec["max_curvature"] < 1.0
 
 
+def _stub(s: Scenario) -> BaselineResult:
+    """A 1 cm stub from the start: collision-free, and going nowhere."""
+    p = np.array(s.global_path[:1], dtype=np.float64)
+    return BaselineResult(np.vstack((p, p + 0.01)), True, "safe", 0, 0, 0.0)
+
+
+def test_a_path_that_does_not_reach_the_goal_is_no_success(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Success is a collision-free path from the start to the goal: a verified stub that
+    stops short of the goal counted as one (endpoint_failures said so, the rate did not)."""
+    monkeypatch.setitem(bench.PLANNERS, "stub", _stub)
+    summary = bench.run_bench(tmp_path, n=2, seed=3, planners=["stub", "lattice"],
+                              config=SMALL, report=False)
+    recs = [r for r in records(tmp_path) if r["planner"] == "stub"]
+    assert all(r["verified"] and not r["endpoints_ok"] for r in recs)
+    s = summary["planners"]["stub"]
+    assert s["endpoint_failures"] == 2
+    assert s["success"] == 0 and s["success_rate"] == 0.0
+    assert s["feasible_success_rate"] in (0.0, None) and s["colliding_success_rate"] in (0.0, None)
+    assert s["n_deviation_ratio"] == 0  # no flattering msd of a path that goes nowhere
+
+
 def _die(s: Scenario) -> BaselineResult:
     if s.id == 1:
         os._exit(3)  # a crash in native code: the worker process dies

@@ -43,6 +43,12 @@ def _rate(k: int, n: int) -> float | None:
     return k / n if n else None
 
 
+def _success(r: dict[str, Any]) -> bool:
+    """The paper's success: a collision-free path (``verified``) from the start to the goal
+    (``endpoints_ok``; records older than that field count on ``verified`` alone)."""
+    return bool(r.get("verified")) and r.get("endpoints_ok") is not False
+
+
 REFERENCE = "lattice"
 """The planner the deviation ratios are taken to (the minimum-deviation Frenet lattice)."""
 
@@ -58,8 +64,8 @@ def _deviation_ratios(recs: list[dict[str, Any]],
     zero = 0
     for r in recs:
         ref = reference.get(int(r["id"]))
-        if (ref is None or not r.get("path_collides") or not r.get("verified")
-                or not ref.get("verified") or r.get("msd") is None or ref.get("msd") is None):
+        if (ref is None or not r.get("path_collides") or not _success(r)
+                or not _success(ref) or r.get("msd") is None or ref.get("msd") is None):
             continue
         if float(ref["msd"]) <= 0.0:
             zero += 1
@@ -75,7 +81,7 @@ def _planner_stats(recs: list[dict[str, Any]],
     ok = [r for r in recs if r.get("error") is None]
     feas = [r for r in recs if r.get("feasible")]
     coll = [r for r in recs if r.get("path_collides")]
-    wins = sum(bool(r.get("verified")) for r in recs)
+    wins = sum(_success(r) for r in recs)
     statuses: dict[str, int] = {}
     for r in recs:
         statuses[str(r.get("status"))] = statuses.get(str(r.get("status")), 0) + 1
@@ -89,9 +95,9 @@ def _planner_stats(recs: list[dict[str, Any]],
         "success": wins,
         "success_rate": _rate(wins, len(recs)),
         "feasible_n": len(feas),
-        "feasible_success_rate": _rate(sum(bool(r.get("verified")) for r in feas), len(feas)),
+        "feasible_success_rate": _rate(sum(_success(r) for r in feas), len(feas)),
         "colliding_n": len(coll),
-        "colliding_success_rate": _rate(sum(bool(r.get("verified")) for r in coll), len(coll)),
+        "colliding_success_rate": _rate(sum(_success(r) for r in coll), len(coll)),
         "safe_claimed": sum(bool(r.get("safe")) for r in recs),
         "false_safe": sum(bool(r.get("false_safe")) for r in recs),
         "errors": sum(r.get("error") is not None for r in recs),
@@ -144,7 +150,8 @@ def _completeness(d: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
 def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[str, Any]:
     """Statistics per planner from ``directory/results.jsonl`` alone; ``summary.json``.
 
-    Success is the paper's: the returned path is verified collision-free (``verified``).
+    Success is the paper's: the returned path is verified collision-free (``verified``) and
+    runs from the start to the goal (``endpoints_ok``).
     Only unique records count (the first of each ``(id, planner)``) and, with a
     ``run.json``, only the ids below its ``n``. The deviation ratios are ``msd`` over
     ``lattice``'s ``msd`` per scenario whose global path collides and where both are
@@ -234,7 +241,7 @@ def _ratio_note(summary: dict[str, Any]) -> str:
     counts = ", ".join(f"{p} {s['n_deviation_ratio']}" for p, s in summary["planners"].items())
     zero = sum(s["n_deviation_ratio_zero_reference"] for s in summary["planners"].values())
     return ("*msd / lattice*: per scenario whose global path collides and where both this "
-            f"planner's and `{REFERENCE}`'s paths are verified, the mean squared deviation "
+            f"planner's and `{REFERENCE}`'s paths succeed, the mean squared deviation "
             f"(`msd`, sampling-independent) of this planner over `{REFERENCE}`'s; scenarios: "
             f"{counts}" + (f" ({zero} left out: `{REFERENCE}` msd 0)" if zero else "")
             + ". *max curvature*: over the planner's error-free records, the largest "
@@ -276,7 +283,7 @@ def _plot_difficulty(records: list[dict[str, Any]], planners: list[str], target:
         for p in planners:
             rs = [r for r in records if r["planner"] == p and r.get(key) is not None]
             x = np.array([float(r[key]) for r in rs])
-            ok = np.array([bool(r.get("verified")) for r in rs])
+            ok = np.array([_success(r) for r in rs])
             idx = np.clip(np.searchsorted(edges, x, side="right") - 1, 0, len(edges) - 2)
             centres, rates = [], []
             for b in range(len(edges) - 1):
@@ -286,7 +293,7 @@ def _plot_difficulty(records: list[dict[str, Any]], planners: list[str], target:
                     rates.append(100.0 * ok[sel].mean())
             ax.plot(centres, rates, "o-", label=p)
         ax.set_xlabel(label + " (quantile bins)")
-        ax.set_ylabel("success (verified collision-free) [%]")
+        ax.set_ylabel("success (verified, start to goal) [%]")
         ax.set_ylim(-2, 102)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -316,7 +323,7 @@ def _worst(records: list[dict[str, Any]], k: int) -> list[dict[str, Any]]:
     def key(r: dict[str, Any]) -> tuple[int, float]:
         if r.get("error") is not None:
             return (0, 0.0)
-        if not r.get("verified"):
+        if not _success(r):
             return (1, float(r.get("clearance_exact") or 0.0))
         return (2, -float(r.get("mse_cross_track") or 0.0))
 
@@ -410,7 +417,8 @@ def _write_report_text(d: Path, summary: dict[str, Any], run: dict[str, Any] | N
         f"feasible, {summary['path_collides']} whose global path collides.",
         "",
         "Success = the returned path is verified collision-free by the benchmark's own exact "
-        "check (the paper's !delta_c). *feasible*: over the certified-feasible scenarios; "
+        "check (the paper's !delta_c) and runs from the start to the goal. *feasible*: over "
+        "the certified-feasible scenarios; "
         "*global path collides*: over the scenarios where the input path is in collision. "
         "*left grid*: paths that leave the sensed grid (nothing is known there, so the check "
         "sees no obstacle). dP sums over the returned points and so depends on how densely a "
