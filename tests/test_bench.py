@@ -620,6 +620,18 @@ def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
     assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 2
 
 
+def test_cli_dataset_refuses_an_index_folder_before_writing(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A folder named index.json: exit 2 with one line, no scenario written (they were all
+    written, then the index failed, after a warning)."""
+    (tmp_path / "index.json").mkdir()
+    assert cli.main(["dataset", "--n", "2", "--seed", "0", "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rvp: error:") and "index.json" in err and err.count("\n") == 1
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["index.json"]
+
+
 def test_cli_dataset(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     argv = ["dataset", "--n", "4", "--seed", "7", "--map-size", "10", "10", "--clutter", "1", "4",
             "--resolution", "0.25", "--out", str(tmp_path)]

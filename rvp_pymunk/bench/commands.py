@@ -10,7 +10,7 @@ from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
-from .._shared.files import check_out_folder, check_outputs
+from .._shared.files import check_outputs
 from .._shared.progress import Progress
 from .._shared.validate import integer
 from .._shared.validate import seed as valid_seed
@@ -46,7 +46,7 @@ def _cmd_dataset(args: argparse.Namespace) -> int:
     valid_seed(args.seed, "--seed")
     cfg = _config(args)  # all validated before save() creates the folder
     out = Path(args.out)
-    check_out_folder(out)
+    check_outputs(out, ("index.json",))  # written last: a folder there fails now
     _check_dataset_folder(out, args.seed, cfg)
     prog = Progress(args.n, "dataset")
     stats = {"feasible": 0, "collides": 0}
