@@ -620,6 +620,20 @@ def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
     assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 2
 
 
+@pytest.mark.parametrize("extra", [["--n", "3"], ["--seed", "2"], ["--planners", "rvp"],
+                                   ["--kinds", "tree"], ["--restart"], ["--workers", "2"]])
+def test_cli_report_only_refuses_run_options(base_run: Path, tmp_path: Path, extra: list[str],
+                                             capsys: pytest.CaptureFixture[str]) -> None:
+    """--report-only summarises the folder as run.json says: an --n 3 (or any option of a
+    run) was silently ignored, the summary over all ids passing for one over 3."""
+    for name in ("run.json", "results.jsonl"):
+        (tmp_path / name).write_bytes((base_run / name).read_bytes())
+    assert cli.main(["bench", "--report-only", *extra, "--out", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("rvp: error: --report-only") and extra[0] in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["results.jsonl", "run.json"]
+
+
 def test_cli_dataset_refuses_an_index_folder_before_writing(
     tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:

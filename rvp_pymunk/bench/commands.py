@@ -86,9 +86,21 @@ def _check_dataset_folder(out: Path, seed: int, cfg: ScenarioConfig) -> None:
                              "use another --out")
 
 
+_RUN_OPTIONS = {"--n": "n", "--seed": "seed", "--planners": "planners", "--workers": "workers",
+                "--dask": "dask", "--restart": "restart", "--resolution": "resolution",
+                "--map-size": "map_size", "--clutter": "clutter", "--curvature": "curvature",
+                "--kinds": "kinds"}
+"""The options of a run (flag: attribute), which ``--report-only`` does not take."""
+
+
 def _cmd_bench(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.report_only:
+        given = [flag for flag, value in _RUN_OPTIONS.items()
+                 if getattr(args, value) not in (None, False)]
+        if given:
+            raise InputError(f"--report-only takes only --out (it summarises the run as the "
+                             f"folder's run.json says), not {', '.join(given)}")
         summary = summarize(out)
         write_report(out)
         print(summary_table(summary), end="")
@@ -165,7 +177,8 @@ def register(sub: Any) -> None:
                    help="run on a Dask scheduler, e.g. tcp://host:8786")
     b.add_argument("--out", required=True, help="output folder (resumed if it holds a run)")
     b.add_argument("--report-only", action="store_true",
-                   help="only recompute summary.json and report.md from results.jsonl")
+                   help="only recompute summary.json and report.md from results.jsonl "
+                        "(with --out alone)")
     b.add_argument("--restart", action="store_true",
                    help="start the folder afresh: its previous run files (run.json, "
                         "results.jsonl, summary, report) move to DIR/previous-K/, nothing is "
