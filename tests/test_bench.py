@@ -444,9 +444,11 @@ class _FakeDask:
     """A ``distributed`` stand-in whose scheduler is lost after ``keep`` results: the
     futures submitted after that come back ``cancelled``, as distributed's do."""
 
-    def __init__(self, keep: int, broken: str) -> None:
+    def __init__(self, keep: int, broken: str, worker_version: str | None = None) -> None:
         self.keep = keep
         fake = self
+        here = {"rvp_pymunk": "1.0", "numpy": "2.0", "scipy": "1.0", "pymunk": "7.0"}
+        there = {**here, "rvp_pymunk": worker_version or here["rvp_pymunk"]}
 
         class Future:
             def __init__(self, key: int, value: Any) -> None:
@@ -474,6 +476,9 @@ class _FakeDask:
 
             def nthreads(self) -> dict[str, int]:
                 return {"w": 1}
+
+            def get_versions(self, packages: list[str]) -> dict[str, Any]:
+                return {"client": {"packages": here}, "workers": {"w": {"packages": there}}}
 
             def submit(self, fn: Any, *args: Any, pure: bool) -> Future:
                 self.count += 1
@@ -510,6 +515,21 @@ def test_a_lost_dask_scheduler_exits_2_and_keeps_the_records(
     assert "resume" in err and err.count("\n") == 1
     assert len(records(tmp_path)) == 2
     assert json.loads((tmp_path / "summary.json").read_text())["missing_tasks"] == 1
+
+
+def test_a_dask_worker_of_another_version_is_refused(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """A worker with another rvp-pymunk (or numpy, scipy, pymunk) would mix its records
+    with this machine's in one run: refused before any task, nothing left in --out."""
+    monkeypatch.setitem(sys.modules, "distributed",
+                        _FakeDask(keep=9, broken="cancelled", worker_version="0.0.1"))
+    out = tmp_path / "o"
+    code = cli.main(["bench", "--n", "2", "--seed", "0", "--planners", "global_path",
+                     "--dask", "tcp://127.0.0.1:1", "--out", str(out)])
+    err = capsys.readouterr().err
+    assert code == 2 and "rvp_pymunk 0.0.1" in err and err.count("\n") == 1
+    assert not out.exists()
 
 
 def _tree(d: Path) -> dict[str, bytes | None]:

@@ -356,6 +356,25 @@ def _lost(address: str, what: str) -> InputError:
                       "are kept: run the same command again to resume")
 
 
+_PACKAGES = ("rvp_pymunk", "numpy", "scipy", "pymunk")
+"""The packages whose versions decide a record's bits: a Dask worker must run this
+machine's."""
+
+
+def _same_versions(client: Any, address: str) -> None:
+    """``InputError`` for a worker that runs other versions of :data:`_PACKAGES` than this
+    client (its records would mix with this machine's in one run)."""
+    versions = client.get_versions(packages=list(_PACKAGES))
+    here = versions["client"]["packages"]
+    for worker, info in sorted(versions["workers"].items()):
+        there = info["packages"]
+        odd = [f"{p} {there.get(p)} (here {here.get(p)})" for p in _PACKAGES
+               if there.get(p) != here.get(p)]
+        if odd:
+            raise InputError(f"--dask {address}: worker {worker} runs {', '.join(odd)}; "
+                             "every worker must run this machine's versions")
+
+
 def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
               address: str) -> None:
     """Run ``tasks`` on the Dask cluster at ``address``, results streamed back with
@@ -369,6 +388,7 @@ def _run_dask(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit,
     except (OSError, TimeoutError, ValueError) as exc:
         raise InputError(f"--dask {address}: cannot connect to the scheduler ({exc})") from None
     try:
+        _same_versions(client, address)
         threads = sum(client.nthreads().values())
         window = max(16, 4 * threads)
         log.info("dask: %s, %d worker threads", address, threads)
