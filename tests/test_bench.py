@@ -411,6 +411,32 @@ def test_ctrl_c_stops_a_pool_run_between_records(tmp_path: Path) -> None:
     assert len(keys) == len(set(keys)) == 200
 
 
+@pytest.mark.skipif(sys.platform != "linux", reason="reads /proc")
+def test_ctrl_c_while_the_workers_start_prints_no_traceback(tmp_path: Path) -> None:
+    """A terminal's Ctrl-C goes to the whole process group: worker processes still
+    importing (before their initializer ignores SIGINT) printed a KeyboardInterrupt
+    traceback each under the parent's one line."""
+    script = tmp_path / "run_cli.py"
+    script.write_text(
+        "import signal, sys\nsignal.signal(signal.SIGINT, signal.default_int_handler)\n"
+        "from rvp_pymunk.cli import main\nif __name__ == '__main__':\n"
+        "    sys.exit(main(sys.argv[1:]))\n"
+    )
+    argv = ["bench", "--n", "20", "--seed", "3", "--planners", "global_path", "--map-size",
+            "10", "10", "--clutter", "1", "4", "--workers", "2", "--out", str(tmp_path / "o")]
+    proc = subprocess.Popen([sys.executable, str(script), *argv], stderr=subprocess.PIPE,
+                            text=True, start_new_session=True)
+    children = Path(f"/proc/{proc.pid}/task/{proc.pid}/children")
+    deadline = time.monotonic() + 60
+    while not (children.exists() and children.read_text().strip()):
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.01)
+    time.sleep(0.2)  # the workers are importing
+    os.killpg(proc.pid, signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130 and "Traceback" not in err, err
+
+
 # -- parallel and distributed -------------------------------------------------------------
 @pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
 def test_two_workers_give_the_same_records(base_run: Path, tmp_path: Path) -> None:

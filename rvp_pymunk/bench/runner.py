@@ -221,7 +221,9 @@ def _crash_record(seed: int, task: Task, config: dict[str, Any], why: str) -> di
 def _worker_init(parent: int) -> None:
     """Worker processes leave Ctrl-C to the parent, which shuts the pool down, and exit
     when the parent is gone (killed with SIGKILL, it cannot shut the pool down)."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # drops a Ctrl-C pending since the start
+    if hasattr(signal, "pthread_sigmask"):  # started with SIGINT blocked: see _spawning
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT})
 
     def watch() -> None:
         while os.getppid() == parent:
@@ -229,6 +231,23 @@ def _worker_init(parent: int) -> None:
         os._exit(1)
 
     threading.Thread(target=watch, name="rvp-bench-parent-watch", daemon=True).start()
+
+
+@contextlib.contextmanager
+def _spawning() -> Iterator[None]:
+    """Around a ``submit`` (which starts a worker process when one is due): SIGINT blocked,
+    so the process starts with it blocked and a terminal's Ctrl-C to the process group
+    waits, while it imports, for :func:`_worker_init` to ignore it (it raised
+    ``KeyboardInterrupt`` in the imports, a traceback per worker). Here, a Ctrl-C then
+    arrives when the block ends."""
+    if not hasattr(signal, "pthread_sigmask"):  # pragma: no cover - not POSIX
+        yield
+        return
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGINT})
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _run_local(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit) -> None:
@@ -302,7 +321,8 @@ def _run_pool(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit, 
                     while queue and len(inflight) < window and not broken:
                         t = queue.popleft()
                         try:
-                            inflight[ex.submit(run_task, seed, t[0], t[1], config)] = t
+                            with _spawning():
+                                inflight[ex.submit(run_task, seed, t[0], t[1], config)] = t
                         except BrokenProcessPool:
                             queue.appendleft(t)
                             broken = True
@@ -332,7 +352,8 @@ def _run_pool(tasks: list[Task], seed: int, config: dict[str, Any], emit: Emit, 
             one = pool(1)
             try:
                 for t in sorted(suspects):
-                    f = one.submit(run_task, seed, t[0], t[1], config)
+                    with _spawning():
+                        f = one.submit(run_task, seed, t[0], t[1], config)
                     settle([f], stop, every=True)
                     err = f.exception()
                     if isinstance(err, BrokenProcessPool):
