@@ -239,3 +239,23 @@ def test_curvature_ignores_points_within_rounding_of_each_other() -> None:
     assert curvature_p95(noisy) < 1e-9
     bend = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
     assert curvatures(bend).tolist() == pytest.approx([np.pi / 2])
+
+
+def test_the_bench_quality_tool_checks_exactly() -> None:
+    """tools/bench_quality.py, whose figures the README quotes, had its own sampled check:
+    a segment passing a cell centre closer than the margin between two samples passed."""
+    import importlib.util
+
+    from rvp_pymunk.core.environment import OccupancyGrid
+
+    spec = importlib.util.spec_from_file_location(
+        "bench_quality", Path(__file__).resolve().parents[1] / "tools" / "bench_quality.py")
+    assert spec is not None and spec.loader is not None
+    tool = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tool)
+    v = np.zeros((3, 3))
+    v[1, 1] = 1.0  # one obstacle cell, centre (1.5, 1.5)
+    grid = OccupancyGrid(v, resolution=1.0)
+    path = np.array([[0.05, 1.6], [3.0, 1.6]])  # 0.1 m from the centre, between samples
+    assert not tool.verified(path, grid, 0.102)
+    assert tool.verified(path, grid, 0.1)

@@ -16,9 +16,9 @@ family) it runs
 
 (``--params '{"decay": 1.5}'`` adds ``Params`` fields to both RVP planners),
 
-and verifies every path with an independent dense check written here (the path sampled
-every res / 10, the distance to the obstacle cell centres by a KD-tree, success iff
-``>= d_c - 1e-9``, as ``rvp bench`` counts success). Per planner: success rate, flags that
+and verifies every path with the benchmark's own check, independent of the planner's
+(``bench.verify``: the exact distance from the path's segments to the obstacle cell centres,
+success iff ``>= d_c - 1e-9``, as ``rvp bench`` counts success). Per planner: success rate, flags that
 lied, median / p99 plan time, median / p95 of ``metrics.max_curvature`` (turning angle over
 the mean of the two segments beside each vertex) over its verified paths, median mean squared
 deviation. Times are wall clock (``perf_counter``) and this process's CPU time
@@ -33,17 +33,16 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 import time
 from collections.abc import Callable
 from typing import Any
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
 from rvp_pymunk.bench.lattice import lattice, mean_squared_deviation
+from rvp_pymunk.bench.verify import verify
 from rvp_pymunk.core.metrics import max_curvature
 
 Planner = Callable[[dataset.Scenario], Any]
@@ -63,17 +62,9 @@ PLANNERS: dict[str, Planner] = {
 
 
 def verified(path: np.ndarray, grid: rvp.OccupancyGrid, d_c: float) -> bool:
-    """Independent dense check: samples every res / 10 against every obstacle cell centre."""
-    i, j = np.nonzero(grid.values > 0)
-    if len(i) == 0:
-        return True
-    centres = grid.origin + (np.column_stack((j, i)) + 0.5) * grid.resolution
-    step = grid.resolution / 10
-    pts = [path[:1]]
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, math.ceil(float(np.hypot(*(b - a))) / step))
-        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
-    return bool(cKDTree(centres).query(np.concatenate(pts))[0].min() >= d_c - 1e-9)
+    """The benchmark's check, ``bench.verify``: the exact distance from the segments (not
+    samples of them, which missed up to res / 20) to every obstacle cell centre."""
+    return verify(path, grid, d_c)[0]
 
 
 def run(n: int, seed: int, start: int, config: dataset.ScenarioConfig, names: list[str]) -> list[dict[str, Any]]:
