@@ -101,11 +101,49 @@ def test_a_via_point_left_out_never_lets_a_shortcut_through() -> None:
     gp = np.array([[1, 3], [19, 3], [19, 5], [1, 5], [1, 7], [19, 7]], float)
     p = rvp.Params(safety_margin=0.3)
     prob = Problem(gp, grid, p)
-    assert via_points(prob) == [4]
+    assert via_points(prob) == [4] and via_points(prob, blocked=True) == [2, 4]
     r = rvp.plan(gp, grid, p)
     assert not (r.safe and skips_path(r.path, prob))
-    if r.safe:
-        assert brute_clearance(r.path, grid) >= 0.3 - 1e-9
+    # the route passes the covered vertex at the nearest clear point: all three lanes
+    assert r.safe and brute_clearance(r.path, grid) >= 0.3 - 1e-9
+    assert _far(r.path, gp) < 1.0
+
+
+def test_a_dip_whose_vertex_an_obstacle_covers_is_rescued_around_it() -> None:
+    """A review (bench scenario 146 of seed 2026): the path dips into a blob and back out,
+    its U-turn vertex inside the blob. The route through the clear vias cut the dip off and
+    was refused as a skip: no rescue, an unsafe answer. Now the covered via is passed at the
+    nearest clear point, and the route goes round the blob."""
+    v = np.zeros((60, 100))
+    v[8:22, 45:56] = 1.0  # a blob over the dip's vertex (10, 3)
+    grid = rvp.OccupancyGrid(v, 0.2)
+    gp = np.array([[10, 11], [10, 3], [11, 11]], float)  # down into the blob, back up
+    prob = Problem(gp, grid, rvp.Params(safety_margin=0.3))
+    assert via_points(prob) == [] and via_points(prob, blocked=True) == [1]
+    guide = rescue_guide(prob)
+    assert guide is not None and guide.safe
+    assert not skips_path(guide.path, prob)
+    assert brute_clearance(guide.path, grid) >= 0.3 - 1e-9
+    assert guide.path[:, 1].min() < 4.0  # down beside the blob, as the path goes down
+
+
+def test_with_no_route_the_rescue_returns_what_the_paper_alone_returns(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: when the rescue found no route, the planner returned the best pass before
+    the handover (unsafe, 1 iteration) where rescue=False went on and found a safe path. It
+    now goes on with the paper's loop: the same path, bit for bit, as rescue=False."""
+    from rvp_pymunk.bench import dataset
+    from rvp_pymunk.bench.planners import rvp_params
+    from rvp_pymunk.core import planner
+
+    s = dataset.scenario(146, 2026)  # the paper's loop stalls, hands over, then succeeds
+    gp, grid, p = s.global_path, s.grid, rvp_params(s)
+    alone = rvp.plan(gp, grid, p.replace(rescue=False))
+    monkeypatch.setattr(planner, "rescue_guide", lambda prob: None)
+    r = rvp.plan(gp, grid, p)
+    assert alone.safe and r.safe and not r.rescued
+    np.testing.assert_array_equal(r.path, alone.path)
+    assert r.status == alone.status and r.steps >= alone.steps
 
 
 def test_jitter_below_the_margin_makes_no_via_and_too_many_vias_no_rescue() -> None:

@@ -604,6 +604,16 @@ def plan(
         search.handover = budget.part(HANDOVER)
     ok = search.iterate(start_path, rescue=False, iters=p.max_iters)
     guide = rescue_guide(prob) if not ok and not search.timed_out and p.rescue else None
+    if guide is None and not ok and p.rescue and search.resume is not None:
+        # no route follows the path: the paper's loop, stopped early for the rescue, goes
+        # on to its end, and the answer is rescue=False's, never worse
+        alone = _paper_alone(prob, search, observer, injection, budget, t0)
+        if alone is not None:
+            return dataclasses.replace(
+                alone, time_s=time.perf_counter() - t0,
+                iterations=len(search.history) + alone.iterations,
+                steps=search.steps + alone.steps, history=tuple(search.history) + alone.history)
+        search.timed_out = True  # the budget was spent at the handover
     if guide is not None:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         search.guide = guide

@@ -18,6 +18,7 @@ from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 
 import numpy as np
+from scipy import ndimage
 
 from .._shared.types import FloatArray
 from .geometry import densify, point_segment_distance, point_to_polyline_distance
@@ -83,14 +84,15 @@ def _simplified(path: FloatArray, tolerance: float) -> list[int]:
     return sorted(keep)
 
 
-def via_points(prob: Problem) -> list[int]:
+def via_points(prob: Problem, *, blocked: bool = False) -> list[int]:
     """The vertices of the global path, in order, that a route must pass: one wherever the
     path heads more than a right angle away from its heading at the last one (out and
     back, a loop, a U-turn around a block), if it keeps the margin there. A route between
     the ends alone would cut such a path short: from the start straight to a goal beside
     it. A path that turns less (the usual stale plan) has none and is routed end to end.
     The headings are those of the path simplified to the margin (Douglas-Peucker), so that
-    jitter below it makes no via.
+    jitter below it makes no via. ``blocked``: also the vias closer than the margin to an
+    obstacle (a route cannot pass them where they are).
 
     >>> from rvp_pymunk.core.environment import OccupancyGrid
     >>> from rvp_pymunk.core.params import Params
@@ -108,7 +110,7 @@ def via_points(prob: Problem) -> list[int]:
         if abs(math.remainder(float(heading[k] - ref), 2 * math.pi)) > math.pi / 2 + 1e-9:
             vias.append(corners[k])  # the path now heads back against where it headed
             ref = heading[k]
-    if not vias:
+    if not vias or blocked:
         return vias
     clear = prob.grid.clearance(gp[vias]) >= prob.params.safety_margin
     return [k for k, ok in zip(vias, clear, strict=True) if ok]
@@ -130,14 +132,32 @@ def skips_path(route: FloatArray, prob: Problem) -> bool:
 _Leg = tuple[FloatArray, FloatArray, FloatArray]
 
 
-def _legs(prob: Problem, vias: list[int]) -> list[_Leg]:
+def _legs(prob: Problem, vias: list[int], at: dict[int, FloatArray] | None = None
+          ) -> list[_Leg]:
     """``(start, goal, reference)`` of each leg between the ends and ``vias``: the whole
     global path when there is none, else the leg's own part of it (the route of a loop's
-    last side would hug its first)."""
+    last side would hug its first). ``at``: where a route passes a via other than at the
+    via itself (a via inside the margin: the nearest point clear of it)."""
     gp = prob.global_path
     cuts = [0, *vias, len(gp) - 1]
-    legs = [(gp[i], gp[j], gp if not vias else gp[i:j + 1]) for i, j in itertools.pairwise(cuts)]
+    pos = {} if at is None else at
+    legs = [(pos.get(i, gp[i]), pos.get(j, gp[j]), gp if not vias else gp[i:j + 1])
+            for i, j in itertools.pairwise(cuts)]
     return [leg for leg in legs if not np.array_equal(leg[0], leg[1])]
+
+
+def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float) -> FloatArray:
+    """For each of ``points``, the nearest cell centre of ``maps``' grid whose clearance is
+    at least ``clearance`` (to within half a cell), ``(K, 2)``."""
+    big = maps.big
+    far = maps.clr < clearance
+    _, (ii, jj) = ndimage.distance_transform_edt(far, return_indices=True)
+    h, w = big.shape
+    j = np.clip(np.floor((points[:, 0] - big.origin[0]) / big.resolution), 0, w - 1).astype(int)
+    i = np.clip(np.floor((points[:, 1] - big.origin[1]) / big.resolution), 0, h - 1).astype(int)
+    cells = np.column_stack((jj[i, j], ii[i, j])).astype(np.float64)
+    out: FloatArray = big.origin + (cells + 0.5) * big.resolution
+    return out
 
 
 def _route(prob: Problem, legs: list[_Leg], maps: RouteMaps, deviation_weight: float = 0.5,
@@ -182,16 +202,40 @@ def rescue_guide(prob: Problem) -> Guide | None:
     maps = _maps(prob, legs) if legs else None
     route = _route(prob, legs, maps) if maps is not None else None
     if route is None or skips_path(route, prob):
-        vias = via_points(prob)
-        if not vias or len(vias) > MAX_VIAS:
+        found = _via_route(prob)
+        if found is None:
             return None
-        legs = _legs(prob, vias)
-        maps = _maps(prob, legs)
-        route = _route(prob, legs, maps)
-        if skips_path(route, prob):
-            return None
+        route, legs, maps = found
     assert maps is not None
     return _guide(prob, route, legs, maps)
+
+
+def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None:
+    """The route through the :func:`via_points` that keep the margin; if it skips part of
+    the path, through every via, each one inside the margin passed at the nearest point
+    that keeps the route's wanted clearance (a U-turn whose vertex an obstacle covers: the
+    route goes round the obstacle there, and does not cut the U-turn off). None if that
+    skips too, or there is no via, or more than :data:`MAX_VIAS`."""
+    clear = via_points(prob)
+    every = via_points(prob, blocked=True)
+    if not every or len(every) > MAX_VIAS:
+        return None
+    if clear:
+        legs = _legs(prob, clear)
+        maps = _maps(prob, legs)
+        route = _route(prob, legs, maps)
+        if not skips_path(route, prob):
+            return route, legs, maps
+        if clear == every:
+            return None
+    blocked = [k for k in every if k not in clear]
+    maps = _maps(prob, _legs(prob, every))
+    p = prob.params
+    moved = _nearest_clear(maps, prob.global_path[blocked],
+                           p.safety_margin + prob.grid.resolution)
+    legs = _legs(prob, every, dict(zip(blocked, moved, strict=True)))
+    route = _route(prob, legs, maps)
+    return None if skips_path(route, prob) else (route, legs, maps)
 
 
 def _guide(prob: Problem, route: FloatArray, legs: list[_Leg], maps: RouteMaps) -> Guide:
