@@ -13,6 +13,7 @@ import pytest
 from rvp_pymunk.cli import main
 from rvp_pymunk.core.geometry import densify
 from rvp_pymunk.errors import InputError
+from rvp_pymunk.io.laser import Scan
 from rvp_pymunk.io.moving import MovingCircle
 from rvp_pymunk.io.scenes import load_scene
 from rvp_pymunk.online.drive import closest_approach, drive
@@ -449,3 +450,36 @@ def test_sensed_grid_needs_the_time_with_a_tracker(tmp_path: Path) -> None:
     _, scan = sense_lidar(scene.grid, scene.stale_grid, (3.0, 3.0, 0.0), LaserModel(beams=90))
     with pytest.raises(InputError, match=r"t \(the scan's time\) is required with a tracker"):
         sensed_grid(scene.stale_grid, scan, tracker=Tracker(scene.stale_grid))
+
+
+def _no_return() -> Scan:
+    return Scan(index=0, stamp=0.0, pose=np.zeros(3), angle_min=0.0, angle_increment=0.1,
+                ranges=np.array([np.inf]))
+
+
+def test_sensed_grid_keeps_the_exact_points_of_a_prior_made_of_points() -> None:
+    # the point (5, 0.201) lies in the cell of centre (5.1, 0.3): judged against the centre,
+    # the straight path y = 0 keeps 0.3 m, but the prior's point is 0.201 m from it
+    from rvp_pymunk import OccupancyGrid, Params
+    from rvp_pymunk.online.drive import sensed_grid
+    from rvp_pymunk.online.replanner import Replanner
+
+    prior = OccupancyGrid.from_points([[5.0, 0.201]], 0.2, origin=(-2.0, -2.0), shape=(20, 60))
+    grid = sensed_grid(prior, _no_return())
+    assert grid.sensed == "points"
+    np.testing.assert_array_equal(grid.points, prior.points)
+    r = Replanner([[0.0, 0.0], [9.0, 0.0]], Params(safety_margin=0.3)).update((0.0, 0.0), grid)
+    d = np.hypot(*(densify(np.asarray(r.path), 0.001) - [5.0, 0.201]).T).min()
+    assert r.safe and d >= 0.3 - 1e-6
+
+
+def test_sensed_grid_refuses_a_prior_of_squares() -> None:
+    # a grid of exact points cannot hold squares: merging would measure to their centres
+    from rvp_pymunk import OccupancyGrid
+    from rvp_pymunk.online.drive import sensed_grid
+
+    v = np.zeros((20, 60))
+    v[11, 35] = 1.0
+    prior = OccupancyGrid(v, 0.2, (-2.0, -2.0), cells="squares")
+    with pytest.raises(InputError, match="squares"):
+        sensed_grid(prior, _no_return())

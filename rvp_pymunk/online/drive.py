@@ -178,8 +178,9 @@ def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
     Returns
     -------
     (OccupancyGrid, Scan)
-        :meth:`~rvp_pymunk.OccupancyGrid.from_points` of the prior's occupied cell centres
-        (their weights) and the scan's returns (weight 1), on the prior's geometry: its
+        :meth:`~rvp_pymunk.OccupancyGrid.from_points` of the prior's sensed points (their
+        weights; see :func:`sensed_grid`) and the scan's returns (weight 1), on the prior's
+        geometry: its
         safety checks measure to exactly those points. And the scan.
     """
     scan = laser.scan(true_grid, pose, moving, t=t, index=index)
@@ -191,20 +192,29 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
                 ) -> OccupancyGrid:
     """What a vehicle knows after a real or simulated ``scan``, for
     :meth:`Replanner.update <rvp_pymunk.online.replanner.Replanner.update>`: the stale map
-    ``prior``'s occupied cell centres (their weights) and the scan's returns (weight 1), and,
+    ``prior``'s sensed points (:attr:`~rvp_pymunk.OccupancyGrid.points`, their weights: its
+    occupied cell centres, or the exact points of a grid made of points; a prior of
+    ``cells="squares"`` is an ``InputError``) and the scan's returns (weight 1), and,
     given a ``tracker`` (of this prior), the points it predicts for what moves, its
     :meth:`~rvp_pymunk.online.tracking.Tracker.update` at time ``t`` (``clear_of``: the
     vehicle's ``(xy, radius)``, which no sweep enters). On the prior's geometry, as
     :meth:`~rvp_pymunk.OccupancyGrid.from_points`: the safety checks measure to exactly those
     points. ``t`` [s] is required with a tracker (its scans' times increase).
     """
+    if prior.sensed == "squares":
+        # a grid of exact points measures to points: the squares would shrink to their centres
+        raise InputError("sensed_grid: the prior's cells are squares (cells='squares'); a grid "
+                         "of exact returns measures to points only: give a prior of centres "
+                         "or of points")
     hits = scan.points()
     if tracker is not None:
         if t is None:
             raise InputError("sensed_grid: t (the scan's time) is required with a tracker")
         hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
-    pts = np.vstack((prior.cell_points, hits))
-    w = np.concatenate((prior.cell_weights, np.ones(len(hits))))
+    # the prior's sensed points: its exact points if it has them (a point cloud, a rotated
+    # ROS map), not the centres of the cells they fall in
+    pts = np.vstack((prior.points, hits))
+    w = np.concatenate((prior.weights, np.ones(len(hits))))
     return OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
                                      shape=prior.shape)
 
