@@ -286,3 +286,22 @@ def test_from_points_takes_numpy_numbers_for_shape_and_padding() -> None:
     assert c.shape == OccupancyGrid.from_points([[0.5, 0.5]], 0.2, padding=0.5).shape
     with pytest.raises(InputError, match=r"^shape: "):
         OccupancyGrid.from_points([[0.5, 0.5]], 0.2, origin=(0.0, 0.0), shape=(True, 5))
+
+
+@pytest.mark.parametrize("far", [1e154, 1e200, -1.7e308])
+def test_a_point_too_far_for_the_distance_arithmetic_is_an_input_error(far: float) -> None:
+    # a review: a point at 1e154 m made the KD-tree's squared distances overflow, and plan()
+    # raised scipy's bare ValueError ("Encountering floating point overflow")
+    pts = [[5.0, 0.1], [far, 0.0]]
+    with pytest.raises(InputError, match=r"^points: "):
+        OccupancyGrid.from_points(pts, 0.2, origin=(-1.0, -5.0), shape=(50, 60))
+    with pytest.raises(InputError, match=r"^points: "):
+        OccupancyGrid(np.zeros((5, 5)), 0.2, points=pts)
+
+
+def test_a_far_point_that_the_arithmetic_holds_still_counts() -> None:
+    pts = [[5.0, 0.1], [1e100, 0.0], [-1e100, -1e100]]
+    g = OccupancyGrid.from_points(pts, 0.2, origin=(-1.0, -5.0), shape=(50, 60))
+    assert g.polyline_clearance([[0.0, 0.0], [10.0, 0.0]]) == pytest.approx(0.1)
+    r = plan([[0.0, 0.0], [10.0, 0.0]], g, Params(safety_margin=0.3))
+    assert r.safe and seg_point_oracle(r.path, np.array(pts[:1])) >= 0.3 - 1e-9

@@ -58,6 +58,10 @@ _HALF_DIAG = 1.0 / math.sqrt(2.0)
 MAX_COORD = 1e9
 """Largest distance from (0, 0) a grid may reach [m]: UTM and other world coordinates fit
 (1e7 m), and the planner's arithmetic stays far from float overflow."""
+MAX_POINT = 1e150
+"""Largest ``|x|`` or ``|y|`` of an exact sensed point [m]. Points beyond a grid's raster
+count for safety wherever they are, but the KD-tree squares coordinate differences: from
+about 1e154 m they overflow (scipy refused the query with a bare ``ValueError``)."""
 MAX_CELLS = 50_000_000
 """Largest grid built from a description (a point cloud, a scene): 400 MB of float64."""
 
@@ -105,6 +109,9 @@ def _point_cloud(points: ArrayLike, weights: ArrayLike | None) -> tuple[FloatArr
         raise InputError(f"points: expected shape (N, 2), got {pts.shape}")
     if not np.all(np.isfinite(pts)):
         raise InputError("points: NaN or infinite coordinates")
+    if len(pts) and not float(np.abs(pts).max()) <= MAX_POINT:
+        raise InputError(f"points: a coordinate of {float(np.abs(pts).max()):.3g} m, beyond "
+                         f"{MAX_POINT:.0e} m (distances to it overflow; a unit mistake?)")
     if weights is None:
         w = np.ones(len(pts))
     else:
@@ -262,10 +269,12 @@ class OccupancyGrid:
             )
         values = np.zeros(shape, dtype=np.float64)
         if len(pts):
-            j = np.floor((pts[:, 0] - org[0]) / res).astype(np.int64)
-            i = np.floor((pts[:, 1] - org[1]) / res).astype(np.int64)
-            inside = (i >= 0) & (i < shape[0]) & (j >= 0) & (j < shape[1])
-            np.maximum.at(values, (i[inside], j[inside]), w[inside])
+            # cell indices in float first: a point far outside the raster has one beyond int64
+            jf = np.floor((pts[:, 0] - org[0]) / res)
+            i_f = np.floor((pts[:, 1] - org[1]) / res)
+            inside = (i_f >= 0) & (i_f < shape[0]) & (jf >= 0) & (jf < shape[1])
+            i, j = i_f[inside].astype(np.int64), jf[inside].astype(np.int64)
+            np.maximum.at(values, (i, j), w[inside])
         return cls(values, resolution=res, origin=org, points=pts, point_weights=w)
 
     @classmethod
