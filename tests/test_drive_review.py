@@ -333,3 +333,27 @@ def test_a_cycle_that_drives_beyond_what_was_sensed_is_warned_about(
     with caplog.at_level(logging.WARNING, logger="rvp_pymunk.online.drive"):
         drive(scene, speed=1.0, rate=10.0, sensor_range=8.0, max_cycles=1)
     assert "not sensed" not in caplog.text
+
+
+def test_the_grid_sensor_keeps_what_the_checks_measure_to() -> None:
+    # a review: sense() rebuilt the known grid from the cells' values, so a true map of
+    # exact points (a point cloud, a rotated ROS map) was judged by its cell centres, and a
+    # map of squares by the squares' centres: a plan 0.2 m from them was called safe at 0.3
+    from rvp_pymunk.online.drive import sense
+
+    pts = OccupancyGrid.from_points([[5.0, 0.201], [15.0, 0.201]], 0.2, origin=(-2.0, -2.0),
+                                    shape=(20, 120))
+    prior = OccupancyGrid.from_points([[15.0, 0.201]], 0.2, origin=(-2.0, -2.0),
+                                      shape=(20, 120))
+    seen = sense(pts, prior, np.zeros(2), 8.0)  # the first point in range, the second beyond
+    assert seen.sensed == "points"
+    np.testing.assert_array_equal(seen.points, [[5.0, 0.201], [15.0, 0.201]])
+    r = Replanner([[0.0, 0.0], [9.0, 0.0]], Params(safety_margin=0.3)).update((0.0, 0.0), seen)
+    from rvp_pymunk.core.geometry import densify
+
+    near = np.hypot(*(densify(np.asarray(r.path), 1e-3) - [5.0, 0.201]).T).min()
+    assert r.safe and near >= 0.3 - 1e-6
+    v = np.zeros((20, 120))
+    v[11, 35] = 1.0
+    sq = OccupancyGrid(v, 0.2, (-2.0, -2.0), cells="squares")
+    assert sense(sq, sq, np.zeros(2), 8.0).sensed == "squares"

@@ -158,12 +158,22 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
     """What the vehicle knows at ``pose``: the true map within ``rng_m``, the prior beyond.
 
     Both grids must share geometry (the scene's map plus new obstacles, and the map alone).
+    It keeps what the checks measure to: the cells (centres or squares, as ``true_grid``'s),
+    or the exact points (the true ones within ``rng_m``, the prior's beyond).
     """
     rng_m = min(float(rng_m), _diagonal(true_grid, pose))
+    if "points" in (true_grid.sensed, prior.sensed):
+        if "squares" in (true_grid.sensed, prior.sensed):
+            raise InputError("sense: a grid of exact points and one of squares cannot merge")
+        tp, pp = true_grid.points, prior.points
+        tin, out = np.hypot(*(tp - pose).T) <= rng_m, np.hypot(*(pp - pose).T) > rng_m
+        w = np.concatenate((true_grid.weights[tin], prior.weights[out]))
+        return OccupancyGrid.from_points(np.vstack((tp[tin], pp[out])), true_grid.resolution,
+                                         weights=w, origin=true_grid.origin, shape=true_grid.shape)
     xs, ys = true_grid.cell_centres()
     near = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 <= rng_m**2
     values = np.where(near, true_grid.values, prior.values)
-    return OccupancyGrid(values, true_grid.resolution, true_grid.origin)
+    return OccupancyGrid(values, true_grid.resolution, true_grid.origin, cells=true_grid.cells)
 
 
 def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
@@ -201,18 +211,15 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
     :meth:`~rvp_pymunk.OccupancyGrid.from_points`: the safety checks measure to exactly those
     points. ``t`` [s] is required with a tracker (its scans' times increase).
     """
-    if prior.sensed == "squares":
-        # a grid of exact points measures to points: the squares would shrink to their centres
-        raise InputError("sensed_grid: the prior's cells are squares (cells='squares'); a grid "
-                         "of exact returns measures to points only: give a prior of centres "
-                         "or of points")
+    if prior.sensed == "squares":  # a grid of points cannot hold squares: not their centres
+        raise InputError("sensed_grid: a prior of cells='squares' cannot merge with exact "
+                         "returns (a grid of points); give a prior of centres or of points")
     hits = scan.points()
     if tracker is not None:
         if t is None:
             raise InputError("sensed_grid: t (the scan's time) is required with a tracker")
         hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
-    # the prior's sensed points: its exact points if it has them (a point cloud, a rotated
-    # ROS map), not the centres of the cells they fall in
+    # the prior's exact points if it has them (a point cloud, a rotated map), not their cells
     pts = np.vstack((prior.points, hits))
     w = np.concatenate((prior.weights, np.ones(len(hits))))
     return OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
