@@ -357,3 +357,20 @@ def test_the_grid_sensor_keeps_what_the_checks_measure_to() -> None:
     v[11, 35] = 1.0
     sq = OccupancyGrid(v, 0.2, (-2.0, -2.0), cells="squares")
     assert sense(sq, sq, np.zeros(2), 8.0).sensed == "squares"
+
+
+def test_the_safe_prefix_stops_before_a_dip_between_its_samples() -> None:
+    # a review: the prefix was cut at the first sample (res / 2 apart) closer than d_c; a path
+    # whose samples all keep d_c but that dips below it between two of them (the exact check
+    # made it unsafe) was driven whole
+    import dataclasses
+
+    from rvp_pymunk import plan
+    from rvp_pymunk.online.drive import _safe_prefix
+
+    grid = OccupancyGrid.from_points([[1.0, 0.299]], 0.2, origin=(-1.0, -1.0), shape=(10, 20))
+    free = plan([[0.0, 0.0], [2.0, 0.0]], OccupancyGrid(np.zeros((10, 20)), 0.2, (-1.0, -1.0)))
+    path = np.column_stack((np.linspace(0.0, 2.0, 26), np.zeros(26)))  # samples 0.08 m apart
+    assert grid.clearance(path).min() >= 0.3 > grid.polyline_clearance(path)
+    r = dataclasses.replace(free, path=path, safe=False)
+    assert _safe_prefix(r, grid, 0.3) <= 1.0 - 0.3

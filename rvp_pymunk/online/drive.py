@@ -158,8 +158,7 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
     """What the vehicle knows at ``pose``: the true map within ``rng_m``, the prior beyond.
 
     Both grids must share geometry (the scene's map plus new obstacles, and the map alone).
-    It keeps what the checks measure to: the cells (centres or squares, as ``true_grid``'s),
-    or the exact points (the true ones within ``rng_m``, the prior's beyond).
+    It keeps what the checks measure to: cells (as ``true_grid``'s) or exact points.
     """
     rng_m = min(float(rng_m), _diagonal(true_grid, pose))
     if "points" in (true_grid.sensed, prior.sensed):
@@ -202,9 +201,8 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
                 ) -> OccupancyGrid:
     """What a vehicle knows after a real or simulated ``scan``, for
     :meth:`Replanner.update <rvp_pymunk.online.replanner.Replanner.update>`: the stale map
-    ``prior``'s sensed points (:attr:`~rvp_pymunk.OccupancyGrid.points`, their weights: its
-    occupied cell centres, or the exact points of a grid made of points; a prior of
-    ``cells="squares"`` is an ``InputError``) and the scan's returns (weight 1), and,
+    ``prior``'s sensed points (their weights: its cell centres, or its exact points; a prior
+    of ``cells="squares"`` is an ``InputError``) and the scan's returns (weight 1), and,
     given a ``tracker`` (of this prior), the points it predicts for what moves, its
     :meth:`~rvp_pymunk.online.tracking.Tracker.update` at time ``t`` (``clear_of``: the
     vehicle's ``(xy, radius)``, which no sweep enters). On the prior's geometry, as
@@ -219,7 +217,6 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
         if t is None:
             raise InputError("sensed_grid: t (the scan's time) is required with a tracker")
         hits = np.vstack((hits, tracker.update(scan, t, clear_of)))
-    # the prior's exact points if it has them (a point cloud, a rotated map), not their cells
     pts = np.vstack((prior.points, hits))
     w = np.concatenate((prior.weights, np.ones(len(hits))))
     return OccupancyGrid.from_points(pts, prior.resolution, weights=w, origin=prior.origin,
@@ -319,6 +316,9 @@ def _safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
     pts = densify(result.path, 0.5 * grid.resolution)
     clr = grid.clearance(pts)
     bad = np.flatnonzero(clr < d_c)
+    if not len(bad):  # the exact check's dip between samples: the first piece that can dip
+        half = 0.5 * np.hypot(*np.diff(pts, axis=0).T)  # (clearance is 1-Lipschitz)
+        bad = np.flatnonzero(np.minimum(clr[:-1], clr[1:]) - half < d_c)
     if not len(bad):
         return math.inf
     s = arc_length(pts)
