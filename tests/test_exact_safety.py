@@ -305,3 +305,23 @@ def test_a_far_point_that_the_arithmetic_holds_still_counts() -> None:
     assert g.polyline_clearance([[0.0, 0.0], [10.0, 0.0]]) == pytest.approx(0.1)
     r = plan([[0.0, 0.0], [10.0, 0.0]], g, Params(safety_margin=0.3))
     assert r.safe and seg_point_oracle(r.path, np.array(pts[:1])) >= 0.3 - 1e-9
+
+
+def test_an_occupied_cell_without_a_given_point_still_counts() -> None:
+    # a review: OccupancyGrid(values, points=...) measured to the points alone, so an occupied
+    # cell that holds none of them (here all of them: no points at all) was no obstacle for
+    # safety, and a path straight through the block was called safe
+    values = np.zeros((50, 100))
+    values[20:28, 45:52] = 1.0
+    grid = OccupancyGrid(values, 0.2, points=np.zeros((0, 2)))
+    centres = OccupancyGrid(values, 0.2).points
+    np.testing.assert_array_equal(np.sort(grid.points, axis=0), np.sort(centres, axis=0))
+    r = plan([[1.0, 5.0], [19.0, 5.0]], grid, Params(safety_margin=0.3))
+    assert r.safe and seg_point_oracle(r.path, centres) >= 0.3 - 1e-9
+    # a cell that holds a point is that point (not its centre too)
+    one = OccupancyGrid([[0.0, 1.0]], 1.0, points=[[1.2, 0.3]])
+    assert one.points.tolist() == [[1.2, 0.3]]
+    # and the crop of a grid of points keeps exactly its points
+    cloud = OccupancyGrid.from_points([[0.4, 0.4], [1.0, 1.0], [2.2, 0.2]], 0.2)
+    assert cloud.crop((0.0, 0.0), (1.1, 1.1)).points.tolist() == [[0.4, 0.4], [1.0, 1.0],
+                                                                  [2.2, 0.2]]

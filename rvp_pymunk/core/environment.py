@@ -126,6 +126,30 @@ def _point_cloud(points: ArrayLike, weights: ArrayLike | None) -> tuple[FloatArr
     return pts, w
 
 
+def _cell_index(pts: FloatArray, res: float, org: FloatArray, shape: tuple[int, int]
+                ) -> tuple[IntArray, IntArray, NDArray[np.bool_]]:
+    """Row and column of the cell of each point (in float first: a point far outside the
+    raster has one beyond int64), and whether it is inside the raster."""
+    jf = np.floor((pts[:, 0] - org[0]) / res)
+    i_f = np.floor((pts[:, 1] - org[1]) / res)
+    inside = (i_f >= 0) & (i_f < shape[0]) & (jf >= 0) & (jf < shape[1])
+    return i_f[inside].astype(np.int64), jf[inside].astype(np.int64), inside
+
+
+def _with_empty_cells(values: FloatArray, res: float, org: FloatArray, pts: FloatArray,
+                      w: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The exact points ``pts`` (weights ``w``) and the centre of every occupied cell of
+    ``values`` that holds none of them (its weight): an occupied cell is never lost."""
+    held = np.zeros(values.shape, dtype=bool)
+    i, j, _ = _cell_index(pts, res, org, values.shape)
+    held[i, j] = True
+    ei, ej = np.nonzero((values > 0) & ~held)
+    if len(ei):
+        pts = np.vstack((pts, org + (np.column_stack((ej, ei)) + 0.5) * res))
+        w = np.concatenate((w, values[ei, ej]))
+    return np.ascontiguousarray(pts, dtype=np.float64), np.ascontiguousarray(w, dtype=np.float64)
+
+
 class OccupancyGrid:
     """An occupancy grid of obstacle weights, row 0 at the bottom.
 
@@ -142,7 +166,8 @@ class OccupancyGrid:
         the point at its centre (the default) or its whole square (conservative).
     points : array_like, shape (K, 2), optional
         The exact sensed points the raster was made from (see :meth:`from_points`): the
-        safety checks measure to them (those of weight ``> 0``) instead of to the cells.
+        safety checks measure to them (those of weight ``> 0``) instead of to the cells; an
+        occupied cell that holds none of them counts as its centre (it joins the points).
     point_weights : array_like, shape (K,), optional
         Their weights (1 by default).
 
@@ -201,7 +226,7 @@ class OccupancyGrid:
                 raise InputError("cells: exact points and cells='squares' exclude each other")
             pts, w = _point_cloud(points, point_weights)
             keep = w > 0
-            pts, w = np.ascontiguousarray(pts[keep]), np.ascontiguousarray(w[keep])
+            pts, w = _with_empty_cells(arr, self.resolution, org, pts[keep], w[keep])
             pts.setflags(write=False)
             w.setflags(write=False)
             self._exact = (pts, w)
@@ -269,11 +294,7 @@ class OccupancyGrid:
             )
         values = np.zeros(shape, dtype=np.float64)
         if len(pts):
-            # cell indices in float first: a point far outside the raster has one beyond int64
-            jf = np.floor((pts[:, 0] - org[0]) / res)
-            i_f = np.floor((pts[:, 1] - org[1]) / res)
-            inside = (i_f >= 0) & (i_f < shape[0]) & (jf >= 0) & (jf < shape[1])
-            i, j = i_f[inside].astype(np.int64), jf[inside].astype(np.int64)
+            i, j, inside = _cell_index(pts, res, org, shape)
             np.maximum.at(values, (i, j), w[inside])
         return cls(values, resolution=res, origin=org, points=pts, point_weights=w)
 
@@ -361,8 +382,14 @@ class OccupancyGrid:
         pts, wts = self._exact
         top = org + np.array([j1 - j0, i1 - i0]) * res
         keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1)
-        return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, points=pts[keep],
-                             point_weights=wts[keep])
+        # the points as they are: every occupied cell holds one already (its centre if no
+        # other), and placing them on the crop's origin again could round one across an edge
+        out = OccupancyGrid(self.values[i0:i1, j0:j1], res, org)
+        kept = (pts[keep], wts[keep])
+        for a in kept:
+            a.setflags(write=False)
+        out._exact = kept
+        return out
 
     @cached_property
     def _cells(self) -> tuple[FloatArray, FloatArray]:
