@@ -110,8 +110,8 @@ def _point_cloud(points: ArrayLike, weights: ArrayLike | None) -> tuple[FloatArr
     if not np.all(np.isfinite(pts)):
         raise InputError("points: NaN or infinite coordinates")
     if len(pts) and not float(np.abs(pts).max()) <= MAX_POINT:
-        raise InputError(f"points: a coordinate of {float(np.abs(pts).max()):.3g} m, beyond "
-                         f"{MAX_POINT:.0e} m (distances to it overflow; a unit mistake?)")
+        raise InputError(f"points: a coordinate of {float(np.abs(pts).max()):.3g} m is too "
+                         f"large (beyond {MAX_POINT:.0e} m distances overflow; a unit mistake?)")
     if weights is None:
         w = np.ones(len(pts))
     else:
