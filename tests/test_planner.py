@@ -255,3 +255,18 @@ def test_bad_injection_and_seed_are_refused() -> None:
     with pytest.raises(rvp.InputError, match="too large"):
         rvp.OccupancyGrid.from_points([[0.0, 0.0], [1e300, 1.0]], resolution=0.2)
     assert rvp.Params(seed=np.int64(3)).seed == 3
+
+
+def test_a_diverged_plan_that_returns_a_safe_path_says_safe() -> None:
+    # a review: the global path's spike reaches the point, its even resampling (out_spacing
+    # 5 m) skips the spike and keeps the margin; every pass diverged, and the result was
+    # status "diverged" with safe=True: the status must agree with the flag
+    grid = rvp.OccupancyGrid.from_points([[5.0, 1.0]], 0.2, origin=(-1, -3), shape=(30, 60))
+    spike = [[0, 0], [4.9, 0], [5.0, 1.1], [5.1, 0], [10, 0]]
+    p = rvp.Params(safety_margin=0.3, out_spacing=5.0, dt=1e8, rescue=False, max_iters=2)
+    for r in (rvp.plan(spike, grid, p), rvp.reshape(spike, grid, p)):
+        assert all(h.outcome == "diverged" for h in r.history)
+        assert r.safe and dense_clearance(r.path, grid, 0.01) >= 0.3
+        assert r.status is rvp.Status.SAFE
+    r = rvp.plan([[0, 1.0], [10, 1.0]], grid, p.replace(out_spacing=None))
+    assert r.status is rvp.Status.DIVERGED and not r.safe  # an unsafe input path: diverged

@@ -69,7 +69,8 @@ class Status(enum.Enum):
     INVALID_GOAL = "invalid_goal"
     """The goal is closer than ``d_c`` to an obstacle: no path can be safe."""
     DIVERGED = "diverged"
-    """The integration went non-finite even with smaller steps; the input path is returned."""
+    """The integration went non-finite even with smaller steps; the input path is returned
+    (and it collides: an input path, evenly resampled, that keeps the margin is ``SAFE``)."""
     TIMEOUT = "timeout"
     """``time_budget`` ran out; the best path so far is returned (``safe`` tells if it is)."""
     DETOUR_TOO_LONG = "detour_too_long"
@@ -149,6 +150,8 @@ def _result(
     its deviation when already known (computed otherwise)."""
     chk = check if check is not None else prob.check(path)
     safe = not chk.collides
+    if safe and status is Status.DIVERGED:
+        status = None  # the input path returned keeps the margin: the status says so
     if safe and prob.too_long(path):
         safe = False
         if status is None or status is Status.TIMEOUT:
