@@ -270,3 +270,18 @@ def test_a_diverged_plan_that_returns_a_safe_path_says_safe() -> None:
         assert r.status is rvp.Status.SAFE
     r = rvp.plan([[0, 1.0], [10, 1.0]], grid, p.replace(out_spacing=None))
     assert r.status is rvp.Status.DIVERGED and not r.safe  # an unsafe input path: diverged
+
+
+def test_an_invalid_start_is_never_safe_even_at_a_tie_of_roundings() -> None:
+    # a review: the point is 0.3 m from the start to the last bit; the KD-tree's distance
+    # rounds to 0.29999999999999993 (invalid start), the segment's to 0.3 (keeps the margin),
+    # and the result was status invalid_start with safe=True
+    start, goal = [0.19986317012618082, -0.96907549366905], [4.619467840314968, -3.3072573854912957]
+    pt = [-0.06531311008514638, -0.8287845801597152]
+    grid = rvp.OccupancyGrid.from_points([pt], 0.2, origin=(-1.0, -4.5), shape=(40, 40))
+    assert grid.clearance([start])[0] < 0.3 <= grid.polyline_clearance(np.array([start, goal]))
+    for r in (rvp.plan([start, goal], grid, rvp.Params(safety_margin=0.3)),
+              rvp.reshape([start, goal], grid, rvp.Params(safety_margin=0.3)),
+              rvp.plan([goal, start], grid, rvp.Params(safety_margin=0.3))):
+        assert r.status in (rvp.Status.INVALID_START, rvp.Status.INVALID_GOAL)
+        assert not r.safe

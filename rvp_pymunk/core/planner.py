@@ -149,7 +149,9 @@ def _result(
     """The :class:`Result` of ``path``: ``check`` its exact collision check and ``deviation``
     its deviation when already known (computed otherwise)."""
     chk = check if check is not None else prob.check(path)
-    safe = not chk.collides
+    # an end closer than d_c makes no path safe, also where the endpoint's distance and the
+    # segment's round to the two sides of d_c
+    safe = not chk.collides and status not in (Status.INVALID_START, Status.INVALID_GOAL)
     if safe and status is Status.DIVERGED:
         status = None  # the input path returned keeps the margin: the status says so
     if safe and prob.too_long(path):
