@@ -262,3 +262,20 @@ def test_replanner_near_its_goal_decides_the_same_in_any_frame(
     assert r.path[-1].tolist() == [x0 + 10.0, y0]
     with pytest.raises(rvp.InputError, match="is the local goal itself"):
         rp.update((x0 + 10.0, y0), grid)
+
+
+def test_a_pose_near_a_point_beyond_the_raster_is_an_invalid_start() -> None:
+    # a review: the look-ahead window (a crop of the sensed grid) kept only the points within
+    # 1 m of the raster, so a vehicle 4 m off the raster, 0.2 m from a return out there, got
+    # status "unsafe" (judged on the whole grid afterwards) where plan() says invalid_start
+    # (rvp drive backs away on invalid_start only)
+    grid = rvp.OccupancyGrid.from_points([[-4.0, 0.2], [5.0, 1.5]], 0.1, origin=(0.0, -2.0),
+                                         shape=(40, 100))
+    gp = [[-4.0, 0.0], [8.0, 0.0]]
+    assert rvp.plan(gp, grid, rvp.Params(safety_margin=0.3)).status is rvp.Status.INVALID_START
+    rp = Replanner(gp, rvp.Params(safety_margin=0.3), lookahead=12.0)
+    r = rp.update((-4.0, 0.0), grid)
+    assert r.status is rvp.Status.INVALID_START and not r.safe
+    # a crop keeps the points inside the box asked for, also beyond the raster
+    c = grid.crop((-5.0, -1.0), (1.0, 1.0))
+    assert c.points.tolist() == [[-4.0, 0.2]]

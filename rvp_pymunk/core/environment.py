@@ -359,8 +359,9 @@ class OccupancyGrid:
         """The cells whose extent meets the box ``lo``-``hi`` [m], at least one cell.
 
         The crop keeps :attr:`cells`; a grid with exact points keeps those within ``margin``
-        [m] of the cropped extent. A check on the crop therefore ignores what lies further
-        out: the planner's own verdict uses the whole grid it was passed.
+        [m] of the cropped extent and those inside the box (beyond the raster too). A check
+        on the crop therefore ignores what lies further out: the planner's own verdict uses
+        the whole grid it was passed.
 
         Examples
         --------
@@ -381,7 +382,8 @@ class OccupancyGrid:
             return OccupancyGrid(self.values[i0:i1, j0:j1], res, org, cells=self.cells)
         pts, wts = self._exact
         top = org + np.array([j1 - j0, i1 - i0]) * res
-        keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1)
+        keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1) | np.all(
+            (pts >= lo_) & (pts <= hi_), axis=1)
         # the points as they are: every occupied cell holds one already (its centre if no
         # other), and placing them on the crop's origin again could round one across an edge
         out = OccupancyGrid(self.values[i0:i1, j0:j1], res, org)
