@@ -226,12 +226,17 @@ class OccupancyGrid:
                 raise InputError("cells: exact points and cells='squares' exclude each other")
             pts, w = _point_cloud(points, point_weights)
             keep = w > 0
-            pts, w = _with_empty_cells(arr, self.resolution, org, pts[keep], w[keep])
-            pts.setflags(write=False)
-            w.setflags(write=False)
-            self._exact = (pts, w)
+            self._keep(*_with_empty_cells(arr, self.resolution, org, pts[keep], w[keep]))
         elif point_weights is not None:
             raise InputError("point_weights: given without points")
+
+    def _keep(self, pts: FloatArray, w: FloatArray) -> None:
+        """Keep the valid exact points ``pts`` (weights ``w > 0``), every occupied cell
+        holding one (what :func:`_with_empty_cells` makes sure of)."""
+        pts, w = np.ascontiguousarray(pts, np.float64), np.ascontiguousarray(w, np.float64)
+        pts.setflags(write=False)
+        w.setflags(write=False)
+        self._exact = (pts, w)
 
     @property
     def sensed(self) -> str:
@@ -296,7 +301,10 @@ class OccupancyGrid:
         if len(pts):
             i, j, inside = _cell_index(pts, res, org, shape)
             np.maximum.at(values, (i, j), w[inside])
-        return cls(values, resolution=res, origin=org, points=pts, point_weights=w)
+        grid = cls(values, resolution=res, origin=org)
+        keep = w > 0
+        grid._keep(pts[keep], w[keep])  # each occupied cell holds a point: it was made so
+        return grid
 
     @classmethod
     def from_ros_yaml(cls, path: str | os.PathLike[str], *, unknown: str | float = "occupied"
@@ -387,10 +395,7 @@ class OccupancyGrid:
         # the points as they are: every occupied cell holds one already (its centre if no
         # other), and placing them on the crop's origin again could round one across an edge
         out = OccupancyGrid(self.values[i0:i1, j0:j1], res, org)
-        kept = (pts[keep], wts[keep])
-        for a in kept:
-            a.setflags(write=False)
-        out._exact = kept
+        out._keep(pts[keep], wts[keep])
         return out
 
     @cached_property
