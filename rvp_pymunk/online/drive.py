@@ -189,8 +189,7 @@ def sense_lidar(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: ArrayLike,
     (OccupancyGrid, Scan)
         :meth:`~rvp_pymunk.OccupancyGrid.from_points` of the prior's sensed points (their
         weights; see :func:`sensed_grid`) and the scan's returns (weight 1), on the prior's
-        geometry: its
-        safety checks measure to exactly those points. And the scan.
+        geometry: its safety checks measure to exactly those points. And the scan.
     """
     scan = laser.scan(true_grid, pose, moving, t=t, index=index)
     return sensed_grid(prior, scan, tracker=tracker, t=t, clear_of=clear_of), scan
