@@ -116,15 +116,15 @@ def test_missing_scene_file_and_bad_options_exit_2(tmp_path: Path,
     ("command", "option", "value"),
     [("replay", "--margin", "0_3"), ("replay", "--every", "1_0"), ("replay", "--resolution", "\u0660.\u0665"),
      ("animate", "--fps", "2_0"), ("drive", "--beams", "3_60"), ("drive", "--fov", "2_70"),
-     ("drive", "--speed", "1_5")],
+     ("drive", "--speed", "1_5"), ("bench", "--n", "1_0"), ("bench", "--resolution", "0_2")],
 )
 def test_a_number_option_is_decimal_ascii(tmp_path: Path, capsys: pytest.CaptureFixture[str],
                                           command: str, option: str, value: str) -> None:
     """A review: Python's float() read --margin 0_3 as 3.0 m (a digit separator), and
     non-ASCII digits as digits; an option is now refused unless it spells a decimal."""
-    target = {"replay": str(DATA / "aces_small"), "animate": str(SCENES / "one_obstacle.toml"),
-              "drive": str(SCENES / "drive_depot.toml")}[command]
-    assert main([command, target, "--out", str(tmp_path / "o"), option, value]) == 2
+    target = {"replay": [str(DATA / "aces_small")], "animate": [str(SCENES / "one_obstacle.toml")],
+              "drive": [str(SCENES / "drive_depot.toml")], "bench": ["--seed", "1"]}[command]
+    assert main([command, *target, "--out", str(tmp_path / "o"), option, value]) == 2
     err = capsys.readouterr().err
     assert f"argument {option}: expected " in err and repr(value) in err
     assert not (tmp_path / "o").exists()

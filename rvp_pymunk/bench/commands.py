@@ -12,7 +12,7 @@ from typing import Any
 
 from .._shared.files import check_outputs
 from .._shared.progress import Progress
-from .._shared.validate import integer
+from .._shared.validate import integer, integer_option, number_option
 from .._shared.validate import seed as valid_seed
 from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
@@ -128,13 +128,13 @@ def _cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _add_config_args(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--resolution", type=float, default=None, metavar="R",
+    p.add_argument("--resolution", type=number_option, default=None, metavar="R",
                    help="grid cell size [m] (default 0.2)")
-    p.add_argument("--map-size", type=float, nargs=2, default=None, metavar=("W", "H"),
+    p.add_argument("--map-size", type=number_option, nargs=2, default=None, metavar=("W", "H"),
                    help="map width and height [m] (default 20 20)")
-    p.add_argument("--clutter", type=int, nargs=2, default=None, metavar=("LO", "HI"),
+    p.add_argument("--clutter", type=integer_option, nargs=2, default=None, metavar=("LO", "HI"),
                    help="number of objects, a range (default 5 25)")
-    p.add_argument("--curvature", type=float, nargs=2, default=None, metavar=("LO", "HI"),
+    p.add_argument("--curvature", type=number_option, nargs=2, default=None, metavar=("LO", "HI"),
                    help="curvature level of the global path, within [0, 1] (default 0 1)")
     p.add_argument("--kinds", default=None, metavar="K1,K2",
                    help=f"obstacle kinds drawn, comma-separated, of {','.join(ALL_KINDS)} "
@@ -149,8 +149,9 @@ def register(sub: Any) -> None:
                "generator knobs (else exit 2, nothing written): ids 0 .. N-1 are rewritten "
                "(with the same bits) and the others kept. For another seed or configuration "
                "use another --out.")
-    d.add_argument("--n", type=int, required=True, help="number of scenarios")
-    d.add_argument("--seed", type=int, required=True, help="benchmark seed, an integer in [0, 2**63 - 1]")
+    d.add_argument("--n", type=integer_option, required=True, help="number of scenarios")
+    d.add_argument("--seed", type=integer_option, required=True,
+                   help="benchmark seed, an integer in [0, 2**63 - 1]")
     d.add_argument("--out", required=True, help="output folder")
     _add_config_args(d)
     d.set_defaults(func=_cmd_dataset)
@@ -165,13 +166,14 @@ def register(sub: Any) -> None:
                "DIR/previous-K/) or another --out. summary.json and report.md are rewritten "
                "whenever a run ends, also by an error or Ctrl-C. Exit codes: 0 done, 2 bad "
                "input, 130 Ctrl-C.")
-    b.add_argument("--n", type=int, default=None,
+    b.add_argument("--n", type=integer_option, default=None,
                    help="number of scenarios; on a resumed folder it may grow, or shrink "
                         "(records of ids >= N are kept but left out of the summary)")
-    b.add_argument("--seed", type=int, default=None, help="benchmark seed, an integer in [0, 2**63 - 1]")
+    b.add_argument("--seed", type=integer_option, default=None,
+                   help="benchmark seed, an integer in [0, 2**63 - 1]")
     b.add_argument("--planners", default=None,
                    help=f"comma-separated planners (default all: {','.join(PLANNERS)})")
-    b.add_argument("--workers", type=int, default=None,
+    b.add_argument("--workers", type=integer_option, default=None,
                    help="local worker processes (default 1, at most 4 per core)")
     b.add_argument("--dask", default=None, metavar="ADDRESS",
                    help="run on a Dask scheduler, e.g. tcp://host:8786")
