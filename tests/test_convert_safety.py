@@ -282,6 +282,45 @@ def test_the_aces_no_echo_readings_are_inside_range_max(tmp_path: Path) -> None:
     assert any(s.valid(max_range=60.0).sum() > s.valid(max_range=49.99).sum() for s in bag.scans)
 
 
+def _laser_scans(bag: Path) -> list[Any]:
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([bag]) as r:
+        conn = [c for c in r.connections if c.topic == "/scan"]
+        return [r.deserialize(raw, c.msgtype) for c, _, raw in r.messages(conn)]
+
+
+def test_ros_tools_are_shown_a_range_max_below_the_no_echo_value(tmp_path: Path) -> None:
+    """A review: the LaserScans' range_max was above aces' 50 m no-echo value, so RViz2,
+    Foxglove and a costmap took those readings (2 % of the beams here, a quarter on the
+    campus log) for walls (REP 117: a range above range_max is no return). The LaserScans
+    now show 49.99 m; the ranges are as in the log, and read_bag gives the log's limit
+    back, so a replay of the bag still sees every return the log has."""
+    bag = convert(ACES, tmp_path / "bag")
+    shown = _laser_scans(bag)
+    assert {float(m.range_max) for m in shown} == {float(np.float32(49.99))}
+    log = read_carmen(ACES, max_range=float(np.finfo(np.float32).max))
+    for m, s in zip(shown, log.scans, strict=True):
+        assert np.array_equal(np.asarray(m.ranges, np.float64), s.ranges)
+    assert sum(int((np.asarray(m.ranges) >= m.range_max).sum()) for m in shown) >= 70
+    back = read_laser_bag(bag)
+    assert {s.range_max for s in back.scans} == {float(np.nextafter(np.float32(50.0),
+                                                                    np.float32(60)))}
+
+
+def test_a_bag_without_our_range_max_reads_its_laserscans_own(tmp_path: Path) -> None:
+    """A bag whose meta topic lacks the scans' range_max (a bag written before it, or
+    filtered to fewer scans) reads each LaserScan's range_max, as any bag's."""
+    old = read_laser_bag(DATA / "aces_small")
+    assert [s.range_max for s in old.scans] == [
+        float(m.range_max) for m in _laser_scans(DATA / "aces_small")]
+    with pytest.raises(InputError, match="shown_range_max: must be"):
+        write_bag(tmp_path / "b", _log(), shown_range_max=-1.0)
+    back = read_laser_bag(write_bag(tmp_path / "c", _log(), shown_range_max=30.0))
+    assert [s.range_max for s in back.scans] == [40.0, 40.0]
+    assert {float(m.range_max) for m in _laser_scans(tmp_path / "c")} == {30.0}
+
+
 def test_a_robotlaser_keeps_its_own_smaller_maximum(tmp_path: Path) -> None:
     line = (f"ROBOTLASER1 0 {-math.pi / 2!r} {math.pi!r} {math.pi / 2!r} 30.0 0.01 0 "
             "3 1.0 45.0 35.0 0 1.0 2.0 0.0 0.9 2.0 0.0 0.1 0.0 0.5 0.3 0.0 1.0 host 1.0")

@@ -64,7 +64,7 @@ import json
 import logging
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -259,6 +259,21 @@ def _path_of(src: Path, topic: str, m: Any) -> FloatArray:
     return xy
 
 
+def _unrun(runs: Any, n: int, kind: Callable[[Any], Any]) -> list[Any] | None:
+    """The ``n`` values of the meta topic's runs ``[[value, count], ...]``, or None when
+    they are missing, malformed or of another length (a bag not all of write_bag's)."""
+    out: list[Any] = []
+    try:
+        for value, count in runs:
+            c = int(count)
+            if not 0 <= c <= n - len(out):
+                return None
+            out += [kind(value)] * c
+    except (TypeError, ValueError, OverflowError):
+        return None
+    return out if len(out) == n else None
+
+
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
            stamps: list[float], meta: dict[str, Any], mirrored: BoolArray, keep: BoolArray
            ) -> list[Scan]:
@@ -270,11 +285,9 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
     reversed and ``angle_min`` becomes ``-(angle_min + (n - 1) angle_increment)`` (rounded to
     float32 as every reader's), the increment unchanged.
     """
-    kinds: list[str] = []
-    for kind, n in meta.get("kinds", []):
-        kinds += [str(kind)] * int(n)
-    if len(kinds) != len(scan_msgs):
-        kinds = ["LaserScan"] * len(scan_msgs)
+    kinds = _unrun(meta.get("kinds"), len(scan_msgs), str) or ["LaserScan"] * len(scan_msgs)
+    # a bag of write_bag keeps each scan's own range_max (its LaserScans may show a smaller)
+    maxes = _unrun(meta.get("range_max"), len(scan_msgs), float)
     scans = []
     for k, (_, m) in enumerate(scan_msgs):
         if not keep[k]:
@@ -283,8 +296,9 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
         if not np.all(np.isfinite(pose)):
             raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
         amin, inc = float(m.angle_min), float(m.angle_increment)
+        rmax = float(m.range_max) if maxes is None else maxes[k]
         ranges = np.asarray(m.ranges, dtype=np.float32).astype(np.float64)
-        why = scan_fault(amin, inc, float(m.range_min), float(m.range_max), len(ranges))
+        why = scan_fault(amin, inc, float(m.range_min), rmax, len(ranges))
         if why is not None:
             raise _fail(src, f"topic {topic}: scan {k}: {why}")
         if mirrored[k]:
@@ -292,8 +306,7 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
             ranges = ranges[::-1].copy()
         scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=amin,
                           angle_increment=inc, ranges=ranges,
-                          range_min=float(m.range_min), range_max=float(m.range_max),
-                          kind=kinds[k]))
+                          range_min=float(m.range_min), range_max=rmax, kind=kinds[k]))
     return scans
 
 

@@ -39,6 +39,7 @@ import numpy as np
 
 from .._shared.files import existing_ancestor, is_within
 from .._shared.types import FloatArray
+from .._shared.validate import positive
 from ..errors import InputError
 from ._bagmsg import (
     _MAX_SEC,
@@ -62,7 +63,7 @@ from ._bagmsg import (
     _to_time,
     _why,
 )
-from .laser import REAR_KINDS, LaserLog, scan_fault, yaw_to_quaternion
+from .laser import REAR_KINDS, LaserLog, scan_fault, suspect_no_echo, yaw_to_quaternion
 
 __all__ = ["BAG_FILE_SUFFIXES", "convert", "register", "write_bag"]
 
@@ -146,8 +147,19 @@ def _check_log(log: LaserLog) -> None:
                        log.scans[0].stamp, len(log.scans) - 1)
 
 
+def _runs(values: Sequence[Any]) -> list[list[Any]]:
+    """``values`` as runs ``[[value, count], ...]`` (the meta topic's compact lists)."""
+    out: list[list[Any]] = []
+    for v in values:
+        if out and out[-1][0] == v:
+            out[-1][1] += 1
+        else:
+            out.append([v, 1])
+    return out
+
+
 def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArray, FloatArray]],
-                plugin: Any) -> None:
+                plugin: Any, shown_range_max: float | None = None) -> None:
     from rosbags.rosbag2 import Writer
     from rosbags.typesys import Stores, get_typestore
 
@@ -178,14 +190,12 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
         def put(topic: str, rec_ns: int, msg: Any) -> None:
             w.write(conn[topic], rec_ns, ts.serialize_cdr(msg, msg.__msgtype__))
 
-        kinds: list[list[Any]] = []
-        for s in log.scans:
-            if kinds and kinds[-1][0] == s.kind:
-                kinds[-1][1] += 1
-            else:
-                kinds.append([s.kind, 1])
+        # the scans' own range_max, for read_bag, where the LaserScans show a smaller one
+        maxes = [float(np.float32(s.range_max)) for s in log.scans]
         meta = {"writer": "rvp_pymunk", "source": os.path.basename(log.source),
-                "params": log.params, "skipped": log.skipped, "kinds": kinds}
+                "params": log.params, "skipped": log.skipped,
+                "kinds": _runs([s.kind for s in log.scans]), "range_max": _runs(maxes)}
+        shown = math.inf if shown_range_max is None else float(np.float32(shown_range_max))
         first_ns = sum(x * m for x, m in zip(_to_time(log.scans[0].stamp), (_NS, 1), strict=True))
         put(META_TOPIC, first_ns, T[STRING](data=json.dumps(meta, sort_keys=True)))
         if len(log.odometry):
@@ -211,7 +221,7 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
                 header=header(s.stamp, frame), angle_min=float(amin),
                 angle_max=float(amin + np.float32(max(n - 1, 0)) * inc), angle_increment=float(inc),
                 time_increment=0.0, scan_time=0.0, range_min=float(np.float32(s.range_min)),
-                range_max=float(np.float32(s.range_max)),
+                range_max=min(float(np.float32(s.range_max)), shown),
                 ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
             put("/odom", rec, T[ODOM](
                 header=header(s.stamp, "map"), child_frame_id=frame,
@@ -262,6 +272,7 @@ def write_bag(
     cycles: Sequence[Any] | None = None,
     storage: str = "mcap",
     overwrite: bool = False,
+    shown_range_max: float | None = None,
 ) -> Path:
     """Write a :class:`LaserLog` as a ROS 2 bag folder, atomically.
 
@@ -294,6 +305,12 @@ def write_bag(
         Replace an existing ``out`` if it is a ROS 2 bag folder (``metadata.yaml`` and
         ``*.mcap`` / ``*.db3`` files, nothing else); otherwise an existing ``out`` is an error.
         The old bag is removed only after the new one is in place.
+    shown_range_max : float, optional
+        A ``range_max`` [m] for the LaserScans where it is below a scan's own: what ROS tools
+        take for the sensor's limit (a laser's no-echo readings above it are then no return
+        for RViz2, Foxglove and costmaps, REP 117). The ranges are written unchanged, and
+        ``/rvp/meta`` keeps each scan's own ``range_max``, which
+        :func:`~rvp_pymunk.io.rosbag.read_bag` gives back.
 
     Returns
     -------
@@ -311,6 +328,8 @@ def write_bag(
     # path from inside it, such as "../run", would then point elsewhere)
     dest = Path(os.path.abspath(_bag_folder(out, storage)))
     plugin, name = _storage_plugin(storage)
+    if shown_range_max is not None:
+        positive(shown_range_max, "shown_range_max")
     _check_log(log)
     checked = _check_cycles(cycles)
     _check_target(dest, overwrite)
@@ -321,7 +340,7 @@ def write_bag(
     moved = swapped = False
     try:
         try:
-            _write_into(new, log, checked, plugin)
+            _write_into(new, log, checked, plugin, shown_range_max)
         except InputError:
             raise
         except Exception as exc:  # rosbags' WriterError, serialisation errors
@@ -447,13 +466,15 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     before the log is read: it must not exist, or (``overwrite``) be a ROS 2 bag folder that does
     not hold the log.
 
-    Every ``LaserScan`` gets ``range_max`` just above the largest finite range in the log (the
+    Every scan's ``range_max`` is just above the largest finite range in the log (the
     float32 after it; 40 m if the log has no range above ``range_min``), or the laser's own
     maximum where a ``ROBOTLASER`` message gives a smaller one. So the bag clips nothing the log
     holds, and replaying the bag or the log with any ``--max-range`` gives the same returns.
-    A laser that writes a fixed value when nothing echoes (``scenes/lidar/README.md``) has those
-    readings inside ``range_max`` then, as in the log: ``--max-range`` below that value drops
-    them.
+    A laser that writes a fixed value when nothing echoes (``scenes/lidar/README.md``,
+    :func:`~rvp_pymunk.io.laser.suspect_no_echo`) would have those readings drawn as walls by
+    ROS tools: the LaserScans then show a ``range_max`` just below them
+    (``shown_range_max`` of :func:`write_bag`: no return for RViz2, Foxglove and costmaps, REP
+    117), while ``/rvp/meta`` keeps the scan's own, which ``rvp replay`` reads.
     """
     dest = _bag_folder(out, str(kw.get("storage", "mcap")))
     if dest.exists() or dest.is_symlink():
@@ -473,8 +494,15 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     if source.exists() and (source.suffix.lower() in (*BAG_FILE_SUFFIXES.values(), ".bag")
             or (source / "metadata.yaml").is_file()):
         raise _fail(src, "is a ROS bag already, not a CARMEN log: rvp replay reads it as it is")
-    log = read_carmen(src, max_range=_NO_CLIP)
-    return write_bag(dest, _sensor_range_max(log), **kw)
+    log = _sensor_range_max(read_carmen(src, max_range=_NO_CLIP))
+    echo = suspect_no_echo(log)
+    shown = None
+    if echo is not None:  # below the least of them, strictly (ROS tools keep r <= range_max)
+        shown = min(echo.max_range, float(np.nextafter(np.float32(echo.low), np.float32(0))))
+        logger.info("%s: %d readings at %.3f-%.3f m look like the laser's no-echo value: the "
+                    "LaserScans show range_max %.4f m, so ROS tools do not draw them", src,
+                    echo.readings, echo.low, echo.high, shown)
+    return write_bag(dest, log, shown_range_max=shown, **kw)
 
 
 _NO_CLIP = float(np.finfo(np.float32).max)
@@ -518,9 +546,9 @@ def register(sub: Any) -> None:
         description="Convert a CARMEN laser log into a ROS 2 bag folder. OUT is the folder, as "
                     "with ros2 bag record -o NAME: 'rvp convert run.log run1' makes run1/ holding "
                     "metadata.yaml and run1.mcap (run1.db3 with --storage sqlite3). An OUT ending "
-                    "in .mcap, .db3 or .bag (a ROS 1 bag file) is refused. Each LaserScan's "
-                    "range_max is just above the largest range in the log, so the bag clips "
-                    "nothing the log holds.")
+                    "in .mcap, .db3 or .bag (a ROS 1 bag file) is refused. The bag clips nothing "
+                    "the log holds; its LaserScans show a range_max just below a laser's "
+                    "no-echo value, so that ROS tools do not draw those readings.")
     c.add_argument("log", metavar="LOG", help="CARMEN log (.log or .log.gz)")
     c.add_argument("out", metavar="OUT", help="bag folder to create (not a .mcap/.db3/.bag file name)")
     c.add_argument("--storage", choices=("mcap", "sqlite3"), default="mcap",
