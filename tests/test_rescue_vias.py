@@ -161,3 +161,15 @@ def test_jitter_below_the_margin_makes_no_via_and_too_many_vias_no_rescue() -> N
     many = np.array([[1.0 + 18.0 * (k % 2), 1.0 + 0.12 * k] for k in range(MAX_VIAS + 6)])
     assert len(via_points(Problem(many, grid, p))) > MAX_VIAS
     assert rescue_guide(Problem(many, grid, p)) is None
+
+
+def test_a_blocked_via_with_no_clear_cell_anywhere_is_not_moved_off_the_grid() -> None:
+    """A review: with no cell of the wanted clearance, the nearest-clear transform has no
+    target and gave cell (row -1, column 0), a point below the grid's corner: the route
+    through it went there. There is then no point to pass the via at: no such route."""
+    from rvp_pymunk.core.rescue import _nearest_clear
+    from rvp_pymunk.core.route import RouteMaps
+
+    grid = rvp.OccupancyGrid(np.ones((20, 20)), 0.1)
+    maps = RouteMaps(grid, np.array([0.5, 0.5]), np.array([1.5, 1.5]), 0.2)
+    assert _nearest_clear(maps, np.array([[1.0, 1.0]]), 0.3) is None

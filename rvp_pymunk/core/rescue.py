@@ -146,11 +146,14 @@ def _legs(prob: Problem, vias: list[int], at: dict[int, FloatArray] | None = Non
     return [leg for leg in legs if not np.array_equal(leg[0], leg[1])]
 
 
-def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float) -> FloatArray:
+def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float
+                   ) -> FloatArray | None:
     """For each of ``points``, the nearest cell centre of ``maps``' grid whose clearance is
-    at least ``clearance`` (to within half a cell), ``(K, 2)``."""
+    at least ``clearance`` (to within half a cell), ``(K, 2)``; None if no cell has it."""
     big = maps.big
     far = maps.clr < clearance
+    if far.all():  # the transform has no target: its indices would be -1, off the grid
+        return None
     _, (ii, jj) = ndimage.distance_transform_edt(far, return_indices=True)
     h, w = big.shape
     j = np.clip(np.floor((points[:, 0] - big.origin[0]) / big.resolution), 0, w - 1).astype(int)
@@ -215,7 +218,7 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     the path, through every via, each one inside the margin passed at the nearest point
     that keeps the route's wanted clearance (a U-turn whose vertex an obstacle covers: the
     route goes round the obstacle there, and does not cut the U-turn off). None if that
-    skips too, or there is no via, or more than :data:`MAX_VIAS`."""
+    skips too, no cell keeps that clearance, there is no via, or more than :data:`MAX_VIAS`."""
     clear = via_points(prob)
     every = via_points(prob, blocked=True)
     if not every or len(every) > MAX_VIAS:
@@ -233,6 +236,8 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     p = prob.params
     moved = _nearest_clear(maps, prob.global_path[blocked],
                            p.safety_margin + prob.grid.resolution)
+    if moved is None:
+        return None
     legs = _legs(prob, every, dict(zip(blocked, moved, strict=True)))
     route = _route(prob, legs, maps)
     return None if skips_path(route, prob) else (route, legs, maps)
