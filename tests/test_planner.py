@@ -285,3 +285,22 @@ def test_an_invalid_start_is_never_safe_even_at_a_tie_of_roundings() -> None:
               rvp.plan([goal, start], grid, rvp.Params(safety_margin=0.3))):
         assert r.status in (rvp.Status.INVALID_START, rvp.Status.INVALID_GOAL)
         assert not r.safe
+
+
+def test_with_no_rescue_route_and_every_pass_diverged_the_status_is_diverged(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    # a review: the paper's loop handed over, no rescue route was found, and the paper's loop
+    # went on (_paper_alone) with every pass diverged: it returned None, taken for a spent
+    # budget, and the plan said "timeout" (no budget was set) with the first pass only in
+    # its history, where rescue=False says "diverged" after all its passes
+    from rvp_pymunk.core import planner
+
+    grid = rvp.OccupancyGrid.from_points([[5.0, 1.0]], 0.2, origin=(-1, -3), shape=(30, 60))
+    p = rvp.Params(safety_margin=0.3, dt=1e8, max_iters=3)
+    path = [[0, 1.0], [10, 1.0]]
+    alone = rvp.plan(path, grid, p.replace(rescue=False))
+    monkeypatch.setattr(planner, "rescue_guide", lambda prob: None)
+    r = rvp.plan(path, grid, p)
+    assert alone.status is r.status is rvp.Status.DIVERGED and not r.safe
+    assert len(r.history) == len(alone.history) == 3
+    np.testing.assert_array_equal(r.path, alone.path)

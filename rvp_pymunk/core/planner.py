@@ -408,7 +408,7 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
     passes ``rescue=False`` would run next (the sided restart: same start, generator state and
     best pass so far), then the tightening; the same path and status as ``rescue=False``
     (short of the curvature round-off, which it does not run), its own passes only in
-    ``history``. None when the budget is spent."""
+    ``history``. None when the budget is spent before it starts."""
     if budget is not None and budget.spent():
         return None
     assert search.resume is not None
@@ -422,8 +422,11 @@ def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, inje
                        sided=True)
     if ok and p.tighten:
         alone.tighten()
-    if alone.best is None:
-        return None
+    if alone.best is None:  # no pass but diverged ones: the input path, as rescue=False's
+        first = evenly(prob.global_path, p.out_spacing)
+        return _result(prob, first, signed_curvature(first),
+                       Status.TIMEOUT if alone.timed_out else Status.DIVERGED,
+                       len(alone.history), alone.steps, t0, history=tuple(alone.history))
     final = Status.TIMEOUT if alone.timed_out and not ok else None
     if ok and not alone.within_curvature():
         final = Status.TIMEOUT if _cut(alone) else Status.CURVATURE
