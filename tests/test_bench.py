@@ -667,11 +667,13 @@ def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize("extra", [["--n", "3"], ["--seed", "2"], ["--planners", "rvp"],
-                                   ["--kinds", "tree"], ["--restart"], ["--workers", "2"]])
+                                   ["--kinds", "tree"], ["--restart"], ["--workers", "2"],
+                                   ["--seed", "0"], ["--n", "0"]])
 def test_cli_report_only_refuses_run_options(base_run: Path, tmp_path: Path, extra: list[str],
                                              capsys: pytest.CaptureFixture[str]) -> None:
     """--report-only summarises the folder as run.json says: an --n 3 (or any option of a
-    run) was silently ignored, the summary over all ids passing for one over 3."""
+    run) was silently ignored, the summary over all ids passing for one over 3. Also a
+    --seed 0 (a review: 0 == False, and the check took it for an option not given)."""
     for name in ("run.json", "results.jsonl"):
         (tmp_path / name).write_bytes((base_run / name).read_bytes())
     assert cli.main(["bench", "--report-only", *extra, "--out", str(tmp_path)]) == 2

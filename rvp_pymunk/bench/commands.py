@@ -96,8 +96,8 @@ _RUN_OPTIONS = {"--n": "n", "--seed": "seed", "--planners": "planners", "--worke
 def _cmd_bench(args: argparse.Namespace) -> int:
     out = Path(args.out)
     if args.report_only:
-        given = [flag for flag, value in _RUN_OPTIONS.items()
-                 if getattr(args, value) not in (None, False)]
+        given = [flag for flag, value in _RUN_OPTIONS.items()  # (0 == False: not `in`)
+                 if getattr(args, value) is not None and getattr(args, value) is not False]
         if given:
             raise InputError(f"--report-only takes only --out (it summarises the run as the "
                              f"folder's run.json says), not {', '.join(given)}")
