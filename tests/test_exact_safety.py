@@ -325,3 +325,15 @@ def test_an_occupied_cell_without_a_given_point_still_counts() -> None:
     cloud = OccupancyGrid.from_points([[0.4, 0.4], [1.0, 1.0], [2.2, 0.2]], 0.2)
     assert cloud.crop((0.0, 0.0), (1.1, 1.1)).points.tolist() == [[0.4, 0.4], [1.0, 1.0],
                                                                   [2.2, 0.2]]
+
+
+def test_a_crop_keeps_the_point_of_each_of_its_occupied_cells() -> None:
+    # a review: x = 1.7 lies in cell 17 (1.7 / 0.1 rounds to 17) but below 17 * 0.1 (1.7 + 1
+    # ulp), the crop's left edge; with margin=0 the crop dropped the point and kept its
+    # occupied cell with no point in it: the crop's checks saw nothing there
+    x = 1.7
+    grid = OccupancyGrid.from_points([[x, 1.0]], 0.1, origin=(0, 0), shape=(30, 30))
+    c = grid.crop((1.75, 0.5), (2.5, 1.5), margin=0.0)
+    assert c.values.sum() == 1.0 and c.origin[0] > x  # the occupied cell is in the crop
+    assert c.points.tolist() == [[x, 1.0]]
+    assert c.clearance([[1.71, 1.0]])[0] < 0.02

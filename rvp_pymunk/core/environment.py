@@ -367,9 +367,9 @@ class OccupancyGrid:
         """The cells whose extent meets the box ``lo``-``hi`` [m], at least one cell.
 
         The crop keeps :attr:`cells`; a grid with exact points keeps those within ``margin``
-        [m] of the cropped extent and those inside the box (beyond the raster too). A check
-        on the crop therefore ignores what lies further out: the planner's own verdict uses
-        the whole grid it was passed.
+        [m] of the cropped extent, those inside the box (beyond the raster too) and those of
+        its cells. A check on the crop therefore ignores what lies further out: the
+        planner's own verdict uses the whole grid it was passed.
 
         Examples
         --------
@@ -392,6 +392,10 @@ class OccupancyGrid:
         top = org + np.array([j1 - j0, i1 - i0]) * res
         keep = np.all((pts >= org - margin) & (pts <= top + margin), axis=1) | np.all(
             (pts >= lo_) & (pts <= hi_), axis=1)
+        # and those the grid places in a cropped cell: by rounding, one can lie just outside
+        # the crop's extent, and its cell would be left without a point
+        i, j, inside = _cell_index(pts, res, self.origin, self.shape)
+        keep[inside] |= (i >= i0) & (i < i1) & (j >= j0) & (j < j1)
         # the points as they are: every occupied cell holds one already (its centre if no
         # other), and placing them on the crop's origin again could round one across an edge
         out = OccupancyGrid(self.values[i0:i1, j0:j1], res, org)
