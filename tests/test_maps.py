@@ -489,6 +489,16 @@ def test_keys_map_server_does_not_read_are_ignored_even_nested(tmp_path: Path) -
     assert str(nested) in str(err.value)
 
 
+@pytest.mark.parametrize("extra", ["meta: !tool 3\n", "? [a, b]\n: 1\n", "stamp: !!int x\n"])
+def test_keys_map_server_does_not_read_are_ignored_whatever_their_yaml(
+        tmp_path: Path, extra: str) -> None:
+    """A review: an unread key with a tag PyYAML's safe loader lacks (yaml-cpp takes any
+    tag), or a complex key, was still constructed and made the file an error."""
+    path = one_row_map(tmp_path, [0, 254])
+    path.write_text(path.read_text() + extra)
+    assert read_ros_yaml(path).values.tolist() == [[1.0, 0.0]]
+
+
 @pytest.mark.parametrize(("text", "line"), [
     ("image: m.pgm\x07\nresolution: 0.5\n", 1),
     ("image: m.pgm\nresolution: 0.5\x00\n", 2),

@@ -53,7 +53,8 @@ def _resolvers_without_numbers() -> dict[Any, list[tuple[str, re.Pattern[str]]]]
 
 
 class _MapLoader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no types
-    """PyYAML's safe loader, numbers kept as text, duplicate keys refused."""
+    """PyYAML's safe loader, numbers kept as text (:func:`_parse_yaml` refuses duplicate
+    keys)."""
 
     yaml_implicit_resolvers = _resolvers_without_numbers()
 
@@ -80,24 +81,6 @@ class _MapLoader(yaml.SafeLoader):  # type: ignore[misc]  # PyYAML ships no type
         line: str = self.buffer[max(0, self.pointer - self.column) : self.pointer]
         return line.strip(" \t") != ""
 
-    def construct_mapping(self, node: yaml.MappingNode, deep: bool = False) -> dict[Any, Any]:
-        seen: dict[Any, int] = {}
-        for key_node, _ in node.value:
-            key = self.construct_object(key_node, deep=True)
-            line = key_node.start_mark.line + 1
-            try:
-                first = seen.get(key)
-            except TypeError:
-                continue  # an unhashable key: the base class reports it
-            if first is not None:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"duplicate key {key!r} (first on line {first})",
-                    key_node.start_mark,
-                )
-            seen[key] = line
-        out: dict[Any, Any] = super().construct_mapping(node, deep=deep)
-        return out
-
 
 _Value = str | bool | list[Any] | None
 _Doc = dict[str, tuple[int, _Value]]
@@ -123,11 +106,20 @@ def _parse_yaml(path: Path) -> _Doc:
         if not isinstance(root, yaml.MappingNode):
             raise fail(path, "expected 'key: value' lines", root.start_mark.line + 1)
         lines: dict[str, int] = {}
+        seen: dict[tuple[str, str], int] = {}
+        data: dict[str, Any] = {}
         for key_node, value_node in root.value:
             line = key_node.start_mark.line + 1
-            lines.setdefault(str(key_node.value), line)
-            if not isinstance(key_node, yaml.ScalarNode) or key_node.value not in _KEYS:
-                continue
+            if not isinstance(key_node, yaml.ScalarNode):
+                continue  # a complex key: no map_server key
+            name = (key_node.tag, key_node.value)
+            if name in seen:
+                raise fail(path, f"duplicate key {key_node.value!r} (first on line "
+                                 f"{seen[name]})", line)
+            seen[name] = line
+            if key_node.value not in _KEYS or key_node.tag != "tag:yaml.org,2002:str":
+                continue  # only the keys map_server reads are constructed: nav2 ignores the rest
+            lines[key_node.value] = line
             items = value_node.value if isinstance(value_node, yaml.SequenceNode) else []
             if isinstance(value_node, yaml.MappingNode) or any(
                 not isinstance(item, yaml.ScalarNode) for item in items
@@ -138,7 +130,7 @@ def _parse_yaml(path: Path) -> _Doc:
                     "(expected scalars and [x, y, yaw] lists)",
                     value_node.start_mark.line + 1,
                 )
-        data = loader.construct_document(root)
+            data[key_node.value] = loader.construct_object(value_node, deep=True)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = "; ".join(s for s in (exc.context, exc.problem) if s) or "invalid YAML"
