@@ -556,6 +556,7 @@ def test_not_an_image(tmp_path: Path) -> None:
         ("type octile\nheight 1\nwidth 3\nmap\n...\n...\n", 6),  # extra row
         ("type octile\nheight 2\nwidth 3\nmap\n\n...\n...\n", 5),  # a blank line: row 0
         ("type octile\nheight 3\nwidth 3\nmap\n...\n\n...\n...\n", 6),  # not 'extra data'
+        ("type octile\nheight \u0662\nwidth 3\nmap\n...\n...\n", 2),  # a non-ASCII digit 2
     ],
 )
 def test_bad_movingai(tmp_path: Path, text: str, line: int) -> None:

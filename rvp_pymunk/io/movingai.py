@@ -105,7 +105,7 @@ def read_movingai(
         if key not in header:
             raise fail(p, f"header: missing '{key}' line before 'map'", n)
         line, text = header[key]
-        if not re.fullmatch(r"\d+", text) or int(text) < 1:
+        if not re.fullmatch(r"[0-9]+", text) or int(text) < 1:  # ASCII (\d takes any digit)
             raise fail(p, f"header: {key} must be a positive integer, got {text!r}", line)
         dims[key] = int(text)
     h, w = dims["height"], dims["width"]
