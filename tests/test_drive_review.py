@@ -374,3 +374,17 @@ def test_the_safe_prefix_stops_before_a_dip_between_its_samples() -> None:
     assert grid.clearance(path).min() >= 0.3 > grid.polyline_clearance(path)
     r = dataclasses.replace(free, path=path, safe=False)
     assert _safe_prefix(r, grid, 0.3) <= 1.0 - 0.3
+
+
+def test_the_grid_sensor_sees_a_point_beyond_the_raster_within_range() -> None:
+    # a review: sense() clipped the range to the raster's diagonal (enough for cells), so a
+    # true point beyond the raster but within range was not seen, and the prior's stale one
+    # there was kept
+    from rvp_pymunk.online.drive import sense
+
+    true = OccupancyGrid.from_points([[-30.0, 0.0]], 0.2, origin=(0.0, 0.0), shape=(20, 20))
+    prior = OccupancyGrid.from_points([[-30.0, 1.0]], 0.2, origin=(0.0, 0.0), shape=(20, 20))
+    seen = sense(true, prior, np.array([1.0, 1.0]), 100.0)
+    np.testing.assert_array_equal(seen.points, [[-30.0, 0.0]])
+    far = sense(true, prior, np.array([1.0, 1.0]), 10.0)  # out of range: the prior's
+    np.testing.assert_array_equal(far.points, [[-30.0, 1.0]])

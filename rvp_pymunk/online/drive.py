@@ -160,8 +160,7 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
     Both grids must share geometry (the scene's map plus new obstacles, and the map alone).
     It keeps what the checks measure to: cells (as ``true_grid``'s) or exact points.
     """
-    rng_m = min(float(rng_m), _diagonal(true_grid, pose))
-    if "points" in (true_grid.sensed, prior.sensed):
+    if "points" in (true_grid.sensed, prior.sensed):  # (points may lie beyond the raster)
         if "squares" in (true_grid.sensed, prior.sensed):
             raise InputError("sense: a grid of exact points and one of squares cannot merge")
         tp, pp = true_grid.points, prior.points
@@ -169,6 +168,7 @@ def sense(true_grid: OccupancyGrid, prior: OccupancyGrid, pose: FloatArray, rng_
         w = np.concatenate((true_grid.weights[tin], prior.weights[out]))
         return OccupancyGrid.from_points(np.vstack((tp[tin], pp[out])), true_grid.resolution,
                                          weights=w, origin=true_grid.origin, shape=true_grid.shape)
+    rng_m = min(float(rng_m), _diagonal(true_grid, pose))  # (its square never overflows)
     xs, ys = true_grid.cell_centres()
     near = (xs[None, :] - pose[0]) ** 2 + (ys[:, None] - pose[1]) ** 2 <= rng_m**2
     values = np.where(near, true_grid.values, prior.values)
