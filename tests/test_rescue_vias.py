@@ -173,3 +173,22 @@ def test_a_blocked_via_with_no_clear_cell_anywhere_is_not_moved_off_the_grid() -
     grid = rvp.OccupancyGrid(np.ones((20, 20)), 0.1)
     maps = RouteMaps(grid, np.array([0.5, 0.5]), np.array([1.5, 1.5]), 0.2)
     assert _nearest_clear(maps, np.array([[1.0, 1.0]]), 0.3) is None
+
+
+def test_with_no_route_and_a_curvature_limit_the_paper_alone_is_rounded_off_too(
+        monkeypatch: pytest.MonkeyPatch) -> None:
+    """A review: the paper's loop run on when no rescue route was found returned its own
+    verdict, without the curvature round-off rescue=False runs: over Params.max_curvature it
+    said "curvature" where rescue=False rounded the path off and said "safe"."""
+    from rvp_pymunk.bench import dataset
+    from rvp_pymunk.bench.planners import rvp_params
+    from rvp_pymunk.core import planner
+
+    s = dataset.scenario(146, 2026)  # its paper-alone path has a kink of 20 1/m
+    gp, grid = s.global_path, s.grid
+    p = rvp_params(s).replace(max_curvature=10.0)
+    alone = rvp.plan(gp, grid, p.replace(rescue=False))
+    monkeypatch.setattr(planner, "rescue_guide", lambda prob: None)
+    r = rvp.plan(gp, grid, p)
+    assert alone.status is rvp.Status.SAFE and r.status is alone.status and r.safe
+    np.testing.assert_array_equal(r.path, alone.path)

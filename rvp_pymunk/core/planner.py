@@ -402,24 +402,37 @@ class _Search:
                 self._keep(s.path, s.curvature, s.check, best.rescued, exact=True)
 
 
-def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
-                 budget: Budget | None, t0: float) -> Result | None:
-    """Algorithm 2 without the rescue, from where ``search`` handed over to it: the same
-    passes ``rescue=False`` would run next (the sided restart: same start, generator state and
-    best pass so far), then the tightening; the same path and status as ``rescue=False``
-    (short of the curvature round-off, which it does not run), its own passes only in
-    ``history``. None when the budget is spent before it starts."""
+def _go_on(prob: Problem, search: _Search, observer: Observer | None, injection: str,
+           budget: Budget | None, *, carry: bool) -> tuple[_Search, bool] | None:
+    """Algorithm 2's loop without the rescue, from where ``search`` handed over to it: the
+    same passes ``rescue=False`` would run next (the sided restart: same start, generator
+    state and best pass so far); the search (after ``search``'s passes and steps if
+    ``carry``) and whether a pass was safe. None when the budget is spent before it starts."""
     if budget is not None and budget.spent():
         return None
     assert search.resume is not None
     k, x, extra, state, best = search.resume
     rng = np.random.default_rng()
     rng.bit_generator.state = state
-    p = prob.params
     alone = _Search(prob, rng, observer, injection, budget)
     alone.best = best
-    ok = alone.iterate(x, rescue=False, iters=p.max_iters, first=k, extra=extra, handover=False,
-                       sided=True)
+    if carry:
+        alone.history, alone.steps = list(search.history), search.steps
+    ok = alone.iterate(x, rescue=False, iters=prob.params.max_iters, first=k, extra=extra,
+                       handover=False, sided=True)
+    return alone, ok
+
+
+def _paper_alone(prob: Problem, search: _Search, observer: Observer | None, injection: str,
+                 budget: Budget | None, t0: float) -> Result | None:
+    """:func:`_go_on`, then the tightening; the same path and status as ``rescue=False``
+    (short of the curvature round-off, which it does not run), its own passes only in
+    ``history``. None when the budget is spent before it starts."""
+    on = _go_on(prob, search, observer, injection, budget, carry=False)
+    if on is None:
+        return None
+    alone, ok = on
+    p = prob.params
     if ok and p.tighten:
         alone.tighten()
     if alone.best is None:  # no pass but diverged ones: the input path, as rescue=False's
@@ -614,14 +627,12 @@ def plan(
     guide = rescue_guide(prob) if not ok and not search.timed_out and p.rescue else None
     if guide is None and not ok and p.rescue and search.resume is not None:
         # no route follows the path: the paper's loop, stopped early for the rescue, goes
-        # on to its end, and the answer is rescue=False's, never worse
-        alone = _paper_alone(prob, search, observer, injection, budget, t0)
-        if alone is not None:
-            return dataclasses.replace(
-                alone, time_s=time.perf_counter() - t0,
-                iterations=len(search.history) + alone.iterations,
-                steps=search.steps + alone.steps, history=tuple(search.history) + alone.history)
-        search.timed_out = True  # the budget was spent at the handover
+        # on to its end, then tightens and rounds off below: the answer is rescue=False's
+        on = _go_on(prob, search, observer, injection, budget, carry=True)
+        if on is None:
+            search.timed_out = True  # the budget was spent at the handover
+        else:
+            search, ok = on
     if guide is not None:
         log.info("Algorithm 2 ended unsafe; restarting from a clearance route")
         search.guide = guide
