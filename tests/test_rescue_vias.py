@@ -192,3 +192,17 @@ def test_with_no_route_and_a_curvature_limit_the_paper_alone_is_rounded_off_too(
     r = rvp.plan(gp, grid, p)
     assert alone.status is rvp.Status.SAFE and r.status is alone.status and r.safe
     np.testing.assert_array_equal(r.path, alone.path)
+
+
+def test_a_blocked_via_beyond_max_vias_leaves_the_route_through_the_clear_ones() -> None:
+    """A review: MAX_VIAS was checked on every via, those inside the margin too, before the
+    route through the clear ones was tried: a serpentine of 32 clear vias (which that route
+    follows) and one inside an obstacle got no rescue at all, where it got one before."""
+    v = np.zeros((150, 110))
+    v[40:43, 94:97] = 1.0  # over the vertex (19, 8.2)
+    grid = rvp.OccupancyGrid(v, 0.2)
+    gp = np.array([[1 + 18.0 * (k % 2), 1 + 0.8 * k] for k in range(35)])
+    prob = Problem(gp, grid, rvp.Params(safety_margin=0.3))
+    assert len(via_points(prob)) == MAX_VIAS < len(via_points(prob, blocked=True))
+    guide = rescue_guide(prob)
+    assert guide is not None and not skips_path(guide.path, prob)

@@ -218,12 +218,11 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     the path, through every via, each one inside the margin passed at the nearest point
     that keeps the route's wanted clearance (a U-turn whose vertex an obstacle covers: the
     route goes round the obstacle there, and does not cut the U-turn off). None if that
-    skips too, no cell keeps that clearance, there is no via, or more than :data:`MAX_VIAS`."""
+    skips too, no cell keeps that clearance, there is no via, or more than :data:`MAX_VIAS`
+    (each route is limited on the vias it passes)."""
     clear = via_points(prob)
     every = via_points(prob, blocked=True)
-    if not every or len(every) > MAX_VIAS:
-        return None
-    if clear:
+    if clear and len(clear) <= MAX_VIAS:  # (the limit on these alone, as it always was)
         legs = _legs(prob, clear)
         maps = _maps(prob, legs)
         route = _route(prob, legs, maps)
@@ -231,6 +230,8 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
             return route, legs, maps
         if clear == every:
             return None
+    if not every or len(every) > MAX_VIAS:
+        return None
     blocked = [k for k in every if k not in clear]
     maps = _maps(prob, _legs(prob, every))
     p = prob.params
