@@ -198,9 +198,9 @@ def rescue_guide(prob: Problem) -> Guide | None:
     """The smoothest version of the clearance route that keeps the margin (the route's
     spline at decreasing smoothing, then the route itself), or the smoothest one if none
     does. The route runs end to end, unless that :func:`skips_path`: then through the
-    :func:`via_points`. None when no route follows the path: it skips part of it even
-    through its via points (one inside the margin, left out), there are none or more than
-    :data:`MAX_VIAS`, or the path closes on itself."""
+    :func:`via_points` (:func:`_via_route`: one inside the margin is passed at the nearest
+    clear point). None when no route follows the path: it skips part of it even through its
+    via points, there are none or more than :data:`MAX_VIAS`, or the path closes on itself."""
     legs = _legs(prob, [])
     maps = _maps(prob, legs) if legs else None
     route = _route(prob, legs, maps) if maps is not None else None
