@@ -143,7 +143,8 @@ def test_the_shipped_logs_only_orebro_is_suspect_under_40_m() -> None:
         assert suspect_no_echo(read_carmen(LIDAR / f"{name}-corrected.log.gz")) is None
     ne = suspect_no_echo(read_carmen(LIDAR / "orebro-corrected.log.gz"))
     assert ne is not None and ne.readings == 968 and ne.max_range == 32.75
-    # the README's advice, --max-range 32.7, leaves nothing suspect
+    # a --max-range below the no-echo values (32.7 m; the logs' README gives 32.64-32.75) leaves
+    # nothing suspect
     assert suspect_no_echo(read_carmen(LIDAR / "orebro-corrected.log.gz", max_range=32.7)) is None
 
 
