@@ -21,6 +21,7 @@ from ._shared.files import (
     FRAMES_OWN,
     check_out_name,
     check_outputs,
+    left_from_before,
     staged_outputs,
     write_csv,
     write_json,
@@ -126,6 +127,8 @@ def _cmd_animate(args: argparse.Namespace) -> int:
         )
     prog.close()
     print(f"{scene.name}: {result.status.value}, {len(frames)} frames -> {out / gif.name}")
+    if not args.mp4 and left_from_before(out, ("animation.mp4",)):
+        print(f"{out}: animation.mp4 is an earlier run's (this one wrote none)")
     return _exit_code(result)
 
 

@@ -151,7 +151,7 @@ def test_animate_writes_contiguous_frames_and_a_gif(tmp_path: Path) -> None:
 
 
 @pytest.mark.slow  # an end-to-end run; CI runs it with -m slow
-def test_drive_on_a_small_scene(tmp_path: Path) -> None:
+def test_drive_on_a_small_scene(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     scene = tmp_path / "d.toml"
     scene.write_text(
         '[environment]\nkind = "shapes"\nextent = [0, 20, 0, 8]\nresolution = 0.2\n'
@@ -159,7 +159,15 @@ def test_drive_on_a_small_scene(tmp_path: Path) -> None:
         "[drive]\nstart = [1, 4]\ngoal = [19, 4]\nspeed = 2.0\nrate = 5.0\nsensor_range = 5.0\n"
         "lookahead = 8.0\n"
     )
-    assert main(["drive", str(scene), "--out", str(tmp_path / "o")]) == 0
+    out = tmp_path / "o"
+    (out / "frames").mkdir(parents=True)  # an earlier run's frames and GIF, a user's file
+    for name in ("frames/frame_00000.png", "drive.gif", "frames/notes.txt"):
+        (out / name).write_bytes(b"old")
+    assert main(["drive", str(scene), "--out", str(out)]) == 0
+    # a review: a run without --frames left them, looking like its own; it says so now, and
+    # removes nothing (a symlink or a user's file may be among them)
+    assert f"{out}: frames/ and drive.gif are an earlier run's" in capsys.readouterr().out
+    assert all((out / n).read_bytes() == b"old" for n in ("frames/frame_00000.png", "drive.gif"))
     d = json.loads((tmp_path / "o" / "drive.json").read_text())
     assert d["reached_goal"] is True and d["collision"] is False
     assert d["min_clearance"] >= 0.3

@@ -29,6 +29,7 @@ __all__ = [
     "check_outputs",
     "existing_ancestor",
     "is_within",
+    "left_from_before",
     "staged_outputs",
     "write_csv",
     "write_json",
@@ -122,6 +123,21 @@ FRAMES_OWN = ("frames/frame_*.png",)
 """The frames an earlier run of a command that dumps frames (``rvp animate``, ``rvp drive``,
 ``rvp replay``) wrote, for :func:`staged_outputs`' ``own``: a run with frames replaces them,
 and the user's other files in ``frames/`` stay."""
+
+
+def left_from_before(out: Path, names: Iterable[str]) -> list[str]:
+    """Which of the optional outputs ``names`` (relative to ``out``; ``frames/``: its
+    ``frame_*.png`` files) an earlier run left in ``out``, for a run that did not write them,
+    to tell the user. Never removed: a symlink or a user's file may be among them."""
+    left = []
+    for name in names:
+        path = out / name.rstrip("/")
+        if name == "frames/" and path.is_dir():
+            if next(path.glob("frame_*.png"), None) is not None:
+                left.append(name)
+        elif path.exists():
+            left.append(name)
+    return left
 
 
 _TEMP_NAME = re.compile(r"\.(?P<stem>.+)\.[a-z0-9_]{8}(?P<suffix>(\.[^.]*)?)")

@@ -57,7 +57,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from .._shared.files import FRAMES_OWN, check_outputs, staged_outputs, write_json
+from .._shared.files import FRAMES_OWN, check_outputs, left_from_before, staged_outputs, write_json
 from .._shared.types import FloatArray
 from .._shared.validate import integer_option, number_option
 from .._shared.validate import positive_option as _positive
@@ -632,6 +632,9 @@ def _cmd_drive(args: argparse.Namespace) -> int:
           f"collision={rep.collision}{near} "
           f"min_clearance={rep.min_clearance:.3f} m cycles={rep.cycles} ({rep.outcome}{why}) "
           f"plan median {np.median(t) * 1e3:.1f} ms p99 {np.percentile(t, 99) * 1e3:.1f} ms -> {out}")
+    left = [] if args.frames else left_from_before(out, ("frames/", "drive.gif"))
+    if left:
+        print(f"{out}: {' and '.join(left)} are an earlier run's (this one wrote no frames)")
     return 0 if rep.reached_goal and not rep.collision else 1
 
 
