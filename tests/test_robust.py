@@ -54,6 +54,31 @@ def _drive_scene(tmp_path: Path, name: str = "small drive") -> Path:
     return scene
 
 
+def test_without_max_detour_no_pass_starts_from_a_runaway_string() -> None:
+    """A review: Params(obstacle_exponent=10, max_detour=None), in range, flung the string to
+    paths of 1-2 km for an 11 m plan, and each next pass started from there with tens of
+    thousands of masses: minutes per plan (this one did not end in 300 s). A pass's path
+    longer than RUNAWAY (L + 2 d_c) now starts no other pass; the verdict stays exact."""
+    from test_fuzz import brute_clearance
+
+    from rvp_pymunk.core.geometry import arc_length
+    from rvp_pymunk.core.problem import RUNAWAY
+
+    rng = np.random.default_rng(0)
+    gp = np.column_stack((np.linspace(0, 11, 6), rng.normal(0, 0.5, 6)))
+    pts = np.vstack([gp[k] + rng.normal(0, 0.3, 2) + rng.normal(0, 0.4, (60, 2))
+                     * rng.uniform(0.1, 1, 2) for k in (1, 2, 3)])
+    grid = rvp.OccupancyGrid.from_points(pts, 0.05, padding=1.0)
+    p = rvp.Params(safety_margin=0.1, max_detour=None, obstacle_exponent=10.0)
+    r = rvp.plan(gp, grid, p)
+    limit = RUNAWAY * (float(arc_length(gp)[-1]) + 2 * 0.1)
+    spacing = p.resolve(0.05).spacing
+    assert any(arc_length(h.path)[-1] > limit for h in r.history)  # it did run away
+    # no pass's string was laid along such a path: at most the limit's worth of masses
+    assert max(len(h.masses) for h in r.history) <= 1.1 * limit / spacing + 10
+    assert not r.safe or brute_clearance(r.path, grid) >= 0.1 - 1e-9
+
+
 def test_drive_with_an_absurd_sensor_range_is_the_whole_map(
         tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     scene = _drive_scene(tmp_path)

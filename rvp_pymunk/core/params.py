@@ -111,7 +111,8 @@ class Params:
     )
     max_detour: float | None = _f(
         3.0, "[-]: a path longer than max_detour (L + 2 d_c), L the global path's length, is "
-        "not safe (status detour_too_long): no absurd path is called safe; None: no bound",
+        "not safe (status detour_too_long): no absurd path is called safe; None: no bound (a "
+        "pass whose path is over 100 (L + 2 d_c) long starts no other pass)",
         ge=1,
     )
     tighten: bool = _f(

@@ -30,7 +30,7 @@ from .environment import OccupancyGrid
 from .geometry import arc_length, as_path
 from .metrics import Collision, max_curvature, signed_curvature
 from .params import Params
-from .problem import MAX_KERNEL_CELLS, MAX_MASSES, Model, Problem, evenly, freeze
+from .problem import MAX_KERNEL_CELLS, MAX_MASSES, RUNAWAY, Model, Problem, evenly, freeze
 from .rescue import Guide, rescue_guide
 from .reshape import Observer, Outcome, check_injection, one_pass
 from .tighten import ROUTE_FACTOR, tighten
@@ -345,10 +345,11 @@ class _Search:
             if self.budget is not None and self.budget.spent():
                 self.timed_out = True
                 return False
-            if prob.too_long(ps.path):
+            if prob.runaway(ps.path):
                 # an absurd detour (a huge gain or time step flung the string away): the next
                 # pass would start from it, with a string of that length; stop here
-                log.info("pass %d gave a path longer than max_detour allows: stop", k)
+                log.info("pass %d gave a path longer than max_detour allows (or, without it, "
+                         "%g times the plan's): stop", k, RUNAWAY)
                 return False
             bad_pts = c.clearance < p.safety_margin
             n_bad = int(bad_pts.sum())

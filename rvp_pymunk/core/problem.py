@@ -27,12 +27,16 @@ from .params import Params, Resolved
 from .sided import SidedField
 from .string import String
 
-__all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "Model", "Problem", "StringModel", "check_kernel"]
+__all__ = ["MAX_KERNEL_CELLS", "MAX_MASSES", "RUNAWAY", "Model", "Problem", "StringModel",
+           "check_kernel"]
 
 MAX_MASSES = 100_000
 """Most masses a string may have (and ten times as many output points)."""
 MAX_KERNEL_CELLS = 2_000
 """Largest obstacle-force cutoff, in cells of the grid."""
+RUNAWAY = 100.0
+"""Without ``Params.max_detour``, a pass whose path is longer than this times ``L + 2 d_c``
+starts no other pass (:meth:`Problem.runaway`)."""
 
 ForceFn = Callable[[FloatArray], FloatArray]
 
@@ -234,6 +238,16 @@ class Problem:
     def too_long(self, path: FloatArray) -> bool:
         """Whether ``path`` is a detour longer than :meth:`detour_limit`."""
         return bool(arc_length(path)[-1] > self.detour_limit())
+
+    def runaway(self, path: FloatArray) -> bool:
+        """Whether a pass's ``path`` is too long to start another pass from: longer than
+        :meth:`detour_limit`, or, without one (``max_detour=None``), than
+        :data:`RUNAWAY` ``(L + 2 d_c)``: a string flung that far holds a hundred times the
+        masses of the plan, and a pass of it takes minutes, for no path anyone drives."""
+        limit = self.detour_limit()
+        if math.isinf(limit):
+            limit = RUNAWAY * (self.length + 2.0 * self.params.safety_margin)
+        return bool(arc_length(path)[-1] > limit)
 
     def endpoints_clear(self) -> tuple[bool, bool]:
         """Whether the start and the goal keep the margin (else no path can be safe)."""
