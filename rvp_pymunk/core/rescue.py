@@ -23,7 +23,7 @@ from scipy import ndimage
 from .._shared.types import FloatArray
 from .geometry import densify, point_segment_distance, point_to_polyline_distance
 from .problem import Problem, evenly
-from .route import RouteMaps, clearance_route
+from .route import RouteMaps, _cell, clearance_route
 from .spline import fit_resample
 
 __all__ = [
@@ -100,6 +100,12 @@ def via_points(prob: Problem, *, blocked: bool = False) -> list[int]:
     >>> via_points(Problem([[1, 1], [8, 1], [8, 2], [1, 2]], grid, Params()))
     [2]
     """
+    vias = _turns(prob)
+    return vias if blocked else _keeping_margin(prob, vias)
+
+
+def _turns(prob: Problem) -> list[int]:
+    """Every via of :func:`via_points`, those inside the margin too."""
     gp = prob.global_path
     corners = _simplified(gp, prob.params.safety_margin)
     seg = np.diff(gp[corners], axis=0)
@@ -110,9 +116,14 @@ def via_points(prob: Problem, *, blocked: bool = False) -> list[int]:
         if abs(math.remainder(float(heading[k] - ref), 2 * math.pi)) > math.pi / 2 + 1e-9:
             vias.append(corners[k])  # the path now heads back against where it headed
             ref = heading[k]
-    if not vias or blocked:
+    return vias
+
+
+def _keeping_margin(prob: Problem, vias: list[int]) -> list[int]:
+    """Those of ``vias`` that keep the margin."""
+    if not vias:
         return vias
-    clear = prob.grid.clearance(gp[vias]) >= prob.params.safety_margin
+    clear = prob.grid.clearance(prob.global_path[vias]) >= prob.params.safety_margin
     return [k for k, ok in zip(vias, clear, strict=True) if ok]
 
 
@@ -155,10 +166,8 @@ def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float
     if far.all():  # the transform has no target: its indices would be -1, off the grid
         return None
     _, (ii, jj) = ndimage.distance_transform_edt(far, return_indices=True)
-    h, w = big.shape
-    j = np.clip(np.floor((points[:, 0] - big.origin[0]) / big.resolution), 0, w - 1).astype(int)
-    i = np.clip(np.floor((points[:, 1] - big.origin[1]) / big.resolution), 0, h - 1).astype(int)
-    cells = np.column_stack((jj[i, j], ii[i, j])).astype(np.float64)
+    at = [_cell(big, q) for q in points]  # each point's cell, as the routes index them
+    cells = np.array([(jj[c], ii[c]) for c in at], dtype=np.float64).reshape(-1, 2)
     out: FloatArray = big.origin + (cells + 0.5) * big.resolution
     return out
 
@@ -220,11 +229,13 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     route goes round the obstacle there, and does not cut the U-turn off). None if that
     skips too, no cell keeps that clearance, there is no via, or more than :data:`MAX_VIAS`
     (each route is limited on the vias it passes)."""
-    clear = via_points(prob)
-    every = via_points(prob, blocked=True)
+    every = _turns(prob)
+    clear = _keeping_margin(prob, every)
+    box = None  # the maps of the global path's box, made once for both routes
     if clear and len(clear) <= MAX_VIAS:  # (the limit on these alone, as it always was)
         legs = _legs(prob, clear)
         maps = _maps(prob, legs)
+        box = maps if len(legs) > 1 else None
         route = _route(prob, legs, maps)
         if not skips_path(route, prob):
             return route, legs, maps
@@ -233,7 +244,8 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     if not every or len(every) > MAX_VIAS:
         return None
     blocked = [k for k in every if k not in clear]
-    maps = _maps(prob, _legs(prob, every))
+    every_legs = _legs(prob, every)
+    maps = box if box is not None and len(every_legs) > 1 else _maps(prob, every_legs)
     p = prob.params
     moved = _nearest_clear(maps, prob.global_path[blocked],
                            p.safety_margin + prob.grid.resolution)
