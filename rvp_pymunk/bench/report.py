@@ -126,22 +126,24 @@ def _scenarios(records: list[dict[str, Any]]) -> dict[int, dict[str, Any]]:
     return out
 
 
-def _records_in_run(d: Path) -> list[dict[str, Any]]:
+def _records_in_run(d: Path) -> tuple[list[dict[str, Any]], dict[str, Any] | None]:
     """The unique records of ``d/results.jsonl`` (the first of each ``(id, planner)``) whose
-    scenario id is below the ``n`` of ``d/run.json`` (all of them without one)."""
+    scenario id is below the ``n`` of ``d/run.json`` (all of them without one), and that
+    ``run.json`` (``None`` without one), read once for both."""
     records = unique_records(load_records(d))
-    if (d / RUN_JSON).exists():
-        n = int(read_run(d / RUN_JSON)["n"])
+    run = read_run(d / RUN_JSON) if (d / RUN_JSON).exists() else None
+    if run is not None:
+        n = int(run["n"])
         records = [r for r in records if int(r["id"]) < n]
-    return records
+    return records, run
 
 
-def _completeness(d: Path, records: list[dict[str, Any]]) -> dict[str, Any]:
-    """``tasks``, the ``n x planners`` of ``d/run.json``, and ``missing_tasks``, those without
-    a record (a run ended by Ctrl-C or an error); both ``None`` without a ``run.json``."""
-    if not (d / RUN_JSON).exists():
+def _completeness(run: dict[str, Any] | None, records: list[dict[str, Any]]) -> dict[str, Any]:
+    """``tasks``, the ``n x planners`` of the folder's ``run``, and ``missing_tasks``, those
+    without a record (a run ended by Ctrl-C or an error); both ``None`` without a
+    ``run.json``."""
+    if run is None:
         return {"tasks": None, "missing_tasks": None}
-    run = read_run(d / RUN_JSON)
     want = {(i, str(p)) for i in range(int(run["n"])) for p in run["planners"]}
     have = {(int(r["id"]), str(r.get("planner"))) for r in records}
     return {"tasks": len(want), "missing_tasks": len(want - have)}
@@ -175,7 +177,7 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         ``None`` over no scenario; ``missing_tasks`` > 0: an interrupted run, resume it).
     """
     d = Path(directory)
-    records = _records_in_run(d)
+    records, run = _records_in_run(d)
     by_planner: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by_planner.setdefault(str(r.get("planner")), []).append(r)
@@ -192,7 +194,7 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         "records": len(records),
         "seeds": sorted({int(r["seed"]) for r in records}),
         "deviation_reference": REFERENCE if reference is not None else None,
-        **_completeness(d, records),
+        **_completeness(run, records),
     }
     if write:
         write_json(d / SUMMARY, summary)
@@ -364,9 +366,8 @@ def write_report(directory: str | os.PathLike[str], *, plots: bool = True) -> Pa
     """
     d = Path(directory)
     summary = summarize(d, write=False)
-    records = _records_in_run(d)
+    records, run = _records_in_run(d)
     planners = list(summary["planners"])
-    run = read_run(d / RUN_JSON) if (d / RUN_JSON).exists() else None
     rvp_recs = [r for r in records if r["planner"] == "rvp"]
     todo: list[tuple[str, Callable[[], Path]]] = [
         ("Success by difficulty",
