@@ -52,7 +52,7 @@ from ..core.params import Params
 from ..core.planner import Result, plan
 from ..core.reshape import Frame
 from ..io.laser import Scan
-from .gif import MAX_GIF_FRAMES, write_gif  # noqa: F401 (re-exported: frames.write_gif)
+from .gif import write_gif
 
 os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
 os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
