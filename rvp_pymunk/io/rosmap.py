@@ -105,9 +105,8 @@ def _parse_yaml(path: Path) -> _Doc:
             return {}
         if not isinstance(root, yaml.MappingNode):
             raise fail(path, "expected 'key: value' lines", root.start_mark.line + 1)
-        lines: dict[str, int] = {}
         seen: dict[tuple[str, str], int] = {}
-        data: dict[str, Any] = {}
+        doc: _Doc = {}
         for key_node, value_node in root.value:
             line = key_node.start_mark.line + 1
             if not isinstance(key_node, yaml.ScalarNode):
@@ -119,7 +118,6 @@ def _parse_yaml(path: Path) -> _Doc:
             seen[name] = line
             if key_node.value not in _KEYS or key_node.tag != "tag:yaml.org,2002:str":
                 continue  # only the keys map_server reads are constructed: nav2 ignores the rest
-            lines[key_node.value] = line
             items = value_node.value if isinstance(value_node, yaml.SequenceNode) else []
             if isinstance(value_node, yaml.MappingNode) or any(
                 not isinstance(item, yaml.ScalarNode) for item in items
@@ -130,7 +128,7 @@ def _parse_yaml(path: Path) -> _Doc:
                     "(expected scalars and [x, y, yaw] lists)",
                     value_node.start_mark.line + 1,
                 )
-            data[key_node.value] = loader.construct_object(value_node, deep=True)
+            doc[key_node.value] = (line, loader.construct_object(value_node, deep=True))
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark or exc.context_mark
         what = "; ".join(s for s in (exc.context, exc.problem) if s) or "invalid YAML"
@@ -139,13 +137,9 @@ def _parse_yaml(path: Path) -> _Doc:
         raise fail(path, f"invalid YAML ({' '.join(str(exc).split())})") from None
     finally:
         loader.dispose()
-    doc: _Doc = {}
-    for key, value in data.items():
-        if isinstance(key, str) and key in _KEYS:
-            line = lines.get(key, 0)
-            if isinstance(value, list) and any(v is None for v in value):
-                raise fail(path, f"key '{key}': null list item", line)
-            doc[key] = (line, value)
+    for key, (line, value) in doc.items():
+        if isinstance(value, list) and any(v is None for v in value):
+            raise fail(path, f"key '{key}': null list item", line)
     return doc
 
 
