@@ -431,6 +431,13 @@ def _check_target(dest: Path, overwrite: bool) -> None:
         raise _fail(dest, f"holds {others[0]!r}{more} besides the bag; {why}")
 
 
+def names_a_bag(p: Path) -> bool:
+    """Whether ``p`` names a ROS bag: a folder with ``metadata.yaml``, or by its suffix
+    (``.bag``, ``.mcap``, ``.db3``)."""
+    return ((p.is_dir() and (p / "metadata.yaml").is_file())
+            or p.suffix.lower() in (*BAG_FILE_SUFFIXES.values(), ".bag"))
+
+
 def is_bag_folder(folder: Path) -> bool:
     """Whether ``folder`` is a real folder holding ``metadata.yaml`` and nothing but a ROS 2
     bag's files (what ``overwrite`` may replace)."""
@@ -491,8 +498,7 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
             raise
         raise _fail(src, "cannot read CARMEN logs: rvp_pymunk.io.carmen is not in this install") from None
     source = Path(src)
-    if source.exists() and (source.suffix.lower() in (*BAG_FILE_SUFFIXES.values(), ".bag")
-            or (source / "metadata.yaml").is_file()):
+    if source.exists() and names_a_bag(source):
         raise _fail(src, "is a ROS bag already, not a CARMEN log: rvp replay reads it as it is")
     log = _sensor_range_max(read_carmen(src, max_range=_NO_CLIP))
     echo = suspect_no_echo(log)

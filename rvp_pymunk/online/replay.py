@@ -59,6 +59,7 @@ from ..core.planner import plan
 from ..core.problem import MAX_KERNEL_CELLS
 from ..errors import InputError
 from ..io.laser import REAR_SKIPPED, LaserLog, one_laser, suspect_no_echo
+from ..io.rosbag_write import names_a_bag as _is_bag
 from ._replay_figures import plot_replay, write_frames
 from .plans import RecordedPlans, chord_end, follow, plan_ahead, witness
 
@@ -67,7 +68,6 @@ __all__ = ["ReplayReport", "chord_end", "exact_clearance", "load_log", "load_log
 
 log = logging.getLogger(__name__)
 
-BAG_SUFFIXES = (".bag", ".mcap", ".db3")
 MAX_RANGE_LIMIT = 1e6
 """The largest ``max_range`` accepted [m]: no laser reaches a thousand kilometres, and larger
 values overflow the float32 ranges of the readers."""
@@ -133,11 +133,6 @@ def load_log(path: str | os.PathLike[str], *, scan_topic: str | None = None,
 
 
 # -- geometry -----------------------------------------------------------------------------
-def _is_bag(p: Path) -> bool:
-    """Whether ``p`` names a ROS bag: a folder with ``metadata.yaml``, or by its suffix."""
-    return (p.is_dir() and (p / "metadata.yaml").is_file()) or p.suffix.lower() in BAG_SUFFIXES
-
-
 def load_log_and_plans(path: str | os.PathLike[str], plan_topic: str, *,
                        scan_topic: str | None = None, odom_topic: str | None = None,
                        laser_frame: str | None = None,
