@@ -381,11 +381,9 @@ def _planned_path(ctx: _Ctx, drive: Mapping[str, Any], known: OccupancyGrid, par
 
     start = ctx.vector(drive, "start", "[drive]", 2)
     goal = ctx.vector(drive, "goal", "[drive]", 2)
-    try:
-        as_path([start, goal], name="[drive].goal")
-    except InputError:  # as_path's own message names no file
+    if start == goal:  # finite floats both
         raise ctx.fail("[drive].goal", f"{goal} is the same point as [drive].start "
-                       "(a drive needs a goal apart from its start)") from None
+                       "(a drive needs a goal apart from its start)")
     d_c = params.safety_margin
     for name, pt in (("start", start), ("goal", goal)):
         if known.clearance([pt])[0] < d_c:
