@@ -20,7 +20,7 @@ from PIL import Image
 from .._shared.types import FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
-from .mapfile import PathArg, Unknown, fail, make_grid, number, unknown_weight
+from .mapfile import PathArg, Unknown, fail, floats, make_grid, number, unknown_weight
 
 __all__ = ["MODES", "check_params", "image_grid", "read_image"]
 
@@ -280,9 +280,7 @@ def read_image(
     unknown_w = unknown_weight(unknown, image_path)
     res = number(resolution, "resolution", image_path)
     try:
-        if isinstance(origin, str | bytes):  # not its characters, one by one
-            raise TypeError
-        org = [float(v) for v in origin]
+        org = floats(origin)
     except (TypeError, ValueError):
         raise fail(image_path, f"origin: expected (x, y[, yaw]), got {origin!r}") from None
     if len(org) == 2:

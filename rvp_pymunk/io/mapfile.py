@@ -22,6 +22,7 @@ __all__ = [
     "PathArg",
     "Unknown",
     "fail",
+    "floats",
     "make_grid",
     "number",
     "origin_xy",
@@ -100,11 +101,17 @@ def number(value: object, name: str, source: PathArg, line: int | None = None) -
         raise fail(source, str(exc), line) from None
 
 
+def floats(values: object) -> list[float]:
+    """The items of ``values`` as floats; ``TypeError`` or ``ValueError`` unless it is a
+    sequence of numbers (a string is none: not its characters, one by one)."""
+    if isinstance(values, str | bytes):
+        raise TypeError(values)
+    return [float(v) for v in values]  # type: ignore[attr-defined]
+
+
 def origin_xy(origin: object, source: PathArg) -> tuple[float, float]:
     try:
-        if isinstance(origin, str | bytes):  # not its characters, one by one
-            raise TypeError
-        vals = [float(v) for v in origin]  # type: ignore[attr-defined]
+        vals = floats(origin)
     except (TypeError, ValueError):
         raise fail(source, f"origin: expected (x, y), got {origin!r}") from None
     if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
