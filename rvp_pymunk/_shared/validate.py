@@ -16,7 +16,7 @@ from ..errors import InputError
 from .types import FloatArray
 
 __all__ = ["SEED_MAX", "finite", "integer", "integer_option", "nonnegative", "number_option",
-           "positive", "positive_option", "seed", "xy_points"]
+           "plain_number_text", "positive", "positive_option", "seed", "xy_points"]
 
 SEED_MAX = 2**63 - 1
 """The largest seed: seeds are integers in ``[0, 2**63 - 1]`` (they are stored as int64)."""
@@ -171,11 +171,16 @@ def xy_points(value: object, name: str, *, min_points: int = 0) -> FloatArray:
     return arr
 
 
+def plain_number_text(text: str) -> bool:
+    """Whether ``text`` is ASCII without digit separators: Python's ``float`` and ``int``
+    also read ``"0_3"`` (as 3) and non-ASCII digits, which would misread a number without a
+    word (an option, a CSV field)."""
+    return text.isascii() and "_" not in text
+
+
 def _decimal(text: str, what: str) -> str:
-    """``text``, if it spells a number in ASCII without digit separators: Python's ``float``
-    and ``int`` also read ``"0_3"`` (as 3) and non-ASCII digits, which would misread an
-    option without a word."""
-    if not text.isascii() or "_" in text:
+    """``text``, if :func:`plain_number_text`, else the option's error."""
+    if not plain_number_text(text):
         raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}")
     return text
 

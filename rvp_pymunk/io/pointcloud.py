@@ -12,6 +12,7 @@ from pathlib import Path
 import numpy as np
 
 from .._shared.types import FloatArray
+from .._shared.validate import plain_number_text
 from ..core.environment import OccupancyGrid
 from ..errors import InputError
 from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_text
@@ -19,8 +20,8 @@ from .mapfile import MAX_CLOUD_BYTES, PathArg, fail, number, origin_xy, read_tex
 __all__ = ["read_point_cloud", "read_xy_csv"]
 
 def _float(field: str) -> float:
-    """float(), less the digit separators and non-ASCII digits it also reads ("1_5" is 15)."""
-    if not field.isascii() or "_" in field:
+    """float(), of plain decimal text only (``"1_5"`` is not 15: :func:`plain_number_text`)."""
+    if not plain_number_text(field):
         raise ValueError(field)
     return float(field)
 
