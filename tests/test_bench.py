@@ -662,6 +662,34 @@ def test_cli_bench_refuses_a_folder_in_the_way_before_planning(
     assert sorted(p.name for p in tmp_path.iterdir()) == [name]
 
 
+def test_summary_and_report_read_the_records_once(base_run: Path, tmp_path: Path,
+                                                  monkeypatch: pytest.MonkeyPatch) -> None:
+    """The end of a run reads ``results.jsonl`` once for ``summary.json`` and ``report.md``
+    (it was read three times: a 100,000-scenario run's file is large), and writes what
+    :func:`summarize` and :func:`write_report` write."""
+    import shutil
+
+    from rvp_pymunk.bench import report as report_mod
+
+    d = tmp_path / "run"
+    shutil.copytree(base_run, d)
+    want = bench.summarize(d, write=False)
+    want_md = bench.write_report(d, plots=False).read_text()
+    calls = []
+    real = report_mod.load_records
+    monkeypatch.setattr(report_mod, "load_records", lambda x: calls.append(x) or real(x))
+    (d / "report.md").unlink()
+    got = report_mod.summarize_and_report(d, report=False)
+    assert calls == [d] and got == want
+    assert json.loads((d / "summary.json").read_text()) == want
+    assert not (d / "report.md").exists()  # report=False: the summary only
+    monkeypatch.setattr(report_mod, "_plot_difficulty", lambda *a: (_ for _ in ()).throw(
+        KeyboardInterrupt))  # no plots drawn: the text is what write_report(plots=False) gives
+    with pytest.raises(KeyboardInterrupt):
+        report_mod.summarize_and_report(d)
+    assert len(calls) == 2 and (d / "report.md").read_text() == want_md
+
+
 def test_cli_report_only_without_results_exits_2(tmp_path: Path) -> None:
     assert cli.main(["bench", "--report-only", "--out", str(tmp_path)]) == 2
 

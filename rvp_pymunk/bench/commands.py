@@ -18,7 +18,7 @@ from ..errors import InputError
 from .dataset import Scenario, ScenarioConfig, save, scenario
 from .planners import PLANNERS
 from .records import REPORT, RUN_FILES, SUMMARY, config_diff
-from .report import summarize, summary_table, write_report
+from .report import summarize_and_report, summary_table
 from .runner import run_bench
 from .scenario import ALL_KINDS, MAX_SCENARIOS
 from .scenario_files import held
@@ -101,8 +101,7 @@ def _cmd_bench(args: argparse.Namespace) -> int:
         if given:
             raise InputError(f"--report-only takes only --out (it summarises the run as the "
                              f"folder's run.json says), not {', '.join(given)}")
-        summary = summarize(out)
-        write_report(out)
+        summary = summarize_and_report(out)
         print(summary_table(summary), end="")
         if summary["missing_tasks"]:
             print(f"incomplete: {summary['missing_tasks']} of {summary['tasks']} tasks not "

@@ -177,7 +177,14 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         ``None`` over no scenario; ``missing_tasks`` > 0: an interrupted run, resume it).
     """
     d = Path(directory)
-    records, run = _records_in_run(d)
+    summary = _summary(*_records_in_run(d))
+    if write:
+        write_json(d / SUMMARY, summary)
+    return summary
+
+
+def _summary(records: list[dict[str, Any]], run: dict[str, Any] | None) -> dict[str, Any]:
+    """:func:`summarize` of the records and ``run.json`` of :func:`_records_in_run`."""
     by_planner: dict[str, list[dict[str, Any]]] = {}
     for r in records:
         by_planner.setdefault(str(r.get("planner")), []).append(r)
@@ -196,8 +203,6 @@ def summarize(directory: str | os.PathLike[str], *, write: bool = True) -> dict[
         "deviation_reference": REFERENCE if reference is not None else None,
         **_completeness(run, records),
     }
-    if write:
-        write_json(d / SUMMARY, summary)
     return summary
 
 
@@ -365,8 +370,26 @@ def write_report(directory: str | os.PathLike[str], *, plots: bool = True) -> Pa
     plots not drawn yet, and is raised again; ``plots=False`` writes only ``report.md``.
     """
     d = Path(directory)
-    summary = summarize(d, write=False)
     records, run = _records_in_run(d)
+    return _report(d, records, run, _summary(records, run), plots)
+
+
+def summarize_and_report(directory: str | os.PathLike[str], *, report: bool = True
+                         ) -> dict[str, Any]:
+    """:func:`summarize` (``summary.json`` written) and, with ``report``, :func:`write_report`,
+    from one reading of ``results.jsonl``; the summary."""
+    d = Path(directory)
+    records, run = _records_in_run(d)
+    summary = _summary(records, run)
+    write_json(d / SUMMARY, summary)
+    if report:
+        _report(d, records, run, summary, True)
+    return summary
+
+
+def _report(d: Path, records: list[dict[str, Any]], run: dict[str, Any] | None,
+            summary: dict[str, Any], plots: bool) -> Path:
+    """:func:`write_report` of the records, ``run.json`` and summary of ``d``."""
     planners = list(summary["planners"])
     rvp_recs = [r for r in records if r["planner"] == "rvp"]
     todo: list[tuple[str, Callable[[], Path]]] = [

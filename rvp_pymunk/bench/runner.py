@@ -71,7 +71,7 @@ from .records import (
     read_run,
     run_args,
 )
-from .report import summarize, write_report
+from .report import summarize_and_report
 from .scenario import MAX_SCENARIOS
 from .verify import dense_samples, verify
 
@@ -457,9 +457,7 @@ def _outputs_after_a_failure(directory: Path, report: bool) -> None:
     if not (directory / RESULTS).exists() or (directory / RESULTS).stat().st_size == 0:
         return
     try:
-        summarize(directory)
-        if report:
-            write_report(directory)
+        summarize_and_report(directory, report=report)
     except Exception as exc:
         log.warning("%s: the summary of the interrupted run was not written (%s: %s)",
                     directory, type(exc).__name__, exc)
@@ -656,7 +654,4 @@ def _run_in(setup: _Setup, *, n: int, seed: int, names: list[str], cfg: Scenario
         else:
             _outputs_after_a_failure(directory, report)
         raise
-    summary = summarize(directory)
-    if report:
-        write_report(directory)
-    return summary
+    return summarize_and_report(directory, report=report)
