@@ -160,6 +160,29 @@ def test_footprint_matches_rasterize() -> None:
     assert np.array_equal(np.sort(i * 90 + j), np.flatnonzero(g.values.ravel()))
 
 
+@settings(max_examples=30, deadline=None)
+@given(cs=st.lists(st.tuples(st.floats(-1.0, 3.0), st.floats(-1.0, 3.0), st.floats(0.001, 0.3)),
+                   min_size=1, max_size=6),
+       points=st.booleans())
+def test_add_shapes_names_exactly_the_shapes_that_mark_no_cell(
+    cs: list[tuple[float, float, float]], points: bool
+) -> None:
+    """``unmarked`` reports, in order, the shapes whose footprint is empty (the scene loader
+    refuses them), with one rasterisation: the grid painted is the one without the hook."""
+    objs = [Circle((x, y), r) for x, y, r in cs]
+    base = (OccupancyGrid.from_points(np.array([[0.3, 0.3]]), 0.1, origin=(0.0, 0.0),
+                                      shape=(20, 20))
+            if points else OccupancyGrid(np.zeros((20, 20)), 0.1))
+    got: list[int] = []
+    out = add_shapes(base, objs, unmarked=lambda k, s: got.append(k))
+    want = [k for k, o in enumerate(objs)
+            if not len(footprint(o, shape=(20, 20), resolution=0.1, origin=(0.0, 0.0))[0])]
+    assert got == want
+    plain = add_shapes(base, objs)
+    assert np.array_equal(out.values, plain.values)
+    assert np.array_equal(out.points, plain.points)
+
+
 def test_shape_off_the_grid_paints_nothing() -> None:
     g = rasterize([Circle((50.0, 50.0), 1.0)], shape=(10, 10), resolution=0.1)
     assert not g.values.any()

@@ -307,19 +307,18 @@ def _environment(ctx: _Ctx, env: Mapping[str, Any]) -> tuple[OccupancyGrid, Occu
     objs = [_shape(ctx, t, f"{w}.shapes[{k}]") for k, t in enumerate(raw)]
     if not objs:
         return base, None
-    for k, obj in enumerate(objs):
-        _marks_a_cell(ctx, obj, base, f"{w}.shapes[{k}]")
-    return shapes.add_shapes(base, objs), base
+
+    def refuse(k: int, obj: shapes.Shape) -> None:
+        raise _marks_no_cell(ctx, obj, base, f"{w}.shapes[{k}]")
+
+    return shapes.add_shapes(base, objs, unmarked=refuse), base
 
 
-def _marks_a_cell(ctx: _Ctx, obj: shapes.Shape, grid: OccupancyGrid, where: str) -> None:
-    """Refuse a shape that marks no cell of ``grid`` (a cell is marked when its centre is
-    inside): the planner and its checks would not know it, and a path through it would be
-    called safe."""
-    i, _ = shapes.footprint(obj, shape=grid.shape, resolution=grid.resolution,
-                            origin=grid.origin)
-    if len(i):
-        return
+def _marks_no_cell(ctx: _Ctx, obj: shapes.Shape, grid: OccupancyGrid, where: str
+                   ) -> InputError:
+    """The error for a shape that marks no cell of ``grid`` (a cell is marked when its
+    centre is inside): the planner and its checks would not know it, and a path through it
+    would be called safe."""
     x0, x1, y0, y1 = obj.bounds()
     gx0, gy0 = grid.origin
     h, w = grid.shape
@@ -330,7 +329,7 @@ def _marks_a_cell(ctx: _Ctx, obj: shapes.Shape, grid: OccupancyGrid, where: str)
     else:
         why = (f"covers no cell centre at {grid.resolution:g} m cells, so it would mark no "
                "cell; make it larger or the cells smaller")
-    raise ctx.fail(where, why)
+    return ctx.fail(where, why)
 
 
 def _flag(ctx: _Ctx, t: Mapping[str, Any], key: str, where: str) -> bool:

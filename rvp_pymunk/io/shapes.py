@@ -28,7 +28,7 @@ Examples
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from typing import Protocol, runtime_checkable
 
@@ -440,13 +440,16 @@ def _window(
     return slice(i0, i1), slice(j0, j1), m
 
 
-def _paint(values: FloatArray, shapes: Iterable[Shape], res: float, org: FloatArray) -> None:
+def _paint(values: FloatArray, shapes: Iterable[Shape], res: float, org: FloatArray,
+           unmarked: Callable[[int, Shape], None] | None = None) -> None:
     h, w = values.shape
-    for s in shapes:
+    for k, s in enumerate(shapes):
         if not isinstance(s, Shape):
             raise InputError(f"shapes: {s!r} is not a shape (needs mask, bounds, weight)")
         win = _window(s, (h, w), res, org)
-        if win is None:
+        if win is None or not win[2].any():
+            if unmarked is not None:
+                unmarked(k, s)
             continue
         rows, cols, m = win
         sub = values[rows, cols]
@@ -507,12 +510,15 @@ def rasterize(
     return OccupancyGrid(values, resolution=res, origin=org)
 
 
-def add_shapes(grid: OccupancyGrid, shapes: Sequence[Shape] | Iterable[Shape]) -> OccupancyGrid:
+def add_shapes(grid: OccupancyGrid, shapes: Sequence[Shape] | Iterable[Shape], *,
+               unmarked: Callable[[int, Shape], None] | None = None) -> OccupancyGrid:
     """A copy of ``grid`` with ``shapes`` painted on (cell-wise max with what is there).
 
     The copy keeps what the safety checks measure to (:attr:`OccupancyGrid.sensed`): the
     occupied cells' centres or squares, as ``grid``; for a grid with exact points, those
-    points and the centre of every cell a shape paints.
+    points and the centre of every cell a shape paints. ``unmarked(k, shape)``, if given,
+    is called for each shape (``k`` its index) whose footprint holds no cell centre of the
+    grid, in order, before the copy is made (it may raise).
 
     Examples
     --------
@@ -523,13 +529,13 @@ def add_shapes(grid: OccupancyGrid, shapes: Sequence[Shape] | Iterable[Shape]) -
     res, org = grid.resolution, np.asarray(grid.origin, dtype=np.float64)
     if grid.sensed != "points":
         values = np.array(grid.values, dtype=np.float64)
-        _paint(values, shapes, res, org)
+        _paint(values, shapes, res, org, unmarked)
         return OccupancyGrid(values, resolution=res, origin=org, cells=grid.cells)
     # a grid that keeps exact points (a point cloud, a rotated ROS map): the checks measure to
     # them, so the shapes must join them, or a path is judged against a world without the
     # shapes' cells: each painted cell's centre becomes a point, of the shape's weight there
     paint = np.zeros(grid.shape)
-    _paint(paint, shapes, res, org)
+    _paint(paint, shapes, res, org, unmarked)
     i, j = np.nonzero(paint > 0)
     centres = org + (np.column_stack((j, i)) + 0.5) * res
     return OccupancyGrid(np.maximum(grid.values, paint), resolution=res, origin=org,
