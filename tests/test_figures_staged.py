@@ -48,7 +48,7 @@ def test_a_failing_figure_leaves_the_earlier_set_and_no_partial_one(
     fresh = tmp_path / "fresh"
     with pytest.raises(RuntimeError):
         plots.make_figures(fresh)
-    assert list(fresh.iterdir()) == []
+    assert not fresh.exists()  # the folder it made goes with the figures
 
 
 def test_an_interrupt_python_swallowed_still_stops_the_figures(

@@ -186,7 +186,7 @@ def test_staged_errors_name_the_users_path(tmp_path: Path) -> None:
         (stage / "sub").mkdir()
         open(stage / "sub" / "missing" / "x.json", "rb")
     assert info.value.filename == str(tmp_path / "o" / "sub" / "missing" / "x.json")
-    assert list((tmp_path / "o").iterdir()) == []
+    assert not (tmp_path / "o").exists()  # the folder it made goes too
 
 
 def test_staged_errors_name_the_users_path_from_a_relative_target_and_nested_temps(
@@ -211,7 +211,7 @@ def test_staged_errors_name_the_users_path_from_a_relative_target_and_nested_tem
         raise rvp.InputError(f"cannot write {stage.resolve()}/.plan.abcd1234.csv. Also "
                              f"/mnt/{stage.name}/y is not ours")
     assert str(err.value) == f"cannot write o2/plan.csv. Also /mnt/{stage.name}/y is not ours"
-    assert list(Path("o2").iterdir()) == []
+    assert not Path("o2").exists()
 
 
 def test_run_help_lists_the_exit_codes(capsys: pytest.CaptureFixture[str]) -> None:

@@ -187,3 +187,41 @@ def test_the_image_a_ros_map_names_is_an_input_too(tmp_path: Path,
     assert "which this command reads" in capsys.readouterr().err
     assert (tmp_path / "plot.png").read_bytes() == before
 
+
+
+@pytest.mark.parametrize("error", [KeyboardInterrupt, InputError, OSError])
+def test_a_failed_command_leaves_no_folder_it_made(tmp_path: Path, error: type) -> None:
+    """A command that fails or is interrupted (Ctrl-C) removes the output folders it made
+    (``--out new/a/b``), and keeps those that were there, with what they hold."""
+    out = tmp_path / "new" / "a" / "b"
+    with pytest.raises(error), staged_outputs(out) as stage:
+        (stage / "half.png").write_bytes(b"x")
+        raise error("stop")
+    assert sorted(tmp_path.iterdir()) == []
+    kept = tmp_path / "kept"
+    kept.mkdir()
+    (kept / "old.txt").write_text("old")
+    with pytest.raises(error), staged_outputs(kept / "sub") as stage:
+        raise error("stop")
+    assert [p.name for p in kept.iterdir()] == ["old.txt"]
+    with pytest.raises(error), staged_outputs(kept) as stage:
+        raise error("stop")
+    assert [p.name for p in kept.iterdir()] == ["old.txt"]
+    with staged_outputs(tmp_path / "made" / "c") as stage:  # success keeps them
+        (stage / "r.json").write_text("{}")
+    assert (tmp_path / "made" / "c" / "r.json").read_text() == "{}"
+
+
+def test_interrupted_cli_run_leaves_no_output_folder(tmp_path: Path,
+                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    """``rvp run`` interrupted while it writes its plot: exit 130, the path file it had
+    written gone, and no folder left of ``--out``."""
+    import rvp_pymunk.viz.plots as plots
+
+    def interrupt(*a: object, **k: object) -> None:
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(plots, "save_plot", interrupt)
+    scene = Path(__file__).resolve().parents[1] / "scenes" / "one_obstacle.toml"
+    code = main(["run", str(scene), "--out", str(tmp_path / "o" / "p")])
+    assert code == 130 and not (tmp_path / "o").exists()

@@ -305,10 +305,37 @@ def staged_outputs(target: str | os.PathLike[str], own: Iterable[str] = ()) -> I
     before the work).
 
     An ``OSError`` raised in the block names the user's path (under ``target``), not the
-    staging folder.
+    staging folder. When the block fails (an error, Ctrl-C), the folders made for
+    ``target`` go again if they are still empty: the file system is as it was.
     """
     dest = Path(target)
+    made = _missing_folders(dest)
     dest.mkdir(parents=True, exist_ok=True)
+    done = False
+    try:
+        yield from _staged(dest, own)
+        done = True
+    finally:
+        if not done:
+            for folder in made:  # the deepest first; one that holds anything stays
+                try:
+                    folder.rmdir()
+                except OSError:
+                    break
+
+
+def _missing_folders(path: Path) -> list[Path]:
+    """``path`` and those of its ancestors that do not exist yet, the deepest first."""
+    out: list[Path] = []
+    p = Path(os.path.abspath(path))
+    while not p.exists() and p != p.parent:
+        out.append(p)
+        p = p.parent
+    return out
+
+
+def _staged(dest: Path, own: Iterable[str]) -> Iterator[Path]:
+    """The body of :func:`staged_outputs` once ``dest`` exists."""
     tmp = Path(tempfile.mkdtemp(dir=dest, prefix=".rvp-staging-"))
     try:
         try:
