@@ -206,3 +206,53 @@ def test_a_blocked_via_beyond_max_vias_leaves_the_route_through_the_clear_ones()
     assert len(via_points(prob)) == MAX_VIAS < len(via_points(prob, blocked=True))
     guide = rescue_guide(prob)
     assert guide is not None and not skips_path(guide.path, prob)
+
+
+def test_a_vertex_inside_a_wall_is_passed_on_the_side_the_path_comes_from() -> None:
+    """The via of a U-turn whose vertex is inside a 0.4 m wall, nearer its far face, was
+    moved to the nearest clear cell in a straight line: beyond the wall. The only safe
+    answer was then the rescue's route round the wall's end, into the next room and back
+    (deviation 658 m^2). It is now moved to the side the path comes from."""
+    v = np.zeros((50, 100))
+    v[5:45, 50:52] = 1.0  # a wall x = 10 .. 10.4, y = 1 .. 9
+    grid = rvp.OccupancyGrid(v, 0.2)
+    gp = np.array([[2, 4], [10.3, 5], [2, 6]], float)  # from the left, 0.3 m into the wall
+    p = rvp.Params(safety_margin=0.3)
+    assert via_points(Problem(gp, grid, p), blocked=True) == [1]
+    r = rvp.plan(gp, grid, p)
+    assert r.safe and brute_clearance(r.path, grid) >= 0.3 - 1e-9
+    assert r.path[:, 0].max() < 10.0  # never beyond the wall
+    assert r.deviation < 1.0
+
+
+def test_a_vertex_on_a_thin_wall_is_passed_on_the_side_the_path_comes_from() -> None:
+    """The same with a one-cell wall and the path from the right: the straight-line nearest
+    clear cells on both faces are equally far, and the tie went to the left face: the
+    rescue's guide went round the wall. It stays on the right now."""
+    grid = _wall()
+    gp = np.array([[18, 4], [10.1, 5], [18, 6]], float)  # the vertex in the wall's cells
+    guide = rescue_guide(Problem(gp, grid, rvp.Params(safety_margin=0.3)))
+    assert guide is not None and guide.safe
+    assert guide.path[:, 0].min() > 10.2  # right of the wall
+    assert np.all(np.abs(guide.path[:, 1] - 5.0) < 1.5)  # not round its ends, y = 3 and 7
+
+
+def test_a_via_in_an_alcove_is_not_moved_through_its_back_wall() -> None:
+    """A via inside the margin at the back of a 0.6 m alcove whose back wall is one cell
+    thick: the nearest cell of the wanted clearance in a straight line is in the room behind
+    that wall; the nearest on the via's side is at the alcove's mouth."""
+    from rvp_pymunk.core.rescue import _nearest_clear
+    from rvp_pymunk.core.route import RouteMaps
+
+    v = np.zeros((60, 60))
+    v[30, :] = 1.0  # a thin wall y = 6 .. 6.2 between two rooms
+    v[24:30, 27] = v[24:30, 31] = 1.0  # the alcove's sides, below it: x 5.6 .. 6.2 free
+    grid = rvp.OccupancyGrid(v, 0.2)
+    gp = np.array([[3, 2], [5.9, 5.9], [9, 2]], float)
+    maps = RouteMaps(grid, gp.min(axis=0), gp.max(axis=0), 0.3)
+    straight = _nearest_clear(maps, gp[[1]], 0.5)
+    assert straight is not None and straight[0, 1] > 6.2  # beyond the wall: the old choice
+    moved = _nearest_clear(maps, gp[[1]], 0.5, gp, [1])
+    assert moved is not None
+    np.testing.assert_allclose(moved, [[5.9, 4.5]])  # the alcove's mouth
+    assert grid.clearance(moved)[0] >= 0.5 - 0.1

@@ -19,8 +19,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import ndimage
+from skimage.graph import MCP_Geometric
 
-from .._shared.types import FloatArray
+from .._shared.types import BoolArray, FloatArray
+from .environment import OccupancyGrid
 from .geometry import densify, point_segment_distance, point_to_polyline_distance
 from .problem import Problem, evenly
 from .route import RouteMaps, _cell, clearance_route
@@ -157,10 +159,16 @@ def _legs(prob: Problem, vias: list[int], at: dict[int, FloatArray] | None = Non
     return [leg for leg in legs if not np.array_equal(leg[0], leg[1])]
 
 
-def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float
+def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float,
+                   path: FloatArray | None = None, vias: list[int] | None = None
                    ) -> FloatArray | None:
     """For each of ``points``, the nearest cell centre of ``maps``' grid whose clearance is
-    at least ``clearance`` (to within half a cell), ``(K, 2)``; None if no cell has it."""
+    at least ``clearance`` (to within half a cell), ``(K, 2)``; None if no cell has it.
+
+    With the global ``path`` and the index of each point on it (``vias``), the nearest such
+    cell on the point's own side (:func:`_own_side`): the straight-line nearest one may lie
+    beyond a thin wall, and the route to it then goes round the wall through the next room.
+    Where no cell of that clearance is on the point's side, the straight-line nearest."""
     big = maps.big
     far = maps.clr < clearance
     if far.all():  # the transform has no target: its indices would be -1, off the grid
@@ -168,8 +176,63 @@ def _nearest_clear(maps: RouteMaps, points: FloatArray, clearance: float
     _, (ii, jj) = ndimage.distance_transform_edt(far, return_indices=True)
     at = [_cell(big, q) for q in points]  # each point's cell, as the routes index them
     cells = np.array([(jj[c], ii[c]) for c in at], dtype=np.float64).reshape(-1, 2)
+    if path is not None and vias is not None:
+        for n, (q, k) in enumerate(zip(points, vias, strict=True)):
+            side = _own_side(big, path, k, q)
+            if side is None or side[ii[at[n]], jj[at[n]]]:
+                continue  # nothing to measure the side from, or the nearest is on it
+            ok = side & ~far
+            if ok.any():  # the nearest to the point's cell of those, first in row order
+                gi, gj = np.nonzero(ok)
+                best = int(np.argmin((gi - at[n][0]) ** 2 + (gj - at[n][1]) ** 2))
+                cells[n] = (gj[best], gi[best])
     out: FloatArray = big.origin + (cells + 0.5) * big.resolution
     return out
+
+
+OCTILE_STRETCH = math.sqrt(4.0 - 2.0 * math.sqrt(2.0))
+"""The most an 8-connected grid distance exceeds the straight line (1.082, at 22.5 deg)."""
+
+
+def _own_side(big: OccupancyGrid, path: FloatArray, k: int, q: FloatArray
+              ) -> BoolArray | None:
+    """The cells on the side of an obstacle where vertex ``k`` of ``path`` (at ``q``) is:
+    those reached from where the path is, through cells that are not occupied, no farther
+    than the straight way through ``q`` (times :data:`OCTILE_STRETCH`, plus a cell). The
+    path is at the vertex's cell if that is free, else where it was last before the vertex
+    and first after it (it entered and left the obstacle that covers the vertex there): a
+    vertex inside a wall is on the side the path came from, not on the wall's nearer face.
+    Boolean, the shape of ``big``; None when the path is nowhere free."""
+    free = big.values <= 0
+    res = big.resolution
+    seeds = [_cell(big, q)] if free[_cell(big, q)] else [
+        c for c in (_first_free(big, free, part) for part in (path[k::-1], path[k:]))
+        if c is not None]
+    if not seeds:
+        return None
+    h, w = big.shape
+    gi, gj = np.mgrid[0:h, 0:w]
+    qc = (q - big.origin) / res - 0.5  # the vertex in cell units, centres at integers
+    to_q = np.hypot(gj - qc[0], gi - qc[1])
+    cost = np.where(free, 1.0, np.inf)
+    side = np.zeros((h, w), dtype=bool)
+    for s in seeds:
+        reach, _ = MCP_Geometric(cost, fully_connected=True).find_costs([s])
+        straight = math.hypot(s[1] - qc[0], s[0] - qc[1]) + to_q
+        side |= reach <= OCTILE_STRETCH * straight + 1.0
+    return side
+
+
+def _first_free(big: OccupancyGrid, free: BoolArray, part: FloatArray
+                ) -> tuple[int, int] | None:
+    """The first free cell of ``big`` that the polyline ``part`` passes, if any."""
+    if len(part) < 2:
+        return None
+    for q in densify(part, 0.5 * big.resolution):
+        c = _cell(big, q)
+        if free[c]:
+            return c
+    return None
 
 
 def _route(prob: Problem, legs: list[_Leg], maps: RouteMaps, deviation_weight: float = 0.5,
@@ -208,8 +271,9 @@ def rescue_guide(prob: Problem) -> Guide | None:
     spline at decreasing smoothing, then the route itself), or the smoothest one if none
     does. The route runs end to end, unless that :func:`skips_path`: then through the
     :func:`via_points` (:func:`_via_route`: one inside the margin is passed at the nearest
-    clear point). None when no route follows the path: it skips part of it even through its
-    via points, there are none or more than :data:`MAX_VIAS`, or the path closes on itself."""
+    clear point on its side). None when no route follows the path: it skips part of it even
+    through its via points, there are none or more than :data:`MAX_VIAS`, or the path closes
+    on itself."""
     legs = _legs(prob, [])
     maps = _maps(prob, legs) if legs else None
     route = _route(prob, legs, maps) if maps is not None else None
@@ -224,11 +288,11 @@ def rescue_guide(prob: Problem) -> Guide | None:
 
 def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None:
     """The route through the :func:`via_points` that keep the margin; if it skips part of
-    the path, through every via, each one inside the margin passed at the nearest point
-    that keeps the route's wanted clearance (a U-turn whose vertex an obstacle covers: the
-    route goes round the obstacle there, and does not cut the U-turn off). None if that
-    skips too, no cell keeps that clearance, there is no via, or more than :data:`MAX_VIAS`
-    (each route is limited on the vias it passes)."""
+    the path, through every via, each one inside the margin passed at the nearest point on
+    its side (:func:`_nearest_clear`) that keeps the route's wanted clearance (a U-turn
+    whose vertex an obstacle covers: the route goes round the obstacle there, and does not
+    cut the U-turn off). None if that skips too, no cell keeps that clearance, there is no
+    via, or more than :data:`MAX_VIAS` (each route is limited on the vias it passes)."""
     every = _turns(prob)
     clear = _keeping_margin(prob, every)
     box = None  # the maps of the global path's box, made once for both routes
@@ -248,7 +312,7 @@ def _via_route(prob: Problem) -> tuple[FloatArray, list[_Leg], RouteMaps] | None
     maps = box if box is not None and len(every_legs) > 1 else _maps(prob, every_legs)
     p = prob.params
     moved = _nearest_clear(maps, prob.global_path[blocked],
-                           p.safety_margin + prob.grid.resolution)
+                           p.safety_margin + prob.grid.resolution, prob.global_path, blocked)
     if moved is None:
         return None
     legs = _legs(prob, every, dict(zip(blocked, moved, strict=True)))
