@@ -495,3 +495,80 @@ def test_the_number_of_scenarios_is_bounded(tmp_path: Path, capsys: pytest.Captu
         err = capsys.readouterr().err.strip().splitlines()
         assert len(err) == 1 and f"--n: expected an integer <= {MAX_SCENARIOS:,}" in err[0]
         assert not (tmp_path / cmd).exists()
+
+
+def _files(folder: Path) -> dict[str, bytes]:
+    """Every file under ``folder`` (hidden ones too), by relative path."""
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*"))
+            if p.is_file()}
+
+
+def test_atomic_files_stage_everything_before_replacing_anything(tmp_path: Path) -> None:
+    from rvp_pymunk._shared.files import atomic_files
+
+    (tmp_path / "a.txt").write_bytes(b"old a")
+    (tmp_path / "b").mkdir()  # the second target is a folder: refused while staging
+    with pytest.raises(IsADirectoryError):
+        atomic_files([(tmp_path / "a.txt", b"new a"), (tmp_path / "b", b"new b")])
+    assert _files(tmp_path) == {"a.txt": b"old a"}
+    assert atomic_files([(tmp_path / "a.txt", b"new a"), (tmp_path / "c.txt", b"c")]) == [
+        tmp_path / "a.txt", tmp_path / "c.txt"]
+    assert _files(tmp_path) == {"a.txt": b"new a", "c.txt": b"c"}
+
+
+@pytest.mark.parametrize("links", [True, False])
+def test_atomic_files_put_the_first_back_when_the_second_rename_fails(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch, links: bool) -> None:
+    """The old first file comes back as it was, the same file (a hard link kept of it), or
+    a copy where the file system has no hard links."""
+    import os
+
+    from rvp_pymunk._shared.files import atomic_files
+
+    (tmp_path / "a.txt").write_bytes(b"old a")
+    (tmp_path / "b.txt").write_bytes(b"old b")
+    inode = (tmp_path / "a.txt").stat().st_ino
+    real = os.replace
+
+    def replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if os.fspath(dst).endswith("b.txt"):
+            raise OSError(5, "Input/output error")
+        real(src, dst)
+
+    def no_link(*args: object, **kwargs: object) -> None:
+        raise OSError(1, "Operation not permitted")
+
+    monkeypatch.setattr(os, "replace", replace)
+    if not links:
+        monkeypatch.setattr(os, "link", no_link)
+    with pytest.raises(OSError, match="Input/output error"):
+        atomic_files([(tmp_path / "a.txt", b"new a"), (tmp_path / "b.txt", b"new b")])
+    assert _files(tmp_path) == {"a.txt": b"old a", "b.txt": b"old b"}
+    assert ((tmp_path / "a.txt").stat().st_ino == inode) is links
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a.txt", "b.txt"]
+
+
+def test_atomic_files_keep_an_old_file_they_cannot_put_back(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """Nothing is lost: when the first file cannot be put back either, its old self is left
+    in the folder beside it that kept it, and a note on the error names it."""
+    import os
+
+    from rvp_pymunk._shared.files import atomic_files
+
+    (tmp_path / "a.txt").write_bytes(b"old a")
+    real = os.replace
+
+    def replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if os.fspath(dst).endswith("b.txt") or ".old" in os.fspath(src):
+            raise OSError(5, "Input/output error")
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(OSError) as info:
+        atomic_files([(tmp_path / "a.txt", b"new a"), (tmp_path / "b.txt", b"new b")])
+    (kept,) = [p for p in tmp_path.rglob("a.txt") if p.parent != tmp_path]
+    assert kept.read_bytes() == b"old a" and kept.parent.name.endswith(".old")
+    assert info.value.__notes__ == [
+        f"{tmp_path / 'a.txt'}: could not be restored (its old self is {kept}): "
+        "[Errno 5] Input/output error"]

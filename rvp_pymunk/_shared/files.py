@@ -1,4 +1,6 @@
-"""Atomic file writes: a file is either absent, its old self, or complete; never half-written."""
+"""Atomic file writes: a file is either absent, its old self, or complete; never half-written.
+Files written together (:func:`atomic_files`, :func:`staged_outputs`) are all new or all old,
+short of a crash between their renames."""
 
 from __future__ import annotations
 
@@ -9,7 +11,7 @@ import os
 import re
 import shutil
 import tempfile
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable, Iterator, Sequence
 from pathlib import Path
 from typing import Any, BinaryIO
 
@@ -21,6 +23,7 @@ from ..errors import InputError
 __all__ = [
     "FRAMES_OWN",
     "atomic_bytes",
+    "atomic_files",
     "atomic_path",
     "atomic_stream",
     "atomic_write",
@@ -71,21 +74,108 @@ def atomic_path(target: str | os.PathLike[str]) -> Iterator[Path]:
     format from it work); when the block ends without error it is synced and renamed over
     ``target``, otherwise removed and ``target`` left as it was."""
     dest = Path(target)
+    tmp = _temp_beside(dest)
+    try:
+        yield tmp
+        _seal(tmp, dest)
+        os.replace(tmp, dest)
+    except BaseException:
+        tmp.unlink(missing_ok=True)
+        raise
+
+
+def _temp_beside(dest: Path) -> Path:
+    """A new empty temporary file beside ``dest``, named ``.stem.XXXXXXXX.suffix``."""
     if dest.is_dir() and not dest.is_symlink():  # named here: the rename would name the temp file
         raise IsADirectoryError(errno.EISDIR, "is a folder, not a file to write", str(dest))
     dest.parent.mkdir(parents=True, exist_ok=True)
     fd, name = tempfile.mkstemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=dest.suffix)
     os.close(fd)
-    tmp = Path(name)
+    return Path(name)
+
+
+def _seal(tmp: Path, dest: Path) -> None:
+    """Sync the written temporary file ``tmp`` and give it the mode ``dest`` has (or would)."""
+    with open(tmp, "rb+") as fh:
+        os.fsync(fh.fileno())
+    os.chmod(tmp, _mode(dest))
+
+
+def atomic_files(writes: Sequence[tuple[str | os.PathLike[str], bytes]]) -> list[Path]:
+    """Write each ``(target, data)`` of ``writes``, all or nothing: every file is staged and
+    synced beside its target first, then the targets are replaced in order, each by a rename.
+    If a write or a rename fails, the targets already replaced get their old selves back (a
+    hard link, else a copy, of each kept beside it until then) or, if absent before, are
+    removed; the error is raised. The renames are not one: between two of them (or after a
+    crash there) the first new file is beside the second old one, and an old file is kept
+    in a ``.stem.XXXXXXXX.old`` folder beside it until the last rename."""
+    staged: list[tuple[Path, Path]] = []
+    kept: list[tuple[Path, Path | None]] = []  # each target replaced, and its old self
     try:
-        yield tmp
-        with open(tmp, "rb+") as fh:
-            os.fsync(fh.fileno())
-        os.chmod(tmp, _mode(dest))
-        os.replace(tmp, dest)
+        for target, data in writes:
+            dest = Path(target)
+            staged.append((_temp_beside(dest), dest))
+            staged[-1][0].write_bytes(data)
+            _seal(*staged[-1])
+        try:
+            for tmp, dest in staged:
+                old = _keep_old(dest)
+                try:
+                    os.replace(tmp, dest)
+                except BaseException:
+                    if old is not None:  # dest is its old self still
+                        shutil.rmtree(old.parent, ignore_errors=True)
+                    raise
+                kept.append((dest, old))
+        except BaseException as exc:
+            for dest, old in reversed(kept):
+                _put_back(dest, old, exc)
+            kept.clear()  # put back: nothing left to remove
+            raise
+    finally:
+        for tmp, _ in staged:
+            tmp.unlink(missing_ok=True)
+        for _, old in kept:
+            if old is not None:
+                shutil.rmtree(old.parent, ignore_errors=True)
+    return [dest for _, dest in staged]
+
+
+def _keep_old(dest: Path) -> Path | None:
+    """A hard link to what ``dest`` is (a file, or a symbolic link itself), else a copy, in a
+    new folder beside it; None if there is nothing at ``dest``."""
+    if not (dest.exists() or dest.is_symlink()):
+        return None
+    folder = Path(tempfile.mkdtemp(dir=dest.parent, prefix=f".{dest.stem}.", suffix=".old"))
+    old = folder / dest.name
+    try:
+        try:
+            os.link(dest, old, follow_symlinks=False)
+        except (OSError, NotImplementedError):  # no hard links here
+            if dest.is_symlink():
+                os.symlink(os.readlink(dest), old)
+            elif dest.is_file():
+                shutil.copy2(dest, old)
+            else:
+                raise
     except BaseException:
-        tmp.unlink(missing_ok=True)
+        shutil.rmtree(folder, ignore_errors=True)
         raise
+    return old
+
+
+def _put_back(dest: Path, old: Path | None, exc: BaseException) -> None:
+    """Give ``dest`` its old self ``old`` back (None: remove it); if that fails too, say so
+    in a note on ``exc`` and leave ``old`` where it is."""
+    try:
+        if old is None:
+            dest.unlink(missing_ok=True)
+        else:
+            os.replace(old, dest)
+            old.parent.rmdir()
+    except OSError as err:
+        where = "removed" if old is None else f"restored (its old self is {old})"
+        exc.add_note(f"{dest}: could not be {where}: {err}")
 
 
 def atomic_write(target: str | os.PathLike[str], write: Callable[[Path], None]) -> Path:
