@@ -309,6 +309,57 @@ def test_write_into_missing_folder(tmp_path: Path, yaml_name: str, image: str | 
     assert os.listdir(tmp_path) == []
 
 
+@pytest.mark.parametrize("failing", [".pgm", ".yaml"])
+@pytest.mark.parametrize("existed", [True, False])
+def test_a_failed_write_leaves_the_old_pair(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                            failing: str, existed: bool) -> None:
+    """The image was replaced before the YAML was written: a failure of the YAML's rename
+    left a new image beside the old YAML (or beside none). The pair is now all or nothing:
+    either rename failing leaves the old image and YAML as they were (or no file at all)."""
+    target = tmp_path / "m.yaml"
+    if existed:
+        write_ros_yaml(OccupancyGrid([[1, 0]], resolution=0.1), target)
+    before = {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)}
+    real = os.replace
+
+    def replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if os.fspath(dst).endswith(failing):
+            raise OSError(28, "No space left on device")
+        real(src, dst)
+
+    monkeypatch.setattr(os, "replace", replace)
+    with pytest.raises(InputError, match=r"cannot write map \(No space left on device\)") as err:
+        write_ros_yaml(OccupancyGrid([[0, 1], [1, 1]], resolution=0.2), target)
+    assert str(target) in str(err.value) and "\n" not in str(err.value)
+    assert {n: (tmp_path / n).read_bytes() for n in os.listdir(tmp_path)} == before
+
+
+def test_a_rewritten_pair_replaces_a_linked_image_by_a_file(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """A symbolic link where the image goes is replaced, the link only (as every atomic
+    write does), and put back, the link, when the YAML cannot be written; the file it
+    points to is never written."""
+    (tmp_path / "elsewhere.pgm").write_bytes(b"theirs")
+    (tmp_path / "m.pgm").symlink_to("elsewhere.pgm")
+    real = os.replace
+
+    def replace(src: str | os.PathLike[str], dst: str | os.PathLike[str]) -> None:
+        if os.fspath(dst).endswith(".yaml"):
+            raise OSError(28, "No space left on device")
+        real(src, dst)
+
+    with monkeypatch.context() as m:
+        m.setattr(os, "replace", replace)
+        with pytest.raises(InputError, match="cannot write map"):
+            write_ros_yaml(OccupancyGrid([[1, 0]], resolution=0.1), tmp_path / "m.yaml")
+    assert os.readlink(tmp_path / "m.pgm") == "elsewhere.pgm"
+    assert sorted(os.listdir(tmp_path)) == ["elsewhere.pgm", "m.pgm"]
+    write_ros_yaml(OccupancyGrid([[1, 0]], resolution=0.1), tmp_path / "m.yaml")
+    assert not (tmp_path / "m.pgm").is_symlink()
+    assert (tmp_path / "elsewhere.pgm").read_bytes() == b"theirs"
+    assert sorted(os.listdir(tmp_path)) == ["elsewhere.pgm", "m.pgm", "m.yaml"]
+
+
 # -- Moving AI ---------------------------------------------------------------------------------
 @pytest.mark.parametrize("name", MOVINGAI)
 def test_movingai_matches_text(name: str, caplog: pytest.LogCaptureFixture) -> None:

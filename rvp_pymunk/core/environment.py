@@ -338,7 +338,7 @@ class OccupancyGrid:
         return read_point_cloud(path, resolution=resolution, padding=padding)
 
     def to_ros_yaml(self, path: str | os.PathLike[str]) -> None:
-        """Write the grid as a ROS map_server map (trinary PGM + YAML), atomically."""
+        """Write the grid as a ROS map_server map (trinary PGM + YAML), the pair all or nothing."""
         from ..io.maps import write_ros_yaml
 
         write_ros_yaml(self, path)

@@ -14,7 +14,7 @@ import numpy as np
 import yaml
 from PIL import Image
 
-from .._shared.files import atomic_bytes
+from .._shared.files import atomic_files
 from ..core.environment import OccupancyGrid
 from .image import MODES, check_params, image_grid
 from .mapfile import PathArg, Unknown, fail, number, read_text, unknown_weight
@@ -326,8 +326,10 @@ def write_ros_yaml(
     ``mode: trinary``, ``negate: 0``, ``occupied_thresh: 0.65``, ``free_thresh: 0.25`` and
     ``origin: [x, y, 0]``, so :func:`read_ros_yaml` (or nav2) gives back the same occupied and
     free cells, origin and resolution, with weights 1. The first image row is the grid's top
-    row. Both files are written atomically (a temporary file in the same folder, then
-    ``os.replace``), the image first.
+    row. The pair is written all or nothing (:func:`~rvp_pymunk._shared.files.atomic_files`):
+    both files are staged beside their targets first, then renamed over them, the image
+    first; if either fails, the old image and YAML (or none) are left as they were. Only
+    between the two renames is the new image beside the old YAML.
 
     Parameters
     ----------
@@ -387,7 +389,6 @@ def write_ros_yaml(
         "free_thresh: 0.25\n"
     )
     try:
-        atomic_bytes(image_path, data)
-        atomic_bytes(target, text.encode("utf-8"))
+        atomic_files([(image_path, data), (target, text.encode("utf-8"))])
     except OSError as exc:
         raise fail(target, f"cannot write map ({exc.strerror or exc})") from None
