@@ -147,6 +147,22 @@ def _check_log(log: LaserLog) -> None:
                        log.scans[0].stamp, len(log.scans) - 1)
 
 
+def angle_max(angle_min: float, angle_increment: float, beams: int) -> float:
+    """The ``angle_max`` of a LaserScan of ``beams`` beams: the angle of its last beam,
+    ``angle_min + (beams - 1) angle_increment`` computed in float64 from the float32 values the
+    message holds and rounded to float32 once (float32 arithmetic rounds twice, a float32 step
+    off the last beam for three of the shipped logs' lasers), so that a reader's
+    ``round((angle_max - angle_min) / angle_increment) + 1`` is ``beams``.
+
+    >>> a, inc = float(np.float32(-np.pi / 2)), float(np.float32(np.pi / 360))
+    >>> am = angle_max(a, inc, 361)
+    >>> am == float(np.float32(a + 360 * inc)), round((am - a) / inc) + 1
+    (True, 361)
+    """
+    with np.errstate(over="ignore"):
+        return float(np.float32(float(angle_min) + max(beams - 1, 0) * float(angle_increment)))
+
+
 def _runs(values: Sequence[Any]) -> list[list[Any]]:
     """``values`` as runs ``[[value, count], ...]`` (the meta topic's compact lists)."""
     out: list[list[Any]] = []
@@ -215,11 +231,10 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
             prev = rec
             x, y, th = (float(v) for v in s.pose)
             frame = REAR_FRAME if s.kind in REAR_KINDS else LASER_FRAME  # each laser its own
-            n = len(s.ranges)
-            amin, inc = np.float32(s.angle_min), np.float32(s.angle_increment)
+            amin, inc = float(np.float32(s.angle_min)), float(np.float32(s.angle_increment))
             put("/scan", rec, T[SCAN](
-                header=header(s.stamp, frame), angle_min=float(amin),
-                angle_max=float(amin + np.float32(max(n - 1, 0)) * inc), angle_increment=float(inc),
+                header=header(s.stamp, frame), angle_min=amin,
+                angle_max=angle_max(amin, inc, len(s.ranges)), angle_increment=inc,
                 time_increment=0.0, scan_time=0.0, range_min=float(np.float32(s.range_min)),
                 range_max=min(float(np.float32(s.range_max)), shown),
                 ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
