@@ -65,7 +65,7 @@ from ._bagmsg import (
 )
 from .laser import REAR_KINDS, LaserLog, scan_fault, suspect_no_echo, yaw_to_quaternion
 
-__all__ = ["BAG_FILE_SUFFIXES", "convert", "register", "write_bag"]
+__all__ = ["BAG_FILE_SUFFIXES", "convert", "no_echo_range_max", "register", "write_bag"]
 
 logger = logging.getLogger(__name__)
 
@@ -516,14 +516,23 @@ def convert(src: PathArg, out: PathArg, **kw: Any) -> Path:
     if source.exists() and names_a_bag(source):
         raise _fail(src, "is a ROS bag already, not a CARMEN log: rvp replay reads it as it is")
     log = _sensor_range_max(read_carmen(src, max_range=_NO_CLIP))
+    return write_bag(dest, log, shown_range_max=no_echo_range_max(log), **kw)
+
+
+def no_echo_range_max(log: LaserLog) -> float | None:
+    """The ``shown_range_max`` of :func:`write_bag` for ``log``: just below the returns
+    that may be the laser's no-echo value (:func:`~rvp_pymunk.io.laser.suspect_no_echo`), so
+    that ROS tools do not draw them as walls; None when there are none. ``rvp convert`` and
+    ``rvp replay --bag`` both write their bags' LaserScans with it."""
     echo = suspect_no_echo(log)
-    shown = None
-    if echo is not None:  # below the least of them, strictly (ROS tools keep r <= range_max)
-        shown = min(echo.max_range, float(np.nextafter(np.float32(echo.low), np.float32(0))))
-        logger.info("%s: %d readings at %.3f-%.3f m look like the laser's no-echo value: the "
-                    "LaserScans show range_max %.4f m, so ROS tools do not draw them", src,
-                    echo.readings, echo.low, echo.high, shown)
-    return write_bag(dest, log, shown_range_max=shown, **kw)
+    if echo is None:
+        return None
+    # below the least of them, strictly (ROS tools keep r <= range_max)
+    shown = min(echo.max_range, float(np.nextafter(np.float32(echo.low), np.float32(0))))
+    logger.info("%s: %d readings at %.3f-%.3f m look like the laser's no-echo value: the "
+                "LaserScans show range_max %.4f m, so ROS tools do not draw them", log.source,
+                echo.readings, echo.low, echo.high, shown)
+    return shown
 
 
 _NO_CLIP = float(np.finfo(np.float32).max)

@@ -609,12 +609,13 @@ def write_replay(report: ReplayReport, out: str | os.PathLike[str], *, frames: b
     own = (FRAMES_OWN if frames else ()) + (_BAG_OWN if bag else ())
     with staged_outputs(d, own=own) as stage:
         if bag:
-            from ..io.rosbag_write import write_bag
+            from ..io.rosbag_write import no_echo_range_max, write_bag
 
             stamps = {s.index: s.stamp for s in report.log.scans}
             cycles = [{"stamp": stamps[r["scan"]], "global_path": r["global_path"],
                        "path": r["path"]} for r in report.records]
-            write_bag(stage / "replay_bag", report.log, cycles=cycles)
+            write_bag(stage / "replay_bag", report.log, cycles=cycles,  # as rvp convert
+                      shown_range_max=no_echo_range_max(report.log))
         lines = "".join(json.dumps(r, sort_keys=True, allow_nan=False) + "\n"
                         for r in report.records)
         staged = [atomic_bytes(stage / "replay.jsonl", lines.encode("utf-8")),
