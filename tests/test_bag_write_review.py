@@ -1,14 +1,18 @@
 """The bags ``rvp replay --bag`` and ``rvp convert`` write, against what ROS tools take from
 them, after a review: a LaserScan's ``angle_max`` off the last beam by a float32 step, a
-replay's bag showing a laser's no-echo readings as returns (``rvp convert`` hid them)."""
+replay's bag showing a laser's no-echo readings as returns (``rvp convert`` hid them), the
+scans of a bag's two lasers written in one tf frame."""
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 import pytest
+from test_bag_pose import bag, scan, tf
+from test_rosbag import keep_topics
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.io.carmen import read_carmen
@@ -88,3 +92,58 @@ def test_a_replay_bag_hides_no_echo_readings_as_convert_does(tmp_path: Path) -> 
             t.index, t.stamp, t.kind, t.range_min, t.range_max)
         assert s.ranges.tobytes() == t.ranges.tobytes()
         assert s.pose.tobytes() == t.pose.tobytes()
+
+
+Z = (0.0, 0.0, 0.0)
+
+
+def two_laser_bag(path: Path) -> Path:
+    """A robot bag whose front and rear lasers publish on one topic, at the same stamps:
+    base_link moves along y = 2, laser_front 0.3 m ahead, laser_rear 0.4 m behind facing back."""
+    msgs: list[tuple[str, Any]] = [
+        ("/tf_static", tf((0.0, "base_link", "laser_front", (0.3, 0.0, 0.0), Z),
+                          (0.0, "base_link", "laser_rear", (-0.4, 0.0, 0.0), (0.0, 0.0, math.pi))))]
+    msgs += [("/tf", tf((t, "map", "base_link", (t, 2.0, 0.0), Z))) for t in (1.0, 2.0, 3.0, 4.0)]
+    for t in (1.5, 2.5, 3.5):
+        msgs += [("/scan", scan(t, "laser_front")), ("/scan", scan(t, "laser_rear"))]
+    return bag(path, msgs)
+
+
+def test_a_replay_bag_keeps_each_lasers_frame(tmp_path: Path) -> None:
+    """rvp replay FOREIGN_BAG --bag wrote the scans of a bag's front and rear lasers all in
+    frame ``laser``: one map -> laser transform jumping between the two lasers, two of them
+    at each stamp, so that tf (RViz2) placed a rear scan at the front laser's pose. Each
+    LaserScan, /tf transform and /odom pose is now in the frame of its own laser, and a
+    reader of those standard topics alone places every scan where the replay had it."""
+    src = two_laser_bag(tmp_path / "robot")
+    out = tmp_path / "out"
+    assert main(["replay", str(src), "--out", str(out), "--lookahead", "0.5", "--bag"]) == 0
+    written = out / "replay_bag"
+    want = ["laser_front", "laser_rear"] * 3
+    assert [m.header.frame_id for m in raw(written, "/scan")] == want
+    assert [m.transforms[0].child_frame_id for m in raw(written, "/tf")] == want
+    assert [m.child_frame_id for m in raw(written, "/odom")] == want
+    replayed = read_laser_bag(src)
+    assert [s.frame_id for s in replayed.scans] == want
+    std = read_laser_bag(keep_topics(written, tmp_path / "std", {"/scan", "/tf"}))
+    assert std.pose_source == "tf:map->laser_front; tf:map->laser_rear"
+    np.testing.assert_allclose(std.trajectory, replayed.trajectory, rtol=0, atol=1e-9)
+    back = read_laser_bag(written)  # our own topics: the same scans, frames included
+    assert back.trajectory.tobytes() == replayed.trajectory.tobytes()
+    assert [s.frame_id for s in back.scans] == want
+
+
+def test_a_carmen_log_keeps_its_laser_and_rear_laser_frames(tmp_path: Path) -> None:
+    """A CARMEN log names no frame: its scans are written in ``laser`` and ``rear_laser`` by
+    their kind, as before, and read back without one; a scan's frame ``map`` (the poses'
+    own) is never used for a laser."""
+    from dataclasses import replace
+
+    lg = read_carmen(LIDAR / "aces-corrected.log.gz")
+    kinds = ["FLASER", "RLASER", "FLASER"]
+    scans = tuple(replace(s, kind=k) for s, k in zip(lg.scans[:3], kinds, strict=True))
+    scans = (*scans, replace(lg.scans[3], frame_id="map"))
+    written = write_bag(tmp_path / "run", LaserLog("two.log", scans))
+    assert [m.header.frame_id for m in raw(written, "/scan")] == [
+        "laser", "rear_laser", "laser", "laser"]
+    assert [s.frame_id for s in read_laser_bag(written).scans] == ["", "", "", "map"]

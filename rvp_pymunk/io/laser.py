@@ -141,6 +141,10 @@ class Scan:
     """Ranges at or above are no return [m]."""
     kind: str = "FLASER"
     """The message it came from (``FLASER``, ``RLASER``, ``ROBOTLASER1``, ``LaserScan``, ...)."""
+    frame_id: str = ""
+    """The laser's tf frame, where the file names one (a ROS bag's: the frame that placed the
+    scan), so that the scans of two lasers on one topic keep a frame each in a bag written of
+    them; empty for a CARMEN log, whose laser :attr:`kind` tells (``laser``, ``rear_laser``)."""
 
     @property
     def angles(self) -> FloatArray:

@@ -275,10 +275,11 @@ def _unrun(runs: Any, n: int, kind: Callable[[Any], Any]) -> list[Any] | None:
 
 
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
-           stamps: list[float], meta: dict[str, Any], mirrored: BoolArray, keep: BoolArray
-           ) -> list[Scan]:
+           stamps: list[float], meta: dict[str, Any], mirrored: BoolArray, keep: BoolArray,
+           frames: list[str] | None) -> list[Scan]:
     """The :class:`Scan` of every LaserScan message to ``keep``, with its pose (heading
-    canonical) and its index among all the topic's messages.
+    canonical), its index among all the topic's messages and its laser frame: ``frames``,
+    or in a bag of write_bag (``frames`` None) the scan's own, kept in the meta topic.
 
     A ``mirrored`` scan (an upside-down laser) is stored as the level scan it is: its beam at
     ``theta`` in the laser frame points at ``-theta`` from the laser's x axis, so the ranges are
@@ -288,6 +289,8 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
     kinds = _unrun(meta.get("kinds"), len(scan_msgs), str) or ["LaserScan"] * len(scan_msgs)
     # a bag of write_bag keeps each scan's own range_max (its LaserScans may show a smaller)
     maxes = _unrun(meta.get("range_max"), len(scan_msgs), float)
+    if frames is None:
+        frames = _unrun(meta.get("frames"), len(scan_msgs), str) or [""] * len(scan_msgs)
     scans = []
     for k, (_, m) in enumerate(scan_msgs):
         if not keep[k]:
@@ -306,7 +309,8 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
             ranges = ranges[::-1].copy()
         scans.append(Scan(index=k, stamp=stamps[k], pose=pose, angle_min=amin,
                           angle_increment=inc, ranges=ranges,
-                          range_min=float(m.range_min), range_max=rmax, kind=kinds[k]))
+                          range_min=float(m.range_min), range_max=rmax, kind=kinds[k],
+                          frame_id=frames[k]))
     return scans
 
 
@@ -360,7 +364,8 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
                            "poses (%s) and are dropped: poses are not extrapolated", src, scan_t,
                            skipped[NO_POSE], n, source)
 
-    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored, covered)
+    placed = None if own is not None else [laser_frame] * n if laser_frame else frames
+    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored, covered, placed)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     return (LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
                      params=params, skipped=skipped, pose_source=source), source)

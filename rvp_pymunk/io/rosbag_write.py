@@ -2,7 +2,8 @@
 as a bag that RViz2 and Foxglove open, and ``rvp convert LOG OUT``.
 
 :func:`write_bag` writes ``/scan`` (``sensor_msgs/LaserScan``), ``/odom`` (``nav_msgs/Odometry``),
-``/tf`` (map -> laser, map -> rear_laser for a rear laser's scans), the exact pose topics
+``/tf`` (map -> each scan's laser frame: its own, :attr:`~rvp_pymunk.io.laser.Scan.frame_id`,
+or ``laser`` / ``rear_laser`` for a CARMEN log's front and rear lasers), the exact pose topics
 ``/rvp/pose`` and ``/rvp/stamp`` from which :func:`rvp_pymunk.io.rosbag.read_bag` gets back
 the same log bit for bit, and, with ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path``
 (``nav_msgs/Path``) at each cycle's stamp. The bag is built in a temporary folder beside the
@@ -63,7 +64,7 @@ from ._bagmsg import (
     _to_time,
     _why,
 )
-from .laser import REAR_KINDS, LaserLog, scan_fault, suspect_no_echo, yaw_to_quaternion
+from .laser import REAR_KINDS, LaserLog, Scan, scan_fault, suspect_no_echo, yaw_to_quaternion
 
 __all__ = ["BAG_FILE_SUFFIXES", "convert", "no_echo_range_max", "register", "write_bag"]
 
@@ -72,7 +73,10 @@ logger = logging.getLogger(__name__)
 BAG_FILE_SUFFIXES = {"mcap": ".mcap", "sqlite3": ".db3"}
 """The file suffix of each storage, for the file inside the bag folder."""
 LASER_FRAME, REAR_FRAME = "laser", "rear_laser"
-"""The tf frames of the scans: a rear laser's (``RLASER``, ``ROBOTLASER2``) and any other's."""
+"""The tf frames of the scans that name none (a CARMEN log's): a rear laser's (``RLASER``,
+``ROBOTLASER2``) and any other's."""
+WORLD_FRAME = "map"
+"""The frame of the poses, the plans and the paths."""
 _METADATA_VERSION: Literal[8] = 8
 """The rosbag2 metadata version written: 9 stores ``offered_qos_profiles`` as a YAML list, which
 the ``ros2 bag`` of Humble and Iron cannot parse (they read a string); 8 keeps the string, and
@@ -126,6 +130,9 @@ def _check_log(log: LaserLog) -> None:
                              f"[0, {_MAX_SEC}) s (builtin_interfaces/Time)")
         if not np.all(np.isfinite(s.pose)):
             raise InputError(f"{log.source}: scan {s.index}: pose is not finite")
+        if not isinstance(s.frame_id, str):
+            raise InputError(f"{log.source}: scan {s.index}: frame_id {s.frame_id!r} is not a "
+                             "string")
         vals = np.array([s.angle_min, s.angle_increment, s.range_min, s.range_max], dtype=np.float64)
         with np.errstate(over="ignore"):
             amin, inc, lo, hi = (float(v) for v in vals.astype(np.float32))  # as LaserScan holds them
@@ -174,6 +181,15 @@ def _runs(values: Sequence[Any]) -> list[list[Any]]:
     return out
 
 
+def _frame(s: Scan) -> str:
+    """The tf frame of ``s`` in the bag: its own (a bag's scans, each of its laser), else
+    ``rear_laser`` for a rear laser's scans and ``laser`` for any other's; never ``map``,
+    the frame the poses are in."""
+    if s.frame_id and s.frame_id != WORLD_FRAME:
+        return s.frame_id
+    return REAR_FRAME if s.kind in REAR_KINDS else LASER_FRAME
+
+
 def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArray, FloatArray]],
                 plugin: Any, shown_range_max: float | None = None) -> None:
     from rosbags.rosbag2 import Writer
@@ -210,7 +226,8 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
         maxes = [float(np.float32(s.range_max)) for s in log.scans]
         meta = {"writer": "rvp_pymunk", "source": os.path.basename(log.source),
                 "params": log.params, "skipped": log.skipped,
-                "kinds": _runs([s.kind for s in log.scans]), "range_max": _runs(maxes)}
+                "kinds": _runs([s.kind for s in log.scans]), "range_max": _runs(maxes),
+                "frames": _runs([s.frame_id for s in log.scans])}
         shown = math.inf if shown_range_max is None else float(np.float32(shown_range_max))
         first_ns = sum(x * m for x, m in zip(_to_time(log.scans[0].stamp), (_NS, 1), strict=True))
         put(META_TOPIC, first_ns, T[STRING](data=json.dumps(meta, sort_keys=True)))
@@ -230,7 +247,7 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
                 logger.debug("scan %d: record time moved after the previous one", s.index)
             prev = rec
             x, y, th = (float(v) for v in s.pose)
-            frame = REAR_FRAME if s.kind in REAR_KINDS else LASER_FRAME  # each laser its own
+            frame = _frame(s)
             amin, inc = float(np.float32(s.angle_min)), float(np.float32(s.angle_increment))
             put("/scan", rec, T[SCAN](
                 header=header(s.stamp, frame), angle_min=amin,
@@ -239,14 +256,14 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
                 range_max=min(float(np.float32(s.range_max)), shown),
                 ranges=np.asarray(s.ranges, dtype=np.float32), intensities=np.zeros(0, np.float32)))
             put("/odom", rec, T[ODOM](
-                header=header(s.stamp, "map"), child_frame_id=frame,
+                header=header(s.stamp, WORLD_FRAME), child_frame_id=frame,
                 pose=T["geometry_msgs/msg/PoseWithCovariance"](pose=pose(x, y, th), covariance=cov),
                 twist=T["geometry_msgs/msg/TwistWithCovariance"](
                     twist=T["geometry_msgs/msg/Twist"](linear=Vector3(x=0.0, y=0.0, z=0.0),
                                                        angular=Vector3(x=0.0, y=0.0, z=0.0)),
                     covariance=cov)))
             put("/tf", rec, T[TF](transforms=[T["geometry_msgs/msg/TransformStamped"](
-                header=header(s.stamp, "map"), child_frame_id=frame,
+                header=header(s.stamp, WORLD_FRAME), child_frame_id=frame,
                 transform=T["geometry_msgs/msg/Transform"](
                     translation=Vector3(x=x, y=y, z=0.0), rotation=quat(th)))]))
             put(POSE_TOPIC, rec, T[POSE2D](x=x, y=y, theta=th))
@@ -260,8 +277,9 @@ def _write_into(bag_dir: Path, log: LaserLog, cycles: list[tuple[float, FloatArr
                     d = np.diff(xy, axis=0)
                     yaws = np.arctan2(d[:, 1], d[:, 0]).tolist() if len(xy) > 1 else [0.0]
                     yaws = [*yaws, yaws[-1]][: len(xy)]
-                    put(topic, sec * _NS + nsec, T[PATH](header=header(t, "map"), poses=[
-                        PoseStamped(header=header(t, "map"), pose=pose(float(px), float(py), yaw))
+                    h = header(t, WORLD_FRAME)
+                    put(topic, sec * _NS + nsec, T[PATH](header=h, poses=[
+                        PoseStamped(header=h, pose=pose(float(px), float(py), yaw))
                         for (px, py), yaw in zip(xy, yaws, strict=True)]))
 
 
@@ -291,12 +309,14 @@ def write_bag(
 ) -> Path:
     """Write a :class:`LaserLog` as a ROS 2 bag folder, atomically.
 
-    Topics: ``/scan`` (``sensor_msgs/LaserScan``, frame ``laser``, or ``rear_laser`` for a
-    rear laser's scans, ``RLASER`` / ``ROBOTLASER2``), ``/odom`` (``nav_msgs/Odometry`` of the
-    laser pose, frame ``map``, child the scan's frame), ``/tf`` (``map -> laser`` or
-    ``map -> rear_laser``), ``/rvp/pose`` (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
+    Topics: ``/scan`` (``sensor_msgs/LaserScan``, in the scan's own frame, its
+    :attr:`~rvp_pymunk.io.laser.Scan.frame_id`, as a bag's two lasers on one topic; a scan of
+    none, a CARMEN log's, in ``laser``, or ``rear_laser`` for a rear laser's scans,
+    ``RLASER`` / ``ROBOTLASER2``), ``/odom`` (``nav_msgs/Odometry`` of the laser pose, frame
+    ``map``, child the scan's frame), ``/tf`` (``map ->`` the scan's frame), ``/rvp/pose``
+    (``geometry_msgs/Pose2D``: the float64 pose unchanged) and
     ``/rvp/stamp`` (``std_msgs/Float64``: the float seconds of the scan), ``/rvp/meta``
-    (``std_msgs/String``, JSON: params, skipped counts, message kinds), ``/rvp/odometry``
+    (``std_msgs/String``, JSON: params, skipped counts, message kinds, frames), ``/rvp/odometry``
     (``std_msgs/Float64MultiArray``, the raw odometry, when the log has some) and, with
     ``cycles``, ``/rvp/stale_plan`` and ``/rvp/local_path`` (``nav_msgs/Path``, frame ``map``).
     Header stamps are the scan's seconds rounded to the nanosecond; record times increase
