@@ -1,6 +1,7 @@
-"""Bags that look readable and are not: LaserScans whose range limits hold no return or whose
-angles are not finite, bag names that the reader takes for another kind of bag, options that
-do not apply to the bag they are given with."""
+"""Bags that look readable and are not: malformed LaserScans (range limits that hold no
+return, angles not finite, an increment of 0, no ranges: dropped and counted), bag names that
+the reader takes for another kind of bag, options that do not apply to the bag they are given
+with."""
 
 from __future__ import annotations
 
@@ -12,22 +13,24 @@ import warnings
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from test_rosbag import bag2, make_log, odom_msg, scan_msg
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.errors import InputError
-from rvp_pymunk.io.rosbag import read_bag
+from rvp_pymunk.io.rosbag import MALFORMED, read_bag
 from rvp_pymunk.io.rosbag_write import write_bag
 
 
-def driving(path: Path, bad: dict[str, float] | None = None, at: int = 2, n: int = 5) -> Path:
-    """A foreign bag of ``n`` scans (frame ``base_link``) and their odometry; scan ``at`` with
-    the fields ``bad``."""
+def driving(path: Path, bad: dict[str, Any] | None = None, at: int | None = 2, n: int = 5
+            ) -> Path:
+    """A foreign bag of ``n`` scans (frame ``base_link``) and their odometry; scan ``at`` (every
+    scan, with None) with the fields ``bad``."""
     msgs: list[tuple[str, Any]] = []
     for k in range(n):
         m = scan_msg(1.0 + k, frame="base_link")
-        if k == at and bad:
+        if bad and at in (k, None):
             m = dataclasses.replace(m, **bad)
         msgs += [("/odom", odom_msg(1.0 + k, 0.5 * k, 0.0, 0.0)), ("/scan", m)]
     return bag2(path, msgs)
@@ -43,55 +46,92 @@ BAD_SCANS = [
     ({"angle_min": NAN}, ["angle_min nan is not a finite angle"]),
     ({"angle_min": -INF}, ["angle_min -inf is not a finite angle"]),
     ({"angle_increment": INF}, ["angle_increment inf is not a finite angle"]),
+    ({"angle_increment": NAN}, ["angle_increment nan is not a finite angle"]),
+    ({"angle_increment": 0.0}, ["angle_increment 0 puts all 4 beams in one direction"]),
+    ({"ranges": scan_msg(1.0).ranges[:0]}, ["no ranges"]),
+    ({"range_min": 0.0, "range_max": 0.0, "angle_min": 0.0, "angle_increment": 0.0,
+      "ranges": scan_msg(1.0).ranges[:0]}, ["no ranges"]),
 ]
+BAD_IDS = ["range-max-0", "range-max-nan", "min-above-max", "min-equals-max", "range-min-nan",
+           "angle-min-nan", "angle-min-inf", "increment-inf", "increment-nan", "increment-0",
+           "no-ranges", "zeroed-empty"]
 
 
-@pytest.mark.parametrize("bad,words", BAD_SCANS, ids=[
-    "range-max-0", "range-max-nan", "min-above-max", "min-equals-max", "range-min-nan",
-    "angle-min-nan", "angle-min-inf", "increment-inf"])
-def test_a_scan_that_cannot_hold_a_return_is_refused(tmp_path: Path, bad: dict[str, float],
-                                                     words: list[str]) -> None:
-    """A review: such scans dropped every beam silently (0 points, all safe), or gave
-    "points: NaN or infinite coordinates" and a numpy RuntimeWarning."""
+@pytest.mark.parametrize("bad,words", BAD_SCANS, ids=BAD_IDS)
+def test_a_malformed_scan_is_dropped_and_counted(tmp_path: Path, bad: dict[str, Any],
+                                                 words: list[str],
+                                                 caplog: pytest.LogCaptureFixture) -> None:
+    """A review: one malformed LaserScan refused a whole field bag (angles not finite, limits
+    that hold no return), or was read as a scan (an increment of 0: every beam in one
+    direction; no ranges: a world with nothing in it, all plans safe). It is dropped now,
+    counted under MALFORMED and named in one warning with the topic and how many; the others
+    keep their indices."""
     path = driving(tmp_path / "bad", bad)
+    with warnings.catch_warnings(), caplog.at_level(logging.WARNING, "rvp_pymunk.io.rosbag"):
+        warnings.simplefilter("error")
+        lg = read_bag(path).log
+    assert [s.index for s in lg.scans] == [0, 1, 3, 4]
+    assert lg.skipped == {MALFORMED: 1}
+    said = [r.getMessage() for r in caplog.records]
+    assert len(said) == 1 and "\n" not in said[0]
+    assert said[0].startswith(f"{path}: topic /scan: 1 of 5 scans are malformed and dropped "
+                              "(the first, scan 2: ")
+    for w in words:
+        assert w in said[0]
+
+
+@pytest.mark.parametrize("bad,words", BAD_SCANS, ids=BAD_IDS)
+def test_a_topic_of_malformed_scans_only_is_refused(tmp_path: Path, bad: dict[str, Any],
+                                                    words: list[str]) -> None:
+    path = driving(tmp_path / "bad", bad, at=None)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         with pytest.raises(InputError) as err:
             read_bag(path)
     msg = str(err.value)
-    assert "\n" not in msg and msg.startswith(f"{path}: topic /scan: scan 2: ")
+    assert "\n" not in msg
+    assert msg.startswith(f"{path}: topic /scan: every scan is malformed (5 of 5; scan 0: ")
     for w in words:
         assert w in msg
 
 
-def test_good_and_empty_scans_still_read(tmp_path: Path) -> None:
-    """The limits are judged on scans that have beams: an empty, zeroed LaserScan loses
-    nothing, and an infinite range_max is a laser that states no limit."""
-    empty = {"range_min": 0.0, "range_max": 0.0, "angle_min": 0.0, "angle_increment": 0.0,
-             "ranges": scan_msg(1.0).ranges[:0]}
-    back = read_bag(driving(tmp_path / "empty", empty)).log
-    assert len(back.scans) == 5 and len(back.scans[2].ranges) == 0
-    assert [len(s.points()) for s in back.scans] == [2, 2, 0, 2, 2]
+def test_an_infinite_range_max_still_reads(tmp_path: Path) -> None:
+    """An infinite range_max is a laser that states no limit; one beam needs no increment."""
     back = read_bag(driving(tmp_path / "inf", {"range_max": INF})).log
-    assert len(back.scans[2].points()) == 2  # the inf range is still no return
+    assert len(back.scans) == 5 and len(back.scans[2].points()) == 2  # inf is still no return
+    one = {"ranges": scan_msg(1.0).ranges[:1], "angle_increment": 0.0}
+    back = read_bag(driving(tmp_path / "one", one)).log
+    assert len(back.scans) == 5 and len(back.scans[2].points()) == 1
 
 
-def test_cli_replay_refuses_the_scan_in_one_line(tmp_path: Path,
-                                                capsys: pytest.CaptureFixture[str]) -> None:
-    path = driving(tmp_path / "zero", {"range_max": 0.0}, at=0)
+def test_cli_replay_drops_a_malformed_scan_and_refuses_a_bag_of_them(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """One malformed scan of a field bag: the replay runs on the others and summary.json
+    counts it; every scan malformed: exit 2 with one line, nothing written."""
+    path = driving(tmp_path / "one", {"range_max": 0.0}, at=0)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        assert main(["replay", str(path), "--out", str(tmp_path / "o"), "--lookahead", "1"]) == 2
+        assert main(["replay", str(path), "--out", str(tmp_path / "o"), "--lookahead", "1"]) == 0
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["skipped_messages"] == {MALFORMED: 1} and summary["laser_scans"] == 4
+    capsys.readouterr()
+    path = driving(tmp_path / "zero", {"range_max": 0.0}, at=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        assert main(["replay", str(path), "--out", str(tmp_path / "z"), "--lookahead", "1"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "Traceback" not in err
-    assert err.startswith(f"rvp: error: {path}: topic /scan: scan 0: range_min 0.1 and range_max 0")
-    assert not (tmp_path / "o").exists()
+    assert err.startswith(f"rvp: error: {path}: topic /scan: every scan is malformed (5 of 5; "
+                          "scan 0: range_min 0.1 and range_max 0")
+    assert not (tmp_path / "z").exists()
 
 
 @pytest.mark.parametrize("bad,words", [
     ({"range_max": 0.0}, "range_max 0"),
     ({"range_min": 1.0, "range_max": 1.00000001}, "range_min 1 and range_max 1 "),
     ({"angle_increment": NAN}, "angle_increment nan"),
+    ({"angle_increment": 0.0}, "angle_increment 0 puts all 37 beams"),
+    ({"ranges": np.zeros(0)}, "no ranges"),
 ])
 def test_write_bag_refuses_a_scan_read_bag_would(tmp_path: Path, bad: dict[str, float],
                                                  words: str) -> None:

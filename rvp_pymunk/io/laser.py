@@ -98,8 +98,10 @@ def scan_fault(angle_min: float, angle_increment: float, range_min: float, range
 
     A return is a range ``r`` with ``range_min <= r < range_max`` and ``r > 0``
     (:meth:`Scan.valid`): limits that leave no such ``r`` (``range_max`` 0 or NaN, ``range_min``
-    NaN or not below ``range_max``) would drop every beam, and angles that are not finite would
-    put every return nowhere. A scan of no beams loses nothing: None.
+    NaN or not below ``range_max``) would drop every beam, angles that are not finite would
+    put every return nowhere, and an ``angle_increment`` of 0 would put all beams in one
+    direction. A scan of no beams is no scan at all (a driver's empty message): planned
+    against, it would be a world with nothing in it.
 
     >>> scan_fault(-1.5, 0.01, 0.1, 30.0, 300) is None
     True
@@ -107,12 +109,16 @@ def scan_fault(angle_min: float, angle_increment: float, range_min: float, range
     'range_min 0.1 and range_max 0 leave no range a return (one needs range_min <= r < range_max, r > 0)'
     >>> scan_fault(float("nan"), 0.01, 0.1, 30.0, 300)
     'angle_min nan is not a finite angle'
+    >>> scan_fault(-1.5, 0.0, 0.1, 30.0, 300)
+    'angle_increment 0 puts all 300 beams in one direction'
     """
     if beams < 1:
-        return None
+        return "no ranges"
     for name, v in (("angle_min", angle_min), ("angle_increment", angle_increment)):
         if not math.isfinite(v):
             return f"{name} {v:g} is not a finite angle"
+    if angle_increment == 0 and beams > 1:
+        return f"angle_increment 0 puts all {beams} beams in one direction"
     if not (range_min < range_max and range_max > 0):
         return (f"range_min {range_min:g} and range_max {range_max:g} leave no range a return "
                 "(one needs range_min <= r < range_max, r > 0)")

@@ -5,7 +5,10 @@ bare ``.db3`` / ``.mcap`` file) through the pure-Python ``rosbags`` library, no 
 needed:
 
 * ``sensor_msgs/LaserScan`` -> :class:`~rvp_pymunk.io.laser.Scan` (NaN and inf are no return);
-  a scan whose range limits hold no return or whose angles are not finite is refused;
+  a malformed scan (no ranges, angles not finite, an ``angle_increment`` of 0 for several
+  beams, range limits that hold no return: :func:`~rvp_pymunk.io.laser.scan_fault`) is
+  dropped and counted in :attr:`LaserLog.skipped` (:data:`MALFORMED`), with a warning naming
+  the topic and how many; a topic of malformed scans only is refused;
 * the laser pose of every scan, from the first source that applies:
 
   1. ``odom_topic`` when given (``nav_msgs/Odometry``);
@@ -106,9 +109,11 @@ from ._frames import (
 from .laser import LaserLog, Scan, canonical_yaw, scan_fault
 from .mapfile import unknown_weight as _unknown_weight
 
-__all__ = ["BagData", "read_bag", "read_laser_bag"]
+__all__ = ["MALFORMED", "BagData", "read_bag", "read_laser_bag"]
 
 logger = logging.getLogger(__name__)
+#: The key of :attr:`LaserLog.skipped` counting the malformed LaserScans dropped.
+MALFORMED = "sensor_msgs/msg/LaserScan (malformed)"
 
 # -- the result -----------------------------------------------------------------------------------
 @dataclass(frozen=True, eq=False)
@@ -276,10 +281,11 @@ def _unrun(runs: Any, n: int, kind: Callable[[Any], Any]) -> list[Any] | None:
 
 def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: FloatArray,
            stamps: list[float], meta: dict[str, Any], mirrored: BoolArray, keep: BoolArray,
-           frames: list[str] | None) -> list[Scan]:
-    """The :class:`Scan` of every LaserScan message to ``keep``, with its pose (heading
-    canonical), its index among all the topic's messages and its laser frame: ``frames``,
-    or in a bag of write_bag (``frames`` None) the scan's own, kept in the meta topic.
+           frames: list[str] | None) -> tuple[list[Scan], list[tuple[int, str]]]:
+    """The :class:`Scan` of every well-formed LaserScan message to ``keep``, with its pose
+    (heading canonical), its index among all the topic's messages and its laser frame:
+    ``frames``, or in a bag of write_bag (``frames`` None) the scan's own, kept in the meta
+    topic; and ``(index, why)`` of the malformed ones (:func:`~rvp_pymunk.io.laser.scan_fault`).
 
     A ``mirrored`` scan (an upside-down laser) is stored as the level scan it is: its beam at
     ``theta`` in the laser frame points at ``-theta`` from the laser's x axis, so the ranges are
@@ -291,19 +297,20 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
     maxes = _unrun(meta.get("range_max"), len(scan_msgs), float)
     if frames is None:
         frames = _unrun(meta.get("frames"), len(scan_msgs), str) or [""] * len(scan_msgs)
-    scans = []
+    scans, bad = [], []
     for k, (_, m) in enumerate(scan_msgs):
         if not keep[k]:
             continue
-        pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
-        if not np.all(np.isfinite(pose)):
-            raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
         amin, inc = float(m.angle_min), float(m.angle_increment)
         rmax = float(m.range_max) if maxes is None else maxes[k]
         ranges = np.asarray(m.ranges, dtype=np.float32).astype(np.float64)
         why = scan_fault(amin, inc, float(m.range_min), rmax, len(ranges))
         if why is not None:
-            raise _fail(src, f"topic {topic}: scan {k}: {why}")
+            bad.append((k, why))
+            continue
+        pose = np.array([poses[k, 0], poses[k, 1], canonical_yaw(float(poses[k, 2]))])
+        if not np.all(np.isfinite(pose)):
+            raise _fail(src, f"topic {topic}: scan {k}: pose is not finite")
         if mirrored[k]:
             amin = float(np.float32(-(amin + (len(ranges) - 1) * inc)))
             ranges = ranges[::-1].copy()
@@ -311,7 +318,22 @@ def _scans(src: Path, topic: str, scan_msgs: list[tuple[int, Any]], poses: Float
                           angle_increment=inc, ranges=ranges,
                           range_min=float(m.range_min), range_max=rmax, kind=kinds[k],
                           frame_id=frames[k]))
-    return scans
+    return scans, bad
+
+
+def _drop_malformed(src: Path, topic: str, bad: list[tuple[int, str]], read: list[Scan],
+                    n: int, skipped: dict[str, int]) -> None:
+    """Count the malformed scans ``bad`` of ``topic`` (of ``n``) in ``skipped``, with a
+    warning; raise when no scan is ``read`` besides them."""
+    if not bad:
+        return
+    k, why = bad[0]
+    if not read:
+        raise _fail(src, f"topic {topic}: every scan is malformed ({len(bad)} of {n}"
+                         f"{' with a pose' if len(bad) < n else ''}; scan {k}: {why})")
+    skipped[MALFORMED] = len(bad)
+    logger.warning("%s: topic %s: %d of %d scans are malformed and dropped (the first, scan "
+                   "%d: %s)", src, topic, len(bad), n, k, why)
 
 
 def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tuple[int, Any]]],
@@ -365,7 +387,8 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
                            skipped[NO_POSE], n, source)
 
     placed = None if own is not None else [laser_frame] * n if laser_frame else frames
-    read = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored, covered, placed)
+    read, bad = _scans(src, scan_t, scan_msgs, poses, stamps, meta, mirrored, covered, placed)
+    _drop_malformed(src, scan_t, bad, read, n, skipped)
     params = {str(k): str(v) for k, v in dict(meta.get("params", {})).items()}
     return (LaserLog(source=os.fspath(src), scans=tuple(read), odometry=odometry,
                      params=params, skipped=skipped, pose_source=source), source)
