@@ -354,5 +354,5 @@ def test_cli_skipped_messages_are_reported(tmp_path: Path, capsys: pytest.Captur
     s = json.loads((tmp_path / "o" / "summary.json").read_text())
     assert s["skipped_messages"] == {"std_msgs/msg/Bool": 3}
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0] == "b: skipped messages of types not read: std_msgs/msg/Bool 3"
+    assert lines[0] == "b: messages not replayed (types not read, scans dropped): std_msgs/msg/Bool 3"
     assert len(lines) == 2 and "scans planned" in lines[1]

@@ -5,6 +5,7 @@ scans of a bag's two lasers written in one tf frame."""
 
 from __future__ import annotations
 
+import json
 import math
 from pathlib import Path
 from typing import Any
@@ -16,7 +17,7 @@ from test_rosbag import keep_topics
 
 from rvp_pymunk.cli import main
 from rvp_pymunk.io.carmen import read_carmen
-from rvp_pymunk.io.laser import LaserLog
+from rvp_pymunk.io.laser import OTHER_SKIPPED, LaserLog, one_laser
 from rvp_pymunk.io.rosbag import read_laser_bag
 from rvp_pymunk.io.rosbag_write import convert, write_bag
 
@@ -109,28 +110,50 @@ def two_laser_bag(path: Path) -> Path:
     return bag(path, msgs)
 
 
-def test_a_replay_bag_keeps_each_lasers_frame(tmp_path: Path) -> None:
-    """rvp replay FOREIGN_BAG --bag wrote the scans of a bag's front and rear lasers all in
-    frame ``laser``: one map -> laser transform jumping between the two lasers, two of them
-    at each stamp, so that tf (RViz2) placed a rear scan at the front laser's pose. Each
-    LaserScan, /tf transform and /odom pose is now in the frame of its own laser, and a
-    reader of those standard topics alone places every scan where the replay had it."""
+def test_a_replay_of_two_lasers_on_one_topic_plans_one_in_its_own_frame(tmp_path: Path) -> None:
+    """A bag's front and rear lasers on one topic: the replay planned both, along a
+    trajectory zigzagging between their poses, and wrote them all in frame ``laser``. It now
+    replays the laser with the most scans (of equals the first seen), the others counted,
+    and its bag keeps that laser's own frame on /scan, /tf and /odom, so that a reader of
+    those standard topics alone places every scan where the replay had it."""
     src = two_laser_bag(tmp_path / "robot")
+    both = read_laser_bag(src)
+    assert [s.frame_id for s in both.scans] == ["laser_front", "laser_rear"] * 3
     out = tmp_path / "out"
     assert main(["replay", str(src), "--out", str(out), "--lookahead", "0.5", "--bag"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["skipped_messages"][OTHER_SKIPPED] == 3
+    front = [s for s in both.scans if s.frame_id == "laser_front"]
+    recs = [json.loads(line) for line in (out / "replay.jsonl").read_text().splitlines()]
+    assert recs and {r["scan"] for r in recs} <= {s.index for s in front}
     written = out / "replay_bag"
-    want = ["laser_front", "laser_rear"] * 3
+    want = ["laser_front"] * 3
     assert [m.header.frame_id for m in raw(written, "/scan")] == want
     assert [m.transforms[0].child_frame_id for m in raw(written, "/tf")] == want
     assert [m.child_frame_id for m in raw(written, "/odom")] == want
-    replayed = read_laser_bag(src)
-    assert [s.frame_id for s in replayed.scans] == want
     std = read_laser_bag(keep_topics(written, tmp_path / "std", {"/scan", "/tf"}))
-    assert std.pose_source == "tf:map->laser_front; tf:map->laser_rear"
-    np.testing.assert_allclose(std.trajectory, replayed.trajectory, rtol=0, atol=1e-9)
+    assert std.pose_source == "tf:map->laser_front"
+    np.testing.assert_allclose(std.trajectory, np.array([s.pose for s in front]), rtol=0,
+                               atol=1e-9)
     back = read_laser_bag(written)  # our own topics: the same scans, frames included
-    assert back.trajectory.tobytes() == replayed.trajectory.tobytes()
     assert [s.frame_id for s in back.scans] == want
+    assert back.trajectory.tobytes() == np.array([s.pose for s in front]).tobytes()
+
+
+def test_one_laser_keeps_the_most_numerous_frame() -> None:
+    """:func:`one_laser` on frames: the most scans win, of equals the first seen; a log of one
+    frame (or of none, CARMEN's) is the same object."""
+    from dataclasses import replace
+
+    lg = read_carmen(LIDAR / "aces-corrected.log.gz")
+    assert one_laser(lg) is lg
+    frames = ["b", "a", "a", "b", "c", "a"]
+    scans = tuple(replace(s, frame_id=f) for s, f in zip(lg.scans[:6], frames, strict=True))
+    kept = one_laser(LaserLog("x", scans))
+    assert [s.frame_id for s in kept.scans] == ["a", "a", "a"]
+    assert kept.skipped[OTHER_SKIPPED] == 3
+    tie = one_laser(LaserLog("x", scans[:4]))
+    assert [s.frame_id for s in tie.scans] == ["b", "b"]
 
 
 def test_a_carmen_log_keeps_its_laser_and_rear_laser_frames(tmp_path: Path) -> None:

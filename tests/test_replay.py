@@ -552,7 +552,7 @@ def test_cli_summary_has_skipped_messages_and_pose_source(tmp_path: Path,
     s = json.loads((out / "summary.json").read_text())
     assert s["skipped_messages"] == {"NEFF": 25} and s["pose_source"] == "carmen"
     lines = capsys.readouterr().out.splitlines()
-    assert lines[0] == "corridor.log: skipped messages of types not read: NEFF 25"
+    assert lines[0] == "corridor.log: messages not replayed (types not read, scans dropped): NEFF 25"
     assert len(lines) == 2
     # only nonzero counts; none for a log made in memory
     lg = corridor_log(n=12)

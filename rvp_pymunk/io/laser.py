@@ -208,20 +208,33 @@ class LaserLog:
 REAR_KINDS = ("RLASER", "ROBOTLASER2")
 #: The key of :attr:`LaserLog.skipped` counting the rear laser's scans :func:`one_laser` drops.
 REAR_SKIPPED = "RLASER/ROBOTLASER2 (the rear laser, not replayed)"
+#: The key of :attr:`LaserLog.skipped` counting the scans of a bag's other lasers (another
+#: ``frame_id`` on the scan topic) :func:`one_laser` drops.
+OTHER_SKIPPED = "LaserScan of another laser (frame_id, not replayed)"
 
 
 def one_laser(log: LaserLog) -> LaserLog:
     """The log with the scans of one laser only: the first (front) one when it also holds a
-    rear laser's (``RLASER``, ``ROBOTLASER2``). Each laser's poses are its own, so the two
-    interleaved make a trajectory that zigzags between them. The rear scans dropped are
-    counted in :attr:`LaserLog.skipped`; the scans kept keep their :attr:`Scan.index`."""
-    rear = [s.kind in REAR_KINDS for s in log.scans]
-    if not any(rear) or all(rear):
-        return log
-    n = sum(rear)
+    rear laser's (``RLASER``, ``ROBOTLASER2``); in a bag whose scans name several frames (two
+    lasers on one topic), those of the frame with the most scans (of equals, the first
+    seen). Each laser's poses are its own, so the two interleaved make a trajectory that
+    zigzags between them. The scans dropped are counted in :attr:`LaserLog.skipped`
+    (:data:`REAR_SKIPPED`, :data:`OTHER_SKIPPED`); the scans kept keep their
+    :attr:`Scan.index`."""
+    drop = [s.kind in REAR_KINDS for s in log.scans]
+    key = REAR_SKIPPED
+    if not any(drop) or all(drop):
+        counts: dict[str, int] = {}
+        for s in log.scans:
+            counts[s.frame_id] = counts.get(s.frame_id, 0) + 1
+        if len(counts) < 2:
+            return log
+        keep = max(counts, key=counts.__getitem__)  # the first seen of the most numerous
+        drop = [s.frame_id != keep for s in log.scans]
+        key = OTHER_SKIPPED
     skipped = dict(log.skipped)
-    skipped[REAR_SKIPPED] = skipped.get(REAR_SKIPPED, 0) + n
-    return replace(log, scans=tuple(s for s, r in zip(log.scans, rear, strict=True) if not r),
+    skipped[key] = skipped.get(key, 0) + sum(drop)
+    return replace(log, scans=tuple(s for s, r in zip(log.scans, drop, strict=True) if not r),
                    skipped=skipped)
 
 

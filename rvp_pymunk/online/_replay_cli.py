@@ -148,7 +148,7 @@ def _run_replay(args: argparse.Namespace) -> int:
     rate = s["success_rate"]
     med, p99 = s["median_time_s"], s["p99_time_s"]
     if s["skipped_messages"]:
-        print(f"{s['log']}: skipped messages of types not read: "
+        print(f"{s['log']}: messages not replayed (types not read, scans dropped): "
               + ", ".join(f"{k} {v}" for k, v in s["skipped_messages"].items()))
     echo = s["no_echo_suspect"]
     if echo is not None:

@@ -58,7 +58,7 @@ from ..core.params import Params
 from ..core.planner import plan
 from ..core.problem import MAX_KERNEL_CELLS
 from ..errors import InputError
-from ..io.laser import REAR_SKIPPED, LaserLog, one_laser, suspect_no_echo
+from ..io.laser import OTHER_SKIPPED, REAR_SKIPPED, LaserLog, one_laser, suspect_no_echo
 from ..io.rosbag_write import names_a_bag as _is_bag
 from ._replay_figures import plot_replay, write_frames
 from .plans import RecordedPlans, chord_end, follow, plan_ahead, witness
@@ -493,12 +493,16 @@ def _check_window(p: Params, margin: float, lookahead: float, pad: float, res: f
 
 
 def _front_laser(log_: LaserLog) -> LaserLog:
-    """:func:`~rvp_pymunk.io.laser.one_laser`, saying so when a rear laser's scans go."""
+    """:func:`~rvp_pymunk.io.laser.one_laser`, saying so when another laser's scans go."""
     front = one_laser(log_)
-    if front is not log_:
-        log.warning("%s: %d scans of the rear laser (RLASER, ROBOTLASER2) are not replayed; "
-                    "the front laser's are (each laser's poses are its own)", log_.source,
-                    front.skipped[REAR_SKIPPED] - log_.skipped.get(REAR_SKIPPED, 0))
+    for key, which, kept in (
+            (REAR_SKIPPED, "the rear laser (RLASER, ROBOTLASER2)", "the front laser's"),
+            (OTHER_SKIPPED, "other frames than the scan topic's first laser",
+             f"those of frame {front.scans[0].frame_id!r}" if front.scans else "")):
+        n = front.skipped.get(key, 0) - log_.skipped.get(key, 0)
+        if n:
+            log.warning("%s: %d scans of %s are not replayed; %s are (each laser's poses are "
+                        "its own)", log_.source, n, which, kept)
     return front
 
 
