@@ -88,10 +88,14 @@ def test_a_static_transform_holds_at_any_time_with_its_latest_value(tmp_path: Pa
     assert [s.index for s in lg.scans] == [1] and lg.skipped[NO_POSE] == 2
 
 
-def test_zero_stamped_transforms_take_their_record_times(tmp_path: Path) -> None:
+@pytest.mark.parametrize("scans_zero", [False, True])
+def test_zero_stamped_transforms_take_their_record_times(
+        tmp_path: Path, caplog: pytest.LogCaptureFixture, scans_zero: bool) -> None:
+    """A driver that stamps nothing: its topic is timed by its record times, and one warning
+    per topic says so (the transforms' and, when zero too, the scans')."""
     msgs: list[tuple[str, Any]] = [
         ("/tf", tf((0.0, "map", "laser", (float(t), 0.0, 0.0), Z))) for t in (1, 2, 3)]
-    msgs += [("/scan", scan(t)) for t in (1.5, 2.5)]
+    msgs += [("/scan", scan(0.0 if scans_zero else t)) for t in (1.5, 2.5)]
     b = tmp_path / "zero"
     from rosbags.rosbag2 import Writer as Writer2
     from test_rosbag import TS2
@@ -103,8 +107,17 @@ def test_zero_stamped_transforms_take_their_record_times(tmp_path: Path) -> None
                 conns[topic] = w.add_connection(topic, m.__msgtype__, typestore=TS2)
             t = (1, 2, 3)[k] if topic == "/tf" else (1.5, 2.5)[k - 3]
             w.write(conns[topic], int(t * 1e9), TS2.serialize_cdr(m, m.__msgtype__))
-    lg = read_bag(b).log
+    with caplog.at_level(logging.WARNING, logger="rvp_pymunk.io"):
+        lg = read_bag(b).log
     assert [s.pose[0] for s in lg.scans] == pytest.approx([1.5, 2.5])
+    if scans_zero:
+        assert [s.stamp for s in lg.scans] == pytest.approx([1.5, 2.5])
+    said = [r.getMessage() for r in caplog.records if "using the record times" in r.getMessage()]
+    want = ["topic /tf: every transform's stamp is zero"]
+    if scans_zero:
+        want.append("topic /scan: every header stamp is zero")
+    assert len(said) == len(want) and all(
+        any(w in m for m in said) for w in want), said
 
 
 def test_no_scan_in_the_time_span_is_an_error(tmp_path: Path) -> None:

@@ -60,6 +60,23 @@ def tf_topics(src: Path, topics: Mapping[str, str], scan_t: str) -> list[str]:
     return mine
 
 
+def zero_stamped(src: Path, topic: str, stamps: list[int] | list[float] | NDArray[np.int64],
+                 what: str = "header stamp", *, warn: bool = True) -> bool:
+    """Whether every one of a topic's (several) ``stamps`` is zero: a driver that stamps
+    nothing. Its messages are then timed by their record times, and (``warn``) a warning
+    says so (:func:`warn_record_times`)."""
+    zero = len(stamps) > 1 and not any(np.asarray(stamps) != 0)
+    if zero and warn:
+        warn_record_times(src, topic, what)
+    return zero
+
+
+def warn_record_times(src: Path, topic: str, what: str = "header stamp") -> None:
+    """Warn that ``topic``'s messages are timed by their record times, every ``what`` being
+    zero."""
+    logger.warning("%s: topic %s: every %s is zero; using the record times", src, topic, what)
+
+
 def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[str]
              ) -> tuple[_Edges, frozenset[str]]:
     """child -> (parent, [(stamp ns, (x, y, z, qx, qy, qz, qw))]) of every transform on the tf
@@ -76,11 +93,9 @@ def tf_edges(src: Path, msgs: Mapping[str, list[tuple[int, Any]]], topics: list[
         shadowed: set[str] = set()
         static = topic.rstrip("/").endswith("tf_static")
         stamped = msgs.get(topic, [])
-        zero = len(stamped) > 1 and not static and not any(
-            _stamp_ns(tr.header) for _, m in stamped for tr in m.transforms)
-        if zero:
-            logger.warning("%s: topic %s: every transform's stamp is zero; using the record "
-                           "times", src, topic)
+        zero = not static and zero_stamped(
+            src, topic, [_stamp_ns(tr.header) for _, m in stamped for tr in m.transforms],
+            "transform's stamp")
         for ts, m in stamped:
             for tr in m.transforms:
                 child = str(tr.child_frame_id).lstrip("/")

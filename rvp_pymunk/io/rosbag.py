@@ -77,7 +77,17 @@ import numpy as np
 from .._shared.types import BoolArray, FloatArray
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..errors import InputError
-from ._bag_poses import NO_POSE, _Where, own_poses, placement_unused, scan_poses, tf_edges, tf_topics
+from ._bag_poses import (
+    NO_POSE,
+    _Where,
+    own_poses,
+    placement_unused,
+    scan_poses,
+    tf_edges,
+    tf_topics,
+    warn_record_times,
+    zero_stamped,
+)
 from ._bagmsg import (
     _NS,
     FLOAT64,
@@ -348,7 +358,7 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
     rec = np.array([ts for ts, _ in scan_msgs], dtype=np.int64)
     hdr_ns = np.array([_stamp_ns(m.header) for _, m in scan_msgs], dtype=np.int64)
     stamps = [_stamp_s(m.header) for _, m in scan_msgs]
-    zero = len(hdr_ns) > 1 and not hdr_ns.any()
+    zero = zero_stamped(src, scan_t, hdr_ns, warn=False)  # warned below: not for our own bags
     if zero:
         hdr_ns = rec.copy()
         stamps = [_seconds(int(t // _NS), int(t % _NS)) for t in rec]
@@ -367,8 +377,7 @@ def _laser_log(src: Path, topics: Mapping[str, str], msgs: Mapping[str, list[tup
         placement_unused(src, laser_frame, frames[0], base_to_laser is not None)
     else:
         if zero:  # our own bags keep the log's stamps, zero or not
-            logger.warning("%s: topic %s: every header stamp is zero; using the record times",
-                           src, scan_t)
+            warn_record_times(src, scan_t)
         edges, static = tf_edges(src, msgs, tf_t) if tf else ({}, frozenset())
         where = _Where(edges=edges, static=static, odom_t=chosen_odom,
                        use_tf=odom_topic is None and tf, off3=off3,
@@ -540,9 +549,7 @@ def _paths(src: Path, topic: str | None, msgs: Mapping[str, list[tuple[int, Any]
     if len(frames) > 1:
         raise _fail(src, f"topic {topic}: its paths are in several frames ({', '.join(frames)})")
     stamps = [_stamp_s(m.header) for _, m in msgs[topic]]
-    if len(stamps) > 1 and not any(stamps):
-        logger.warning("%s: topic %s: every header stamp is zero; using the record times", src,
-                       topic)
+    if zero_stamped(src, topic, stamps):
         stamps = [_seconds(int(t // _NS), int(t % _NS)) for t, _ in msgs[topic]]
     return ([(t, _path_of(src, topic, m)) for t, (_, m) in zip(stamps, msgs[topic], strict=True)],
             frames[0])
