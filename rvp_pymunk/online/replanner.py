@@ -277,6 +277,14 @@ class Replanner:
             q = _slide(gp, s, sensed, d_c, s_goal, step, total)
             if sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
                 q = _slide(gp, s, sensed, d_c, s_goal, -step, self.progress)
+                back = _at(gp, s, q)
+                if (sensed.clearance(back[None])[0] < d_c
+                        or not np.hypot(*(back - p)) > AT_GOAL * sensed.resolution):
+                    # no clear point is left ahead of the pose (the path is blocked from
+                    # here to its end): plan to the look-ahead point itself; the result
+                    # says it is not clear (invalid_goal), never that the robot is at the
+                    # end of the global path
+                    q = s_goal
             s_goal = q
         goal = gp[-1] if s_goal >= total else _at(gp, s, s_goal)
         offset = float(np.hypot(*(p - _at(gp, s, self.progress))))
@@ -284,8 +292,12 @@ class Replanner:
         inner = gp[(s > s_join) & (s < s_goal)]
         ref = np.vstack((p, inner, goal))
         if not np.any(np.hypot(*(ref[1:] - p).T) > AT_GOAL * sensed.resolution):
-            raise InputError(f"pose: {p.tolist()} is the local goal itself, the end of the "
-                             "global path: the robot is there, nothing is left to plan")
+            if s_goal >= total:
+                raise InputError(f"pose: {p.tolist()} is the local goal itself, the end of "
+                                 "the global path: the robot is there, nothing is left to plan")
+            raise InputError(f"lookahead: {self.lookahead!r} m puts the local goal on the pose "
+                             f"{p.tolist()} (closer than the grid's {sensed.resolution:g} m "
+                             "cells resolve); give a longer lookahead")
         warm = self._warm(p, goal, s_goal)
         pts = np.vstack((ref, warm)) if warm is not None else ref
         pad = 2.0 * d_c + 4.0 + 4.0 * (cutoff or 0.0)

@@ -1,0 +1,47 @@
+"""The online replanner as a vehicle drives it: blocked paths, odd inputs (review cases)."""
+
+from __future__ import annotations
+
+import logging
+
+import numpy as np
+import pytest
+from conftest import box_grid
+
+import rvp_pymunk as rvp
+from rvp_pymunk.online.drive import _advance, _safe_prefix
+from rvp_pymunk.replan import Replanner
+
+
+def test_a_path_blocked_to_its_end_is_reported_not_refused(
+        caplog: pytest.LogCaptureFixture) -> None:
+    # a wall covers the global path from 0.6 m ahead of the start to its end (longer than
+    # the look-ahead): no clear local goal is left. Driven as `rvp drive` drives (along the
+    # safe prefix only), every cycle gives a result (no InputError claiming the vehicle is
+    # at the end of its global path), starting at the pose, never called safe when it
+    # comes closer than the margin, and once the vehicle has gone as far as it safely can
+    # the status says the goal is not clear
+    caplog.set_level(logging.ERROR)
+    grid = box_grid((50, 150), 0.2, [(1.6, 29.0, 4.6, 5.4)])
+    d_c = 0.3
+    rp = Replanner([[1.0, 5.0], [29.0, 5.0]], rvp.Params(safety_margin=d_c), lookahead=12.0,
+                   reroute_after=None)
+    pose = np.array([1.0, 5.0])
+    statuses = []
+    for _ in range(10):
+        r = rp.update(pose, grid)
+        statuses.append(r.status)
+        assert np.array_equal(r.path[0], pose)
+        assert r.safe == (grid.polyline_clearance(r.path) >= d_c)
+        allowed = min(0.1, _safe_prefix(r, grid, d_c))
+        if allowed > 0:
+            pose = _advance(np.asarray(r.path), allowed)[-1]
+        assert grid.clearance(pose[None])[0] >= d_c  # it never drove into the margin
+    assert statuses[-1] is rvp.Status.INVALID_GOAL
+
+
+def test_a_lookahead_too_short_for_the_grid_is_named() -> None:
+    grid = rvp.OccupancyGrid(np.zeros((20, 60)), 0.2)
+    rp = Replanner([[1.0, 2.0], [11.0, 2.0]], lookahead=1e-9)
+    with pytest.raises(rvp.InputError, match="^lookahead"):
+        rp.update((1.0, 2.0), grid)
