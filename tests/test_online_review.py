@@ -45,3 +45,15 @@ def test_a_lookahead_too_short_for_the_grid_is_named() -> None:
     rp = Replanner([[1.0, 2.0], [11.0, 2.0]], lookahead=1e-9)
     with pytest.raises(rvp.InputError, match="^lookahead"):
         rp.update((1.0, 2.0), grid)
+
+
+@pytest.mark.parametrize("pose", ["ab", ("x", 1.0), [[1.0], [2.0, 3.0]], object()])
+def test_a_pose_that_is_not_numbers_is_an_input_error(pose: object) -> None:
+    rp = Replanner([[0.0, 0.0], [10.0, 0.0]])
+    with pytest.raises(rvp.InputError, match="^pose"):
+        rp.update(pose, rvp.OccupancyGrid(np.zeros((5, 5)), 0.2))  # type: ignore[arg-type]
+
+
+def test_a_boolean_lookahead_is_refused() -> None:
+    with pytest.raises(rvp.InputError, match="^lookahead"):
+        Replanner([[0.0, 0.0], [10.0, 0.0]], lookahead=True)

@@ -183,7 +183,8 @@ class Replanner:
     ) -> None:
         self._path: FloatArray = as_path(global_path, name="global_path")
         p = params if params is not None else Params()
-        if not (isinstance(lookahead, int | float) and math.isfinite(lookahead) and lookahead > 0):
+        if isinstance(lookahead, bool) or not (isinstance(lookahead, int | float)
+                                               and math.isfinite(lookahead) and lookahead > 0):
             raise InputError(f"lookahead: must be a positive number, got {lookahead!r}")
         if time_budget is not None:
             p = p.replace(time_budget=time_budget)
@@ -253,7 +254,10 @@ class Replanner:
     def update(self, pose: ArrayLike, sensed: OccupancyGrid) -> Result:
         """Plan the local path from ``pose`` (x, y) [m] in the sensed environment."""
         gp = self._path
-        p = np.asarray(pose, dtype=float).reshape(-1)
+        try:
+            p = np.asarray(pose, dtype=float).reshape(-1)
+        except (TypeError, ValueError):
+            p = np.full(0, np.nan)  # not numbers: refused below, as any other bad pose
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise InputError(f"pose: expected finite (x, y), got {pose!r}")
         s = self._s
