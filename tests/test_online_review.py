@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import logging
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -43,17 +44,58 @@ def test_a_path_blocked_to_its_end_is_reported_not_refused(
 def test_a_lookahead_too_short_for_the_grid_is_named() -> None:
     grid = rvp.OccupancyGrid(np.zeros((20, 60)), 0.2)
     rp = Replanner([[1.0, 2.0], [11.0, 2.0]], lookahead=1e-9)
-    with pytest.raises(rvp.InputError, match="^lookahead"):
+    with pytest.raises(rvp.InputError, match=r"^lookahead"):
         rp.update((1.0, 2.0), grid)
 
 
 @pytest.mark.parametrize("pose", ["ab", ("x", 1.0), [[1.0], [2.0, 3.0]], object()])
 def test_a_pose_that_is_not_numbers_is_an_input_error(pose: object) -> None:
     rp = Replanner([[0.0, 0.0], [10.0, 0.0]])
-    with pytest.raises(rvp.InputError, match="^pose"):
+    with pytest.raises(rvp.InputError, match=r"^pose"):
         rp.update(pose, rvp.OccupancyGrid(np.zeros((5, 5)), 0.2))  # type: ignore[arg-type]
 
 
 def test_a_boolean_lookahead_is_refused() -> None:
-    with pytest.raises(rvp.InputError, match="^lookahead"):
+    with pytest.raises(rvp.InputError, match=r"^lookahead"):
         Replanner([[0.0, 0.0], [10.0, 0.0]], lookahead=True)
+
+
+_FAR_GOAL = """
+name = "far goal"
+[environment]
+kind = "shapes"
+extent = [0.0, 20.0, 0.0, 10.0]
+resolution = 0.2
+[drive]
+start = [1.0, 5.0]
+goal = [GOAL, 5.0]
+[params]
+safety_margin = 0.3
+"""
+
+
+@pytest.mark.parametrize("goal", ["1e200", "1e6"])
+def test_a_drive_goal_far_outside_the_map_is_one_error_line(
+        tmp_path: Path, capsys: pytest.CaptureFixture[str], goal: str) -> None:
+    # the global plan grew the grid to hold the goal: at 1e200 m numpy's pad failed with a
+    # traceback, at 1e6 m it tried a 2.5e8-cell grid (minutes, gigabytes)
+    from rvp_pymunk.cli import main
+
+    scene = tmp_path / "far.toml"
+    scene.write_text(_FAR_GOAL.replace("GOAL", goal))
+    assert main(["drive", str(scene), "--out", str(tmp_path / "out")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("rvp: error: start/goal") and "cells" in err[0]
+    assert not (tmp_path / "out" / "drive.json").exists()
+
+
+def test_a_route_is_never_planned_on_a_grid_grown_beyond_the_cell_limit() -> None:
+    from rvp_pymunk.core.environment import MAX_CELLS
+    from rvp_pymunk.globalplan import global_plan
+
+    grid = rvp.OccupancyGrid(np.zeros((50, 100)), 0.2)
+    far = 0.2 * MAX_CELLS / 50 * 2  # twice as many cells as allowed beside the map
+    with pytest.raises(rvp.InputError, match=r"^start/goal"):
+        global_plan(grid, (1.0, 5.0), (far, 5.0), clearance=0.3)
+    near = global_plan(grid, (1.0, 5.0), (30.0, 5.0), clearance=0.3)  # outside, but near
+    assert np.array_equal(near[-1], [30.0, 5.0])

@@ -18,7 +18,8 @@ from scipy import ndimage
 from skimage.graph import MCP_Geometric
 
 from .._shared.types import FloatArray
-from .environment import OccupancyGrid
+from ..errors import InputError
+from .environment import MAX_CELLS, OccupancyGrid
 from .geometry import densify
 
 __all__ = ["RouteMaps", "clearance_map", "clearance_route", "widest_route"]
@@ -71,6 +72,13 @@ class RouteMaps:
             np.maximum(start, goal) + 2 * safety_margin,
             grid.origin + np.array(grid.shape[::-1]) * res,
         )
+        cells = np.ceil((hi - lo) / res) + 1.0  # (an overestimate of the grown grid's)
+        if not float(cells[0]) * float(cells[1]) <= MAX_CELLS:
+            raise InputError(
+                f"start/goal: a route from {start.tolist()} to {goal.tolist()} on this "
+                f"{res:g} m grid needs it grown to {float(cells[0]) * float(cells[1]):.3g} "
+                f"cells (at most {MAX_CELLS:.0e}): a point far outside the map (a unit or "
+                "frame mistake?)")
         pad_lo = np.ceil((grid.origin - lo) / res).astype(int)
         pad_hi = np.ceil((hi - (grid.origin + np.array(grid.shape[::-1]) * res)) / res
                          ).astype(int)
