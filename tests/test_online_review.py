@@ -99,3 +99,22 @@ def test_a_route_is_never_planned_on_a_grid_grown_beyond_the_cell_limit() -> Non
         global_plan(grid, (1.0, 5.0), (far, 5.0), clearance=0.3)
     near = global_plan(grid, (1.0, 5.0), (30.0, 5.0), clearance=0.3)  # outside, but near
     assert np.array_equal(near[-1], [30.0, 5.0])
+
+
+def test_the_safe_prefix_keeps_the_margin_before_a_later_collision() -> None:
+    # a path that dips below the margin between two samples (0.2985 m from a return at
+    # x = 1) and later runs into an obstacle (x = 1.8): the prefix was cut d_c before the
+    # first sample closer than d_c only, and went through the dip
+    import dataclasses
+
+    from rvp_pymunk import plan
+
+    grid = rvp.OccupancyGrid.from_points([[1.0, 0.2985], [1.8, 0.0]], 0.2, origin=(-1.0, -1.0),
+                                         shape=(10, 20))
+    free = plan([[0.0, 0.0], [2.0, 0.0]], rvp.OccupancyGrid(np.zeros((10, 20)), 0.2, (-1.0, -1.0)))
+    path = np.column_stack((np.linspace(0.0, 2.0, 26), np.zeros(26)))  # samples 0.08 m apart
+    r = dataclasses.replace(free, path=path, safe=False)
+    cut = _safe_prefix(r, grid, 0.3)
+    assert 0.0 < cut < 1.0
+    assert grid.polyline_clearance(_advance(path, cut)) >= 0.3
+

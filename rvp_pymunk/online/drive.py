@@ -63,13 +63,15 @@ from .._shared.validate import integer_option, number_option
 from .._shared.validate import positive_option as _positive
 from ..core.budget import check_steps
 from ..core.environment import OccupancyGrid
-from ..core.geometry import arc_length, densify
+from ..core.geometry import arc_length
 from ..core.planner import Result
 from ..errors import InputError
 from ..io.laser import MAX_BEAMS, Scan
 from ..io.moving import MAX_LAPS, MovingCircle
 from ..io.scenes import MAX_CYCLES, SENSORS, Scene, load_scene
 from .lidar import LaserModel
+from .prefix import advance as _advance
+from .prefix import safe_prefix as _safe_prefix
 from .replanner import Replanner
 from .tracking import Tracker
 
@@ -277,17 +279,6 @@ def _diagonal(grid: OccupancyGrid, pose: FloatArray | None = None) -> float:
     return d
 
 
-def _advance(path: FloatArray, dist: float) -> FloatArray:
-    """The part of ``path`` from its start to arc length ``dist``."""
-    s = arc_length(path)
-    if dist >= s[-1]:
-        return path
-    k = int(np.searchsorted(s, dist))
-    t = (dist - s[k - 1]) / max(s[k] - s[k - 1], 1e-300)
-    end = path[k - 1] + t * (path[k] - path[k - 1])
-    return np.vstack((path[:k], end))
-
-
 def _retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
     """Where a vehicle closer than the margin to a sensed point goes: up to ``step`` straight
     away from the nearest point, if that gains clearance (something walked up to it), else
@@ -306,22 +297,6 @@ def _retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
         if seen.clearance(cand[None])[0] > d + 1e-9:
             return np.vstack((pose, cand))
     return pose[None]
-
-
-def _safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
-    """Arc length along ``result.path`` before the first point closer than ``d_c``."""
-    if result.safe:
-        return math.inf
-    pts = densify(result.path, 0.5 * grid.resolution)
-    clr = grid.clearance(pts)
-    bad = np.flatnonzero(clr < d_c)
-    if not len(bad):  # the exact check's dip between samples: the first piece that can dip
-        half = 0.5 * np.hypot(*np.diff(pts, axis=0).T)  # (clearance is 1-Lipschitz)
-        bad = np.flatnonzero(np.minimum(clr[:-1], clr[1:]) - half < d_c)
-    if not len(bad):
-        return math.inf
-    s = arc_length(pts)
-    return max(0.0, float(s[bad[0]]) - d_c)
 
 
 def drive(

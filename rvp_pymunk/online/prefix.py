@@ -1,0 +1,57 @@
+"""How far a vehicle may drive along a local path: its prefix that keeps the margin.
+
+:func:`safe_prefix` is what ``rvp drive`` moves along when a cycle's local path is unsafe;
+:func:`advance` cuts a path at an arc length.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .._shared.types import FloatArray
+from ..core.environment import OccupancyGrid
+from ..core.geometry import arc_length, densify
+from ..core.planner import Result
+
+__all__ = ["advance", "safe_prefix"]
+
+
+def advance(path: FloatArray, dist: float) -> FloatArray:
+    """The part of ``path`` from its start to arc length ``dist``."""
+    s = arc_length(path)
+    if dist >= s[-1]:
+        return path
+    k = int(np.searchsorted(s, dist))
+    t = (dist - s[k - 1]) / max(s[k] - s[k - 1], 1e-300)
+    end = path[k - 1] + t * (path[k] - path[k - 1])
+    return np.vstack((path[:k], end))
+
+
+def safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
+    """Arc length along ``result.path`` that the vehicle may drive (``inf``: all of it, for
+    a safe path): ``d_c`` before the first sample (``res / 2`` apart) closer than ``d_c``,
+    unless the path dips below ``d_c`` between samples before that (by the exact check):
+    then, as when no sample is closer, ``d_c`` before the first piece that can dip."""
+    if result.safe:
+        return math.inf
+    pts = densify(result.path, 0.5 * grid.resolution)
+    clr = grid.clearance(pts)
+    s = arc_length(pts)
+    half = 0.5 * np.hypot(*np.diff(pts, axis=0).T)
+    can_dip = np.flatnonzero(np.minimum(clr[:-1], clr[1:]) - half < d_c)  # (1-Lipschitz)
+    bad = np.flatnonzero(clr < d_c)
+    if len(bad):
+        cut = max(0.0, float(s[bad[0]]) - d_c)
+        part = advance(pts, cut)
+        if len(part) < 2 or grid.polyline_clearance(part) >= d_c:
+            return cut
+        # a dip between samples comes first: the first piece that dips, by the exact check
+        for i in can_dip:
+            if grid.polyline_clearance(pts[i : i + 2]) < d_c:
+                return max(0.0, float(s[i]) - d_c)
+    if not len(can_dip):
+        return math.inf
+    return max(0.0, float(s[can_dip[0]]) - d_c)
+
