@@ -118,3 +118,21 @@ def test_the_safe_prefix_keeps_the_margin_before_a_later_collision() -> None:
     assert 0.0 < cut < 1.0
     assert grid.polyline_clearance(_advance(path, cut)) >= 0.3
 
+
+def test_a_retreat_never_passes_through_another_sensed_point() -> None:
+    # something walked up to the vehicle from the left (0.2 m) and a return lies 0.21 m to
+    # its right: a 0.5 m retreat straight away from the nearest ends 0.29 m from both, a
+    # gain, but drove through the right-hand point. A retreat never comes closer to any
+    # point than the vehicle was
+    from rvp_pymunk.online.drive import _retreat
+
+    pose = np.array([0.0, 0.0])
+    seen = rvp.OccupancyGrid.from_points([[-0.2, 0.0], [0.21, 0.0], [0.0, 3.0]], 0.2,
+                                         origin=(-2.0, -2.0), shape=(30, 30))
+    d = float(seen.clearance(pose[None])[0])
+    for step in (0.05, 0.1, 0.5, 2.0):
+        move = _retreat(pose, seen, step)
+        assert np.array_equal(move[0], pose)
+        if len(move) > 1:
+            assert seen.clearance(move[-1:])[0] > d
+            assert seen.polyline_clearance(move) >= d - 1e-9

@@ -21,7 +21,8 @@ sample (``rate`` Hz) the :class:`~rvp_pymunk.replan.Replanner` plans a local pat
 current pose; the vehicle then moves ``speed / rate`` metres along it. If the local path
 is unsafe, the vehicle moves only along its safe prefix (and stops if there is none). If it is
 closer than the margin to what it senses (``invalid_start``: something came up to it), it backs
-straight away from the nearest sensed point by up to one step, if that gains clearance. With
+straight away from the nearest sensed point by up to one step, if that gains clearance and
+passes no closer to any other sensed point. With
 the lidar it also predicts motion (``predict``, on by default): a
 :class:`~rvp_pymunk.online.tracking.Tracker` follows what the stale map does not explain from
 scan to scan, and the points of what moves, shifted along its velocity over the next second,
@@ -71,6 +72,7 @@ from ..io.moving import MAX_LAPS, MovingCircle
 from ..io.scenes import MAX_CYCLES, SENSORS, Scene, load_scene
 from .lidar import LaserModel
 from .prefix import advance as _advance
+from .prefix import retreat as _retreat
 from .prefix import safe_prefix as _safe_prefix
 from .replanner import Replanner
 from .tracking import Tracker
@@ -277,26 +279,6 @@ def _diagonal(grid: OccupancyGrid, pose: FloatArray | None = None) -> float:
     if pose is not None:
         d += math.hypot(float(pose[0]) - x0, float(pose[1]) - y0)
     return d
-
-
-def _retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
-    """Where a vehicle closer than the margin to a sensed point goes: up to ``step`` straight
-    away from the nearest point, if that gains clearance (something walked up to it), else
-    nowhere. ``(1, 2)`` or ``(2, 2)``: the pose and the new pose."""
-    pts = seen.points
-    if not len(pts):
-        return pose[None]
-    dist = np.hypot(*(pts - pose).T)
-    k = int(np.argmin(dist))
-    d = float(dist[k])
-    if not d > 0:
-        return pose[None]
-    away = (pose - pts[k]) / d
-    for frac in (1.0, 0.5, 0.25):
-        cand = pose + frac * step * away
-        if seen.clearance(cand[None])[0] > d + 1e-9:
-            return np.vstack((pose, cand))
-    return pose[None]
 
 
 def drive(

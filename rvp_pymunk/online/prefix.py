@@ -1,7 +1,8 @@
 """How far a vehicle may drive along a local path: its prefix that keeps the margin.
 
 :func:`safe_prefix` is what ``rvp drive`` moves along when a cycle's local path is unsafe;
-:func:`advance` cuts a path at an arc length.
+:func:`retreat` where it backs off to when something came up to it; :func:`advance` cuts a
+path at an arc length.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from ..core.environment import OccupancyGrid
 from ..core.geometry import arc_length, densify
 from ..core.planner import Result
 
-__all__ = ["advance", "safe_prefix"]
+__all__ = ["advance", "retreat", "safe_prefix"]
 
 
 def advance(path: FloatArray, dist: float) -> FloatArray:
@@ -55,3 +56,24 @@ def safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
         return math.inf
     return max(0.0, float(s[can_dip[0]]) - d_c)
 
+
+def retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
+    """Where a vehicle closer than the margin to a sensed point goes: up to ``step`` straight
+    away from the nearest point, if that gains clearance (something walked up to it) and
+    the move comes no closer to any other point on the way (it never passes through one),
+    else nowhere. ``(1, 2)`` or ``(2, 2)``: the pose and the new pose."""
+    pts = seen.points
+    if not len(pts):
+        return pose[None]
+    dist = np.hypot(*(pts - pose).T)
+    k = int(np.argmin(dist))
+    d = float(dist[k])
+    if not d > 0:
+        return pose[None]
+    away = (pose - pts[k]) / d
+    for frac in (1.0, 0.5, 0.25):
+        move = np.vstack((pose, pose + frac * step * away))
+        if (seen.clearance(move[1:])[0] > d + 1e-9
+                and seen.polyline_clearance(move) >= d - 1e-9 * max(1.0, d)):
+            return move
+    return pose[None]
