@@ -136,3 +136,28 @@ def test_a_retreat_never_passes_through_another_sensed_point() -> None:
         if len(move) > 1:
             assert seen.clearance(move[-1:])[0] > d
             assert seen.polyline_clearance(move) >= d - 1e-9
+
+
+@pytest.mark.parametrize(("pose", "ranges"), [
+    ((np.nan, 5.0, 0.0), (1.0, 2.0)),
+    ((5.0, 5.0, np.inf), (1.0, 2.0)),
+    ((5.0, 5.0, 0.0), (1e300, 2.0)),
+    ((1e200, 5.0, 0.0), (1.0, 2.0)),
+])
+@pytest.mark.parametrize("track", [False, True])
+def test_a_scan_that_cannot_be_placed_is_an_input_error_naming_it(
+        pose: tuple[float, ...], ranges: tuple[float, ...], track: bool) -> None:
+    # with the tracker a 1e300 m return overflowed scipy's KD-tree (a bare ValueError);
+    # without it a NaN pose was "points: NaN or infinite coordinates", naming no scan
+    from rvp_pymunk.io.laser import Scan
+    from rvp_pymunk.online.drive import sensed_grid
+    from rvp_pymunk.online.tracking import Tracker
+
+    prior = rvp.OccupancyGrid(np.zeros((50, 150)), 0.2)
+    scan = Scan(7, 0.0, np.asarray(pose), -np.pi, np.pi, np.asarray(ranges))
+    tracker = Tracker(prior) if track else None
+    with pytest.raises(rvp.InputError, match=r"^sensed_grid: scan 7: "):
+        sensed_grid(prior, scan, tracker=tracker, t=0.0)
+    if track:
+        with pytest.raises(rvp.InputError, match=r"^Tracker.update: scan 7: "):
+            Tracker(prior).update(scan, 0.0)

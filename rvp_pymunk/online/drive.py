@@ -75,7 +75,7 @@ from .prefix import advance as _advance
 from .prefix import retreat as _retreat
 from .prefix import safe_prefix as _safe_prefix
 from .replanner import Replanner
-from .tracking import Tracker
+from .tracking import Tracker, scan_returns
 
 __all__ = ["GOAL_TOLERANCE", "MAX_CYCLES", "NO_PROGRESS_CYCLES", "RANGE_MIN", "DriveReport",
            "closest_approach", "drive", "register", "sense", "sense_lidar", "sensed_grid"]
@@ -215,7 +215,7 @@ def sensed_grid(prior: OccupancyGrid, scan: Scan, *, tracker: Tracker | None = N
     if prior.sensed == "squares":  # a grid of points cannot hold squares: not their centres
         raise InputError("sensed_grid: a prior of cells='squares' cannot merge with exact "
                          "returns (a grid of points); give a prior of centres or of points")
-    hits = scan.points()
+    hits = scan_returns(scan, "sensed_grid")
     if tracker is not None:
         if t is None:
             raise InputError("sensed_grid: t (the scan's time) is required with a tracker")

@@ -56,11 +56,11 @@ from scipy.sparse.csgraph import connected_components
 from scipy.spatial import cKDTree
 
 from .._shared.types import FloatArray
-from ..core.environment import OccupancyGrid
+from ..core.environment import MAX_POINT, OccupancyGrid
 from ..errors import InputError
 from ..io.laser import Scan
 
-__all__ = ["Track", "Tracker"]
+__all__ = ["Track", "Tracker", "scan_returns"]
 
 
 
@@ -195,12 +195,7 @@ class Tracker:
         in :meth:`predicted`."""
         if not math.isfinite(t) or (self._t is not None and t <= self._t):
             raise InputError(f"Tracker.update: time {t!r} must be finite and after {self._t!r}")
-        geometry = (*np.asarray(scan.pose, dtype=np.float64).reshape(-1), scan.angle_min,
-                    scan.angle_increment)
-        if not all(math.isfinite(float(v)) for v in geometry):
-            raise InputError(f"Tracker.update: scan {scan.index}: pose, angle_min and "
-                             f"angle_increment must be finite, got {tuple(float(v) for v in geometry)}")
-        clusters = self._clusters(self.unexplained(scan.points()))
+        clusters = self._clusters(self.unexplained(scan_returns(scan, "Tracker.update")))
         dt = None if self._t is None else t - self._t
         old = self.tracks
         new: list[Track] = []
@@ -265,3 +260,26 @@ def _slope(hist: list[tuple[float, FloatArray]]) -> FloatArray:
     tc = t - t.mean()
     out: FloatArray = (tc @ (c - c.mean(axis=0))) / float(tc @ tc)
     return out
+
+
+def scan_returns(scan: Scan, who: str) -> FloatArray:
+    """``scan``'s returns in the world frame, ``(k, 2)``, after checking what places them:
+    an ``InputError`` naming ``who`` and the scan for a non-finite pose, ``angle_min`` or
+    ``angle_increment``, or a return beyond :data:`~rvp_pymunk.core.environment.MAX_POINT`
+    (a range of 1e300 m: the KD-trees overflow on it)."""
+    geometry = (*np.asarray(scan.pose, dtype=np.float64).reshape(-1), scan.angle_min,
+                scan.angle_increment)
+    if not all(math.isfinite(float(v)) for v in geometry):
+        raise InputError(f"{who}: scan {scan.index}: pose, angle_min and angle_increment "
+                         f"must be finite, got {tuple(float(v) for v in geometry)}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        pts = scan.points()
+    bad = ~(np.max(np.abs(pts), axis=1) <= MAX_POINT) if len(pts) else np.zeros(0, bool)
+    if np.any(bad):  # (an overflow to inf or NaN too)
+        k = int(np.argmax(bad))
+        r = float(scan.ranges[np.flatnonzero(scan.valid())[k]])
+        raise InputError(f"{who}: scan {scan.index}: its return of range {r:.3g} m lies at "
+                         f"{pts[k].tolist()}, beyond {MAX_POINT:.0e} m (a corrupt range or "
+                         "pose? give the laser's range_max)")
+    return pts
+
