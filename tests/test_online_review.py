@@ -161,3 +161,17 @@ def test_a_scan_that_cannot_be_placed_is_an_input_error_naming_it(
     if track:
         with pytest.raises(rvp.InputError, match=r"^Tracker.update: scan 7: "):
             Tracker(prior).update(scan, 0.0)
+
+
+@pytest.mark.parametrize("sensed", [np.zeros((5, 5)), None, [[0.0, 1.0]]])
+def test_a_sensed_environment_that_is_not_a_grid_is_an_input_error(sensed: object) -> None:
+    rp = Replanner([[0.0, 0.0], [10.0, 0.0]])
+    with pytest.raises(rvp.InputError, match=r"^sensed: expected an OccupancyGrid"):
+        rp.update((0.0, 0.0), sensed)  # type: ignore[arg-type]
+    assert rp.cycles == 0 and rp.last is None  # nothing of the replanner changed
+
+
+@pytest.mark.parametrize("params", [{"safety_margin": 0.3}, 0.3])
+def test_params_that_are_not_params_are_an_input_error(params: object) -> None:
+    with pytest.raises(rvp.InputError, match=r"^params: expected a Params"):
+        Replanner([[0.0, 0.0], [10.0, 0.0]], params)  # type: ignore[arg-type]

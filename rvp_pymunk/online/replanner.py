@@ -183,6 +183,8 @@ class Replanner:
     ) -> None:
         self._path: FloatArray = as_path(global_path, name="global_path")
         p = params if params is not None else Params()
+        if not isinstance(p, Params):
+            raise InputError(f"params: expected a Params or None, got {type(p).__name__}")
         if isinstance(lookahead, bool) or not (isinstance(lookahead, int | float)
                                                and math.isfinite(lookahead) and lookahead > 0):
             raise InputError(f"lookahead: must be a positive number, got {lookahead!r}")
@@ -260,6 +262,10 @@ class Replanner:
             p = np.full(0, np.nan)  # not numbers: refused below, as any other bad pose
         if p.shape != (2,) or not np.all(np.isfinite(p)):
             raise InputError(f"pose: expected finite (x, y), got {pose!r}")
+        if not isinstance(sensed, OccupancyGrid):
+            raise InputError(f"sensed: expected an OccupancyGrid (e.g. OccupancyGrid(values, "
+                             f"resolution) or OccupancyGrid.from_points), got "
+                             f"{type(sensed).__name__}")
         s = self._s
         total = float(s[-1])
         q_s, dist = _project(gp, s, p, self.progress - 1.0, self.progress + self.lookahead)
