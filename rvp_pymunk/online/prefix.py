@@ -45,8 +45,10 @@ def safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
     bad = np.flatnonzero(clr < d_c)
     if len(bad):
         cut = max(0.0, float(s[bad[0]]) - d_c)
+        if cut == 0.0:
+            return cut
         part = advance(pts, cut)
-        if len(part) < 2 or grid.polyline_clearance(part) >= d_c:
+        if grid.polyline_clearance(part) >= d_c:
             return cut
         # a dip between samples comes first: the first piece that dips, by the exact check
         for i in can_dip:
