@@ -483,3 +483,28 @@ def test_sensed_grid_refuses_a_prior_of_squares() -> None:
     prior = OccupancyGrid(v, 0.2, (-2.0, -2.0), cells="squares")
     with pytest.raises(InputError, match="squares"):
         sensed_grid(prior, _no_return())
+
+
+def test_python_drive_takes_the_scenes_drive_table(tmp_path: Path) -> None:
+    """``drive(load_scene(...))`` drives as the scene's ``[drive]`` table says, as ``rvp
+    drive`` does (it took its own defaults: 1 m/s at 10 Hz, an 8 m sensor, where the
+    person scene says 5 m); an argument given still wins."""
+    extra = "beams = 90\nfov = 270.0\nstep_budget = 150\n"
+    text = BASE.replace("lookahead = 6.0\n", "lookahead = 6.0\n" + extra)
+    (tmp_path / "s.toml").write_text(text)
+    scene = load_scene(tmp_path / "s.toml")
+    table = drive(scene, max_cycles=6, predict=False)
+    spelled = drive(scene, max_cycles=6, predict=False, speed=2.0, rate=5.0, sensor_range=4.0,
+                    lookahead=6.0, beams=90, fov=math.radians(270.0), step_budget=150)
+    assert table.trajectory.tobytes() == spelled.trajectory.tobytes()
+    assert table.statuses == spelled.statuses
+    other = drive(scene, max_cycles=6, predict=False, speed=1.0)
+    assert not np.array_equal(other.trajectory[-1], table.trajectory[-1])
+    out = tmp_path / "o"
+    assert main(["drive", str(tmp_path / "s.toml"), "--out", str(out), "--max-cycles", "6",
+                 "--no-predict"]) in (0, 1)
+    rec = json.loads((out / "drive.json").read_text())
+    assert (rec["speed"], rec["rate"], rec["sensor_range"], rec["lookahead"], rec["beams"],
+            rec["fov_deg"], rec["step_budget"]) == (2.0, 5.0, 4.0, 6.0, 90, 270.0, 150)
+    assert rec["cycles"] == table.cycles and rec["min_clearance"] == pytest.approx(
+        table.min_clearance, abs=1e-12)

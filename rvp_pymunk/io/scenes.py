@@ -78,6 +78,7 @@ import numpy as np
 from .._shared.files import read_capped
 from .._shared.hints import did_you_mean
 from .._shared.types import FloatArray
+from ..core.budget import check_steps
 from ..core.environment import MAX_CELLS, OccupancyGrid
 from ..core.geometry import as_path
 from ..core.params import MAX_STEPS, Params
@@ -88,7 +89,7 @@ from .moving import MAX_LAPS, MovingCircle
 from .pointcloud import read_xy_csv
 from .rosmap import ros_yaml_image
 
-__all__ = ["MAX_CYCLES", "MAX_SCENE_BYTES", "SENSORS", "Scene", "load_scene"]
+__all__ = ["MAX_CYCLES", "MAX_SCENE_BYTES", "SENSORS", "Scene", "drive_settings", "load_scene"]
 
 
 
@@ -558,3 +559,28 @@ def load_scene(path: str | Path) -> Scene:
     if not isinstance(name, str) or not isinstance(desc, str):
         raise ctx.fail("name", "name and description must be strings")
     return Scene(name, desc, src, grid, gpath, params, stale, drive, moving, tuple(ctx.inputs))
+
+
+def drive_settings(scene: Scene, **given: Any) -> dict[str, Any]:
+    """The drive of ``scene``: each setting ``given`` (not None), else as its ``[drive]``
+    table sets it, else the default: ``speed`` [m/s] 1, ``rate`` [Hz] 10, ``sensor_range``
+    [m] 8, ``lookahead`` [m] 12, ``sensor`` ``"lidar"``, ``beams`` 360, ``fov_deg`` 360,
+    ``time_budget`` [s] the ``[params]`` one (None: no budget), ``step_budget`` None (the
+    ``[params]`` one)."""
+    d = dict(scene.drive or {})
+    budget = d.get("time_budget", scene.params.time_budget)
+    steps = d.get("step_budget")
+    out: dict[str, Any] = {
+        "speed": float(d.get("speed", 1.0)), "rate": float(d.get("rate", 10.0)),
+        "sensor_range": float(d.get("sensor_range", 8.0)),
+        "lookahead": float(d.get("lookahead", 12.0)), "sensor": str(d.get("sensor", "lidar")),
+        "beams": int(d.get("beams", 360)), "fov_deg": float(d.get("fov", 360.0)),
+        "time_budget": float(budget) if budget is not None else None,
+        "step_budget": int(steps) if steps is not None else None,
+    }
+    for key, value in given.items():
+        if key not in out:
+            raise TypeError(f"drive_settings: no setting {key!r}")
+        if value is not None:
+            out[key] = check_steps(value, key) if key == "step_budget" else value
+    return out

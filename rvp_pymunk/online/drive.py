@@ -69,7 +69,7 @@ from ..core.planner import Result
 from ..errors import InputError
 from ..io.laser import MAX_BEAMS, Scan
 from ..io.moving import MAX_LAPS, MovingCircle
-from ..io.scenes import MAX_CYCLES, SENSORS, Scene, load_scene
+from ..io.scenes import MAX_CYCLES, SENSORS, Scene, drive_settings, load_scene
 from .lidar import LaserModel
 from .prefix import advance as _advance
 from .prefix import retreat as _retreat
@@ -284,42 +284,48 @@ def _diagonal(grid: OccupancyGrid, pose: FloatArray | None = None) -> float:
 def drive(
     scene: Scene,
     *,
-    speed: float = 1.0,
-    rate: float = 10.0,
-    sensor_range: float = 8.0,
-    lookahead: float = 12.0,
+    speed: float | None = None,
+    rate: float | None = None,
+    sensor_range: float | None = None,
+    lookahead: float | None = None,
     time_budget: float | None = None,
     max_cycles: int | None = None,
     on_cycle: Callable[[int, FloatArray, Result, OccupancyGrid], None] | None = None,
-    sensor: str = "lidar",
-    beams: int = 360,
-    fov: float = 2.0 * math.pi,
+    sensor: str | None = None,
+    beams: int | None = None,
+    fov: float | None = None,
     moving: Sequence[MovingCircle] | None = None,
     on_scan: Callable[[int, Scan, list[tuple[FloatArray, float]]], None] | None = None,
     predict: bool = True,
+    step_budget: int | None = None,
 ) -> DriveReport:
     """Simulate the vehicle on ``scene`` (see the module docstring).
+
+    Every setting not given is the scene's ``[drive]`` one, as for ``rvp drive``, else the
+    default named here (:func:`drive_settings`).
 
     Parameters
     ----------
     scene : Scene
         A drive scene: the true grid, the stale grid, the global path on the stale one.
     speed, rate : float
-        Vehicle speed [m/s] and replanning rate [Hz]; it moves ``speed / rate`` per cycle.
+        Vehicle speed [m/s] (1) and replanning rate [Hz] (10); it moves ``speed / rate`` per
+        cycle.
     sensor_range : float
-        What it sees of the true map [m]; bounded by the map's diagonal.
+        What it sees of the true map [m] (8); bounded by the map's diagonal.
     lookahead, time_budget
-        Passed to the :class:`~rvp_pymunk.replan.Replanner`.
+        Passed to the :class:`~rvp_pymunk.replan.Replanner` (12 m; the scene's
+        ``[drive]`` or ``[params]`` budget).
     max_cycles : int, optional
         Bound of the cycles; by default ``3 L / (speed / rate) + 50``, at most
         :data:`MAX_CYCLES`.
     on_cycle : callable, optional
         Called after every plan with ``(cycle, pose, result, sensed_grid)``.
     sensor : {"lidar", "grid"}
-        How it senses (see the module docstring).
+        How it senses (see the module docstring; ``"lidar"``).
     beams, fov
-        The lidar's beam count and field of view [rad] around the heading (the direction
-        of the last move).
+        The lidar's beam count (360) and field of view [rad] (``2 pi``; ``[drive].fov`` is
+        in degrees) around the heading (the direction of the last move).
     moving : sequence of MovingCircle, optional
         Moving obstacles (by default the scene's); cycle ``k`` (from 1) happens at time
         ``(k - 1) / rate``.
@@ -330,6 +336,9 @@ def drive(
         With the lidar, track what the stale map does not explain from scan to scan and
         plan against where the moving things will be over the next second too
         (:class:`~rvp_pymunk.online.tracking.Tracker`).
+    step_budget : int, optional
+        Each plan's integration steps (``Params.step_budget``; the scene's ``[drive]`` one,
+        else its ``[params]`` one).
 
     Raises
     ------
@@ -339,6 +348,15 @@ def drive(
         [1, :data:`MAX_CYCLES`], an unknown sensor, moving obstacles with the grid sensor,
         or a start or goal closer than the safety margin to the true map's obstacles.
     """
+    given = drive_settings(scene, speed=speed, rate=rate, sensor_range=sensor_range,
+                           lookahead=lookahead, time_budget=time_budget, sensor=sensor,
+                           beams=beams, fov_deg=None if fov is None else math.degrees(fov),
+                           step_budget=step_budget)
+    speed, rate, sensor_range, lookahead, time_budget, sensor, beams = (given[k] for k in (
+        "speed", "rate", "sensor_range", "lookahead", "time_budget", "sensor", "beams"))
+    fov = math.radians(given["fov_deg"]) if fov is None else fov  # the bits given, if given
+    steps = given["step_budget"]
+    params = scene.params if steps is None else scene.params.replace(step_budget=steps)
     movers = tuple(scene.moving if moving is None else moving)
     _check_args(scene, movers, sensor, max_cycles, speed=speed, rate=rate,
                 sensor_range=sensor_range, lookahead=lookahead)
@@ -351,16 +369,9 @@ def drive(
     d_c = scene.params.safety_margin
     goal = gpath[-1]
     step = speed / rate
-    if step > min(sensor_range, lookahead) - d_c:
-        log.warning("drive: each cycle drives %.3g m (speed / rate), as far as the sensor range "
-                    "(%.3g m) or the lookahead (%.3g m), less the margin: the vehicle follows "
-                    "its path into what it has not sensed; raise the rate", step, sensor_range,
-                    lookahead)
-    if max_cycles is None:
-        need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
-        max_cycles = int(min(need, float(MAX_CYCLES)))
+    max_cycles = _max_cycles(gpath, step, sensor_range, lookahead, d_c, max_cycles)
     _check_laps(scene, movers, max_cycles / rate)
-    rp = Replanner(gpath, scene.params, lookahead=lookahead, time_budget=time_budget)
+    rp = Replanner(gpath, params, lookahead=lookahead, time_budget=time_budget)
     tracker = Tracker(prior) if laser is not None and predict else None
     pose = gpath[0].copy()
     heading = math.atan2(*(gpath[1] - gpath[0])[::-1])
@@ -517,34 +528,47 @@ def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
                            report.trajectory, title, out)
 
 
+def _max_cycles(gpath: FloatArray, step: float, sensor_range: float, lookahead: float,
+            d_c: float, max_cycles: int | None) -> int:
+    """``max_cycles``, by default ``3 L / step + 50`` (at most :data:`MAX_CYCLES`); warns of a
+    cycle that drives beyond what the vehicle senses."""
+    if step > min(sensor_range, lookahead) - d_c:
+        log.warning("drive: each cycle drives %.3g m (speed / rate), as far as the sensor range "
+                    "(%.3g m) or the lookahead (%.3g m), less the margin: the vehicle follows "
+                    "its path into what it has not sensed; raise the rate", step, sensor_range,
+                    lookahead)
+    if max_cycles is None:
+        need = 3.0 * float(arc_length(gpath)[-1]) / step + 50.0
+        max_cycles = int(min(need, float(MAX_CYCLES)))
+    return max_cycles
+
+
 def _cmd_drive(args: argparse.Namespace) -> int:
     scene = load_scene(args.scene)
     if args.step_budget is not None:
         check_steps(args.step_budget, "--step-budget")
+    d = drive_settings(scene)
     # the step budget the plans run under: the option, else the scene's [drive] one, else
     # its [params] one
-    steps = args.step_budget if args.step_budget is not None else (scene.drive or {}).get(
-        "step_budget")
+    steps = args.step_budget if args.step_budget is not None else d["step_budget"]
     if steps is not None:
         scene = dataclasses.replace(scene, params=scene.params.replace(step_budget=int(steps)))
-    d = dict(scene.drive or {})
-    speed = args.speed if args.speed is not None else float(d.get("speed", 1.0))
-    rate = args.rate if args.rate is not None else float(d.get("rate", 10.0))
-    rng_m = args.sensor_range if args.sensor_range is not None else float(d.get("sensor_range", 8.0))
-    sensor = args.sensor if args.sensor is not None else str(d.get("sensor", "lidar"))
+    speed = args.speed if args.speed is not None else d["speed"]
+    rate = args.rate if args.rate is not None else d["rate"]
+    rng_m = args.sensor_range if args.sensor_range is not None else d["sensor_range"]
+    sensor = args.sensor if args.sensor is not None else d["sensor"]
     if sensor == "lidar" and not rng_m > RANGE_MIN:
         what = "--sensor-range" if args.sensor_range is not None else f"{scene.source}: [drive].sensor_range"
         raise InputError(f"{what}: must be > {RANGE_MIN} m (the lidar's least range), got {rng_m:g}")
     rng_m = min(rng_m, _diagonal(scene.grid))  # more sees nothing more (and 1e300**2 overflows)
-    look = float(d.get("lookahead", 12.0))
-    beams = args.beams if args.beams is not None else int(d.get("beams", 360))
-    fov = args.fov if args.fov is not None else float(d.get("fov", 360.0))
+    look = d["lookahead"]
+    beams = args.beams if args.beams is not None else d["beams"]
+    fov = args.fov if args.fov is not None else d["fov_deg"]
     if scene.moving and sensor != "lidar":
         raise InputError(f"{scene.source}: [[drive.moving]] obstacles are seen by the lidar only; "
                          "drop --sensor grid")
-    budget = args.time_budget if args.time_budget is not None else d.get("time_budget")
     # the budget the plans run under: the option, else the scene's [drive] or [params] one
-    budget = float(budget) if budget is not None else scene.params.time_budget
+    budget = args.time_budget if args.time_budget is not None else d["time_budget"]
     predicting = sensor == "lidar" and not args.no_predict
     out = Path(args.out)
     frames = ("frames/", "drive.gif") if args.frames else ()
@@ -565,7 +589,7 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,
                     fov=math.radians(fov),
                     on_scan=recorder.on_scan if recorder is not None else None,
-                    predict=not args.no_predict)
+                    predict=not args.no_predict, step_budget=steps)
         if recorder is not None:
             recorder.finish(rep.trajectory)
         write_json(stage / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
