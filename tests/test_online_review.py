@@ -175,3 +175,24 @@ def test_a_sensed_environment_that_is_not_a_grid_is_an_input_error(sensed: objec
 def test_params_that_are_not_params_are_an_input_error(params: object) -> None:
     with pytest.raises(rvp.InputError, match=r"^params: expected a Params"):
         Replanner([[0.0, 0.0], [10.0, 0.0]], params)  # type: ignore[arg-type]
+
+
+def test_a_refused_update_leaves_the_replanner_as_it_was() -> None:
+    """An update that raises (here a pose at the end of the global path) changes nothing:
+    the next update plans as if it had not been made (it had moved the progress along the
+    path to the end, so the next pose was planned to the goal from there)."""
+    grid = box_grid((40, 120), 0.1, [(5.0, 5.6, 1.6, 2.4)])
+    gp = [[0.5, 2.0], [11.5, 2.0]]
+    made: list[Replanner] = []
+    for refused in (False, True):
+        rp = Replanner(gp, rvp.Params(safety_margin=0.3, seed=1), lookahead=4.0)
+        rp.update([1.0, 2.0], grid)
+        if refused:
+            before = (rp.progress, rp.cycles, np.array(rp.last).tobytes())
+            with pytest.raises(rvp.InputError, match="the end of the global path"):
+                rp.update([11.5, 2.0], grid)
+            assert (rp.progress, rp.cycles, np.array(rp.last).tobytes()) == before
+        made.append(rp)
+    a, b = (rp.update([2.0, 2.0], grid) for rp in made)
+    assert np.asarray(a.path).tobytes() == np.asarray(b.path).tobytes()
+    assert made[0].progress == made[1].progress < 3.0

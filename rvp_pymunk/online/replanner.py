@@ -274,8 +274,10 @@ class Replanner:
             # whenever the pose is new: on a loop or an out-and-back path the whole path's
             # nearest point can be its end, a lap away
             q_s = _project(gp, s, p)[0]
-        self.progress = max(self.progress, q_s)
-        s_goal = min(total, self.progress + self.lookahead)
+        # the replanner's state changes only once the plan is made: an update refused (or
+        # failed) leaves it as it was
+        progress = max(self.progress, q_s)
+        s_goal = min(total, progress + self.lookahead)
         d_c = self.params.safety_margin
         # parameters that do not fit the grid are refused before any work on it
         resolved = self.params.resolve(sensed.resolution)
@@ -283,10 +285,10 @@ class Replanner:
         cutoff = resolved.field_cutoff
         # the local goal must itself be clear: slide it forward (or back) along the path
         if s_goal < total:
-            step = _slide_step(sensed.resolution, total - self.progress, total)
+            step = _slide_step(sensed.resolution, total - progress, total)
             q = _slide(gp, s, sensed, d_c, s_goal, step, total)
             if sensed.clearance(_at(gp, s, q)[None])[0] < d_c:
-                q = _slide(gp, s, sensed, d_c, s_goal, -step, self.progress)
+                q = _slide(gp, s, sensed, d_c, s_goal, -step, progress)
                 back = _at(gp, s, q)
                 if (sensed.clearance(back[None])[0] < d_c
                         or not np.hypot(*(back - p)) > AT_GOAL * sensed.resolution):
@@ -297,8 +299,8 @@ class Replanner:
                     q = s_goal
             s_goal = q
         goal = gp[-1] if s_goal >= total else _at(gp, s, s_goal)
-        offset = float(np.hypot(*(p - _at(gp, s, self.progress))))
-        s_join = min(s_goal, self.progress + max(2.0 * offset, 1e-3))
+        offset = float(np.hypot(*(p - _at(gp, s, progress))))
+        s_join = min(s_goal, progress + max(2.0 * offset, 1e-3))
         inner = gp[(s > s_join) & (s < s_goal)]
         ref = np.vstack((p, inner, goal))
         if not np.any(np.hypot(*(ref[1:] - p).T) > AT_GOAL * sensed.resolution):
@@ -314,6 +316,7 @@ class Replanner:
         window = crop(sensed, pts.min(axis=0) - pad, pts.max(axis=0) + pad)
         result = plan(ref, window, self.params, initial=warm)
         result = _judge(result, sensed, d_c)
+        self.progress = progress
         self.last = np.array(result.path)
         self._last_goal_s = s_goal
         self.cycles += 1
