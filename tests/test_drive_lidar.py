@@ -508,3 +508,32 @@ def test_python_drive_takes_the_scenes_drive_table(tmp_path: Path) -> None:
             rec["fov_deg"], rec["step_budget"]) == (2.0, 5.0, 4.0, 6.0, 90, 270.0, 150)
     assert rec["cycles"] == table.cycles and rec["min_clearance"] == pytest.approx(
         table.min_clearance, abs=1e-12)
+
+
+def test_drive_json_holds_the_trajectory_its_claims_come_from(tmp_path: Path) -> None:
+    """``drive.json``'s ``trajectory`` (``[t, x, y]``) lets a user check the run's claims: its
+    static clearance (exact, to the true map's cell centres, brute force here), its closest
+    approach to the walker (sampled densely in time), its length and its timing."""
+    out = tmp_path / "o"
+    main(["drive", str(_scene(tmp_path, PERSON)), "--out", str(out), "--no-predict"])
+    rec = json.loads((out / "drive.json").read_text())
+    tr = np.array(rec["trajectory"])
+    assert tr.shape[1] == 3 and np.all(np.diff(tr[:, 0]) >= 0) and tr[0, 0] == 0.0
+    xy = tr[:, 1:]
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    assert float(seg.sum()) == pytest.approx(rec["driven_length"], rel=1e-12)
+    scene = load_scene(_scene(tmp_path, PERSON))
+    i, j = np.nonzero(scene.grid.values > 0)
+    cells = scene.grid.origin + (np.column_stack((j, i)) + 0.5) * scene.grid.resolution
+    a, b = xy[:-1], xy[1:]
+    ab = b - a
+    t = np.clip(np.einsum("ijk,jk->ij", cells[:, None, :] - a[None], ab)
+                / np.maximum(np.einsum("jk,jk->j", ab, ab), 1e-300), 0.0, 1.0)
+    d = np.hypot(*(cells[:, None, :] - (a[None] + t[..., None] * ab[None])).transpose(2, 0, 1))
+    assert float(d.min()) == pytest.approx(rec["min_clearance"], abs=1e-9)
+    walker = scene.moving[0]
+    ts = np.linspace(0.0, tr[-1, 0], 20001)
+    pos = np.column_stack((np.interp(ts, tr[:, 0], xy[:, 0]), np.interp(ts, tr[:, 0], xy[:, 1])))
+    gap = np.hypot(*(pos - np.array([walker.position(x) for x in ts])).T) - walker.radius
+    got = rec["moving"][0]["closest_approach"]
+    assert got <= float(gap.min()) + 1e-12 and float(gap.min()) - got < 0.01

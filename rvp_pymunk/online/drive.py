@@ -154,6 +154,7 @@ class DriveReport:
             "blocked": self.blocked,
             "driven_length": float(arc_length(self.trajectory)[-1]) if len(self.trajectory) > 1
             else 0.0,
+            "trajectory": self.timed.tolist(),
         }
 
 
