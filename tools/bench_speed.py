@@ -1,23 +1,27 @@
 """Speed and memory of the planner, every figure beside the numpy yardstick of the same run.
 
-    python tools/bench_speed.py [--n 50] [--seed 7] [--out speed.json] [--quick] [--long]
+    python tools/bench_speed.py [--n 50] [--seed 7] [--out speed.json] [--quick] [--long | --field]
 
 Sections (seeded inputs, wall-clock on this machine, so read the ratios first):
 1. plan latency on the standard local problem (a 40 m path, a 0.2 m grid, about 100
    masses, cluttered): median and p99 over the scenarios of each one's best of 3 runs,
    pymunk planner and numpy yardstick on the same scenarios, steps per plan and time per
-   step separately;
+   step separately (every plan is timed, safe or not; the safe counts stand beside);
 2. time per step against the number of masses (50 to 1,000), pymunk and numpy;
 3. the obstacle field (FFT convolution) against the grid size (100^2 to 2,000^2 cells)
    and against the number of obstacle cells; and a laser scan's window (0.05 m cells, 100 to
    3,000 returns) as computed (one kernel per cell below the cost model's threshold) beside
-   the FFT forced in the same run; ``--field`` runs this section alone;
-4. peak memory (tracemalloc) of one plan;
+   the FFT forced in the same run; ``--field`` runs this section alone (grids up to 500^2);
+4. peak memory (tracemalloc) of one plan: Python's and numpy's allocations; Chipmunk's
+   bodies and springs are C allocations that tracemalloc does not see;
 5. a long path (the issue's 1 km of 10,000 noisy points, one 1 m obstacle on it; grids of
    0.1 m (about 4,000 masses), 0.2, 0.35 and 0.5 m (1,200 masses); 0.1 m alone with
-   ``--quick``): best of 3 plans with the tightening phase, beside the same
+   ``--quick``, also with ``--long``): best of 3 plans with the tightening phase, beside the same
    plan with ``Params(tighten=False)`` in the same run (the yardstick: the ratio is what the
    tightening costs; the issue asks for at most 2 s in all). ``--long`` runs this alone.
+
+``--quick``: 10 scenarios in section 1 (unless ``--n``), 50 steps per size in section 2,
+grids up to 500^2 in section 3.
 """
 
 from __future__ import annotations
@@ -66,21 +70,36 @@ def latency(n: int, seed: int, repeat: int = 3) -> dict[str, object]:
             tb = min(tb, time.perf_counter() - t0)
         rows.append((ta, tb, a.steps, b.steps, a.safe, b.safe, a.iterations, len(a.history[0].masses)
                      if a.history else 0))
-    ta = [r[0] for r in rows]
-    tb = [r[1] for r in rows]
-    steps = [r[2] for r in rows]
+    summary = latency_summary([r[0] for r in rows], [r[1] for r in rows],
+                              [r[2] for r in rows], [r[3] for r in rows])
+    pym, nump = summary["pymunk"], summary["numpy"]
+    assert isinstance(pym, dict) and isinstance(nump, dict)
+    pym.update(safe=sum(r[4] for r in rows),
+               iterations_median=float(np.median([r[6] for r in rows])))
+    nump.update(safe=sum(r[5] for r in rows))
+    return {"n": n, "timing": f"best of {repeat} runs per scenario",
+            "masses_median": float(np.median([r[7] for r in rows if r[7]] or [0])), **summary}
+
+
+def latency_summary(ta: list[float], tb: list[float], steps_a: list[int], steps_b: list[int]
+                    ) -> dict[str, object]:
+    """Median, p99 (linear interpolation between the order statistics, numpy's default) and
+    their ratios, of the pymunk planner's times ``ta`` and the yardstick's ``tb`` [s], one
+    per scenario, the same scenarios in the same order (every plan counts, safe or not).
+
+    >>> s = latency_summary([1.0, 2.0, 3.0], [2.0, 2.0, 6.0], [10, 20, 30], [10, 20, 30])
+    >>> s["ratio_median_pymunk_over_numpy"], s["pymunk"]["ms_per_step"]
+    (1.0, 100.0)
+    """
+    if len(ta) != len(tb) or not ta:
+        raise ValueError("latency_summary: one time of each per scenario, at least one")
     return {
-        "n": n,
-        "timing": f"best of {repeat} runs per scenario",
-        "masses_median": float(np.median([r[7] for r in rows if r[7]] or [0])),
         "pymunk": {"median_ms": 1e3 * float(np.median(ta)), "p99_ms": 1e3 * _pct(ta, 99),
-                   "max_ms": 1e3 * max(ta), "safe": sum(r[4] for r in rows),
-                   "steps_median": float(np.median(steps)),
-                   "iterations_median": float(np.median([r[6] for r in rows])),
-                   "ms_per_step": 1e3 * sum(ta) / max(1, sum(steps))},
+                   "max_ms": 1e3 * max(ta), "steps_median": float(np.median(steps_a)),
+                   "ms_per_step": 1e3 * sum(ta) / max(1, sum(steps_a))},
         "numpy": {"median_ms": 1e3 * float(np.median(tb)), "p99_ms": 1e3 * _pct(tb, 99),
-                  "safe": sum(r[5] for r in rows),
-                  "steps_median": float(np.median([r[3] for r in rows]))},
+                  "max_ms": 1e3 * max(tb), "steps_median": float(np.median(steps_b)),
+                  "ms_per_step": 1e3 * sum(tb) / max(1, sum(steps_b))},
         "ratio_median_pymunk_over_numpy": float(np.median(ta)) / float(np.median(tb)),
         "ratio_p99_pymunk_over_numpy": _pct(ta, 99) / _pct(tb, 99),
     }
@@ -196,7 +215,10 @@ def long_scene(resolution: float = 0.1, n: int = 10_000, length: float = 1000.0,
     return gp, rvp.OccupancyGrid(v, resolution=resolution, origin=(x0, y0))
 
 
-def long_path(resolutions: tuple[float, ...] = (0.1, 0.2, 0.35, 0.5), repeat: int = 3
+LONG_RESOLUTIONS = (0.1, 0.2, 0.35, 0.5)
+
+
+def long_path(resolutions: tuple[float, ...] = LONG_RESOLUTIONS, repeat: int = 3
               ) -> dict[str, object]:
     out: dict[str, object] = {}
     for res in resolutions:
@@ -225,13 +247,19 @@ def long_path(resolutions: tuple[float, ...] = (0.1, 0.2, 0.35, 0.5), repeat: in
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--n", type=int, default=50)
+    ap.add_argument("--n", type=int, default=None,
+                    help="scenarios of section 1 (default 50; 10 with --quick)")
     ap.add_argument("--seed", type=int, default=7)
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--quick", action="store_true")
-    ap.add_argument("--long", action="store_true", help="only section 5, the long path")
-    ap.add_argument("--field", action="store_true", help="only section 3, the obstacle field")
+    ap.add_argument("--quick", action="store_true",
+                    help="smaller sizes: 10 scenarios unless --n, 50 steps, grids to 500^2, "
+                    "the long path on 0.1 m cells only (also with --long)")
+    only = ap.add_mutually_exclusive_group()
+    only.add_argument("--long", action="store_true", help="only section 5, the long path")
+    only.add_argument("--field", action="store_true", help="only section 3, the obstacle field")
     a = ap.parse_args()
+    if a.n is not None and a.n < 1:
+        ap.error(f"--n: must be >= 1, got {a.n}")
     if a.field:
         text = json.dumps({"field": field_cost([100, 250, 500])}, indent=2)
         print(text)
@@ -239,7 +267,8 @@ def main() -> None:
             a.out.write_text(text + "\n")
         return
     if a.long:
-        text = json.dumps({"long_path": long_path()}, indent=2)
+        text = json.dumps({"long_path": long_path((0.1,) if a.quick else LONG_RESOLUTIONS)},
+                          indent=2)
         print(text)
         if a.out:
             a.out.write_text(text + "\n")
@@ -247,11 +276,11 @@ def main() -> None:
     sizes = [50, 100, 200, 500, 1000]
     sides = [100, 250, 500, 1000, 2000] if not a.quick else [100, 250, 500]
     report = {
-        "latency": latency(a.n if not a.quick else 10, a.seed),
+        "latency": latency(a.n if a.n is not None else (10 if a.quick else 50), a.seed),
         "per_step": per_step(sizes, 300 if not a.quick else 50),
         "field": field_cost(sides),
         "memory": memory(a.seed),
-        "long_path": long_path((0.1,) if a.quick else (0.1, 0.2, 0.35, 0.5)),
+        "long_path": long_path((0.1,) if a.quick else LONG_RESOLUTIONS),
     }
     text = json.dumps(report, indent=2)
     print(text)
