@@ -39,3 +39,17 @@ def test_latency_summary_takes_percentiles_of_the_same_scenarios() -> None:
     assert s["numpy"]["ms_per_step"] == pytest.approx(1e3 * sum(tb) / 5_000)
     with pytest.raises(ValueError):
         speed.latency_summary([1.0], [1.0, 2.0], [1], [1, 2])
+
+
+@pytest.mark.parametrize("tool", ["bench_plan", "bench_curvature"])
+def test_bench_plan_and_curvature_check_the_segments_exactly(tool: str) -> None:
+    """Both verified paths by samples every res / 20: a segment passing an obstacle cell's
+    centre closer than the margin between two samples passed."""
+    from rvp_pymunk.core.environment import OccupancyGrid
+
+    check = _tool(tool).verified_clearance
+    v = np.zeros((3, 3))
+    v[1, 1] = 1.0  # one obstacle cell, centre (1.5, 1.5)
+    path = np.array([[0.013, 1.6], [3.0, 1.6]])  # 0.1 m from the centre, between samples
+    assert check(path, OccupancyGrid(v, resolution=1.0)) == pytest.approx(0.1, abs=1e-12)
+    assert check(path, OccupancyGrid(np.zeros((3, 3)), resolution=1.0)) == np.inf

@@ -9,8 +9,9 @@ only, as before it existed), in the same run. Per variant: how many plans end ``
 within the limit, ``curvature`` (safe, limit exceeded), or otherwise; the largest discrete
 curvature of the safe-within-limit paths (checked here, not trusted); the median deviation
 over that of the plan without a limit; CPU time median and p99 (``process_time``). Every
-path counted within the limit is verified here: its clearance by a dense check (the path
-sampled every res / 20, a KD-tree over the obstacle points) and its discrete curvature.
+path counted within the limit is verified here: its clearance by the benchmark's exact check
+(``bench.verify``, the segments' distance to the obstacle cell centres) and its discrete
+curvature.
 """
 
 from __future__ import annotations

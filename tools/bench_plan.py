@@ -4,10 +4,12 @@
 
 For each resolution: scenarios from rvp_pymunk.dataset (trees, bushes with soft weights,
 rocks, logs and walls, some dropped on the path; d_c = max(0.3, 1.5 res)); each plan's path
-is verified by an independent dense check written here (the path sampled every res / 20,
-distances to the obstacle cell centres by a KD-tree). Prints success over the feasible
-scenarios, false "safe" flags, the rescue fraction, and median / p99 plan time, median
-steps and iterations.
+is verified by the benchmark's own check, independent of the planner's (``bench.verify``:
+the exact distance from the path's segments to the obstacle cell centres, success iff
+``>= d_c - 1e-9``, as ``rvp bench`` counts it; a sampled check missed up to res / 20).
+Prints success over the feasible scenarios (``success_feasible``) and over all
+(``success_all``), false "safe" flags, the rescue fraction, and median / p99 wall time of
+the plans (every plan, safe or not), median steps and iterations.
 """
 
 from __future__ import annotations
@@ -17,21 +19,16 @@ import json
 import time
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 import rvp_pymunk as rvp
 from rvp_pymunk import dataset
+from rvp_pymunk.bench.verify import verify
 
 
 def verified_clearance(path: np.ndarray, grid: rvp.OccupancyGrid) -> float:
-    pts = [path[:1]]
-    step = grid.resolution / 20
-    for a, b in zip(path[:-1], path[1:], strict=True):
-        k = max(1, int(np.ceil(np.hypot(*(b - a)) / step)))
-        pts.append(a + (np.arange(1, k + 1)[:, None] / k) * (b - a))
-    if not len(grid.points):
-        return float("inf")
-    return float(cKDTree(grid.points).query(np.concatenate(pts))[0].min())
+    """The exact clearance of the polyline ``path`` (its segments, not samples of them) to
+    the obstacle cell centres, by the benchmark's verifier (``inf`` on an empty grid)."""
+    return verify(path, grid, 0.0)[1]
 
 
 def run(n: int, seed: int, res: float, rescue: bool) -> dict[str, float]:
@@ -43,7 +40,7 @@ def run(n: int, seed: int, res: float, rescue: bool) -> dict[str, float]:
         t0 = time.perf_counter()
         r = rvp.plan(sc.global_path, sc.grid, params)
         dt = time.perf_counter() - t0
-        ok = verified_clearance(np.asarray(r.path), sc.grid) >= sc.safety_margin
+        ok = verified_clearance(np.asarray(r.path), sc.grid) >= sc.safety_margin - 1e-9
         rows.append((sc.feasible, ok, r.safe, r.rescued, dt, r.steps, r.iterations, sc.path_collides))
     feas = [r for r in rows if r[0]]
     t = np.array([r[4] for r in rows])
