@@ -53,3 +53,37 @@ def test_bench_plan_and_curvature_check_the_segments_exactly(tool: str) -> None:
     path = np.array([[0.013, 1.6], [3.0, 1.6]])  # 0.1 m from the centre, between samples
     assert check(path, OccupancyGrid(v, resolution=1.0)) == pytest.approx(0.1, abs=1e-12)
     assert check(path, OccupancyGrid(np.zeros((3, 3)), resolution=1.0)) == np.inf
+
+
+def _rec(verified: bool, ends: bool = True, msd: float = 1.0, safe: bool = True,
+         t: float = 0.01, steps: int = 10) -> dict[str, object]:
+    return {"status": "safe", "safe": safe, "verified": verified, "endpoints_ok": ends,
+            "time_s": t, "cpu_s": t, "steps": steps, "msd": msd, "max_curvature": 1.0}
+
+
+def test_bench_quality_counts_success_as_the_bench_does() -> None:
+    """Success is verified *and* from start to goal; a false safe is a safe flag on an
+    unverified path; the deviation ratio takes only the scenarios where both succeed, and
+    skips (and counts) a lattice msd of 0; the steps of every plan are summed."""
+    q = _tool("bench_quality")
+    gp = np.array([[0.0, 0.0], [10.0, 0.0]])
+    assert q.endpoints_ok(gp.copy(), gp)
+    assert not q.endpoints_ok(np.array([[0.0, 0.0], [9.0, 0.0]]), gp)  # a stub
+    rows = [
+        {"id": 0, "path_collides": True, "feasible": True,
+         "rvp": _rec(True, msd=2.0), "lattice": _rec(True, msd=1.0)},
+        {"id": 1, "path_collides": True, "feasible": True,  # a stub: no success
+         "rvp": _rec(True, ends=False, msd=0.1), "lattice": _rec(True, msd=1.0)},
+        {"id": 2, "path_collides": True, "feasible": True,  # unverified, claimed safe
+         "rvp": _rec(False, msd=0.1), "lattice": _rec(True, msd=1.0)},
+        {"id": 3, "path_collides": True, "feasible": True,  # lattice msd 0: skipped
+         "rvp": _rec(True, msd=3.0), "lattice": _rec(True, msd=0.0)},
+    ]
+    assert [q.success(r["rvp"]) for r in rows] == [True, False, False, True]
+    text = q.report(rows, 1, ["rvp", "lattice"])
+    line = next(x for x in text.splitlines() if x.startswith("rvp "))
+    cells = line.split()
+    assert cells[1] == "50.0%" and cells[2] == "1"  # 2 of 4 succeed, 1 false safe
+    assert cells[-1] == "40"  # steps of all four plans
+    ratio = [x for x in text.splitlines() if x.startswith("rvp ")][1].split()
+    assert ratio[1:3] == ["1", "2.00"] and ratio[-1] == "1"  # only scenario 0; 3 skipped

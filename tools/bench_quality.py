@@ -18,8 +18,9 @@ family) it runs
 
 and verifies every path with the benchmark's own check, independent of the planner's
 (``bench.verify``: the exact distance from the path's segments to the obstacle cell centres,
-success iff ``>= d_c - 1e-9``, as ``rvp bench`` counts success). Per planner: success rate, flags that
-lied, median / p99 plan time, median / p95 of ``metrics.max_curvature`` (turning angle over
+success iff ``>= d_c - 1e-9`` and the path runs from the start to the goal, as ``rvp bench``
+counts success). Per planner: success rate, flags that lied, median / p99 plan time (every
+plan, safe or not), the integration steps of all its plans, median / p95 of ``metrics.max_curvature`` (turning angle over
 the mean of the two segments beside each vertex) over its verified paths, median mean squared
 deviation. Times are wall clock (``perf_counter``) and this process's CPU time
 (``process_time``, less sensitive to other load on a shared machine). Then the ratio ``msd(rvp) / msd(lattice)`` (``mean_squared_deviation``: the
@@ -67,6 +68,16 @@ def verified(path: np.ndarray, grid: rvp.OccupancyGrid, d_c: float) -> bool:
     return verify(path, grid, d_c)[0]
 
 
+def endpoints_ok(path: np.ndarray, global_path: np.ndarray) -> bool:
+    """The path starts and ends where the global path does, within ``1e-6`` of its scale
+    (``rvp bench``'s ``endpoints_ok``: a collision-free stub is no success)."""
+    gp = np.asarray(global_path, dtype=np.float64)
+    if len(path) < 2:
+        return False
+    ends = max(float(np.hypot(*(path[0] - gp[0]))), float(np.hypot(*(path[-1] - gp[-1]))))
+    return ends <= 1e-6 * max(1.0, float(np.abs(gp).max()))
+
+
 def run(n: int, seed: int, start: int, config: dataset.ScenarioConfig, names: list[str]) -> list[dict[str, Any]]:
     first = dataset.scenario(start, seed, config)
     for name in names:
@@ -86,13 +97,20 @@ def run(n: int, seed: int, start: int, config: dataset.ScenarioConfig, names: li
                 "status": str(getattr(r.status, "value", r.status)),
                 "safe": bool(r.safe),
                 "verified": ok,
+                "endpoints_ok": endpoints_ok(path, s.global_path),
                 "time_s": dt,
                 "cpu_s": cpu,
+                "steps": int(getattr(r, "steps", 0)),
                 "msd": mean_squared_deviation(path, s.global_path),
                 "max_curvature": float(max_curvature(path)),
             }
         rows.append(row)
     return rows
+
+
+def success(x: dict[str, Any]) -> bool:
+    """A record's success as ``rvp bench`` counts it: verified and from start to goal."""
+    return bool(x["verified"]) and x.get("endpoints_ok") is not False
 
 
 def _q(xs: list[float], q: float) -> float:
@@ -104,27 +122,27 @@ def report(rows: list[dict[str, Any]], seed: int, names: list[str]) -> str:
     out = [f"{n} scenarios of dataset.scenario(i, {seed}), ids {rows[0]['id']}..{rows[-1]['id']}; "
            f"global path collides in {sum(r['path_collides'] for r in rows)}", ""]
     out.append(f"{'planner':<15}{'success':>9}{'false safe':>11}{'median ms':>10}{'p99 ms':>8}"
-               f"{'cpu med':>8}{'cpu p99':>8}{'kappa med':>10}{'kappa p95':>10}{'msd med':>9}")
+               f"{'cpu med':>8}{'cpu p99':>8}{'kappa med':>10}{'kappa p95':>10}{'msd med':>9}{'steps':>9}")
     for name in names:
         rec = [r[name] for r in rows]
-        ok = [x for x in rec if x["verified"]]
+        ok = [x for x in rec if success(x)]
         t = [1e3 * x["time_s"] for x in rec]
         c = [1e3 * x["cpu_s"] for x in rec]
         kap = [x["max_curvature"] for x in ok]
         out.append(f"{name:<15}{100 * len(ok) / n:>8.1f}%{sum(x['safe'] and not x['verified'] for x in rec):>11d}"
                    f"{_q(t, 50):>10.1f}{_q(t, 99):>8.1f}{_q(c, 50):>8.1f}{_q(c, 99):>8.1f}{_q(kap, 50):>10.2f}{_q(kap, 95):>10.2f}"
-                   f"{_q([x['msd'] for x in ok], 50):>9.3f}")
+                   f"{_q([x['msd'] for x in ok], 50):>9.3f}{sum(x.get('steps', 0) for x in rec):>9d}")
     if "lattice" not in names:
         return "\n".join(out)
     out += ["", "msd(planner) / msd(lattice), global path colliding, both verified:",
             f"{'planner':<15}{'n':>5}{'median':>8}{'p90':>8}{'min':>7}{'< 1':>6}{'skipped (lattice msd 0)':>25}"]
     for name in (x for x in names if x != "lattice"):
-        both = [r for r in rows if r["path_collides"] and r[name]["verified"] and r["lattice"]["verified"]]
+        both = [r for r in rows if r["path_collides"] and success(r[name]) and success(r["lattice"])]
         zero = [r for r in both if r["lattice"]["msd"] == 0.0]
         ratio = [r[name]["msd"] / r["lattice"]["msd"] for r in both if r["lattice"]["msd"] > 0.0]
         out.append(f"{name:<15}{len(ratio):>5d}{_q(ratio, 50):>8.2f}{_q(ratio, 90):>8.2f}"
                    f"{min(ratio, default=float('nan')):>7.2f}{sum(x < 1 for x in ratio):>6d}{len(zero):>25d}")
-    lat_fail = [r["id"] for r in rows if not r["lattice"]["verified"]]
+    lat_fail = [r["id"] for r in rows if not success(r["lattice"])]
     out += ["", f"lattice without a path ({len(lat_fail)}): {lat_fail}"]
     return "\n".join(out)
 
@@ -161,7 +179,10 @@ def main() -> None:
     if a.resolution is not None:
         kw["resolution"] = a.resolution
     if a.clutter is not None:
-        lo, hi = (int(x) for x in a.clutter.split(","))
+        try:
+            lo, hi = (int(x) for x in a.clutter.split(","))
+        except ValueError:
+            ap.error(f"--clutter: expected LO,HI (two integers), got {a.clutter!r}")
         kw["clutter"] = (lo, hi)
     if a.kinds is not None:
         kw["kinds"] = tuple(k.strip() for k in a.kinds.split(",") if k.strip())
