@@ -87,3 +87,21 @@ def test_bench_quality_counts_success_as_the_bench_does() -> None:
     assert cells[-1] == "40"  # steps of all four plans
     ratio = [x for x in text.splitlines() if x.startswith("rvp ")][1].split()
     assert ratio[1:3] == ["1", "2.00"] and ratio[-1] == "1"  # only scenario 0; 3 skipped
+
+
+def test_plan_hashes_compare_counts_changed_and_missing_keys() -> None:
+    diff = _tool("plan_hashes").differences
+    assert diff({"rvp/0": "a", "rvp/1": "b"}, {"rvp/0": "a", "rvp/1": "b"}) == []
+    assert diff({"rvp/0": "a", "rvp/1": "b"}, {"rvp/0": "a", "rvp/1": "c"}) == ["rvp/1"]
+    assert diff({"rvp/0": "a"}, {"rvp/0": "a", "lattice/0": "x"}) == ["lattice/0"]
+    assert diff({"rvp/0": "a", "rvp/2": "z"}, {"rvp/0": "a"}) == ["rvp/2"]
+
+
+def test_ab_time_takes_the_median_of_per_scenario_ratios() -> None:
+    """Each scenario is its own yardstick: the ratio's median, not the medians' ratio."""
+    s = _tool("ab_time").summary(np.array([1.0, 1.0, 10.0]), np.array([2.0, 0.5, 5.0]))
+    assert s["ratio_median"] == pytest.approx(0.5)  # ratios 2, 0.5, 0.5
+    assert s["new_median"] / s["base_median"] == pytest.approx(2.0)  # not this
+    assert s["base_p99"] == pytest.approx(np.percentile([1.0, 1.0, 10.0], 99))
+    with pytest.raises(ValueError):
+        _tool("ab_time").summary(np.array([1.0]), np.array([1.0, 2.0]))

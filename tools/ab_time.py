@@ -31,6 +31,7 @@ import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
 cfg = dataset.ScenarioConfig(**json.loads(sys.argv[1]))
 seed = int(sys.argv[2])
+print(json.dumps(rvp.__file__), flush=True)  # which checkout this worker runs
 for line in sys.stdin:
     s = dataset.scenario(int(line), seed, cfg)
     t = time.process_time()
@@ -39,6 +40,18 @@ for line in sys.stdin:
     h = hashlib.sha256(np.ascontiguousarray(r.path).tobytes()).hexdigest()
     print(json.dumps([cpu, h, r.status.value]), flush=True)
 """
+
+
+def summary(tb: np.ndarray, tn: np.ndarray) -> dict[str, float]:
+    """Medians and p99s (linear interpolation) of the base's and the new version's CPU times
+    [s], scenario by scenario, and the median of the per-scenario ratio new / base (not the
+    ratio of the medians: each scenario is its own yardstick)."""
+    tb, tn = np.asarray(tb, dtype=np.float64), np.asarray(tn, dtype=np.float64)
+    if tb.shape != tn.shape or not len(tb):
+        raise ValueError("summary: one time of each version per scenario, at least one")
+    return {"base_median": float(np.median(tb)), "base_p99": float(np.percentile(tb, 99)),
+            "new_median": float(np.median(tn)), "new_p99": float(np.percentile(tn, 99)),
+            "ratio_median": float(np.median(tn / np.maximum(tb, 1e-12)))}
 
 
 def main() -> None:
@@ -73,6 +86,16 @@ def main() -> None:
             [sys.executable, "-c", WORKER, json.dumps(cfg), str(a.seed)], stdin=subprocess.PIPE,
             stdout=subprocess.PIPE, text=True, env=env, cwd=str(d.resolve()))
 
+    for name, d in (("base", a.base), ("new", a.new)):
+        stdout = procs[name].stdout
+        assert stdout is not None
+        line = stdout.readline()
+        where = Path(json.loads(line)).resolve() if line else None
+        if where is None or not where.is_relative_to(d.resolve()):
+            for p in procs.values():
+                p.kill()
+            ap.error(f"--{name}: its worker imported rvp_pymunk from {where}, not from {d}")
+
     def ask(name: str, i: int) -> list[object]:
         p = procs[name]
         assert p.stdin is not None and p.stdout is not None
@@ -94,10 +117,11 @@ def main() -> None:
     tb = np.array([float(r[0]) for r in rows["base"]])  # type: ignore[arg-type]
     tn = np.array([float(r[0]) for r in rows["new"]])  # type: ignore[arg-type]
     differ = sum(x[1] != y[1] for x, y in zip(rows["base"], rows["new"], strict=True))
+    st = summary(tb, tn)
     print(f"{a.n} scenarios (seed {a.seed}, config {json.dumps(cfg)}), CPU seconds per plan")
-    print(f"base: median {np.median(tb):.3f}  p99 {np.percentile(tb, 99):.3f}")
-    print(f"new:  median {np.median(tn):.3f}  p99 {np.percentile(tn, 99):.3f}")
-    print(f"new / base, per scenario: median {np.median(tn / tb):.3f}")
+    print(f"base: median {st['base_median']:.3f}  p99 {st['base_p99']:.3f}")
+    print(f"new:  median {st['new_median']:.3f}  p99 {st['new_p99']:.3f}")
+    print(f"new / base, per scenario: median {st['ratio_median']:.3f}")
     print(f"paths that differ: {differ} of {a.n}")
 
 

@@ -33,6 +33,16 @@ def _status(res: object) -> str:
     return str(getattr(s, "value", s))
 
 
+def differences(ref: dict[str, str], out: dict[str, str]) -> list[str]:
+    """The keys whose hash differs, or that only one of the two files has (a run with
+    another ``--n`` or ``--others`` differs in those), sorted.
+
+    >>> differences({"a": "1", "b": "2"}, {"a": "1", "b": "3", "c": "4"})
+    ['b', 'c']
+    """
+    return sorted(k for k in set(ref) | set(out) if ref.get(k) != out.get(k))
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=300)
@@ -73,7 +83,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.compare:
         with open(a.compare) as f:
             ref = json.load(f)
-        diff = sorted(k for k in set(ref) | set(out) if ref.get(k) != out.get(k))
+        diff = differences(ref, out)
         print(f"{len(diff)} differ of {len(set(ref) | set(out))}" + (f": {diff[:20]}" if diff else ""))
         return 1 if diff else 0
     return 0
