@@ -84,7 +84,9 @@ def main(argv: list[str] | None = None) -> int:
         with open(a.compare) as f:
             ref = json.load(f)
         diff = differences(ref, out)
-        print(f"{len(diff)} differ of {len(set(ref) | set(out))}" + (f": {diff[:20]}" if diff else ""))
+        only = [k for k in diff if (k in ref) != (k in out)]  # another --n or --others
+        print(f"{len(diff)} differ of {len(set(ref) | set(out))} ({len(diff) - len(only)} "
+              f"changed, {len(only)} in one file only)" + (f": {diff[:20]}" if diff else ""))
         return 1 if diff else 0
     return 0
 
