@@ -1,4 +1,4 @@
-"""Soak test of the online replanner: ``rvp drive``'s loop at 10 Hz for N cycles.
+"""Soak test of the online replanner: ``rvp drive``'s loop (the scene's rate, 10 Hz) for N cycles.
 
 The vehicle drives a drive scene (default ``scenes/drive_depot.toml``) from its start to its
 goal, again and again, until N replanning cycles have run. It reports
@@ -133,7 +133,8 @@ def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--cycles", type=int, default=10_000, help="replanning cycles (10000)")
     ap.add_argument("--scene", default=str(ROOT / "scenes" / "drive_depot.toml"))
-    ap.add_argument("--rate", type=float, default=10.0, help="replanning rate [Hz] (10)")
+    ap.add_argument("--rate", type=float, default=None,
+                    help="replanning rate [Hz] (default the scene's, else 10)")
     ap.add_argument("--tracemalloc", action="store_true",
                     help="measure Python allocations instead of RSS (slower)")
     ap.add_argument("--trim", action="store_true",
@@ -143,7 +144,6 @@ def main(argv: list[str] | None = None) -> int:
     if args.cycles < 1:
         ap.error("--cycles: must be >= 1")
     scene = load_scene(args.scene)
-    d = dict(scene.drive or {})
     truth = scene.grid
     margin = scene.params.safety_margin
     if args.tracemalloc:
@@ -173,10 +173,9 @@ def main(argv: list[str] | None = None) -> int:
     detail: list[dict[str, object]] = []
     t0 = time.perf_counter()
     while counts["cycles"] < args.cycles:
-        rep = drive(scene, speed=float(d.get("speed", 1.0)), rate=args.rate,
-                    sensor_range=float(d.get("sensor_range", 8.0)),
-                    lookahead=float(d.get("lookahead", 12.0)),
-                    max_cycles=args.cycles - counts["cycles"], on_cycle=check)
+        # every setting not given is the scene's [drive] one, as for rvp drive
+        rep = drive(scene, rate=args.rate, max_cycles=args.cycles - counts["cycles"],
+                    on_cycle=check)
         times.extend(rep.plan_times)
         laps += 1
         ran = rep.cycles
