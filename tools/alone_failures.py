@@ -3,7 +3,8 @@
     python tools/alone_failures.py [--n 200] [--seed 2026] [--kinds tree,bush] [--out DIR]
 
 On the bench's scenarios ``0 .. n - 1`` whose global path collides, ``rvp.plan`` with
-``Params(rescue=False)`` (the bench's ``rvp_no_rescue``). Each plan that does not end safe is
+``Params(rescue=False)`` (the bench's ``rvp_no_rescue``). Each plan that does not end safe
+(by its flag, or by the benchmark's exact check, ``bench.verify``, for a flag that lied) is
 classified at the evaluation points of its returned path that are closer than ``d_c`` to an
 obstacle (the obstacle points are the grid's occupied cell centres, or its exact points):
 
@@ -40,6 +41,7 @@ from scipy.spatial import cKDTree
 import rvp_pymunk as rvp
 from rvp_pymunk.bench import dataset
 from rvp_pymunk.bench.scenario import ScenarioConfig
+from rvp_pymunk.bench.verify import verify
 from rvp_pymunk.core.geometry import normals_of
 
 
@@ -86,8 +88,8 @@ def main(argv: list[str] | None = None) -> int:
         planned += 1
         r = rvp.plan(sc.global_path, sc.grid,
                      rvp.Params(safety_margin=sc.safety_margin, seed=sc.seed, rescue=False))
-        if r.safe:
-            continue
+        if r.safe and verify(np.asarray(r.path), sc.grid, sc.safety_margin)[0]:
+            continue  # a failure is any plan not safe by the benchmark's own check too
         kind, bad = classify(np.asarray(r.path), sc.grid, sc.safety_margin)
         fails.append({"id": i, "class": kind, "status": r.status.value,
                       "min_clearance": float(r.min_clearance),

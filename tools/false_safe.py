@@ -1,7 +1,8 @@
 """Count ``safe=True`` plans that break the margin to the *given* points (issue 9).
 
 Plans ``--n`` random problems on grids built by :meth:`OccupancyGrid.from_points` (random
-clustered clouds, 0.05-0.2 m cells, 0.1-0.5 m margins) and checks each returned path with a
+clustered clouds, 0.05-0.2 m cells, 0.1-0.5 m margins, ``Params(max_iters=4)``, seeded by
+``--seed``) and checks each returned path with a
 brute-force oracle: the exact minimum distance from the path's segments to every given
 point. Prints the false-safe count, the median planning time and the median time of one
 exact check of the returned path (fresh grid, KD-tree built) to the points and to the
