@@ -69,6 +69,9 @@ class NumpyString:
     def install_callback(self, force_fn: Callable[[FloatArray], FloatArray]) -> None:
         raise NotImplementedError("the yardstick has only the batched injection")
 
+    def step_callback(self, dt: float) -> None:
+        raise NotImplementedError("the yardstick has only the batched injection")
+
     def step_batch(self, force_fn: Callable[[FloatArray], FloatArray], dt: float,
                    state: object = None) -> None:
         p = self.params
