@@ -37,7 +37,7 @@ from rvp_pymunk.core.metrics import max_curvature
 def run(scs: list[Any], limit: float, free: list[float], round_off: bool) -> dict[str, Any]:
     original = planner._round_off
     if not round_off:
-        planner._round_off = lambda *a, **k: False  # type: ignore[assignment]
+        planner._round_off = lambda *a, **k: False
     outcome: Counter[str] = Counter()
     times, ratios, kmax = [], [], []
     try:

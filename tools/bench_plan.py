@@ -21,7 +21,7 @@ import time
 import numpy as np
 
 import rvp_pymunk as rvp
-from rvp_pymunk import dataset
+from rvp_pymunk.bench import dataset
 from rvp_pymunk.bench.verify import verify
 
 

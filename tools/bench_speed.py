@@ -33,6 +33,7 @@ import sys
 import time
 import tracemalloc
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -163,7 +164,7 @@ def laser_window(repeats: int = 5) -> dict[str, dict[str, float]]:
     from rvp_pymunk.core import field as field_mod
 
     p = rvp.Params(safety_margin=0.3).resolve(0.05)
-    kw = {"a1": p.obstacle_radius, "a3": p.obstacle_decay, "n": p.obstacle_exponent,
+    kw: dict[str, Any] = {"a1": p.obstacle_radius, "a3": p.obstacle_decay, "n": p.obstacle_exponent,
           "cutoff": p.field_cutoff, "stiff_clearance": 0.15}
     rng = np.random.default_rng(1)
     real = field_mod.direct_is_cheaper
