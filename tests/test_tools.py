@@ -105,3 +105,16 @@ def test_ab_time_takes_the_median_of_per_scenario_ratios() -> None:
     assert s["base_p99"] == pytest.approx(np.percentile([1.0, 1.0, 10.0], 99))
     with pytest.raises(ValueError):
         _tool("ab_time").summary(np.array([1.0]), np.array([1.0, 2.0]))
+
+
+def test_false_safe_oracle_is_the_exact_segment_distance() -> None:
+    oracle = _tool("false_safe").oracle
+    path = np.array([[0.0, 0.0], [4.0, 0.0], [4.0, 3.0]])
+    pts = np.array([[2.0, 0.7], [5.0, 1.5], [-1.0, 0.0], [4.3, 3.4]])
+    assert oracle(path, pts) == pytest.approx(0.5)  # (4.3, 3.4) to the end (4, 3)
+    rng = np.random.default_rng(0)
+    many = rng.uniform(-1.0, 5.0, (600, 2))  # more than one chunk of 256
+    ab = path[1:] - path[:-1]
+    t = np.clip(((many[:, None] - path[:-1]) * ab).sum(-1) / (ab**2).sum(-1), 0.0, 1.0)
+    want = np.hypot(*(path[:-1] + t[..., None] * ab - many[:, None]).transpose(2, 0, 1)).min()
+    assert oracle(path, many) == pytest.approx(float(want), abs=1e-12)
