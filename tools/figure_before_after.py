@@ -41,6 +41,8 @@ def main() -> None:
     ax.plot(gp[:, 0], gp[:, 1], "--", color="tab:blue", lw=1.2, label="global path")
     for p, lab, col in zip(paths, a.labels, ("tab:orange", "magenta"), strict=True):
         e = cross_track_error(p, gp)
+        print(f"{lab}: max offset {e.max():.3f} m, RMS {np.sqrt(np.mean(e**2)):.3f} m "
+              "(the deviation is in each run's result.json)")
         ax.plot(p[:, 0], p[:, 1], color=col, lw=1.8,
                 label=f"{lab}: max offset {e.max():.2f} m, RMS {np.sqrt(np.mean(e**2)):.2f} m")
     ax.set_aspect("equal")
