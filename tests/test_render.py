@@ -79,14 +79,15 @@ def test_plot_result_marks_start_and_goal_and_has_a_legend(case) -> None:
     np.testing.assert_array_equal(lines["goal"].get_xydata(), gp[-1:])
     assert lines["start"].get_marker() == "o" and lines["goal"].get_marker() == "*"
     labels = [t.get_text() for t in ax.get_legend().get_texts()]
-    assert labels == ["global path", "local path", "start", "goal"]
+    assert labels == ["global path", "local path", "start", "goal",
+                      "within d_c = 0.3 m of an obstacle"]
 
 
 def test_plot_result_shows_the_grid_in_metres_with_equal_aspect(case) -> None:
     result, grid, gp = case
     ax = render.plot_result(result, grid, gp)
-    (img,) = ax.get_images()
-    assert img.origin == "lower"
+    img, zone = ax.get_images()  # the obstacles, then the zone within the margin of them
+    assert img.origin == "lower" and zone.origin == "lower"
     assert tuple(img.get_extent()) == pytest.approx(grid.extent)
     np.testing.assert_array_equal(np.asarray(img.get_array()), grid.values)
     # weight 1 maps to black, 0 to white, the soft 0.5 to a grey level

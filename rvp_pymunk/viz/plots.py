@@ -2,8 +2,8 @@
 
 Conventions, as in the paper's figures: obstacles black (a soft weight ``0 < eps < 1`` is a
 grey level, weights of 1 or more black), the desired global path ``x_dGP`` dashed blue, the
-local path ``x_lP`` solid magenta, start a green circle, goal a red star; equal aspect, axes
-in metres.
+local path ``x_lP`` solid magenta, start a green circle, goal a red star, the zone closer than
+the safety margin ``d_c`` to an obstacle light red; equal aspect, axes in metres.
 
 matplotlib is imported inside the functions, and figures are made with
 :class:`matplotlib.figure.Figure` on an Agg canvas, never through ``pyplot``: nothing here
@@ -20,7 +20,7 @@ Examples
 >>> line = np.array([[0.5, 1.0], [3.5, 1.0]])
 >>> ax = plot_result(rvp.plan(line, grid), grid, line)
 >>> [t.get_text() for t in ax.get_legend().get_texts()]
-['global path', 'local path', 'start', 'goal']
+['global path', 'local path', 'start', 'goal', 'within d_c = 0.3 m of an obstacle']
 """
 
 from __future__ import annotations
@@ -78,6 +78,10 @@ SAFE_COLOUR = "#1a9850"
 """Evaluation points with clearance ``>= d_c``."""
 UNSAFE_COLOUR = "#d73027"
 """Evaluation points with clearance ``< d_c``."""
+MARGIN_COLOUR = "#f4a582"
+"""The zone within the safety margin ``d_c`` of an obstacle (light red, translucent)."""
+MARGIN_SAMPLES = 400_000
+"""At most this many clearance samples for the margin zone of a plot."""
 DPI = 110
 
 
@@ -144,6 +148,38 @@ def _draw_global(ax: Axes, gp: FloatArray) -> None:
             label="global path", zorder=4)
 
 
+def _draw_margin(ax: Axes, grid: OccupancyGrid, margin: float) -> None:
+    """The zone closer than ``margin`` to an obstacle, light red over the grid: sampled
+    on a raster (at most :data:`MARGIN_SAMPLES` points, at least every half cell) with the
+    grid's own exact clearance, so it is the zone the planner keeps the path out of."""
+    from matplotlib.colors import to_rgb
+
+    x0, x1, y0, y1 = grid.extent
+    if not margin > 0 or not len(grid.points):
+        return
+    step = max(0.5 * grid.resolution, math.sqrt((x1 - x0) * (y1 - y0) / MARGIN_SAMPLES))
+    nx, ny = max(2, math.ceil((x1 - x0) / step)), max(2, math.ceil((y1 - y0) / step))
+    xs = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    ys = y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    gx, gy = np.meshgrid(xs, ys)
+    near = grid.clearance(np.column_stack((gx.ravel(), gy.ravel()))).reshape(ny, nx) < margin
+    # not over the obstacles themselves: they stay black (or their grey level)
+    i = np.clip(np.floor((ys - y0) / grid.resolution).astype(np.intp), 0, grid.shape[0] - 1)
+    j = np.clip(np.floor((xs - x0) / grid.resolution).astype(np.intp), 0, grid.shape[1] - 1)
+    near &= grid.values[i[:, None], j[None, :]] <= 0
+    rgba = np.zeros((ny, nx, 4))
+    rgba[..., :3] = to_rgb(MARGIN_COLOUR)
+    rgba[..., 3] = np.where(near, 0.45, 0.0)
+    ax.imshow(rgba, origin="lower", extent=grid.extent, interpolation="nearest", zorder=0.5)
+
+
+def _margin_patch(margin: float) -> object:
+    from matplotlib.patches import Patch
+
+    return Patch(facecolor=MARGIN_COLOUR, alpha=0.45, label=f"within d_c = {margin:g} m of "
+                 "an obstacle")
+
+
 def _summary(result: Result) -> str:
     clr = "inf" if math.isinf(result.min_clearance) else f"{result.min_clearance:.2f} m"
     rescue = " (rescue route)" if result.rescued else ""
@@ -158,8 +194,10 @@ def plot_result(
     *,
     ax: Axes | None = None,
     title: str | None = None,
+    legend: bool = True,
 ) -> Axes:
-    """Draw a plan in the paper's style: obstacles, global path, local path, endpoints.
+    """Draw a plan in the paper's style: obstacles, the zone within the safety margin of
+    them, global path, local path, endpoints.
 
     Parameters
     ----------
@@ -174,19 +212,24 @@ def plot_result(
     title : str, optional
         Axes title; by default a summary of the result (status, iterations, clearance).
         Pass ``""`` for none.
+    legend : bool
+        Draw the legend, below the axes (outside the map, so that it hides nothing).
 
     Returns
     -------
     matplotlib.axes.Axes
         The axes drawn on; ``ax.figure`` is its figure. The global path is the line
         labelled ``"global path"`` (dashed blue), the local path ``"local path"`` (solid
-        magenta).
+        magenta); the zone closer than ``result.params.safety_margin`` to an obstacle is
+        shaded light red (:data:`MARGIN_COLOUR`).
     """
     gp = as_path(global_path, name="global_path")
     path = np.asarray(result.path, dtype=np.float64)
     if ax is None:
-        ax = _new_figure((8.0, 8.0 * _aspect(grid, gp, path) + 0.8)).add_subplot()
+        ax = _new_figure((8.0, 8.0 * _aspect(grid, gp, path) + 1.2)).add_subplot()
+    margin = float(result.params.safety_margin)
     _draw_grid(ax, grid)
+    _draw_margin(ax, grid, margin)
     _draw_global(ax, gp)
     ax.plot(path[:, 0], path[:, 1], linestyle="-", color=LOCAL_COLOUR, linewidth=2.5,
             label="local path", zorder=3)
@@ -196,7 +239,10 @@ def plot_result(
         ax.set_title(_summary(result), fontsize=10)
     else:
         literal_title(ax, title)
-    ax.legend(loc="best", fontsize=8, framealpha=0.85)
+    if legend:
+        handles, _ = ax.get_legend_handles_labels()
+        ax.legend(handles=[*handles, _margin_patch(margin)], loc="upper center",
+                  bbox_to_anchor=(0.5, -0.1), ncol=5, fontsize=8, frameon=False)
     return ax
 
 
@@ -412,7 +458,8 @@ def figure_force_profile(
         if logy:
             ax.set_yscale("log")
             ax.set_ylim(f_a1 * 5e-4, f_a1 * 20)
-            ax.axhline(1e-3 * f_a1, color="tab:gray", linewidth=0.8)
+            ax.axhline(1e-3 * f_a1, color="tab:gray", linewidth=0.8,
+                       label=r"$10^{-3} f(a_1)$: the tail's end")
             ax.set_title("log scale: exponential tail, decay length "
                          f"$a_3$ = {a3:.2f} m", fontsize=10)
         else:
@@ -423,6 +470,8 @@ def figure_force_profile(
             ax.set_title(f"obstacle force: $a_2$ = {a2:g}, n = {n:g} "
                          r"($a_2 / r^n$, then $\times e^{-(r-a_1)/a_3}$)", fontsize=10)
         ax.legend(fontsize=8, loc="upper right")
+    fig.suptitle(f"the parameters resolved for d_c = {p.safety_margin:g} m on "
+                 f"{resolution:g} m cells (h = {p.spacing:g} m)", fontsize=9)
     return _save_figure(fig, out)
 
 
@@ -430,17 +479,17 @@ def figure_scenarios(out: str | os.PathLike[str]) -> Path:
     """Four panels: no obstacle near the path, one on it, several overlapping it, and an
     oddly shaped one (paper Fig. 4-style results), each planned with :func:`plan`."""
     cases = _scenarios()
-    fig = _new_figure((12.0, 6.4))
+    fig = _new_figure((12.0, 6.8))
     axes = fig.subplots(2, 2).ravel()
     params = Params(safety_margin=_MARGIN)
     for ax, (name, grid, gp) in zip(axes, cases, strict=True):
         result = plan(gp, grid, params)
         log.info("scenario %s: %s", name, _summary(result))
-        plot_result(result, grid, gp, ax=ax, title=f"{name}\n{_summary(result)}")
-    for ax in axes[1:]:
-        legend = ax.get_legend()
-        if legend is not None:
-            legend.remove()
+        plot_result(result, grid, gp, ax=ax, title=f"{name}\n{_summary(result)}",
+                    legend=False)
+    handles, _ = axes[0].get_legend_handles_labels()
+    fig.legend(handles=[*handles, _margin_patch(_MARGIN)], loc="outside lower center", ncol=5,
+               fontsize=9, frameon=False)
     return _save_figure(fig, out)
 
 
@@ -542,10 +591,15 @@ def figure_iterations(out: str | os.PathLike[str]) -> Path:
     return _save_figure(fig, out)
 
 
+RANDOM_STEP_BUDGET = 20_000
+"""The integration steps the random scenario's plan may take (a bound, deterministic)."""
+
+
 def figure_random_scenario(out: str | os.PathLike[str], seed: int = 0) -> Path:
     """A random cluttered scenario (:func:`random_scenario`) planned and plotted."""
     grid, gp = random_scenario(seed)
-    result = plan(gp, grid, Params(safety_margin=_MARGIN, time_budget=10.0))
+    # a step budget, not a time budget: the same figure on every machine and run
+    result = plan(gp, grid, Params(safety_margin=_MARGIN, step_budget=RANDOM_STEP_BUDGET))
     ax = plot_result(result, grid, gp,
                      title=f"random scenario, seed {seed}: {_summary(result)}")
     return _save_figure(ax.figure, out)  # type: ignore[arg-type]

@@ -1,0 +1,104 @@
+"""A review of the pictures: what each one says (titles, legends, limits) is what its run
+gave, every drawn layer has a legend entry, the safety margin is shown, and the figures are
+deterministic."""
+
+from __future__ import annotations
+
+import re
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import rvp_pymunk as rvp
+from rvp_pymunk.viz import plots
+
+
+@pytest.fixture(scope="module")
+def planned() -> tuple[rvp.Result, rvp.OccupancyGrid, np.ndarray]:
+    values = np.zeros((40, 100))
+    values[18:24, 47:53] = 1.0
+    grid = rvp.OccupancyGrid(values, resolution=0.2)
+    gp = np.array([[1.0, 4.1], [19.0, 4.1]])
+    return rvp.plan(gp, grid, rvp.Params(safety_margin=0.3)), grid, gp
+
+
+# --- plot_result ------------------------------------------------------------------------
+def test_the_title_numbers_are_the_results(planned) -> None:
+    result, grid, gp = planned
+    title = plots.plot_result(result, grid, gp).get_title()
+    assert title.startswith(result.status.value)
+    assert f"{result.iterations} iteration(s)" in title and f"{result.steps} steps" in title
+    assert f"min clearance {result.min_clearance:.2f} m" in title
+
+
+def test_the_margin_zone_is_the_grids_clearance_below_d_c(planned) -> None:
+    result, grid, gp = planned
+    ax = plots.plot_result(result, grid, gp)
+    _, zone = ax.get_images()
+    rgba = np.asarray(zone.get_array())
+    ny, nx = rgba.shape[:2]
+    x0, x1, y0, y1 = grid.extent
+    assert tuple(zone.get_extent()) == pytest.approx(grid.extent)
+    xs = x0 + (np.arange(nx) + 0.5) * (x1 - x0) / nx
+    ys = y0 + (np.arange(ny) + 0.5) * (y1 - y0) / ny
+    gx, gy = np.meshgrid(xs, ys)
+    clr = grid.clearance(np.column_stack((gx.ravel(), gy.ravel()))).reshape(ny, nx)
+    shaded = rgba[..., 3] > 0
+    inside = grid.values[np.floor((gy - y0) / 0.2).astype(int), np.floor((gx - x0) / 0.2).astype(int)] > 0
+    np.testing.assert_array_equal(shaded, (clr < 0.3) & ~inside)
+    assert shaded.any()
+
+
+def test_every_drawn_layer_has_a_legend_entry_and_the_legend_is_outside_the_map(planned) -> None:
+    result, grid, gp = planned
+    ax = plots.plot_result(result, grid, gp)
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    drawn = {ln.get_label() for ln in ax.get_lines()}
+    assert drawn <= labels
+    assert "within d_c = 0.3 m of an obstacle" in labels
+    fig = ax.figure
+    fig.canvas.draw()
+    box = ax.get_legend().get_window_extent()
+    assert box.y1 <= ax.get_window_extent().y0  # below the axes: it hides nothing
+
+
+def test_the_limits_contain_both_paths_and_the_grid(planned) -> None:
+    result, grid, gp = planned
+    ax = plots.plot_result(result, grid, gp)
+    (xa, xb), (ya, yb) = ax.get_xlim(), ax.get_ylim()
+    for p in (result.path, gp):
+        assert xa <= p[:, 0].min() and p[:, 0].max() <= xb
+        assert ya <= p[:, 1].min() and p[:, 1].max() <= yb
+    assert ax.get_aspect() == 1.0
+
+
+# --- the other figures ------------------------------------------------------------------
+def test_the_random_scenario_is_planned_under_a_step_budget_not_a_clock(
+        tmp_path: Path, monkeypatch) -> None:
+    seen: list[rvp.Params] = []
+    original = plots.plan
+
+    def spy(gp, grid, params=None, **kw):
+        seen.append(params)
+        return original(gp, grid, params, **kw)
+
+    monkeypatch.setattr(plots, "plan", spy)
+    plots.figure_random_scenario(tmp_path / "r.png")
+    (p,) = seen
+    assert p.time_budget is None and p.step_budget == plots.RANDOM_STEP_BUDGET
+
+
+def test_the_force_profile_labels_every_line(tmp_path: Path, monkeypatch) -> None:
+    saved = []
+    original = plots._save_figure
+    monkeypatch.setattr(plots, "_save_figure", lambda fig, out: saved.append(fig) or original(fig, out))
+    plots.figure_force_profile(rvp.Params(), tmp_path / "f.png")
+    (fig,) = saved
+    for ax in fig.axes:
+        labels = {t.get_text() for t in ax.get_legend().get_texts()}
+        drawn = {ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")}
+        assert drawn <= labels
+    log_ax = fig.axes[1]
+    assert any("10^{-3}" in t.get_text() for t in log_ax.get_legend().get_texts())
+    assert re.search(r"d_c = 0\.3 m on 0\.2 m cells", fig.get_suptitle())
