@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 import rvp_pymunk as rvp
+from rvp_pymunk.core.planner import IterationRecord
 from rvp_pymunk.viz import plots
 
 
@@ -71,6 +72,62 @@ def test_the_limits_contain_both_paths_and_the_grid(planned) -> None:
         assert xa <= p[:, 0].min() and p[:, 0].max() <= xb
         assert ya <= p[:, 1].min() and p[:, 1].max() <= yb
     assert ax.get_aspect() == 1.0
+
+
+# --- the iterations figure --------------------------------------------------------------
+def test_the_iterations_case_is_algorithm_2_proper() -> None:
+    """Every pass after the first starts from the one before with its red points inserted
+    (no restart from the global path: the planner restarts when a pass ends closer than
+    rescue_clearance cells, or stalls), so the figure's words hold."""
+    grid, gp, params = plots._iterations_case()
+    result = rvp.plan(gp, grid, params)
+    recs = result.history
+    assert result.safe and len(recs) >= 2
+    assert all(r.outcome != "tighten" for r in recs)
+    limit = params.rescue_clearance * grid.resolution
+    bad = [int((r.check.clearance < r.check.margin).sum()) for r in recs]
+    assert bad[0] > 0 and bad[-1] == 0
+    assert all(r.check.min_clearance >= limit for r in recs[:-1])
+    assert all(b < a for a, b in zip(bad, bad[1:], strict=False))
+
+
+def test_the_iterations_panels_say_what_each_pass_was(tmp_path: Path, monkeypatch) -> None:
+    from matplotlib.figure import Figure
+
+    titles: list[str] = []
+    saved: list[Figure] = []
+    original = plots._save_figure
+
+    def spy(fig, out):
+        saved.append(fig)
+        return original(fig, out)
+
+    monkeypatch.setattr(plots, "_save_figure", spy)
+    plots.figure_iterations(tmp_path / "i.png")
+    (fig,) = saved
+    grid, gp, params = plots._iterations_case()
+    result = rvp.plan(gp, grid, params)
+    titles = [ax.get_title() for ax in fig.axes]
+    assert len(titles) == len(result.history)
+    for t, rec in zip(titles, result.history, strict=True):
+        n = int((rec.check.clearance < rec.check.margin).sum())
+        assert t.startswith(f"iteration {rec.iteration}: {n} evaluation points")
+        assert f"min clearance {rec.check.min_clearance:.2f} m, {rec.steps} steps" in t
+    sup = fig.get_suptitle()
+    assert f"{result.status.value} after {result.iterations} iteration(s)" in sup
+    assert f"min clearance {result.min_clearance:.2f} m" in sup
+    assert all(ax.get_legend() is None for ax in fig.axes) and len(fig.legends) == 1
+
+
+def test_a_tightening_pass_is_not_called_an_iteration() -> None:
+    grid, gp, _ = plots._iterations_case()
+    result = rvp.plan(gp, grid, rvp.Params(safety_margin=0.4, rescue=False))
+    tight = [r for r in result.history if r.outcome == "tighten"]
+    assert tight  # the default plan tightens after its first safe pass
+    rec: IterationRecord = tight[0]
+    title = plots._pass_title(rec, 3, last=False)
+    assert title.startswith(f"tightening settling (pass {rec.iteration})")
+    assert "inserted" not in title and "iteration" not in title
 
 
 # --- the other figures ------------------------------------------------------------------

@@ -44,7 +44,7 @@ from ..core.environment import OccupancyGrid
 from ..core.field import force_profile
 from ..core.geometry import as_path
 from ..core.params import Params
-from ..core.planner import Result, plan, reshape
+from ..core.planner import IterationRecord, Result, plan, reshape
 from ..core.reshape import Frame
 
 if TYPE_CHECKING:
@@ -547,47 +547,66 @@ def figure_reshaping_over_time(
 
 
 def _iterations_case() -> tuple[OccupancyGrid, FloatArray, Params]:
+    """A 6 m x 2.2 m block across the path: the paper's loop pushes the string out, but
+    not far enough in one pass; with the violating points inserted, the second is safe. The
+    rescue and the tightening are off: the figure shows Algorithm 2 as in the paper."""
     values = np.zeros((40, 100))
-    values[16:25, 45:55] = 1.0  # a 2 m x 1.8 m box across the path
+    values[15:26, 35:65] = 1.0  # x 7-13 m, y 3.0-5.2 m
     return (OccupancyGrid(values, resolution=0.2), np.array([[1.0, 4.1], [19.0, 4.1]]),
-            Params(safety_margin=0.4, rescue=False))
+            Params(safety_margin=0.4, rescue=False, tighten=False))
+
+
+def _pass_title(rec: IterationRecord, n_bad: int, last: bool) -> str:
+    """What a pass of ``Result.history`` was, and its check: an iteration of Algorithm 2
+    (its red points go into the next string, unless it is the last) or a tightening
+    settling (``outcome == "tighten"``)."""
+    kind = (f"tightening settling (pass {rec.iteration})" if rec.outcome == "tighten"
+            else f"iteration {rec.iteration}")
+    bad = f"{n_bad} evaluation points closer than d_c = {rec.check.margin:g} m"
+    if n_bad and not last and rec.outcome != "tighten":
+        bad += " (inserted into the next string)"
+    return f"{kind}: {bad}, min clearance {rec.check.min_clearance:.2f} m, {rec.steps} steps"
 
 
 def figure_iterations(out: str | os.PathLike[str]) -> Path:
-    """Algorithm 2 over its iterations: one panel per iteration with its path and the
+    """Algorithm 2 over its iterations: one panel per pass with its path and the
     evaluation points of its collision check, green where the clearance is at least the
     margin ``d_c`` and red where it is less (those are inserted into the next string), and
-    the masses at the end of the pass."""
+    the masses at the end of the pass; one legend for all, below them."""
     grid, gp, params = _iterations_case()
     result = plan(gp, grid, params)
     recs = result.history
     if not recs:
         raise RuntimeError("the iterations case needed no iteration")
-    fig = _new_figure((10.0, 2.6 * len(recs) + 0.4))
+    fig = _new_figure((10.0, 2.6 * len(recs) + 1.2))
     axes = np.atleast_1d(fig.subplots(len(recs), 1, sharex=True, squeeze=False).ravel())
-    for ax, rec in zip(axes, recs, strict=True):
+    for k, (ax, rec) in enumerate(zip(axes, recs, strict=True)):
         chk = rec.check
         ok = chk.clearance >= chk.margin
         _draw_grid(ax, grid)
+        _draw_margin(ax, grid, chk.margin)
         ax.plot(gp[:, 0], gp[:, 1], linestyle="--", color=GLOBAL_COLOUR, linewidth=1.0,
                 alpha=0.6, label="global path", zorder=2)
-        ax.plot(rec.path[:, 0], rec.path[:, 1], color=LOCAL_COLOUR, linewidth=1.5,
+        ax.plot(rec.path[:, 0], rec.path[:, 1], color=LOCAL_COLOUR, linewidth=3.0,
                 label="path of the iteration", zorder=3)
         ax.scatter(rec.masses[:, 0], rec.masses[:, 1], s=22, facecolors="none",
                    edgecolors="black", linewidths=0.7, zorder=4, label="masses at the end")
-        ax.scatter(chk.points[ok, 0], chk.points[ok, 1], s=4, color=SAFE_COLOUR, zorder=5,
+        ax.scatter(chk.points[ok, 0], chk.points[ok, 1], s=3, color=SAFE_COLOUR, zorder=5,
                    label=r"evaluation point, clearance $\geq d_c$")
-        ax.scatter(chk.points[~ok, 0], chk.points[~ok, 1], s=7, color=UNSAFE_COLOUR,
+        ax.scatter(chk.points[~ok, 0], chk.points[~ok, 1], s=6, color=UNSAFE_COLOUR,
                    zorder=5, label=r"evaluation point, clearance $< d_c$")
         _draw_endpoints(ax, gp)
         _fit_limits(ax, grid, gp, rec.path)
         ax.set_ylim(1.0, 7.2)
-        ax.set_title(f"iteration {rec.iteration}: {int((~ok).sum())} points closer than "
-                     f"d_c = {chk.margin:g} m, min clearance {chk.min_clearance:.2f} m, "
-                     f"{rec.steps} steps", fontsize=10)
-        ax.legend(fontsize=7, loc="upper left", ncol=3)
+        ax.set_title(_pass_title(rec, int((~ok).sum()), k == len(recs) - 1), fontsize=10)
     for ax in axes[:-1]:
         ax.set_xlabel("")
+    handles, _ = axes[0].get_legend_handles_labels()
+    fig.legend(handles=[*handles, _margin_patch(params.safety_margin)],
+               loc="outside lower center", ncol=4, fontsize=8, frameon=False)
+    fig.suptitle(f"Algorithm 2 (rescue and tightening off): {result.status.value} after "
+                 f"{result.iterations} iteration(s), min clearance "
+                 f"{result.min_clearance:.2f} m", fontsize=11)
     return _save_figure(fig, out)
 
 
