@@ -159,3 +159,75 @@ def test_the_force_profile_labels_every_line(tmp_path: Path, monkeypatch) -> Non
     log_ax = fig.axes[1]
     assert any("10^{-3}" in t.get_text() for t in log_ax.get_legend().get_texts())
     assert re.search(r"d_c = 0\.3 m on 0\.2 m cells", fig.get_suptitle())
+
+
+# --- drive.png --------------------------------------------------------------------------
+_DRIVE = """
+name = "walker drive"
+[environment]
+kind = "shapes"
+extent = [0.0, 14.0, 0.0, 6.0]
+resolution = 0.1
+[[environment.shapes]]
+type = "box"
+center = [7.0, 3.0]
+size = [1.0, 1.0]
+[drive]
+start = [1.0, 3.0]
+goal = [13.0, 3.0]
+speed = 2.0
+rate = 5.0
+sensor_range = 4.0
+lookahead = 6.0
+[[drive.moving]]
+name = "walker"
+radius = 0.3
+start = [10.5, 0.5]
+velocity = [0.0, 0.4]
+[params]
+safety_margin = 0.3
+"""
+
+
+def test_drive_png_draws_the_movers_and_its_title_is_the_reports(tmp_path: Path,
+                                                                 monkeypatch) -> None:
+    from rvp_pymunk.io.scenes import load_scene
+    from rvp_pymunk.online.drive import drive, plot_drive
+    from rvp_pymunk.viz import drive_plot
+
+    (tmp_path / "s.toml").write_text(_DRIVE)
+    scene = load_scene(tmp_path / "s.toml")
+    rep = drive(scene, beams=90)
+    saved = []
+    original = drive_plot._save_figure
+    monkeypatch.setattr(drive_plot, "_save_figure",
+                        lambda fig, out: saved.append(fig) or original(fig, out))
+    plot_drive(rep, scene, tmp_path / "drive.png")
+    (fig,) = saved
+    ax = fig.axes[0]
+    title = ax.get_title()
+    (mover,) = rep.moving
+    assert f"min clearance {rep.min_clearance:.2f} m" in title
+    assert f"walker closest {mover['closest_approach']:.2f} m" in title
+    assert f"{rep.outcome}, collision={rep.collision}" in title and f"{rep.cycles} cycles" in title
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    (legend,) = fig.legends
+    labels = {t.get_text() for t in legend.get_texts()}
+    assert {k for k in lines if not k.startswith("_")} <= labels
+    assert "within d_c = 0.3 m of an obstacle" in labels
+    assert "moving obstacle at the closest approach" in labels
+    track = lines["moving obstacle's track"].get_xydata()
+    m = scene.moving[0]
+    np.testing.assert_allclose(track[0], m.position(float(rep.timed[0, 0])))
+    np.testing.assert_allclose(track[-1], m.position(float(rep.timed[-1, 0])))
+    (circle,) = ax.patches
+    np.testing.assert_allclose(circle.center, m.position(float(mover["time"])))
+    assert circle.radius == pytest.approx(0.3)
+    # the vehicle at that time is as far from the mover's surface as the report says
+    veh = lines["vehicle at the closest approach"].get_xydata()[0]
+    assert np.hypot(*(veh - np.asarray(circle.center))) - 0.3 == pytest.approx(
+        mover["closest_approach"], abs=1e-9)
+    (xa, xb), (ya, yb) = ax.get_xlim(), ax.get_ylim()
+    for p in (rep.trajectory, track):
+        assert xa <= p[:, 0].min() and p[:, 0].max() <= xb
+        assert ya <= p[:, 1].min() and p[:, 1].max() <= yb

@@ -516,17 +516,31 @@ def _report(scene: Scene, rp: Replanner, movers: tuple[MovingCircle, ...],
 
 
 def plot_drive(report: DriveReport, scene: Scene, out: Path) -> Path:
-    """Map (true obstacles; new ones shaded), global path, driven trajectory; atomically.
+    """Map (true obstacles; new ones shaded), the margin zone, global path, driven
+    trajectory, and each moving obstacle's track with where it came closest; atomically.
 
-    The scene's name is drawn literally (no mathtext); see
-    :func:`rvp_pymunk.viz.plots.save_drive_plot`.
+    The title's numbers are the report's (as ``drive.json`` has them); the scene's name is
+    drawn literally (no mathtext); see :func:`rvp_pymunk.viz.drive_plot.save_drive_plot`.
     """
-    from ..viz.plots import save_drive_plot
+    from ..viz.drive_plot import MoverTrack, save_drive_plot
 
-    title = (f"{scene.name}: reached={report.reached_goal}, collision={report.collision}, "
-             f"min clearance {report.min_clearance:.2f} m")
+    tx = report.timed
+    times = tx[:, 0] if len(tx) else np.zeros(1)
+    tracks = []
+    for m, rep in zip(scene.moving, report.moving, strict=True):
+        when = float(rep["time"])
+        at = (np.array([np.interp(when, tx[:, 0], tx[:, 1]), np.interp(when, tx[:, 0], tx[:, 2])])
+              if len(tx) else np.asarray(report.trajectory[0], dtype=np.float64))
+        tracks.append(MoverTrack(str(rep["name"]), float(rep["radius"]),
+                                 np.array([m.position(float(t)) for t in times]),
+                                 m.position(when), at, float(rep["closest_approach"])))
+    near = "".join(f", {t.name} closest {t.closest:.2f} m" for t in tracks)
+    title = (f"{scene.name}\n{report.outcome}, "
+             f"collision={report.collision}, min clearance {report.min_clearance:.2f} m{near}, "
+             f"{report.cycles} cycles")
     return save_drive_plot(scene.grid, scene.stale_grid, report.global_path,
-                           report.trajectory, title, out)
+                           report.trajectory, title, out, moving=tracks,
+                           margin=report.safety_margin)
 
 
 def _max_cycles(gpath: FloatArray, step: float, sensor_range: float, lookahead: float,

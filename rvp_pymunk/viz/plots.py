@@ -33,7 +33,7 @@ import signal
 import threading
 from collections.abc import Callable, Iterator
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -259,44 +259,13 @@ def save_drive_plot(
     trajectory: ArrayLike,
     title: str,
     out: str | os.PathLike[str],
+    **kwargs: Any,
 ) -> Path:
-    """The plot of ``rvp drive``, written to a PNG atomically; returns its path.
+    """The plot of ``rvp drive``: :func:`rvp_pymunk.viz.drive_plot.save_drive_plot` (the
+    moving obstacles' tracks and the margin zone are keyword options there)."""
+    from .drive_plot import save_drive_plot as save
 
-    Parameters
-    ----------
-    grid : OccupancyGrid
-        The true map (obstacles black).
-    stale_grid : OccupancyGrid or None
-        The stale map of the global plan; cells occupied only in ``grid`` are shaded.
-    global_path : array_like, shape (N, 2)
-        The global path planned on the stale map (dashed blue).
-    trajectory : array_like, shape (K, 2)
-        What the vehicle drove (solid magenta).
-    title : str
-        Drawn literally (no mathtext), so any scene name works.
-    out : path-like
-        The PNG file.
-    """
-    gp = np.asarray(global_path, dtype=np.float64).reshape(-1, 2)
-    traj = np.asarray(trajectory, dtype=np.float64).reshape(-1, 2)
-    x0, x1, y0, y1 = grid.extent
-    fig = _new_figure((10.0, 10.0 * (y1 - y0) / max(x1 - x0, 1e-9) + 0.8))
-    ax = fig.add_subplot()
-    ax.imshow(grid.values, origin="lower", extent=grid.extent, cmap="Greys", vmin=0, vmax=1)
-    if stale_grid is not None:
-        new = np.where((grid.values > 0) & (stale_grid.values == 0), 1.0, np.nan)
-        ax.imshow(new, origin="lower", extent=grid.extent, cmap="autumn", vmin=0, vmax=1,
-                  alpha=0.8)
-    ax.plot(gp[:, 0], gp[:, 1], "b--", lw=1.5, label="global path (stale map)")
-    ax.plot(traj[:, 0], traj[:, 1], "m-", lw=2, label="driven trajectory")
-    ax.plot(gp[0, 0], gp[0, 1], "go", ms=8, label="start")
-    ax.plot(gp[-1, 0], gp[-1, 1], "r*", ms=12, label="goal")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x [m]")
-    ax.set_ylabel("y [m]")
-    literal_title(ax, title)
-    ax.legend(loc="best", fontsize=8)
-    return _save_figure(fig, out)
+    return save(grid, stale_grid, global_path, trajectory, title, out, **kwargs)
 
 
 def _aspect(grid: OccupancyGrid, *paths: FloatArray) -> float:
