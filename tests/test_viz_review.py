@@ -231,3 +231,72 @@ def test_drive_png_draws_the_movers_and_its_title_is_the_reports(tmp_path: Path,
     for p in (rep.trajectory, track):
         assert xa <= p[:, 0].min() and p[:, 0].max() <= xb
         assert ya <= p[:, 1].min() and p[:, 1].max() <= yb
+
+
+# --- frames: a key and a scale bar ------------------------------------------------------
+def _band(path: Path) -> np.ndarray:
+    from PIL import Image
+
+    from rvp_pymunk.viz.frames import KEY_PX
+
+    with Image.open(path) as im:
+        px = np.asarray(im.convert("RGB")).astype(int)
+    return px[-KEY_PX:]
+
+
+def _has(px: np.ndarray, colour: tuple[int, int, int]) -> bool:
+    return bool((np.abs(px - np.array(colour)).max(axis=-1) <= 2).any())
+
+
+def test_string_frames_carry_a_key_of_what_they_draw_and_a_scale_bar(tmp_path: Path) -> None:
+    from rvp_pymunk.viz import frames as fr
+
+    values = np.zeros((20, 50))
+    values[8:13, 23:28] = 1.0
+    grid = rvp.OccupancyGrid(values, resolution=0.2)
+    line = np.array([[0.5, 2.1], [9.5, 2.1]])
+    rec = fr.FrameRecorder(grid, line, tmp_path, every=50, size=(640, 360))
+    result = rvp.plan(line, grid, rvp.Params(safety_margin=0.3), observer=rec)
+    paths = rec.finish(result)
+    first, last = _band(paths[0]), _band(paths[-1])
+    for colour in (fr.MASS, fr.SPRING, fr.ANCHOR, fr.GLOBAL, fr.START, fr.GOAL):
+        assert _has(first, colour), colour
+    assert not _has(last, fr.ANCHOR)  # the last frame draws no string: no anchor in its key
+    assert _has(last, fr.MASS) and _has(last, fr.GLOBAL)
+    # nothing of the map is hidden by the key: the drawing ends above the band
+    x0, _, y0, _ = grid.extent
+    ((_, v_low),) = rec.to_pixels([[x0, y0]])
+    assert v_low <= 360 - fr.KEY_PX
+
+
+def test_the_scale_bar_is_a_round_length() -> None:
+    from rvp_pymunk.viz.frames import _scale_length
+
+    assert [_scale_length(m) for m in (0.09, 1.0, 1.9, 4.99, 5.0, 120.0)] == [
+        0.05, 1.0, 1.0, 2.0, 5.0, 100.0]
+
+
+def test_drive_frames_key_lists_only_the_layers_drawn(tmp_path: Path) -> None:
+    from rvp_pymunk.io.scenes import load_scene
+    from rvp_pymunk.online.drive import drive
+    from rvp_pymunk.viz.frames import DriveRecorder
+
+    still = _DRIVE.split("[[drive.moving]]")[0] + "[params]\nsafety_margin = 0.3\n"
+    (tmp_path / "s.toml").write_text(still)
+    scene = load_scene(tmp_path / "s.toml")
+    rec = DriveRecorder(scene.grid, scene.global_path, tmp_path / "f", sensor_range=4.0,
+                        every=1)
+    returns: list[int] = []
+
+    def on_scan(cycle, scan, moving):
+        returns.append(len(scan.points()))
+        rec.on_scan(cycle, scan, moving)
+
+    drive(scene, beams=90, max_cycles=3, sensor_range=7.0, on_cycle=rec, on_scan=on_scan)
+    rec.finish()
+    assert len(rec.keys) == 3 == len(returns)
+    assert all("moving" not in k and "predicted" not in k for k in rec.keys)
+    assert all({"vehicle", "local path", "global path"} <= set(k) for k in rec.keys)
+    assert [("scan" in k) for k in rec.keys] == [n > 0 for n in returns]
+    assert any(returns)
+    assert "trail" not in rec.keys[0] and "trail" in rec.keys[1]

@@ -606,7 +606,10 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                     on_scan=recorder.on_scan if recorder is not None else None,
                     predict=not args.no_predict, step_budget=steps)
         if recorder is not None:
-            recorder.finish(rep.trajectory)
+            recorder.finish(rep.trajectory, text=f"{rep.outcome}, {rep.cycles} cycles, min "
+                            f"clearance {rep.min_clearance:.2f} m" + "".join(
+                                f", {m['name']} {m['closest_approach']:.2f} m"
+                                for m in rep.moving))
         write_json(stage / "drive.json", {"scene": scene.name, "speed": speed, "rate": rate,
                                           "sensor_range": rng_m, "lookahead": look,
                                           "beams": beams if sensor == "lidar" else None,

@@ -11,8 +11,10 @@ What a frame shows (world coordinates, y up, fitted to the grid extent and the g
 obstacles as grey levels of their weight (black for 1 or more), the global path dashed
 blue, the anchors (small orange squares) with a thin line from each mass to its anchor (the
 anchor springs), the springs between neighbouring masses (dark grey), the masses (magenta
-circles), start (green circle) and goal (red star), and ``"iteration k  step s"`` at the
-top. The last frame (:meth:`FrameRecorder.finish`) shows the final local path, solid magenta.
+circles), start (green circle) and goal (red star), ``"iteration k  step s"`` at the
+top, and at the bottom a key (a swatch and a name for each of those) with a scale bar in
+metres. The last frame (:meth:`FrameRecorder.finish`) shows the final local path, solid
+magenta.
 
 Output is reproducible: the same input gives the same frame files, byte for byte (no
 timestamps, no randomness).
@@ -81,6 +83,31 @@ PREDICTED: Colour = (130, 60, 210)
 """Where the tracker predicts what moves will be (``rvp drive``)."""
 HEADER_PX = 30
 """Height of the text band at the top of a frame [px]."""
+KEY_PX = 24
+"""Height of the key band at the bottom of a frame [px]: a swatch and a name for each layer
+drawn, and a scale bar in metres."""
+KeyEntry = tuple[str, Colour, str]
+"""``(kind, colour, label)`` of the key; kind one of ``dot``, ``ring``, ``square``,
+``line``, ``thin``, ``dashed``, ``circle``, ``star``."""
+STRING_KEY: tuple[KeyEntry, ...] = (
+    ("dot", MASS, "mass"), ("line", SPRING, "spring"), ("square", ANCHOR, "anchor"),
+    ("thin", ANCHOR_SPRING, "anchor spring"), ("dashed", GLOBAL, "global path"),
+    ("dot", START, "start"), ("star", GOAL, "goal"))
+"""The key of a frame of the string (:meth:`FrameRecorder.draw`)."""
+FINAL_KEY: tuple[KeyEntry, ...] = (
+    ("line", MASS, "local path"), ("dashed", GLOBAL, "global path"), ("dot", START, "start"),
+    ("star", GOAL, "goal"))
+"""The key of the last frame (:meth:`FrameRecorder.finish`)."""
+DRIVE_KEY: tuple[KeyEntry, ...] = (
+    ("dot", TEXT, "vehicle"), ("line", MASS, "local path"), ("line", SPRING, "trail"),
+    ("dot", MOVING, "moving"), ("dot", LASER, "scan"), ("dot", PREDICTED, "predicted"),
+    ("circle", ANCHOR_SPRING, "sensor range"), ("dashed", GLOBAL, "global path"),
+    ("star", GOAL, "goal"))
+"""The key of an ``rvp drive`` frame (:class:`DriveRecorder`): each frame shows the entries
+of the layers it draws (no scan, no mover, no prediction: no entry)."""
+DRIVE_FINAL_KEY: tuple[KeyEntry, ...] = (
+    ("line", MASS, "driven trajectory"), ("dashed", GLOBAL, "global path"),
+    ("dot", START, "start"), ("star", GOAL, "goal"))
 
 
 def _font(size: int) -> pygame.font.Font:
@@ -128,7 +155,8 @@ class FrameRecorder:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every: expected an integer >= 1, got {every!r}")
         width, height = (int(size[0]), int(size[1]))
-        if margin_px < 0 or width - 2 * margin_px < 16 or height - 2 * margin_px - HEADER_PX < 16:
+        if (margin_px < 0 or width - 2 * margin_px < 16
+                or height - 2 * margin_px - HEADER_PX - KEY_PX < 16):
             raise ValueError(f"size {size!r} too small for margin_px={margin_px}")
         self.grid = grid
         self.global_path = as_path(global_path, name="global_path")
@@ -149,13 +177,14 @@ class FrameRecorder:
         x0, x1 = min(x0, float(gp[:, 0].min())), max(x1, float(gp[:, 0].max()))
         y0, y1 = min(y0, float(gp[:, 1].min())), max(y1, float(gp[:, 1].max()))
         avail_w = width - 2 * margin_px
-        avail_h = height - 2 * margin_px - HEADER_PX
+        avail_h = height - 2 * margin_px - HEADER_PX - KEY_PX
         self._scale = min(avail_w / max(x1 - x0, 1e-12), avail_h / max(y1 - y0, 1e-12))
         self._x0 = x0
         self._y0 = y0
         self._ox = margin_px + 0.5 * (avail_w - self._scale * (x1 - x0))
-        self._oy = height - margin_px - 0.5 * (avail_h - self._scale * (y1 - y0))
+        self._oy = height - margin_px - KEY_PX - 0.5 * (avail_h - self._scale * (y1 - y0))
         self._font = _font(24)
+        self._key_font = _font(18)
         self._background = self._draw_background()
 
     # -- geometry ---------------------------------------------------------------------
@@ -169,7 +198,7 @@ class FrameRecorder:
         >>> with tempfile.TemporaryDirectory() as d:
         ...     rec = FrameRecorder(grid, [[0, 0], [10, 5]], d, size=(240, 180), margin_px=20)
         ...     rec.to_pixels([[0.0, 0.0], [10.0, 5.0]]).tolist()
-        [[20.0, 155.0], [220.0, 55.0]]
+        [[34.0, 136.0], [206.0, 50.0]]
         """
         p = np.asarray(points, dtype=np.float64).reshape(-1, 2)
         u = self._ox + (p[:, 0] - self._x0) * self._scale
@@ -215,6 +244,39 @@ class FrameRecorder:
         surf.fill(BACKGROUND, pygame.Rect(0, 0, self.size[0], HEADER_PX))
         surf.blit(img, (10, (HEADER_PX - img.get_height()) // 2 + 2))
 
+    def _key(self, surf: pygame.Surface, entries: Sequence[KeyEntry]) -> list[str]:
+        """The key band at the bottom: a scale bar (right), then a swatch and a name per
+        entry from the left, as many as fit; returns the labels drawn."""
+        width, height = self.size
+        top = height - KEY_PX
+        surf.fill(BACKGROUND, pygame.Rect(0, top, width, KEY_PX))
+        mid = top + KEY_PX // 2
+        right = width - 10
+        metres = _scale_length(80.0 / self._scale)
+        bar = metres * self._scale
+        img = self._key_font.render(f"{metres:g} m", True, TEXT, BACKGROUND)
+        right -= img.get_width()
+        surf.blit(img, (right, mid - img.get_height() // 2))
+        right -= 6
+        pygame.draw.line(surf, TEXT, (round(right - bar), mid), (right, mid), 2)
+        for x in (round(right - bar), right):
+            pygame.draw.line(surf, TEXT, (x, mid - 4), (x, mid + 4), 1)
+        limit = round(right - bar) - 12
+        for font in (self._key_font, *(_font(k) for k in (15, 12))):  # the largest that fits
+            if 10 + sum(34 + font.size(e[2])[0] for e in entries) - 14 <= limit:
+                break
+        x, drawn = 10, []
+        for kind, colour, label in entries:
+            img = font.render(label, True, TEXT, BACKGROUND)
+            if x + 22 + img.get_width() > limit:
+                log.debug("frame key: no room for %r and after", label)
+                break
+            _swatch(surf, kind, colour, (x + 8, mid))
+            surf.blit(img, (x + 20, mid - img.get_height() // 2 + 1))
+            x += 20 + img.get_width() + 14
+            drawn.append(label)
+        return drawn
+
     def _save(self, surf: pygame.Surface) -> Path:
         out = self.frames_dir / f"frame_{len(self._paths):05d}.png"
         with atomic_path(out) as tmp:
@@ -236,6 +298,7 @@ class FrameRecorder:
             pygame.draw.circle(surf, MASS, _ipt(p), 4)
         self._endpoints(surf)
         self._text(surf, f"iteration {frame.iteration}  step {frame.step}")
+        self._key(surf, STRING_KEY)
         self._last = frame
         return self._save(surf)
 
@@ -264,6 +327,7 @@ class FrameRecorder:
         pygame.draw.lines(surf, MASS, False, [_ipt(p) for p in self.to_pixels(path)], 3)
         self._endpoints(surf)
         self._text(surf, text)
+        self._key(surf, FINAL_KEY)
         self._save(surf)
         log.info("wrote %d frames to %s", len(self._paths), self.frames_dir)
         return list(self._paths)
@@ -277,6 +341,33 @@ class FrameRecorder:
 def _ipt(p: Any) -> tuple[int, int]:
     """A pixel position as integers (rounded), so that drawing is exact and repeatable."""
     return (math.floor(float(p[0]) + 0.5), math.floor(float(p[1]) + 0.5))
+
+
+def _scale_length(most: float) -> float:
+    """The longest of 1, 2, 5 times a power of ten metres not above ``most`` [m].
+
+    >>> _scale_length(0.8), _scale_length(3.0), _scale_length(73.0)
+    (0.5, 2.0, 50.0)
+    """
+    p = 10.0 ** math.floor(math.log10(most))
+    return max(k * p for k in (1.0, 2.0, 5.0) if k * p <= most * (1 + 1e-12))
+
+
+def _swatch(surf: pygame.Surface, kind: str, colour: Colour, at: tuple[int, int]) -> None:
+    x, y = at
+    if kind == "dot":
+        pygame.draw.circle(surf, colour, at, 5)
+    elif kind == "square":
+        pygame.draw.rect(surf, colour, pygame.Rect(x - 3, y - 3, 7, 7))
+    elif kind == "circle":
+        pygame.draw.circle(surf, colour, at, 7, 1)
+    elif kind == "star":
+        pygame.draw.polygon(surf, colour, _star(np.array([x, y], float), 8.0, 3.2))
+    elif kind == "dashed":
+        for a in (x - 8, x + 2):
+            pygame.draw.line(surf, colour, (a, y), (a + 5, y), 2)
+    else:  # line, thin
+        pygame.draw.line(surf, colour, (x - 8, y), (x + 8, y), 1 if kind == "thin" else 3)
 
 
 def _star(centre: FloatArray, outer: float, inner: float) -> list[tuple[int, int]]:
@@ -451,6 +542,8 @@ class DriveRecorder(FrameRecorder):
         scan's returns are the tracker's predictions, drawn in :data:`PREDICTED`."""
         self.fps = fps
         self._trail: list[FloatArray] = []
+        self.keys: list[list[str]] = []
+        """The labels of each cycle frame's key: only the layers the frame draws."""
         self._scan: FloatArray | None = None
         self._movers: list[tuple[FloatArray, float]] = []
 
@@ -487,17 +580,27 @@ class DriveRecorder(FrameRecorder):
         self._endpoints(surf)
         # the plan's steps, not its wall time: the same frames on every run and machine
         self._text(surf, f"cycle {cycle}  {result.status.value}  {result.steps} steps")
+        shown = {"vehicle", "local path", "sensor range", "global path", "goal"}
+        shown |= {"trail"} if len(self._trail) > 1 else set()
+        shown |= {"moving"} if self._movers else set()
+        shown |= {"scan"} if self._scan is not None and len(self._scan) else set()
+        shown |= ({"predicted"} if self._prior_points is not None
+                  and len(seen.points) > n_seen else set())
+        self.keys.append(self._key(surf, [e for e in DRIVE_KEY if e[2] in shown]))
         self._save(surf)
 
-    def finish(self, result: Result | FloatArray | None = None) -> list[Path]:
-        """Last frame with the whole driven trajectory; also writes ``drive.gif``."""
+    def finish(self, result: Result | FloatArray | None = None, *,
+               text: str = "driven trajectory") -> list[Path]:
+        """Last frame with the whole driven trajectory and ``text`` (e.g. the outcome) at the
+        top; also writes ``drive.gif``."""
         surf = self._background.copy()
         traj = np.asarray(result if result is not None and not isinstance(result, Result)
                           else np.array(self._trail) if self._trail else self.global_path[:1])
         if len(traj) > 1:
             pygame.draw.lines(surf, MASS, False, [_ipt(p) for p in self.to_pixels(traj)], 3)
         self._endpoints(surf)
-        self._text(surf, "driven trajectory")
+        self._text(surf, text)
+        self._key(surf, DRIVE_FINAL_KEY)
         self._save(surf)
         frames = list(self._paths)
         write_gif(frames, self.out_dir / "drive.gif", fps=self.fps)
