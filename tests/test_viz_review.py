@@ -300,3 +300,41 @@ def test_drive_frames_key_lists_only_the_layers_drawn(tmp_path: Path) -> None:
     assert [("scan" in k) for k in rec.keys] == [n > 0 for n in returns]
     assert any(returns)
     assert "trail" not in rec.keys[0] and "trail" in rec.keys[1]
+
+
+# --- replay.png and the replay frames ---------------------------------------------------
+def test_replay_pictures_say_what_each_record_says(tmp_path: Path, monkeypatch) -> None:
+    from rvp_pymunk.online import _replay_figures as rf
+    from rvp_pymunk.online.replay import load_log, replay
+
+    rep = replay(load_log(Path(__file__).parent / "data" / "aces_small.log"), every=5,
+                 lookahead=2.0)
+    figs = []
+    original = rf._save
+    monkeypatch.setattr(rf, "_save", lambda fig, target, dpi: figs.append(fig)
+                        or original(fig, target, dpi))
+    rf.plot_replay(rep, tmp_path / "replay.png")
+    rf.write_frames(rep, tmp_path)
+    overview, *frames = figs
+    assert len(frames) == len(rep.records) > 0
+    by_scan = {r["scan"]: r for r in rep.records}
+    for fig in [*frames, overview]:
+        axes = fig.axes if fig is not overview else fig.axes[1:]
+        for ax in axes:
+            title = ax.get_title()
+            scan = int(re.match(r"scan (\d+): ", title).group(1))
+            r = by_scan[scan]
+            assert f"planner {r['status']}; exact check: " in title
+            clr = "-" if r["min_clearance"] is None else f"{r['min_clearance']:.2f} m"
+            assert f"clearance {clr} (d_c 0.3 m)" in title
+            assert f"feasible: {'yes' if r['feasible'] else 'no'}" in title
+            assert "[m]" in ax.get_xlabel() and "[m]" in ax.get_ylabel()
+    for fig in frames:
+        (ax,) = fig.axes
+        labels = {t.get_text() for t in ax.get_legend().get_texts()}
+        drawn = {ln.get_label() for ln in ax.get_lines() if not ln.get_label().startswith("_")}
+        assert drawn <= labels and "stale plan (chord)" in labels
+    title = overview.axes[0].get_title()
+    sm = rep.summary
+    assert f"{sm['scans']} plans, {sm['feasible']} feasible" in title
+    assert f"false safe {sm['false_safe']}" in title
