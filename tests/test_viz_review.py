@@ -338,3 +338,14 @@ def test_replay_pictures_say_what_each_record_says(tmp_path: Path, monkeypatch) 
     sm = rep.summary
     assert f"{sm['scans']} plans, {sm['feasible']} feasible" in title
     assert f"false safe {sm['false_safe']}" in title
+
+
+def test_a_curvature_limited_plan_states_its_curvature_as_result_json_does(planned) -> None:
+    from rvp_pymunk.core.metrics import max_curvature
+
+    _, grid, gp = planned
+    result = rvp.plan(gp, grid, rvp.Params(safety_margin=0.3, max_curvature=2.0))
+    title = plots.plot_result(result, grid, gp).get_title()
+    assert f"max curvature {max_curvature(result.path):.2f} 1/m (limit 2)" in title
+    free = rvp.plan(gp, grid, rvp.Params(safety_margin=0.3))
+    assert "curvature" not in plots.plot_result(free, grid, gp).get_title()

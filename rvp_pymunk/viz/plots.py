@@ -43,6 +43,7 @@ from .._shared.types import FloatArray
 from ..core.environment import OccupancyGrid
 from ..core.field import force_profile
 from ..core.geometry import as_path
+from ..core.metrics import max_curvature
 from ..core.params import Params
 from ..core.planner import IterationRecord, Result, plan, reshape
 from ..core.reshape import Frame
@@ -183,8 +184,11 @@ def _margin_patch(margin: float) -> object:
 def _summary(result: Result) -> str:
     clr = "inf" if math.isinf(result.min_clearance) else f"{result.min_clearance:.2f} m"
     rescue = " (rescue route)" if result.rescued else ""
+    limit = result.params.max_curvature
+    kappa = ("" if limit is None else
+             f", max curvature {max_curvature(result.path):.2f} 1/m (limit {limit:g})")
     return (f"{result.status.value}{rescue}: {result.iterations} iteration(s), "
-            f"{result.steps} steps, min clearance {clr}")
+            f"{result.steps} steps, min clearance {clr}{kappa}")
 
 
 def plot_result(
