@@ -349,3 +349,23 @@ def test_a_curvature_limited_plan_states_its_curvature_as_result_json_does(plann
     assert f"max curvature {max_curvature(result.path):.2f} 1/m (limit 2)" in title
     free = rvp.plan(gp, grid, rvp.Params(safety_margin=0.3))
     assert "curvature" not in plots.plot_result(free, grid, gp).get_title()
+
+
+def test_reshaping_figure_shows_the_anchors_over_the_masses_and_the_margin(
+        tmp_path: Path, monkeypatch) -> None:
+    saved = []
+    original = plots._save_figure
+    monkeypatch.setattr(plots, "_save_figure", lambda fig, out: saved.append(fig) or original(fig, out))
+    plots.figure_reshaping_over_time(tmp_path / "r.png")
+    (fig,) = saved
+    (ax,) = fig.axes
+    lines = {ln.get_label(): ln for ln in ax.get_lines()}
+    anchors = lines["anchors"]
+    masses = [ln for k, ln in lines.items() if k.startswith("masses, step")]
+    assert masses and all(anchors.get_zorder() > m.get_zorder() for m in masses)
+    assert anchors.get_markerfacecolor() == "none"  # hollow: the masses show through
+    labels = {t.get_text() for t in ax.get_legend().get_texts()}
+    assert set(lines) - {k for k in lines if k.startswith("_")} <= labels
+    assert "within d_c = 0.3 m of an obstacle" in labels
+    last = masses[-1].get_label().split()[2]
+    assert ax.get_title().startswith(f"one reshaping pass (Algorithm 1): {last} steps")

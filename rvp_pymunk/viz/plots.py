@@ -494,9 +494,10 @@ def figure_reshaping_over_time(
     last = frames[-1].step
     wanted = sorted({s for s in steps if 1 <= s < last} | {last})
     by_step = {f.step: f for f in frames}
-    fig = _new_figure((11.0, 4.4))
+    fig = _new_figure((11.0, 4.2))
     ax = fig.add_subplot()
     _draw_grid(ax, grid)
+    _draw_margin(ax, grid, _MARGIN)
     _draw_global(ax, gp)
     ramp = colormaps["viridis"]
     for k, s in enumerate(wanted):
@@ -506,8 +507,11 @@ def figure_reshaping_over_time(
         ax.plot(fr.positions[:, 0], fr.positions[:, 1], "-o", color=colour, markersize=3,
                 linewidth=1.0, label=label, zorder=3)
     final = frames[-1]
+    # hollow and above the masses: on a straight global path the anchors lie under the
+    # masses of step 1
     ax.plot(final.anchors[:, 0], final.anchors[:, 1], linestyle="none", marker="s",
-            markersize=2.5, color="tab:orange", label="anchors", zorder=2)
+            markersize=5, markerfacecolor="none", markeredgecolor="tab:orange",
+            markeredgewidth=1.2, label="anchors", zorder=3.6)
     ax.plot(result.path[:, 0], result.path[:, 1], color=LOCAL_COLOUR, linewidth=2.0,
             label="local path (spline)", zorder=3.5)
     _draw_endpoints(ax, gp)
@@ -515,7 +519,8 @@ def figure_reshaping_over_time(
     ax.set_ylim(1.0, 7.0)
     ax.set_title(f"one reshaping pass (Algorithm 1): {last} steps, {result.status.value}, "
                  f"min clearance {result.min_clearance:.2f} m", fontsize=10)
-    ax.legend(fontsize=8, loc="upper left", ncol=2)
+    handles, _ = ax.get_legend_handles_labels()
+    ax.legend(handles=[*handles, _margin_patch(_MARGIN)], fontsize=8, loc="upper left", ncol=2)
     return _save_figure(fig, out)
 
 
