@@ -369,3 +369,41 @@ def test_reshaping_figure_shows_the_anchors_over_the_masses_and_the_margin(
     assert "within d_c = 0.3 m of an obstacle" in labels
     last = masses[-1].get_label().split()[2]
     assert ax.get_title().startswith(f"one reshaping pass (Algorithm 1): {last} steps")
+
+
+def test_frames_shade_the_margin_zone_where_the_grid_is_closer_than_d_c(tmp_path: Path) -> None:
+    from rvp_pymunk.viz import frames as fr
+
+    values = np.zeros((20, 50))
+    values[8:13, 23:28] = 1.0
+    grid = rvp.OccupancyGrid(values, resolution=0.2)
+    line = np.array([[0.5, 2.1], [9.5, 2.1]])
+    rec = fr.FrameRecorder(grid, line, tmp_path, size=(640, 360), safety_margin=0.3)
+    px = np.asarray(__import__("pygame").surfarray.array3d(rec._background))  # (w, h, 3)
+    zone = (px == np.array(fr.MARGIN_ZONE)).all(axis=-1)
+    u, v = np.nonzero(zone)
+    world = np.column_stack((rec._x0 + (u + 0.5 - rec._ox) / rec._scale,
+                             rec._y0 + (rec._oy - (v + 0.5)) / rec._scale))
+    assert len(world) > 100
+    assert np.all(grid.clearance(world) < 0.3)
+    # and the free pixels just outside it are not shaded: the ring is about d_c wide
+    assert world[:, 0].min() > 4.6 - 0.3 - 0.05 and world[:, 0].max() < 5.6 + 0.3 + 0.05
+    result = rvp.plan(line, grid, rvp.Params(safety_margin=0.3))
+    paths = rec.finish(result)
+    assert _has(_band(paths[-1]), fr.MARGIN_ZONE)  # named in the key
+
+
+def test_animate_passes_the_plans_margin(tmp_path: Path) -> None:
+    from rvp_pymunk.viz import frames as fr
+
+    values = np.zeros((20, 50))
+    values[8:13, 23:28] = 1.0
+    grid = rvp.OccupancyGrid(values, resolution=0.2)
+    line = np.array([[0.5, 2.1], [9.5, 2.1]])
+    _, paths, _ = fr.animate(line, grid, rvp.Params(safety_margin=0.4, max_steps=60), tmp_path,
+                             every=30)
+    from PIL import Image
+
+    with Image.open(paths[0]) as im:
+        px = np.asarray(im.convert("RGB")).astype(int)
+    assert (np.abs(px - np.array(fr.MARGIN_ZONE)).max(axis=-1) == 0).sum() > 100

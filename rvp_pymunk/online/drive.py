@@ -598,7 +598,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             # the prior tells the recorder which sensed points are the tracker's predictions
             prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m,
-                                     prior=prior if predicting else None)
+                                     prior=prior if predicting else None,
+                                     safety_margin=scene.params.safety_margin)
         rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
                     time_budget=budget,
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,

@@ -8,7 +8,8 @@ the SDL video driver defaults to ``dummy`` and no display mode is set, so it run
 ``DISPLAY``. :func:`write_gif` assembles the frames with Pillow; :func:`animate` does it all.
 
 What a frame shows (world coordinates, y up, fitted to the grid extent and the global path):
-obstacles as grey levels of their weight (black for 1 or more), the global path dashed
+obstacles as grey levels of their weight (black for 1 or more), the free space within the
+safety margin of them light red (when the recorder is given the margin), the global path dashed
 blue, the anchors (small orange squares) with a thin line from each mass to its anchor (the
 anchor springs), the springs between neighbouring masses (dark grey), the masses (magenta
 circles), start (green circle) and goal (red star), ``"iteration k  step s"`` at the
@@ -81,6 +82,8 @@ LASER: Colour = (0, 170, 170)
 """The current scan's returns."""
 PREDICTED: Colour = (130, 60, 210)
 """Where the tracker predicts what moves will be (``rvp drive``)."""
+MARGIN_ZONE: Colour = (250, 214, 199)
+"""Free space closer than the safety margin to an obstacle (light red, as in the plots)."""
 HEADER_PX = 30
 """Height of the text band at the top of a frame [px]."""
 KEY_PX = 24
@@ -134,6 +137,9 @@ class FrameRecorder:
         Frame width and height [px].
     margin_px : int
         Free border around the drawing [px].
+    safety_margin : float, optional
+        The margin ``d_c`` [m]: free space closer than it to an obstacle is drawn light red
+        (:data:`MARGIN_ZONE`), and the key names it. :func:`animate` passes the plan's.
 
     Notes
     -----
@@ -151,6 +157,7 @@ class FrameRecorder:
         every: int = 5,
         size: tuple[int, int] = (960, 600),
         margin_px: int = 20,
+        safety_margin: float | None = None,
     ) -> None:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every: expected an integer >= 1, got {every!r}")
@@ -159,6 +166,7 @@ class FrameRecorder:
                 or height - 2 * margin_px - HEADER_PX - KEY_PX < 16):
             raise ValueError(f"size {size!r} too small for margin_px={margin_px}")
         self.grid = grid
+        self.safety_margin = safety_margin
         self.global_path = as_path(global_path, name="global_path")
         self.every = every
         self.size = (width, height)
@@ -222,7 +230,16 @@ class FrameRecorder:
         weight = g.values[np.clip(i, 0, rows - 1)[None, :], np.clip(j, 0, cols - 1)[:, None]]
         weight = np.where(ok_j[:, None] & ok_i[None, :], weight, 0.0)  # (width, height)
         grey = np.round(255.0 * (1.0 - np.clip(weight, 0.0, 1.0))).astype(np.uint8)
-        surf = pygame.surfarray.make_surface(np.repeat(grey[:, :, None], 3, axis=2))
+        rgb = np.repeat(grey[:, :, None], 3, axis=2)
+        if self.safety_margin is not None and self.safety_margin > 0 and len(g.points):
+            # free pixels closer than the margin to an obstacle (the grid's exact clearance)
+            px, py = np.meshgrid(wx, wy, indexing="ij")
+            free = weight <= 0
+            near = g.clearance(np.column_stack((px[free], py[free]))) < self.safety_margin
+            zone = np.zeros_like(free)
+            zone[free] = near
+            rgb[zone] = MARGIN_ZONE
+        surf = pygame.surfarray.make_surface(rgb)
         # the grid's outline, so that free space inside and outside it can be told apart
         ex = self.to_pixels([[g.extent[0], g.extent[3]], [g.extent[1], g.extent[2]]])
         pygame.draw.rect(surf, (200, 200, 200),
@@ -262,6 +279,8 @@ class FrameRecorder:
         for x in (round(right - bar), right):
             pygame.draw.line(surf, TEXT, (x, mid - 4), (x, mid + 4), 1)
         limit = round(right - bar) - 12
+        if self.safety_margin is not None and self.safety_margin > 0:
+            entries = [*entries, ("square", MARGIN_ZONE, f"within d_c = {self.safety_margin:g} m")]
         for font in (self._key_font, *(_font(k) for k in (15, 12))):  # the largest that fits
             if 10 + sum(34 + font.size(e[2])[0] for e in entries) - 14 <= limit:
                 break
@@ -497,7 +516,8 @@ def animate(
     if mp4:
         _require_ffmpeg()
     out = Path(out_dir)
-    recorder = FrameRecorder(grid, global_path, out, every=every)
+    margin = (params if params is not None else Params()).safety_margin
+    recorder = FrameRecorder(grid, global_path, out, every=every, safety_margin=margin)
 
     def observer(frame: Frame) -> None:
         recorder(frame)
@@ -533,8 +553,10 @@ class DriveRecorder(FrameRecorder):
         fps: int = 10,
         size: tuple[int, int] = (960, 720),
         prior: OccupancyGrid | None = None,
+        safety_margin: float | None = None,
     ) -> None:
-        super().__init__(grid, global_path, out_dir, every=every, size=size)
+        super().__init__(grid, global_path, out_dir, every=every, size=size,
+                         safety_margin=safety_margin)
         self.out_dir = Path(out_dir)
         self.sensor_range = float(sensor_range)
         self._prior_points = None if prior is None else len(prior.cell_points)
