@@ -407,3 +407,29 @@ def test_animate_passes_the_plans_margin(tmp_path: Path) -> None:
     with Image.open(paths[0]) as im:
         px = np.asarray(im.convert("RGB")).astype(int)
     assert (np.abs(px - np.array(fr.MARGIN_ZONE)).max(axis=-1) == 0).sum() > 100
+
+
+def test_drive_frames_draw_what_the_stale_map_lacks_in_orange(tmp_path: Path) -> None:
+    import pygame
+
+    from rvp_pymunk.viz import frames as fr
+
+    true = np.zeros((20, 50))
+    true[8:13, 23:28] = 1.0
+    true[2:4, 5:8] = 1.0
+    stale = true.copy()
+    stale[8:13, 23:28] = 0.0  # the box in the middle is new
+    grid = rvp.OccupancyGrid(true, resolution=0.2)
+    rec = fr.DriveRecorder(grid, [[0.5, 2.1], [9.5, 2.1]], tmp_path, sensor_range=3.0,
+                           stale=rvp.OccupancyGrid(stale, resolution=0.2), size=(640, 400))
+    px = pygame.surfarray.array3d(rec._background)
+    u, v = np.nonzero((px == np.array(fr.NEW_OBSTACLE)).all(axis=-1))
+    world = np.column_stack((rec._x0 + (u + 0.5 - rec._ox) / rec._scale,
+                             rec._y0 + (rec._oy - (v + 0.5)) / rec._scale))
+    assert len(world) > 100
+    assert world[:, 0].min() >= 4.6 - 0.02 and world[:, 0].max() <= 5.6 + 0.02  # the box only
+    assert world[:, 1].min() >= 1.6 - 0.02 and world[:, 1].max() <= 2.6 + 0.02
+    old = (px == 0).all(axis=-1).sum()
+    assert old > 50  # the old obstacle stays black
+    paths = rec.finish(np.array([[0.5, 2.1], [1.0, 2.1]]))
+    assert _has(_band(paths[-1]), fr.NEW_OBSTACLE)

@@ -599,7 +599,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
             prior = scene.stale_grid if scene.stale_grid is not None else scene.grid
             recorder = DriveRecorder(scene.grid, scene.global_path, stage, sensor_range=rng_m,
                                      prior=prior if predicting else None,
-                                     safety_margin=scene.params.safety_margin)
+                                     safety_margin=scene.params.safety_margin,
+                                     stale=scene.stale_grid)
         rep = drive(scene, speed=speed, rate=rate, sensor_range=rng_m, lookahead=look,
                     time_budget=budget,
                     max_cycles=args.max_cycles, on_cycle=recorder, sensor=sensor, beams=beams,

@@ -82,6 +82,9 @@ LASER: Colour = (0, 170, 170)
 """The current scan's returns."""
 PREDICTED: Colour = (130, 60, 210)
 """Where the tracker predicts what moves will be (``rvp drive``)."""
+NEW_OBSTACLE: Colour = (224, 128, 0)
+"""``rvp drive``: obstacles of the true map that the stale map lacks (orange, as in
+``drive.png``)."""
 MARGIN_ZONE: Colour = (250, 214, 199)
 """Free space closer than the safety margin to an obstacle (light red, as in the plots)."""
 HEADER_PX = 30
@@ -140,6 +143,9 @@ class FrameRecorder:
     safety_margin : float, optional
         The margin ``d_c`` [m]: free space closer than it to an obstacle is drawn light red
         (:data:`MARGIN_ZONE`), and the key names it. :func:`animate` passes the plan's.
+    stale : OccupancyGrid, optional
+        The stale map the global path was planned on (``rvp drive``), of ``grid``'s shape:
+        cells occupied in ``grid`` only are drawn orange (:data:`NEW_OBSTACLE`), keyed.
 
     Notes
     -----
@@ -158,6 +164,7 @@ class FrameRecorder:
         size: tuple[int, int] = (960, 600),
         margin_px: int = 20,
         safety_margin: float | None = None,
+        stale: OccupancyGrid | None = None,
     ) -> None:
         if isinstance(every, bool) or not isinstance(every, int) or every < 1:
             raise ValueError(f"every: expected an integer >= 1, got {every!r}")
@@ -167,16 +174,17 @@ class FrameRecorder:
             raise ValueError(f"size {size!r} too small for margin_px={margin_px}")
         self.grid = grid
         self.safety_margin = safety_margin
+        self.stale = stale if stale is not None and stale.shape == grid.shape else None
         self.global_path = as_path(global_path, name="global_path")
         self.every = every
         self.size = (width, height)
         self.frames_dir = Path(out_dir) / "frames"
         self.frames_dir.mkdir(parents=True, exist_ok=True)
-        stale = sorted(self.frames_dir.glob("frame_*.png"))
-        for f in stale:
+        earlier = sorted(self.frames_dir.glob("frame_*.png"))
+        for f in earlier:
             f.unlink()
-        if stale:
-            log.info("removed %d old frames from %s", len(stale), self.frames_dir)
+        if earlier:
+            log.info("removed %d old frames from %s", len(earlier), self.frames_dir)
         self._paths: list[Path] = []
         self._last: Frame | None = None
         # world -> pixel: fit the grid extent and the global path, equal scale, y up
@@ -231,6 +239,10 @@ class FrameRecorder:
         weight = np.where(ok_j[:, None] & ok_i[None, :], weight, 0.0)  # (width, height)
         grey = np.round(255.0 * (1.0 - np.clip(weight, 0.0, 1.0))).astype(np.uint8)
         rgb = np.repeat(grey[:, :, None], 3, axis=2)
+        if self.stale is not None:  # what the global plan did not know of
+            old = self.stale.values[np.clip(i, 0, rows - 1)[None, :],
+                                    np.clip(j, 0, cols - 1)[:, None]]
+            rgb[(weight > 0) & (old <= 0)] = NEW_OBSTACLE
         if self.safety_margin is not None and self.safety_margin > 0 and len(g.points):
             # free pixels closer than the margin to an obstacle (the grid's exact clearance)
             px, py = np.meshgrid(wx, wy, indexing="ij")
@@ -279,6 +291,9 @@ class FrameRecorder:
         for x in (round(right - bar), right):
             pygame.draw.line(surf, TEXT, (x, mid - 4), (x, mid + 4), 1)
         limit = round(right - bar) - 12
+        if self.stale is not None and bool(((self.grid.values > 0)
+                                            & (self.stale.values <= 0)).any()):
+            entries = [*entries, ("square", NEW_OBSTACLE, "new obstacle")]
         if self.safety_margin is not None and self.safety_margin > 0:
             entries = [*entries, ("square", MARGIN_ZONE, f"within d_c = {self.safety_margin:g} m")]
         for font in (self._key_font, *(_font(k) for k in (15, 12))):  # the largest that fits
@@ -554,9 +569,10 @@ class DriveRecorder(FrameRecorder):
         size: tuple[int, int] = (960, 720),
         prior: OccupancyGrid | None = None,
         safety_margin: float | None = None,
+        stale: OccupancyGrid | None = None,
     ) -> None:
         super().__init__(grid, global_path, out_dir, every=every, size=size,
-                         safety_margin=safety_margin)
+                         safety_margin=safety_margin, stale=stale)
         self.out_dir = Path(out_dir)
         self.sensor_range = float(sensor_range)
         self._prior_points = None if prior is None else len(prior.cell_points)
