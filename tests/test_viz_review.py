@@ -433,3 +433,19 @@ def test_drive_frames_draw_what_the_stale_map_lacks_in_orange(tmp_path: Path) ->
     assert old > 50  # the old obstacle stays black
     paths = rec.finish(np.array([[0.5, 2.1], [1.0, 2.1]]))
     assert _has(_band(paths[-1]), fr.NEW_OBSTACLE)
+
+
+def test_replay_png_of_no_plan_names_no_insets(tmp_path: Path, monkeypatch) -> None:
+    from rvp_pymunk.online import _replay_figures as rf
+    from rvp_pymunk.online.replay import load_log, replay
+
+    rep = replay(load_log(Path(__file__).parent / "data" / "aces_small.log"))  # 8 m: none
+    assert not rep.records
+    figs = []
+    original = rf._save
+    monkeypatch.setattr(rf, "_save", lambda fig, target, dpi: figs.append(fig)
+                        or original(fig, target, dpi))
+    rf.plot_replay(rep, tmp_path / "replay.png")
+    (fig,) = figs
+    assert len(fig.axes) == 1 and not fig.texts
+    assert "0 plans" in fig.axes[0].get_title()

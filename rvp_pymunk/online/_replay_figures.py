@@ -150,8 +150,9 @@ def plot_replay(report: ReplayReport, target: str | os.PathLike[str]) -> Path:
                         label="insets: return nearest the path")], loc="best", fontsize=8)
     worst = _worst(report)
     failed = any(not r["success"] for r in report.records)
-    fig.text(0.85, 0.975, "failed plans, least clearance first" if failed else
-             "no plan failed: the least clear plans", ha="center", va="top", fontsize=9)
+    if worst:
+        fig.text(0.85, 0.975, "failed plans, least clearance first" if failed else
+                 "no plan failed: the least clear plans", ha="center", va="top", fontsize=9)
     margin = float(sm["options"]["margin"])
     for k, r in enumerate(worst):
         ins = fig.add_axes((0.72, 0.745 - k * 0.235, 0.26, 0.16))
