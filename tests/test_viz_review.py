@@ -449,3 +449,26 @@ def test_replay_png_of_no_plan_names_no_insets(tmp_path: Path, monkeypatch) -> N
     (fig,) = figs
     assert len(fig.axes) == 1 and not fig.texts
     assert "0 plans" in fig.axes[0].get_title()
+
+
+def test_frame_headers_number_the_passes_as_the_history_does(tmp_path: Path, monkeypatch) -> None:
+    from rvp_pymunk.viz import frames as fr
+
+    texts: list[str] = []
+    original = fr.FrameRecorder._text
+    monkeypatch.setattr(fr.FrameRecorder, "_text",
+                        lambda self, surf, text: texts.append(text) or original(self, surf, text))
+    values = np.zeros((20, 50))
+    values[8:13, 23:28] = 1.0
+    grid = rvp.OccupancyGrid(values, resolution=0.2)
+    line = np.array([[0.5, 2.1], [9.5, 2.1]])
+    result, _, _ = fr.animate(line, grid, rvp.Params(safety_margin=0.3), tmp_path, every=1)
+    assert any(h.outcome == "tighten" for h in result.history)  # the case tightens
+    *steps, final = texts
+    seen = [tuple(map(int, re.fullmatch(r"pass (\d+)  step (\d+)", t).groups())) for t in steps]
+    # the k-th pass is history[k - 1] (whose own labels start again at 1 after the rescue)
+    assert sorted({k for k, _ in seen}) == list(range(1, len(result.history) + 1))
+    for k, h in enumerate(result.history, start=1):  # every step of every pass, every=1
+        assert max(s for n, s in seen if n == k) == h.steps
+    assert final == (f"final: {result.status.value}, {result.iterations} pass(es), "
+                     f"{result.steps} steps, min clearance {result.min_clearance:.2f} m")

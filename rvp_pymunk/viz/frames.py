@@ -12,7 +12,8 @@ obstacles as grey levels of their weight (black for 1 or more), the free space w
 safety margin of them light red (when the recorder is given the margin), the global path dashed
 blue, the anchors (small orange squares) with a thin line from each mass to its anchor (the
 anchor springs), the springs between neighbouring masses (dark grey), the masses (magenta
-circles), start (green circle) and goal (red star), ``"iteration k  step s"`` at the
+circles), start (green circle) and goal (red star), ``"pass k  step s"`` (the k-th pass
+of the plan, ``Result.history[k - 1]``) at the
 top, and at the bottom a key (a swatch and a name for each of those) with a scale bar in
 metres. The last frame (:meth:`FrameRecorder.finish`) shows the final local path, solid
 magenta.
@@ -187,6 +188,8 @@ class FrameRecorder:
             log.info("removed %d old frames from %s", len(earlier), self.frames_dir)
         self._paths: list[Path] = []
         self._last: Frame | None = None
+        self._passes = 0
+        """Passes of the string drawn so far (a frame of step 1 starts one)."""
         # world -> pixel: fit the grid extent and the global path, equal scale, y up
         x0, x1, y0, y1 = grid.extent
         gp = self.global_path
@@ -331,7 +334,12 @@ class FrameRecorder:
         for p in x[1:-1]:  # masses
             pygame.draw.circle(surf, MASS, _ipt(p), 4)
         self._endpoints(surf)
-        self._text(surf, f"iteration {frame.iteration}  step {frame.step}")
+        # the n-th pass of the plan, Result.history[n - 1]: not Frame.iteration, which
+        # starts again at 1 where the paper's loop runs on after the rescue (as
+        # IterationRecord.iteration does), and counts the tightening settlings too
+        if frame.step == 1 or self._last is None or frame.step <= self._last.step:
+            self._passes += 1
+        self._text(surf, f"pass {self._passes}  step {frame.step}")
         self._key(surf, STRING_KEY)
         self._last = frame
         return self._save(surf)
@@ -350,11 +358,13 @@ class FrameRecorder:
         surf = self._background.copy()
         if result is not None:
             path = np.asarray(result.path, dtype=np.float64)
-            text = (f"final: {result.status.value}, {result.iterations} iteration(s), "
-                    f"{result.steps} steps")
+            clr = ("inf" if math.isinf(result.min_clearance)
+                   else f"{result.min_clearance:.2f} m")
+            text = (f"final: {result.status.value}, {result.iterations} pass(es), "
+                    f"{result.steps} steps, min clearance {clr}")
         elif self._last is not None:
             path = self._last.positions
-            text = f"final: iteration {self._last.iteration}  step {self._last.step}"
+            text = f"final: pass {self._passes}  step {self._last.step}"
         else:
             path = self.global_path
             text = "final"
