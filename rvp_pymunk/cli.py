@@ -85,7 +85,7 @@ def _cmd_run(args: argparse.Namespace) -> int:
     # all three outputs or none: a failure leaves the folder's older set as it was
     with staged_outputs(out) as stage:
         write_csv(stage / "path.csv", result.path)
-        save_plot(result, scene.grid, scene.global_path, stage / "plot.png")
+        save_plot(result, scene.grid, scene.global_path, stage / "plot.png", name=scene.name)
         write_json(stage / "result.json", _result_json(scene, result, seconds))
     print(
         f"{scene.name}: {result.status.value}, {result.iterations} iterations, "

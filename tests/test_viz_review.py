@@ -472,3 +472,23 @@ def test_frame_headers_number_the_passes_as_the_history_does(tmp_path: Path, mon
         assert max(s for n, s in seen if n == k) == h.steps
     assert final == (f"final: {result.status.value}, {result.iterations} pass(es), "
                      f"{result.steps} steps, min clearance {result.min_clearance:.2f} m")
+
+
+def test_rvp_run_plot_names_the_scene_over_the_results_numbers(tmp_path: Path,
+                                                              monkeypatch) -> None:
+    import json
+
+    from rvp_pymunk.cli import main
+
+    scene = Path(__file__).parents[1] / "scenes" / "one_obstacle.toml"
+    titles: list[str] = []
+    original = plots._save_figure
+    monkeypatch.setattr(plots, "_save_figure", lambda fig, out: titles.append(
+        fig.axes[0].get_title()) or original(fig, out))
+    assert main(["run", str(scene), "--out", str(tmp_path / "o")]) == 0
+    res = json.loads((tmp_path / "o" / "result.json").read_text())
+    (title,) = titles
+    name, summary = title.split("\n")
+    assert name == res["scene"]
+    assert summary == (f"{res['status']}: {res['iterations']} iteration(s), {res['steps']} "
+                       f"steps, min clearance {res['min_clearance']:.2f} m")

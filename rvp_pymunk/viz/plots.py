@@ -285,8 +285,11 @@ def save_plot(
     grid: OccupancyGrid,
     global_path: ArrayLike,
     path_png: str | os.PathLike[str],
+    *,
+    name: str | None = None,
 ) -> Path:
-    """:func:`plot_result` written to a PNG file, atomically; returns its path.
+    """:func:`plot_result` written to a PNG file, atomically; returns its path. With
+    ``name`` (a scene's), the title is the name (drawn literally) over the summary.
 
     Examples
     --------
@@ -298,7 +301,8 @@ def save_plot(
     ...     out.read_bytes()[:4] == b"\\x89PNG"
     True
     """
-    ax = plot_result(result, grid, global_path)
+    title = None if name is None else f"{name}\n{_summary(result)}"
+    ax = plot_result(result, grid, global_path, title=title)
     return _save_figure(ax.figure, path_png)  # type: ignore[arg-type]
 
 
