@@ -73,9 +73,12 @@ def retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
     if not d > 0:
         return pose[None]
     away = (pose - pts[k]) / d
+    # no closer than the pose is to anything: d itself, but less for squares (whose nearest
+    # face is nearer than its centre), which would otherwise refuse every move
+    now = float(seen.clearance(pose[None])[0])
     for frac in (1.0, 0.5, 0.25):
         move = np.vstack((pose, pose + frac * step * away))
         if (seen.clearance(move[1:])[0] > d + 1e-9
-                and seen.polyline_clearance(move) >= d - 1e-9 * max(1.0, d)):
+                and seen.polyline_clearance(move) >= now - 1e-9 * max(1.0, now)):
             return move
     return pose[None]
