@@ -497,7 +497,8 @@ def _front_laser(log_: LaserLog) -> LaserLog:
     front = one_laser(log_)
     for key, which, kept in (
             (REAR_SKIPPED, "the rear laser (RLASER, ROBOTLASER2)", "the front laser's"),
-            (OTHER_SKIPPED, "other frames than the scan topic's first laser",
+            (OTHER_SKIPPED, "the scan topic's other lasers (frame_id; the one of the most "
+             "scans is replayed)",
              f"those of frame {front.scans[0].frame_id!r}" if front.scans else "")):
         n = front.skipped.get(key, 0) - log_.skipped.get(key, 0)
         if n:
