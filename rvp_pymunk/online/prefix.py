@@ -62,8 +62,9 @@ def safe_prefix(result: Result, grid: OccupancyGrid, d_c: float) -> float:
 def retreat(pose: FloatArray, seen: OccupancyGrid, step: float) -> FloatArray:
     """Where a vehicle closer than the margin to a sensed point goes: up to ``step`` straight
     away from the nearest point, if that gains clearance (something walked up to it) and
-    the move comes no closer to any other point on the way (it never passes through one),
-    else nowhere. ``(1, 2)`` or ``(2, 2)``: the pose and the new pose."""
+    the move comes no closer to any other point on the way (it never passes through one;
+    on a grid of squares, no closer to any square than the pose is), else nowhere.
+    ``(1, 2)`` or ``(2, 2)``: the pose and the new pose."""
     pts = seen.points
     if not len(pts):
         return pose[None]
