@@ -137,7 +137,7 @@ def _check_log(log: LaserLog) -> None:
         with np.errstate(over="ignore"):
             amin, inc, lo, hi = (float(v) for v in vals.astype(np.float32))  # as LaserScan holds them
         why = scan_fault(amin, inc, lo, hi, len(s.ranges))
-        if why is not None:  # a scan read_bag would refuse
+        if why is not None:  # read_bag would drop it: refused, so the bag reads back whole
             raise InputError(f"{log.source}: scan {s.index}: {why}")
         with np.errstate(over="ignore"):
             if (np.any(vals.astype(np.float32).astype(np.float64) != vals)
