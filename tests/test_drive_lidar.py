@@ -537,3 +537,16 @@ def test_drive_json_holds_the_trajectory_its_claims_come_from(tmp_path: Path) ->
     gap = np.hypot(*(pos - np.array([walker.position(x) for x in ts])).T) - walker.radius
     got = rec["moving"][0]["closest_approach"]
     assert got <= float(gap.min()) + 1e-12 and float(gap.min()) - got < 0.01
+
+
+@pytest.mark.parametrize("fov", ["wide", None, True, float("nan"), 7.0])
+def test_a_bad_field_of_view_is_an_input_error(tmp_path: Path, fov: object) -> None:
+    """``drive(..., fov=...)`` or a laser of a field of view that is not a number in
+    (0, 2 pi] is an ``InputError`` naming ``fov`` (a string was a bare ``TypeError``)."""
+    from rvp_pymunk.online.lidar import LaserModel
+
+    with pytest.raises(InputError, match="fov"):
+        LaserModel(fov=fov)  # type: ignore[arg-type]
+    if fov is not None:
+        with pytest.raises(InputError, match="fov"):
+            drive(load_scene(_scene(tmp_path)), fov=fov, max_cycles=1)  # type: ignore[arg-type]

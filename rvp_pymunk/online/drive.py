@@ -351,7 +351,7 @@ def drive(
     """
     given = drive_settings(scene, speed=speed, rate=rate, sensor_range=sensor_range,
                            lookahead=lookahead, time_budget=time_budget, sensor=sensor,
-                           beams=beams, fov_deg=None if fov is None else math.degrees(fov),
+                           beams=beams, fov_deg=None,
                            step_budget=step_budget)
     speed, rate, sensor_range, lookahead, time_budget, sensor, beams = (given[k] for k in (
         "speed", "rate", "sensor_range", "lookahead", "time_budget", "sensor", "beams"))

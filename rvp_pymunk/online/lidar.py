@@ -190,7 +190,8 @@ class LaserModel:
                  range_min: float = 0.05, noise: float = 0.0, seed: int = 0) -> None:
         if isinstance(beams, bool) or not isinstance(beams, int) or not 1 <= beams <= MAX_BEAMS:
             raise InputError(f"beams: must be an integer in [1, {MAX_BEAMS:,}], got {beams!r}")
-        if not (math.isfinite(fov) and 0 < fov <= 2.0 * math.pi + 1e-12):
+        if isinstance(fov, bool) or not (isinstance(fov, int | float) and math.isfinite(fov)
+                                         and 0 < fov <= 2.0 * math.pi + 1e-12):
             raise InputError(f"fov: must be in (0, 2 pi] radians, got {fov!r}")
         if not (max_range > 0) or math.isnan(max_range):
             raise InputError(f"max_range: must be > 0, got {max_range!r}")
