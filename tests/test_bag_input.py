@@ -227,3 +227,21 @@ def test_cli_replay_warns_of_the_options_not_used(tmp_path: Path, caplog: pytest
                                                     .read_text().splitlines())] for d in "ab")
     assert a == b and len(a) > 0  # the same plans: the poses are those of the bag
     capsys.readouterr()
+
+
+def test_malformed_scans_and_scans_without_a_pose_say_both(tmp_path: Path) -> None:
+    """No scan left because those with a pose are malformed and the others lie outside the
+    poses' time span: the error says both counts (it said 'every scan is malformed' of
+    scans, one of which was well formed)."""
+    msgs: list[tuple[str, Any]] = [("/scan", scan_msg(0.2, frame="base_link"))]
+    for k in range(3):
+        msgs.append(("/odom", odom_msg(1.0 + k, 0.5 * k, 0.0, 0.0)))
+    for t in (1.5, 2.5):
+        msgs.append(("/scan", dataclasses.replace(scan_msg(t, frame="base_link"),
+                                                  angle_increment=math.nan)))
+    path = bag2(tmp_path / "mixed", msgs)
+    with pytest.raises(InputError) as err:
+        read_bag(path)
+    msg = str(err.value)
+    assert "\n" not in msg and "every scan is malformed" not in msg
+    assert f"{path}: topic /scan: no scan is left: 2 malformed, 1 without a pose (3 in all" in msg

@@ -338,9 +338,11 @@ def _drop_malformed(src: Path, topic: str, bad: list[tuple[int, str]], read: lis
     if not bad:
         return
     k, why = bad[0]
-    if not read:
-        raise _fail(src, f"topic {topic}: every scan is malformed ({len(bad)} of {n}"
-                         f"{' with a pose' if len(bad) < n else ''}; scan {k}: {why})")
+    if not read and len(bad) == n:
+        raise _fail(src, f"topic {topic}: every scan is malformed ({n} of {n}; scan {k}: {why})")
+    if not read:  # the others lie outside the poses' time span
+        raise _fail(src, f"topic {topic}: no scan is left: {len(bad)} malformed, {n - len(bad)} "
+                         f"without a pose ({n} in all; scan {k}: {why})")
     skipped[MALFORMED] = len(bad)
     logger.warning("%s: topic %s: %d of %d scans are malformed and dropped (the first, scan "
                    "%d: %s)", src, topic, len(bad), n, k, why)
