@@ -46,7 +46,6 @@ and to a moving obstacle's surface alike); ``contact`` says whether it entered a
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import logging
 import math
 import time
@@ -566,8 +565,6 @@ def _cmd_drive(args: argparse.Namespace) -> int:
     # the step budget the plans run under: the option, else the scene's [drive] one, else
     # its [params] one
     steps = args.step_budget if args.step_budget is not None else d["step_budget"]
-    if steps is not None:
-        scene = dataclasses.replace(scene, params=scene.params.replace(step_budget=int(steps)))
     speed = args.speed if args.speed is not None else d["speed"]
     rate = args.rate if args.rate is not None else d["rate"]
     rng_m = args.sensor_range if args.sensor_range is not None else d["sensor_range"]
@@ -617,7 +614,8 @@ def _cmd_drive(args: argparse.Namespace) -> int:
                                           "beams": beams if sensor == "lidar" else None,
                                           "fov_deg": fov if sensor == "lidar" else None,
                                           "time_budget": budget,
-                                          "step_budget": scene.params.step_budget,
+                                          "step_budget": steps if steps is not None
+                                          else scene.params.step_budget,
                                           "predict": predicting,
                                           **rep.as_dict()})
         plot_drive(rep, scene, stage / "drive.png")
